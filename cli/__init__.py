@@ -1,0 +1,1 @@
+"""The ``hierusd`` command line. Each subcommand is a module here with ``register`` and ``run``."""

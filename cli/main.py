@@ -1,0 +1,94 @@
+"""``hierusd`` entry point: subcommand discovery, error policy and exit codes. L5."""
+from __future__ import annotations
+
+import argparse
+import importlib
+import pkgutil
+import signal
+import sys
+import traceback
+
+from hierusd import __version__
+from hierusd.errors import HierusdError, InputError
+
+from ._console import Console
+
+# Listed first in --help, in this order; any other cli/<name>.py module follows.
+ORDER = ["convert", "table", "build", "pose", "animate", "tree", "xforms", "flatten", "check",
+         "render", "turntable", "diff", "poser"]
+
+
+def _command_modules():
+    import hierusd.cli as pkg
+
+    names = [m.name for m in pkgutil.iter_modules(pkg.__path__) if not m.name.startswith("_") and m.name != "main"]
+    names.sort(key=lambda n: (ORDER.index(n) if n in ORDER else len(ORDER), n))
+    return [(n, importlib.import_module(f"hierusd.cli.{n}")) for n in names]
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="hierusd",
+        description="Symbol/instance tables and articulated models to USD; inspect composed transforms; "
+                    "render stages and turntables headless.",
+    )
+    parser.add_argument("--version", action="version", version=f"hierusd {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for name, mod in _command_modules():
+        p = mod.register(sub)
+        p.set_defaults(_run=mod.run, _name=name)
+        p.add_argument("-q", "--quiet", action="count", default=0, help="only errors on stderr")
+        p.add_argument("-v", "--verbose", action="count", default=0, help="more messages on stderr")
+    return parser
+
+
+def main(argv: list[str] | None = None, out=None, err=None) -> int:
+    """
+    Run the command line with `argv`; return the exit code.
+
+    Exit codes: 0 ok, 2 bad input or usage, 1 internal failure (traceback shown), 130 interrupted.
+    """
+    out = out if out is not None else sys.stdout
+    err = err if err is not None else sys.stderr
+    parser = build_parser()
+    old_out, old_err = sys.stdout, sys.stderr
+    try:
+        sys.stdout, sys.stderr = out, err  # argparse writes help/usage to these
+        try:
+            args = parser.parse_args(argv)
+        except SystemExit as exc:
+            return int(exc.code or 0)
+    finally:
+        sys.stdout, sys.stderr = old_out, old_err
+    if not getattr(args, "command", None):
+        parser.print_help(err)
+        return 2
+    console = Console(f"hierusd {args._name}", verbosity=args.verbose - args.quiet, out=out, err=err)
+    try:
+        return int(args._run(args, console) or 0)
+    except InputError as exc:
+        console.error(str(exc))
+        return 2
+    except KeyboardInterrupt:
+        console.error("interrupted")
+        return 130
+    except BrokenPipeError:
+        return 0
+    except HierusdError as exc:
+        console.error(str(exc))
+        return 1
+    except Exception:  # a bug: show it
+        err.write(traceback.format_exc())
+        console.error("internal error (a bug in hierusd; please report it with the traceback above)")
+        return 1
+
+
+def entry() -> None:
+    """Console-script entry: restores SIGPIPE so ``hierusd xforms big.usda | head`` is quiet."""
+    if hasattr(signal, "SIGPIPE"):
+        signal.signal(signal.SIGPIPE, signal.SIG_DFL)
+    sys.exit(main())
+
+
+if __name__ == "__main__":
+    entry()

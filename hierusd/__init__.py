@@ -1,0 +1,73 @@
+"""
+hierusd: USD scene hierarchies from symbol/instance tables and articulated models,
+composed-transform inspection, and a headless software rasteriser.
+
+Everything the ``hierusd`` command line does is one call here. Names are loaded
+lazily, so ``import hierusd.raster`` needs neither pxr nor OpenImageIO.
+"""
+from __future__ import annotations
+
+import importlib
+
+__version__ = "0.1.0"
+
+# public name -> module that defines it
+_API = {
+    # errors / values
+    "InputError": "errors",
+    "HierusdError": "errors",
+    # L1 math
+    "trs": "xforms",
+    "decompose_trs": "xforms",
+    "linear_array": "arrays",
+    "radial_array": "arrays",
+    "build_primitive": "primitives",
+    # stages
+    "new_stage": "stageio",
+    "open_stage": "stageio",
+    "save_stage": "stageio",
+    "SymbolSpec": "symbols",
+    "define_symbol": "symbols",
+    # tables
+    "read_table": "tables",
+    "convert_table": "convert",
+    "stage_to_table": "convert",
+    # inspection
+    "world_transforms": "inspection",
+    "explain_transform": "inspection",
+    "instance_transforms": "inspection",
+    "flatten_stage": "inspection",
+    "check_stage": "inspection",
+    # hierarchies and articulated models
+    "Node": "hierarchy",
+    "build_model": "hierarchy",
+    "load_model": "hierarchy",
+    "set_pose": "articulation",
+    "read_pose": "articulation",
+    "animate": "articulation",
+    "traverse_dfs": "traversal",
+    "traverse_bfs": "traversal",
+    # rendering
+    "extract_scene": "extract",
+    "render_stage": "render",
+    "render_turntable": "turntable",
+    "batch_turntables": "turntable",
+    "write_image": "imageio",
+    "read_image": "imageio",
+    "compare_images": "imageio",
+}
+
+__all__ = sorted(_API) + ["__version__"]
+
+
+def __getattr__(name: str):
+    mod = _API.get(name)
+    if mod is None:
+        raise AttributeError(f"module 'hierusd' has no attribute {name!r}")
+    value = getattr(importlib.import_module(f"hierusd.{mod}"), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__():
+    return __all__

@@ -1,0 +1,52 @@
+"""Atomic file output: write next to the target, then ``os.replace``. L0."""
+from __future__ import annotations
+
+import contextlib
+import os
+import tempfile
+from pathlib import Path
+from typing import Iterator
+
+from ._types import PathLike
+
+
+@contextlib.contextmanager
+def atomic_path(target: PathLike, suffix: str | None = None) -> Iterator[Path]:
+    """
+    Yield a temporary path beside `target`; on success it is renamed onto `target`.
+
+    On any exception the temporary file is removed and `target` is left untouched,
+    so no half-written output ever exists under the target name. The temporary
+    name keeps the target's extension (USD and OpenImageIO pick formats by it).
+
+    Parameters
+    ----------
+    target : path
+      Final output path. Its folder must exist (it is created if missing).
+    suffix : str, optional
+      Extension for the temporary file; defaults to the target's own.
+    """
+    target = Path(target)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    suffix = target.suffix if suffix is None else suffix
+    fd, tmp = tempfile.mkstemp(prefix=f".{target.stem}.", suffix=".tmp" + suffix, dir=target.parent)
+    os.close(fd)
+    tmp_path = Path(tmp)
+    try:
+        yield tmp_path
+        os.replace(tmp_path, target)
+    except BaseException:
+        with contextlib.suppress(FileNotFoundError):
+            tmp_path.unlink()
+        raise
+
+
+def write_bytes_atomic(target: PathLike, data: bytes) -> None:
+    """Write `data` to `target` atomically."""
+    with atomic_path(target) as tmp:
+        tmp.write_bytes(data)
+
+
+def write_text_atomic(target: PathLike, text: str) -> None:
+    """Write `text` (UTF-8) to `target` atomically."""
+    write_bytes_atomic(target, text.encode("utf-8"))

@@ -1,0 +1,16 @@
+"""Type aliases shared across layers. L0: numpy only."""
+from __future__ import annotations
+
+import os
+from typing import Union
+
+import numpy as np
+import numpy.typing as npt
+
+PathLike = Union[str, "os.PathLike[str]"]
+Matrix = npt.NDArray[np.float64]
+"""(4, 4) float64, column-vector form: ``M = T @ R @ S``, translation in ``M[:3, 3]``."""
+Matrices = npt.NDArray[np.float64]
+"""(n, 4, 4) float64 stack of column-form matrices."""
+Vec3 = npt.NDArray[np.float64]
+"""(3,) float64."""

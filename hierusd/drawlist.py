@@ -1,0 +1,154 @@
+"""
+What the rasteriser draws: triangle batches with instance stacks. L1: numpy only.
+
+CONTRACT between the stage extractor (``extract``) and the rasteriser (``raster``).
+A batch is one tessellated geometry plus an ``(k, 4, 4)`` stack of world matrices;
+instances are never expanded into copied points. All per-vertex attributes index
+like ``points``; face-varying data is unwelded by the extractor.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+def _ro(a):
+    a.flags.writeable = False
+    return a
+
+
+@dataclass(frozen=True)
+class MeshBatch:
+    """
+    One geometry drawn once per instance matrix.
+
+    Attributes
+    ----------
+    points : (n, 3) float32
+      Object-space positions.
+    triangles : (m, 3) int32
+      Vertex indices, counter-clockwise = front (right-handed) unless `left_handed`.
+    normals : (n, 3) float32 or None
+      Object-space vertex normals; None = computed by the rasteriser (flat).
+    colors : (n, 3) float32 or None
+      Linear displayColor per vertex; None = `color`.
+    opacity : (n,) float32 or None
+      displayOpacity per vertex; None = 1.
+    instances : (k, 4, 4) float64
+      Column-form object-to-world matrices, one per drawn copy.
+    instance_colors : (k, 3) float32 or None
+      Per-instance colour overriding `colors` (e.g. inherited from an instance root).
+    color : (3,) float
+      Fallback colour.
+    double_sided : bool
+      Draw back faces too.
+    left_handed : bool
+      Clockwise triangles are front faces.
+    prim_id : int
+      Index into ``DrawList.prim_paths``; written to the ``id`` AOV.
+    name : str
+      The prim path, for messages.
+    """
+
+    points: np.ndarray
+    triangles: np.ndarray
+    instances: np.ndarray
+    normals: np.ndarray | None = None
+    colors: np.ndarray | None = None
+    opacity: np.ndarray | None = None
+    instance_colors: np.ndarray | None = None
+    color: tuple[float, float, float] = (0.18, 0.18, 0.18)
+    double_sided: bool = False
+    left_handed: bool = False
+    prim_id: int = 0
+    name: str = ""
+
+    def __post_init__(self):
+        pts = np.ascontiguousarray(self.points, dtype=np.float32)
+        tri = np.ascontiguousarray(self.triangles, dtype=np.int32)
+        inst = np.ascontiguousarray(self.instances, dtype=np.float64)
+        if pts.ndim != 2 or pts.shape[1] != 3:
+            raise ValueError(f"points must be (n, 3), got {pts.shape}")
+        if tri.ndim != 2 or tri.shape[1] != 3:
+            raise ValueError(f"triangles must be (m, 3), got {tri.shape}")
+        if inst.ndim == 2:
+            inst = inst[None]
+        if inst.ndim != 3 or inst.shape[1:] != (4, 4):
+            raise ValueError(f"instances must be (k, 4, 4), got {inst.shape}")
+        if tri.size and (tri.min() < 0 or tri.max() >= len(pts)):
+            raise ValueError(f"{self.name or 'batch'}: triangle index out of range 0..{len(pts) - 1}")
+        object.__setattr__(self, "points", _ro(pts))
+        object.__setattr__(self, "triangles", _ro(tri))
+        object.__setattr__(self, "instances", _ro(inst))
+        n = len(pts)
+        for attr, width in (("normals", 3), ("colors", 3), ("opacity", 0)):
+            v = getattr(self, attr)
+            if v is None:
+                continue
+            v = np.ascontiguousarray(v, dtype=np.float32)
+            want = (n, width) if width else (n,)
+            if v.shape != want:
+                raise ValueError(f"{attr} must be {want}, got {v.shape}")
+            object.__setattr__(self, attr, _ro(v))
+        if self.instance_colors is not None:
+            ic = np.ascontiguousarray(self.instance_colors, dtype=np.float32)
+            if ic.shape != (len(inst), 3):
+                raise ValueError(f"instance_colors must be ({len(inst)}, 3), got {ic.shape}")
+            object.__setattr__(self, "instance_colors", _ro(ic))
+
+    @property
+    def triangle_count(self) -> int:
+        return int(len(self.triangles) * len(self.instances))
+
+
+@dataclass(frozen=True)
+class DrawList:
+    """
+    Everything to draw for one frame.
+
+    Attributes
+    ----------
+    batches : tuple of MeshBatch
+    prim_paths : tuple of str
+      ``prim_paths[b.prim_id]`` is the prim of batch ``b``.
+    bounds : (2, 3) float64 or None
+      World-space axis-aligned bound (min, max) of what is drawn (from BBoxCache where known).
+    up_axis : {"Y", "Z"}
+      The stage's up axis, for automatic cameras.
+    """
+
+    batches: tuple = ()
+    prim_paths: tuple = ()
+    bounds: np.ndarray | None = None
+    up_axis: str = "Y"
+
+    def __post_init__(self):
+        object.__setattr__(self, "batches", tuple(self.batches))
+        object.__setattr__(self, "prim_paths", tuple(self.prim_paths))
+        if self.bounds is not None:
+            b = np.array(self.bounds, dtype=np.float64)
+            if b.shape != (2, 3):
+                raise ValueError(f"bounds must be (2, 3), got {b.shape}")
+            object.__setattr__(self, "bounds", _ro(b))
+
+    @property
+    def triangle_count(self) -> int:
+        return sum(b.triangle_count for b in self.batches)
+
+    def computed_bounds(self) -> np.ndarray | None:
+        """World bound from the points and instance matrices (when `bounds` is not given)."""
+        lo = np.full(3, np.inf)
+        hi = np.full(3, -np.inf)
+        for b in self.batches:
+            if not len(b.points):
+                continue
+            pmin, pmax = b.points.min(0).astype(np.float64), b.points.max(0).astype(np.float64)
+            corners = np.array([[x, y, z, 1.0] for x in (pmin[0], pmax[0]) for y in (pmin[1], pmax[1])
+                                for z in (pmin[2], pmax[2])])
+            w = np.einsum("kij,cj->kci", b.instances, corners)[..., :3].reshape(-1, 3)
+            lo = np.minimum(lo, w.min(0))
+            hi = np.maximum(hi, w.max(0))
+        if not np.all(np.isfinite(lo)):
+            return None
+        return np.stack([lo, hi])

@@ -1,0 +1,124 @@
+"""Opening, creating and saving stages: every stage gets upAxis, metersPerUnit, defaultPrim. L3."""
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+from . import schema as _schema  # noqa: F401  (registers the hierusd schemas with USD)
+from ._fs import atomic_path
+from ._types import PathLike
+from .errors import InputError
+
+USD_EXTENSIONS = (".usda", ".usdc", ".usd", ".usdz")
+
+
+def check_usd_output(path: PathLike) -> Path:
+    """Raise InputError unless `path` has a USD extension."""
+    path = Path(path)
+    if path.suffix.lower() not in USD_EXTENSIONS:
+        raise InputError(path, None, f"output must end in one of {', '.join(USD_EXTENSIONS)}")
+    return path
+
+
+def new_stage(up_axis: str = "Y", meters_per_unit: float = 1.0, default_prim: str | None = "World"):
+    """
+    An in-memory stage with ``upAxis``, ``metersPerUnit`` and (optionally) a default prim.
+
+    Parameters
+    ----------
+    up_axis : {"Y", "Z"}
+      Stage up axis.
+    meters_per_unit : float
+      Stage linear unit in metres (1.0: one unit is one metre).
+    default_prim : str or None
+      Name of a root ``Xform`` to define and make the default prim.
+    """
+    from pxr import Usd, UsdGeom
+
+    up_axis = up_axis.upper()
+    if up_axis not in ("Y", "Z"):
+        raise ValueError(f"up_axis must be Y or Z, got {up_axis!r}")
+    if not meters_per_unit > 0:
+        raise ValueError(f"meters_per_unit must be > 0, got {meters_per_unit}")
+    stage = Usd.Stage.CreateInMemory()
+    UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.y if up_axis == "Y" else UsdGeom.Tokens.z)
+    UsdGeom.SetStageMetersPerUnit(stage, float(meters_per_unit))
+    if default_prim:
+        prim = UsdGeom.Xform.Define(stage, "/" + default_prim).GetPrim()
+        stage.SetDefaultPrim(prim)
+    return stage
+
+
+def open_stage(path: PathLike, *, load_all: bool = True):
+    """
+    Open a stage from disk, turning every failure into an InputError naming the file.
+
+    Parameters
+    ----------
+    path : path
+      A USD layer (.usda/.usdc/.usd/.usdz).
+    """
+    from pxr import Tf, Usd
+
+    path = Path(path)
+    if not path.exists():
+        raise InputError(path, None, "no such file")
+    if path.is_dir():
+        raise InputError(path, None, "is a folder, not a USD file")
+    if not os.access(path, os.R_OK):
+        raise InputError(path, None, "permission denied")
+    try:
+        load = Usd.Stage.LoadAll if load_all else Usd.Stage.LoadNone
+        stage = Usd.Stage.Open(str(path), load)
+    except Tf.ErrorException as exc:
+        raise InputError(path, None, f"cannot open as USD: {_tf_message(exc)}") from None
+    if stage is None:
+        raise InputError(path, None, "cannot open as USD")
+    return stage
+
+
+def _tf_message(exc) -> str:
+    text = str(exc).strip()
+    # Tf errors carry "Error in '...' at line N in file ...: message"; keep the last line's message
+    lines = [ln.strip() for ln in text.splitlines() if ln.strip()]
+    for ln in reversed(lines):
+        if ln.lower().startswith(("error in", "coding error")):
+            continue
+        return ln[:400]
+    return text[:400]
+
+
+def save_stage(stage, path: PathLike, *, flatten: bool = False) -> Path:
+    """
+    Write the stage's root layer (or its flattening) to `path` atomically.
+
+    The format follows the extension; nothing is left behind under `path` on failure.
+
+    Parameters
+    ----------
+    stage : Usd.Stage
+    path : path
+      Target with a USD extension.
+    flatten : bool
+      Write ``stage.Flatten()`` instead of the root layer (composes away sublayers).
+    """
+    from pxr import Sdf
+
+    path = check_usd_output(path)
+    layer = stage.Flatten() if flatten else stage.GetRootLayer()
+    with atomic_path(path) as tmp:
+        if path.suffix.lower() == ".usdz":
+            from pxr import UsdUtils
+
+            flat = Sdf.Layer.CreateAnonymous(".usdc")
+            flat.TransferContent(stage.Flatten())
+            tmp_usdc = tmp.with_suffix(".usdc")
+            flat.Export(str(tmp_usdc))
+            try:
+                if not UsdUtils.CreateNewUsdzPackage(str(tmp_usdc), str(tmp)):
+                    raise OSError(f"cannot write {path}")
+            finally:
+                tmp_usdc.unlink(missing_ok=True)
+        elif not layer.Export(str(tmp)):
+            raise OSError(f"cannot write {path}")
+    return path
