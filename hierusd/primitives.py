@@ -1,0 +1,925 @@
+"""
+Mesh builders for the symbols of the notes -- the eight standard 3ds Max primitives --
+and generic tessellators for the USD gprims (Cube, Sphere, Cylinder, Cone, Capsule, Plane).
+L1: numpy, plus trimesh for mesh files only; no pxr.
+
+Conventions
+-----------
+- Every builder returns a :class:`MeshData`: welded points (one point per position), polygons
+  wound counter-clockwise seen from outside (right-handed, outward), analytic normals and the
+  exact bounding box of the points.
+- The 3ds Max primitives (:func:`build_primitive`) are built the way 3ds Max builds them: Z up,
+  the origin at the centre of the base for Box, Cylinder, Cone, Tube and Teapot; Sphere,
+  GeoSphere and Torus are centred. ``up_axis="Y"`` turns the result by -90 degrees about X
+  (``(x, y, z) -> (x, z, -y)``), so the height runs along +Y and the base stays at 0.
+- Box: width along X, length along Y (Z up; along -Z once turned Y up), height up.
+- The generic builders (:func:`uv_sphere`, :func:`cylinder_mesh`, ...) follow the USD gprim
+  conventions instead: centred on the origin, along a given axis, fallback sizes of USD.
+"""
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Mapping
+
+import numpy as np
+
+from .errors import STRICT, InputError
+
+__all__ = [
+    "MeshData", "PRIMITIVE_NAMES", "PRIMITIVE_DEFAULTS", "PRIMITIVE_PARAMS", "MESH_EXTENSIONS",
+    "primitive_params", "build_primitive",
+    "box", "sphere", "geosphere", "cylinder", "cone", "tube", "torus", "teapot",
+    "uv_sphere", "cylinder_mesh", "capsule_mesh", "cube_mesh", "plane_mesh",
+    "load_mesh_file", "to_trimesh",
+]
+
+INTERPOLATIONS = ("vertex", "faceVarying")
+
+
+# --------------------------------------------------------------------------------------------
+# the value
+# --------------------------------------------------------------------------------------------
+@dataclass(frozen=True, eq=False)
+class MeshData:
+    """
+    A polygon mesh in USD's layout (``UsdGeom.Mesh`` attributes), read-only.
+
+    Attributes
+    ----------
+    points : (n, 3) float64
+      Welded point positions.
+    face_vertex_counts : (f,) int32
+      Corners of each polygon (>= 3).
+    face_vertex_indices : (sum(counts),) int32
+      Point index of every corner, polygon after polygon, counter-clockwise seen from outside.
+    normals : (n, 3) or (sum(counts), 3) float64 or None
+      Unit normals, per point (``"vertex"``) or per corner (``"faceVarying"``).
+    normals_interpolation : {"vertex", "faceVarying"} or None
+      How `normals` are laid out; None when there are no normals.
+    extent : (2, 3) float64
+      ``[min, max]`` of the points (computed when not given).
+    """
+
+    points: np.ndarray
+    face_vertex_counts: np.ndarray
+    face_vertex_indices: np.ndarray
+    normals: np.ndarray | None = None
+    normals_interpolation: str | None = None
+    extent: np.ndarray | None = field(default=None)
+
+    def __post_init__(self):
+        pts = np.array(self.points, dtype=np.float64, copy=True)
+        if pts.ndim != 2 or pts.shape[1] != 3:
+            raise ValueError(f"points must be (n, 3), got {pts.shape}")
+        if not np.isfinite(pts).all():
+            raise ValueError("points must be finite")
+        counts = np.array(self.face_vertex_counts, dtype=np.int32, copy=True).reshape(-1)
+        idx = np.array(self.face_vertex_indices, dtype=np.int32, copy=True).reshape(-1)
+        if counts.size and counts.min() < 3:
+            raise ValueError("face_vertex_counts must all be >= 3")
+        if int(counts.sum()) != idx.size:
+            raise ValueError(f"face_vertex_indices has {idx.size} entries, counts sum to {int(counts.sum())}")
+        if idx.size and (idx.min() < 0 or idx.max() >= len(pts)):
+            raise ValueError("face_vertex_indices out of range")
+        nrm = self.normals
+        interp = self.normals_interpolation
+        if nrm is not None:
+            nrm = np.array(nrm, dtype=np.float64, copy=True)
+            if interp not in INTERPOLATIONS:
+                raise ValueError(f"normals_interpolation must be one of {INTERPOLATIONS}, got {interp!r}")
+            want = len(pts) if interp == "vertex" else idx.size
+            if nrm.shape != (want, 3):
+                raise ValueError(f"{interp} normals must be ({want}, 3), got {nrm.shape}")
+            if STRICT and nrm.size:
+                if not np.isfinite(nrm).all():
+                    raise ValueError("normals must be finite")
+                if np.abs(np.linalg.norm(nrm, axis=1) - 1.0).max() > 1e-6:
+                    raise ValueError("normals must be unit length")
+            nrm.flags.writeable = False
+        elif interp is not None:
+            raise ValueError("normals_interpolation given without normals")
+        if self.extent is None:
+            ext = (np.stack([pts.min(axis=0), pts.max(axis=0)]) if len(pts)
+                   else np.zeros((2, 3)))
+        else:
+            ext = np.array(self.extent, dtype=np.float64, copy=True)
+            if ext.shape != (2, 3):
+                raise ValueError(f"extent must be (2, 3), got {ext.shape}")
+        for a in (pts, counts, idx, ext):
+            a.flags.writeable = False
+        object.__setattr__(self, "points", pts)
+        object.__setattr__(self, "face_vertex_counts", counts)
+        object.__setattr__(self, "face_vertex_indices", idx)
+        object.__setattr__(self, "normals", nrm)
+        object.__setattr__(self, "extent", ext)
+
+    @property
+    def n_points(self) -> int:
+        return len(self.points)
+
+    @property
+    def n_faces(self) -> int:
+        return len(self.face_vertex_counts)
+
+    def triangulate(self) -> tuple[np.ndarray, np.ndarray]:
+        """
+        Fan-triangulate every polygon from its first corner.
+
+        Returns
+        -------
+        triangles : (t, 3) int64
+          Point indices, same winding as the polygons.
+        corners : (t, 3) int64
+          The face-vertex (corner) index of each triangle corner, to look up faceVarying data.
+        """
+        counts = self.face_vertex_counts.astype(np.int64)
+        starts = np.concatenate([[0], np.cumsum(counts)[:-1]]).astype(np.int64)
+        ntri = counts - 2
+        face_of_tri = np.repeat(np.arange(len(counts)), ntri)
+        k = np.arange(int(ntri.sum())) - np.repeat(np.cumsum(ntri) - ntri, ntri)
+        s = starts[face_of_tri]
+        corners = np.stack([s, s + k + 1, s + k + 2], axis=1)
+        tris = self.face_vertex_indices.astype(np.int64)[corners]
+        return tris, corners
+
+    def transformed(self, matrix) -> "MeshData":
+        """
+        This mesh moved by a (4, 4) column-form matrix; normals by its inverse transpose.
+
+        A mirroring matrix (negative determinant) reverses the winding, so faces stay outward.
+        """
+        m = np.asanyarray(matrix, dtype=np.float64)
+        if m.shape != (4, 4):
+            raise ValueError(f"matrix must be (4, 4), got {m.shape}")
+        pts = self.points @ m[:3, :3].T + m[:3, 3]
+        counts, idx, nrm = self.face_vertex_counts, self.face_vertex_indices, self.normals
+        if nrm is not None:
+            nrm = nrm @ np.linalg.inv(m[:3, :3])
+            nrm = nrm / np.linalg.norm(nrm, axis=1, keepdims=True)
+        if np.linalg.det(m[:3, :3]) < 0:
+            order = _reversed_corner_order(counts)
+            idx = idx[order]
+            if nrm is not None and self.normals_interpolation == "faceVarying":
+                nrm = nrm[order]
+        return MeshData(pts, counts, idx, nrm, self.normals_interpolation)
+
+
+def _reversed_corner_order(counts: np.ndarray) -> np.ndarray:
+    """Corner permutation that reverses every polygon, keeping its first corner first."""
+    counts = counts.astype(np.int64)
+    starts = np.repeat(np.cumsum(counts) - counts, counts)
+    k = np.arange(int(counts.sum())) - starts
+    n = np.repeat(counts, counts)
+    return starts + (n - k) % n
+
+
+# --------------------------------------------------------------------------------------------
+# polygon soup -> welded MeshData
+# --------------------------------------------------------------------------------------------
+def _grid_soup(P: np.ndarray, N: np.ndarray, flip: bool = False):
+    """Quads of a (nu+1, nv+1) grid, wound so that dP/du x dP/dv is their front."""
+    nu, nv = P.shape[0] - 1, P.shape[1] - 1
+    i, j = np.meshgrid(np.arange(nu), np.arange(nv), indexing="ij")
+    i, j = i.reshape(-1), j.reshape(-1)
+    quad = [(i, j), (i + 1, j), (i + 1, j + 1), (i, j + 1)]
+    if flip:
+        quad = quad[::-1]
+    ci = np.stack([q[0] for q in quad], axis=1)
+    cj = np.stack([q[1] for q in quad], axis=1)
+    return P[ci, cj].reshape(-1, 3), N[ci, cj].reshape(-1, 3), np.full(len(i), 4, np.int64)
+
+
+def _weld_keys(pts: np.ndarray, tol: float, shift: float) -> np.ndarray:
+    keys = np.rint(pts / tol + shift).astype(np.int64)
+    _, first, inv = np.unique(keys, axis=0, return_index=True, return_inverse=True)
+    inv = inv.reshape(-1)
+    # renumber in order of first appearance (deterministic, creation order)
+    order = np.argsort(first, kind="stable")
+    rank = np.empty_like(order)
+    rank[order] = np.arange(len(order))
+    return rank[inv], first[order]
+
+
+def _build(pieces, *, smooth_tol: float = 1e-6) -> MeshData:
+    """
+    Weld a list of (corner_points, corner_normals, face_counts) pieces into a MeshData.
+
+    Coincident points are merged (two offset grids, so near-equal floats never straddle a
+    cell), corners that collapse onto their neighbour are dropped (their normal averaged into
+    the neighbour's), polygons left with fewer than 3 corners are removed, and the normals
+    become "vertex" normals when every point's corners agree.
+    """
+    cp = np.concatenate([p[0] for p in pieces]).astype(np.float64)
+    cn = np.concatenate([p[1] for p in pieces]).astype(np.float64)
+    counts = np.concatenate([p[2] for p in pieces]).astype(np.int64)
+    scale = max(1.0, float(np.abs(cp).max()) if cp.size else 1.0)
+    tol = 1e-9 * scale
+    ids1, rep1 = _weld_keys(cp, tol, 0.0)
+    ids2, rep2 = _weld_keys(cp[rep1], tol, 0.5)
+    ids = ids2[ids1]
+    points = cp[rep1][rep2]
+    # drop corners equal to the next corner of their polygon (cyclic)
+    starts = np.repeat(np.cumsum(counts) - counts, counts)
+    k = np.arange(len(ids)) - starts
+    n = np.repeat(counts, counts)
+    nxt = starts + (k + 1) % n
+    dup = ids == ids[nxt]
+    if dup.any():
+        cn = cn.copy()
+        np.add.at(cn, nxt[dup], cn[dup])
+        # a chain of 3 equal corners: fold again (rare; polygon is dropped anyway)
+        face = np.repeat(np.arange(len(counts)), counts)
+        keep = ~dup
+        kept_per_face = np.bincount(face[keep], minlength=len(counts))
+        good_face = kept_per_face >= 3
+        keep &= good_face[face]
+        ids, cn = ids[keep], cn[keep]
+        counts = kept_per_face[good_face]
+    ln = np.linalg.norm(cn, axis=1, keepdims=True)
+    cn = cn / np.where(ln > 0, ln, 1.0)
+    # unused points (only possible if whole faces vanished) are kept out
+    used = np.zeros(len(points), bool)
+    used[ids] = True
+    if not used.all():
+        remap = np.cumsum(used) - 1
+        points, ids = points[used], remap[ids]
+    # vertex or faceVarying?
+    acc = np.zeros((len(points), 3))
+    np.add.at(acc, ids, cn)
+    la = np.linalg.norm(acc, axis=1, keepdims=True)
+    vn = acc / np.where(la > 0, la, 1.0)
+    if len(ids) and np.abs(vn[ids] - cn).max() <= smooth_tol:
+        return MeshData(points, counts, ids, vn, "vertex")
+    return MeshData(points, counts, ids, cn, "faceVarying")
+
+
+def _cos_sin(k: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """cos and sin of 2*pi*k/n, exact at the quarter turns (so extents come out exact)."""
+    k = np.asarray(k) % n
+    a = 2.0 * np.pi * k / n
+    c, s = np.cos(a), np.sin(a)
+    quarter = (4 * k) % n == 0
+    q = (4 * k[quarter]) // n
+    c[quarter] = np.array([1.0, 0.0, -1.0, 0.0])[q]
+    s[quarter] = np.array([0.0, 1.0, 0.0, -1.0])[q]
+    return c, s
+
+
+def _revolve(profiles, sides: int):
+    """
+    Surfaces of revolution about +Z.
+
+    Each profile is (r, z, nr, nz), arrays along the curve; the curve is swept
+    counter-clockwise. Profiles that go "up the outside" face outward.
+    """
+    c, s = _cos_sin(np.arange(sides + 1), sides)
+    pieces = []
+    for r, z, nr, nz in profiles:
+        r, z, nr, nz = (np.asarray(a, dtype=np.float64) for a in (r, z, nr, nz))
+        r, z, nr, nz = np.broadcast_arrays(r, z, nr, nz)
+        P = np.stack([r[None, :] * c[:, None], r[None, :] * s[:, None],
+                      np.broadcast_to(z, (sides + 1, len(z)))], axis=-1)
+        N = np.stack([nr[None, :] * c[:, None], nr[None, :] * s[:, None],
+                      np.broadcast_to(nz, (sides + 1, len(z)))], axis=-1)
+        pieces.append(_grid_soup(P, N))  # u = angle, v = along the profile
+    return pieces
+
+
+def _lin(a: float, b: float, n: int) -> np.ndarray:
+    """n+1 values from a to b with both ends exact."""
+    t = np.arange(n + 1) / n
+    v = a + (b - a) * t
+    v[0], v[-1] = a, b
+    return v
+
+
+def _disc(r0: float, r1: float, z: float, segs: int, up: bool):
+    """Annulus/disc profile at height z from radius r0 to r1 (direction decides the facing)."""
+    return (_lin(r0, r1, segs), z, 0.0, 1.0 if up else -1.0)
+
+
+_AXIS_FROM_Z = {
+    "Z": np.eye(3),
+    "X": np.array([[0.0, 0, 1], [1, 0, 0], [0, 1, 0]]),  # z -> x (cyclic, det +1)
+    "Y": np.array([[0.0, 1, 0], [0, 0, 1], [1, 0, 0]]),  # z -> y
+}
+_Z_UP_TO_Y_UP = np.array([[1.0, 0, 0], [0, 0, 1], [0, -1, 0]])  # rotate -90 about X
+
+
+def _rotated(mesh: MeshData, R: np.ndarray) -> MeshData:
+    if R is _AXIS_FROM_Z["Z"]:
+        return mesh
+    m = np.eye(4)
+    m[:3, :3] = R
+    return mesh.transformed(m)
+
+
+def _axis(axis: str) -> np.ndarray:
+    a = str(axis).upper()
+    if a not in _AXIS_FROM_Z:
+        raise ValueError(f"axis must be X, Y or Z, got {axis!r}")
+    return _AXIS_FROM_Z[a]
+
+
+def _up(mesh: MeshData, up_axis: str) -> MeshData:
+    u = str(up_axis).upper()
+    if u == "Z":
+        return mesh
+    if u == "Y":
+        return _rotated(mesh, _Z_UP_TO_Y_UP)
+    raise ValueError(f"up_axis must be Y or Z, got {up_axis!r}")
+
+
+# --------------------------------------------------------------------------------------------
+# parameters of the eight primitives
+# --------------------------------------------------------------------------------------------
+# (kind, default, minimum, exclusive-minimum?) ; kinds: "length" (finite float), "count" (int),
+# "choice" (str), "bool"
+MAX_SEGMENTS = 1024
+
+PRIMITIVE_PARAMS: dict[str, dict[str, dict[str, Any]]] = {
+    "box": {
+        "length": {"type": "length", "default": 1.0, "min": 0.0, "exclusive": True},
+        "width": {"type": "length", "default": 1.0, "min": 0.0, "exclusive": True},
+        "height": {"type": "length", "default": 1.0, "min": 0.0, "exclusive": True},
+        "length_segments": {"type": "count", "default": 1, "min": 1},
+        "width_segments": {"type": "count", "default": 1, "min": 1},
+        "height_segments": {"type": "count", "default": 1, "min": 1},
+    },
+    "sphere": {
+        "radius": {"type": "length", "default": 0.5, "min": 0.0, "exclusive": True},
+        "segments": {"type": "count", "default": 32, "min": 4},
+    },
+    "geosphere": {
+        "radius": {"type": "length", "default": 0.5, "min": 0.0, "exclusive": True},
+        "segments": {"type": "count", "default": 4, "min": 1},
+        "base": {"type": "choice", "default": "icosa", "choices": ("tetra", "octa", "icosa")},
+    },
+    "cylinder": {
+        "radius": {"type": "length", "default": 0.5, "min": 0.0, "exclusive": True},
+        "height": {"type": "length", "default": 1.0, "min": 0.0, "exclusive": True},
+        "sides": {"type": "count", "default": 18, "min": 3},
+        "height_segments": {"type": "count", "default": 5, "min": 1},
+        "cap_segments": {"type": "count", "default": 1, "min": 1},
+    },
+    "cone": {
+        "radius1": {"type": "length", "default": 0.5, "min": 0.0, "exclusive": False},
+        "radius2": {"type": "length", "default": 0.0, "min": 0.0, "exclusive": False},
+        "height": {"type": "length", "default": 1.0, "min": 0.0, "exclusive": True},
+        "sides": {"type": "count", "default": 24, "min": 3},
+        "height_segments": {"type": "count", "default": 5, "min": 1},
+        "cap_segments": {"type": "count", "default": 1, "min": 1},
+    },
+    "tube": {
+        "radius1": {"type": "length", "default": 0.5, "min": 0.0, "exclusive": True},
+        "radius2": {"type": "length", "default": 0.25, "min": 0.0, "exclusive": True},
+        "height": {"type": "length", "default": 1.0, "min": 0.0, "exclusive": True},
+        "sides": {"type": "count", "default": 18, "min": 3},
+        "height_segments": {"type": "count", "default": 5, "min": 1},
+        "cap_segments": {"type": "count", "default": 1, "min": 1},
+    },
+    "torus": {
+        "radius1": {"type": "length", "default": 0.375, "min": 0.0, "exclusive": True},
+        "radius2": {"type": "length", "default": 0.125, "min": 0.0, "exclusive": True},
+        "segments": {"type": "count", "default": 24, "min": 3},
+        "sides": {"type": "count", "default": 12, "min": 3},
+    },
+    "teapot": {
+        "radius": {"type": "length", "default": 0.5, "min": 0.0, "exclusive": True},
+        "segments": {"type": "count", "default": 4, "min": 1},
+        "body": {"type": "bool", "default": True},
+        "handle": {"type": "bool", "default": True},
+        "spout": {"type": "bool", "default": True},
+        "lid": {"type": "bool", "default": True},
+    },
+}
+for _p in PRIMITIVE_PARAMS.values():
+    for _info in _p.values():
+        if _info["type"] == "count":
+            _info["max"] = MAX_SEGMENTS
+
+PRIMITIVE_NAMES = tuple(PRIMITIVE_PARAMS)
+"""The eight 3ds Max standard primitives, lower case."""
+
+PRIMITIVE_DEFAULTS: dict[str, dict[str, Any]] = {
+    name: {k: v["default"] for k, v in p.items()} for name, p in PRIMITIVE_PARAMS.items()
+}
+"""
+Default parameters of each primitive: 3ds Max's segment/side counts, sizes scaled so that
+every default symbol is one unit across (Box 1x1x1; Sphere, GeoSphere, Cylinder, Cone, Tube,
+Teapot body radius 0.5; Torus 0.375 + 0.125 = 0.5).
+"""
+
+# "segments" on a box sets all three; 3ds Max spellings ("heightsegs", "capsegs") are accepted.
+_SHORTHANDS = {"box": {"segments": ("length_segments", "width_segments", "height_segments")}}
+_ALIASES = {"size": "radius"}  # teapot "size"
+
+
+def _canonical_key(key: str) -> str:
+    k = str(key).strip().lower().replace("-", "_").replace(" ", "_")
+    if k.endswith("segs"):
+        k = k[:-4].rstrip("_") + "_segments"
+    return k
+
+
+def _coerce(name: str, key: str, info: Mapping[str, Any], value: Any):
+    what = f"{name}: parameter '{key}'"
+    t = info["type"]
+    if t == "bool":
+        if isinstance(value, (bool, np.bool_)):
+            return bool(value)
+        if isinstance(value, (int, np.integer)) and value in (0, 1):
+            return bool(value)
+        if isinstance(value, str) and value.strip().lower() in ("true", "false", "yes", "no", "1", "0", "on", "off"):
+            return value.strip().lower() in ("true", "yes", "1", "on")
+        raise ValueError(f"{what} must be true or false, got {value!r}")
+    if t == "choice":
+        v = str(value).strip().lower() if isinstance(value, str) else value
+        if v not in info["choices"]:
+            raise ValueError(f"{what} must be one of {', '.join(info['choices'])}, got {value!r}")
+        return v
+    if isinstance(value, (bool, np.bool_)) or value is None:
+        raise ValueError(f"{what} must be a number, got {value!r}")
+    if isinstance(value, str):
+        try:
+            value = float(value.strip())
+        except ValueError:
+            raise ValueError(f"{what} must be a number, got {value!r}") from None
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{what} must be a number, got {value!r}") from None
+    if not math.isfinite(x):
+        raise ValueError(f"{what} must be finite, got {value!r}")
+    if t == "count":
+        if x != int(x):
+            raise ValueError(f"{what} must be a whole number, got {value!r}")
+        n = int(x)
+        if n < info["min"]:
+            raise ValueError(f"{what} must be >= {info['min']}, got {n}")
+        if n > info["max"]:
+            raise ValueError(f"{what} must be <= {info['max']}, got {n}")
+        return n
+    lo = info["min"]
+    if info.get("exclusive", False) and not x > lo:
+        raise ValueError(f"{what} must be > {lo:g}, got {x:g}")
+    if x < lo:
+        raise ValueError(f"{what} must be >= {lo:g}, got {x:g}")
+    return x
+
+
+def primitive_params(name: str, params: Mapping[str, Any] | None = None) -> dict[str, Any]:
+    """
+    Validate a primitive's parameters and fill in the defaults.
+
+    Parameters
+    ----------
+    name : str
+      One of PRIMITIVE_NAMES, any case.
+    params : mapping, optional
+      Parameter name -> value. Numbers may be given as numeric strings (table cells).
+
+    Returns
+    -------
+    params : dict
+      Every parameter of the primitive, with canonical names and types.
+
+    Raises
+    ------
+    ValueError
+      Unknown primitive or parameter, wrong type, non-finite, out of range, or
+      inconsistent (tube inner radius >= outer, torus tube radius >= its centre radius,
+      cone with both radii 0). The message names the parameter and what is allowed.
+    """
+    key = str(name).strip().lower()
+    if key not in PRIMITIVE_PARAMS:
+        raise ValueError(f"unknown primitive {name!r} (known: {', '.join(PRIMITIVE_NAMES)})")
+    table = PRIMITIVE_PARAMS[key]
+    shorthands = _SHORTHANDS.get(key, {})
+    allowed = list(table) + list(shorthands)
+    out = dict(PRIMITIVE_DEFAULTS[key])
+    given: dict[str, Any] = {}
+    for raw, value in (params or {}).items():
+        k = _canonical_key(raw)
+        if k not in table and k not in shorthands and _ALIASES.get(k) in table:
+            k = _ALIASES[k]
+        if k not in table and k not in shorthands:
+            raise ValueError(f"{key}: unknown parameter {str(raw)!r} (allowed: {', '.join(allowed)})")
+        if k in given:
+            raise ValueError(f"{key}: parameter {k!r} given twice")
+        given[k] = value
+    for k, value in given.items():
+        if k in shorthands:
+            info = table[shorthands[k][0]]
+            v = _coerce(key, k, info, value)
+            for target in shorthands[k]:
+                if target not in given:
+                    out[target] = v
+        else:
+            out[k] = _coerce(key, k, table[k], value)
+    if key == "tube" and not out["radius2"] < out["radius1"]:
+        raise ValueError(f"tube: parameter 'radius2' (inner, {out['radius2']:g}) must be < "
+                         f"'radius1' (outer, {out['radius1']:g})")
+    if key == "torus" and not out["radius2"] < out["radius1"]:
+        raise ValueError(f"torus: parameter 'radius2' (tube, {out['radius2']:g}) must be < "
+                         f"'radius1' (centre to tube, {out['radius1']:g})")
+    if key == "cone" and out["radius1"] == 0 and out["radius2"] == 0:
+        raise ValueError("cone: parameters 'radius1' and 'radius2' cannot both be 0")
+    if key == "teapot" and not any(out[p] for p in ("body", "handle", "spout", "lid")):
+        raise ValueError("teapot: at least one of 'body', 'handle', 'spout', 'lid' must be true")
+    return out
+
+
+def build_primitive(name: str, params: Mapping[str, Any] | None = None, *, up_axis: str = "Z") -> MeshData:
+    """
+    Tessellate one of the eight 3ds Max primitives.
+
+    Parameters
+    ----------
+    name : str
+      One of PRIMITIVE_NAMES (any case).
+    params : mapping, optional
+      Parameters (see PRIMITIVE_PARAMS); missing ones take PRIMITIVE_DEFAULTS.
+    up_axis : {"Z", "Y"}
+      Height axis of the result. 3ds Max is Z up; "Y" turns the mesh -90 degrees about X.
+
+    Returns
+    -------
+    mesh : MeshData
+      Origin at the centre of the base (Sphere, GeoSphere, Torus: at the centre).
+    """
+    p = primitive_params(name, params)
+    key = str(name).strip().lower()
+    return _up(_BUILDERS[key](**p), up_axis)
+
+
+# --------------------------------------------------------------------------------------------
+# the eight primitives (Z up, 3ds Max pivots)
+# --------------------------------------------------------------------------------------------
+def box(length: float = 1.0, width: float = 1.0, height: float = 1.0, length_segments: int = 1,
+        width_segments: int = 1, height_segments: int = 1) -> MeshData:
+    """
+    3ds Max Box: width along X, length along Y, height along +Z from 0; flat faceVarying normals.
+    """
+    w, l, h = float(width), float(length), float(height)
+    ws, ls, hs = int(width_segments), int(length_segments), int(height_segments)
+    X, Y, Z = np.eye(3)
+    faces = [  # origin, u axis, v axis, u segments, v segments  (u x v = outward)
+        ((w / 2, -l / 2, 0), l * Y, h * Z, ls, hs),
+        ((-w / 2, l / 2, 0), -l * Y, h * Z, ls, hs),
+        ((w / 2, l / 2, 0), -w * X, h * Z, ws, hs),
+        ((-w / 2, -l / 2, 0), w * X, h * Z, ws, hs),
+        ((-w / 2, -l / 2, h), w * X, l * Y, ws, ls),
+        ((-w / 2, l / 2, 0), w * X, -l * Y, ws, ls),
+    ]
+    pieces = []
+    for o, a, b, nu, nv in faces:
+        o = np.asarray(o, dtype=np.float64)
+        tu, tv = _lin(0.0, 1.0, nu), _lin(0.0, 1.0, nv)
+        P = o + tu[:, None, None] * a + tv[None, :, None] * b
+        # make the far edges exact (o + a may round)
+        n = np.cross(a, b)
+        n = n / np.linalg.norm(n)
+        pieces.append(_grid_soup(P, np.broadcast_to(n, P.shape)))
+    return _build(pieces)
+
+
+def uv_sphere(radius: float = 1.0, segments: int = 32, rings: int | None = None) -> MeshData:
+    """
+    A latitude/longitude sphere centred on the origin, poles on Z (USD Sphere tessellation).
+
+    Parameters
+    ----------
+    radius : float
+      > 0.
+    segments : int
+      Divisions around the Z axis, >= 3.
+    rings : int, optional
+      Divisions from pole to pole, >= 2 (default: segments // 2, at least 2).
+    """
+    r = _check_pos("radius", radius)
+    segments = _check_count("segments", segments, 3)
+    rings = max(2, segments // 2) if rings is None else _check_count("rings", rings, 2)
+    c, s = _cos_sin(np.arange(-rings, rings + 1, 2), 4 * rings)  # -90..90 degrees
+    prof = (r * c, r * s, c, s)
+    return _build(_revolve([prof], segments))
+
+
+def sphere(radius: float = 0.5, segments: int = 32) -> MeshData:
+    """3ds Max Sphere: centred, `segments` around, segments/2 rings (at least 2)."""
+    return uv_sphere(radius, segments)
+
+
+_PHI = (1.0 + 5 ** 0.5) / 2
+
+
+def _base_polyhedron(base: str):
+    if base == "tetra":
+        v = np.array([[1, 1, 1], [1, -1, -1], [-1, 1, -1], [-1, -1, 1]], dtype=np.float64)
+        f = [(0, 1, 2), (0, 3, 1), (0, 2, 3), (1, 3, 2)]
+    elif base == "octa":
+        v = np.array([[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]], dtype=np.float64)
+        f = [(0, 2, 4), (2, 1, 4), (1, 3, 4), (3, 0, 4), (2, 0, 5), (1, 2, 5), (3, 1, 5), (0, 3, 5)]
+    elif base == "icosa":
+        p = _PHI
+        v = np.array([[-1, p, 0], [1, p, 0], [-1, -p, 0], [1, -p, 0], [0, -1, p], [0, 1, p],
+                      [0, -1, -p], [0, 1, -p], [p, 0, -1], [p, 0, 1], [-p, 0, -1], [-p, 0, 1]],
+                     dtype=np.float64)
+        f = [(0, 11, 5), (0, 5, 1), (0, 1, 7), (0, 7, 10), (0, 10, 11), (1, 5, 9), (5, 11, 4),
+             (11, 10, 2), (10, 7, 6), (7, 1, 8), (3, 9, 4), (3, 4, 2), (3, 2, 6), (3, 6, 8),
+             (3, 8, 9), (4, 9, 5), (2, 4, 11), (6, 2, 10), (8, 6, 7), (9, 8, 1)]
+    else:
+        raise ValueError(f"base must be tetra, octa or icosa, got {base!r}")
+    v = v / np.linalg.norm(v, axis=1, keepdims=True)
+    return v, np.array(f)
+
+
+def geosphere(radius: float = 0.5, segments: int = 4, base: str = "icosa") -> MeshData:
+    """
+    3ds Max GeoSphere: a geodesic sphere, centred. Each triangle of the base polyhedron
+    (tetra, octa or icosa) is split into segments**2 triangles whose corners are projected
+    onto the sphere; vertex normals are the exact sphere normals.
+    """
+    r = _check_pos("radius", radius)
+    f = _check_count("segments", segments, 1)
+    v, faces = _base_polyhedron(str(base).lower())
+    ii, jj = np.meshgrid(np.arange(f + 1), np.arange(f + 1), indexing="ij")
+    m = (ii + jj) <= f
+    ii, jj = ii[m], jj[m]
+    lookup = -np.ones((f + 1, f + 1), np.int64)
+    lookup[ii, jj] = np.arange(len(ii))
+    tris = []
+    for i in range(f):
+        for j in range(f - i):
+            tris.append((lookup[i, j], lookup[i + 1, j], lookup[i, j + 1]))
+            if i + j + 1 < f:
+                tris.append((lookup[i + 1, j], lookup[i + 1, j + 1], lookup[i, j + 1]))
+    tris = np.array(tris)
+    pieces = []
+    for a, b, c in faces:
+        A, B, C = v[a], v[b], v[c]
+        q = (A * (f - ii - jj)[:, None] + B * ii[:, None]) + C * jj[:, None]
+        q = q / np.linalg.norm(q, axis=1, keepdims=True)
+        n = q[tris].reshape(-1, 3)
+        pieces.append((r * n, n, np.full(len(tris), 3)))
+    return _build(pieces)
+
+
+def cylinder_mesh(radius_bottom: float = 1.0, radius_top: float | None = None, height: float = 2.0,
+                  sides: int = 32, axis: str = "Z", centred: bool = True, caps: bool = True,
+                  height_segments: int = 1, cap_segments: int = 1) -> MeshData:
+    """
+    A cylinder, cone or frustum along `axis` (USD Cylinder / Cone / Cylinder_1 tessellation).
+
+    Parameters
+    ----------
+    radius_bottom, radius_top : float
+      Radii at the -axis and +axis ends, >= 0, not both 0 (radius_top defaults to
+      radius_bottom). A zero radius is an apex (USD Cone: radius_top = 0).
+    height : float
+      Length along the axis, > 0.
+    sides : int
+      Divisions around the axis, >= 3.
+    axis : {"X", "Y", "Z"}
+    centred : bool
+      True: from -height/2 to +height/2 (USD gprims); False: from 0 to height.
+    caps : bool
+      Close the ends with discs (a zero-radius end needs none).
+    height_segments, cap_segments : int
+      Rows along the side and rings on each cap, >= 1.
+
+    Returns
+    -------
+    mesh : MeshData
+      Side normals are the exact normals of the (slanted) side; caps are flat.
+    """
+    rb = _check_nonneg("radius_bottom", radius_bottom)
+    rt = rb if radius_top is None else _check_nonneg("radius_top", radius_top)
+    if rb == 0 and rt == 0:
+        raise ValueError("radius_bottom and radius_top cannot both be 0")
+    h = _check_pos("height", height)
+    sides = _check_count("sides", sides, 3)
+    hs = _check_count("height_segments", height_segments, 1)
+    cs = _check_count("cap_segments", cap_segments, 1)
+    z0, z1 = (-h / 2, h / 2) if centred else (0.0, h)
+    slope = math.hypot(h, rb - rt)
+    nr, nz = h / slope, (rb - rt) / slope
+    profiles = []
+    if caps and rb > 0:
+        profiles.append(_disc(0.0, rb, z0, cs, up=False))
+    profiles.append((_lin(rb, rt, hs), _lin(z0, z1, hs), nr, nz))
+    if caps and rt > 0:
+        profiles.append(_disc(rt, 0.0, z1, cs, up=True))
+    return _rotated(_build(_revolve(profiles, sides)), _axis(axis))
+
+
+def cylinder(radius: float = 0.5, height: float = 1.0, sides: int = 18, height_segments: int = 5,
+             cap_segments: int = 1) -> MeshData:
+    """3ds Max Cylinder: quads around the side, capped (triangle fan + rings), base at z = 0."""
+    return cylinder_mesh(radius, radius, height, sides, "Z", False, True, height_segments, cap_segments)
+
+
+def cone(radius1: float = 0.5, radius2: float = 0.0, height: float = 1.0, sides: int = 24,
+         height_segments: int = 5, cap_segments: int = 1) -> MeshData:
+    """3ds Max Cone: radius1 at the base (z = 0), radius2 at the top (> 0: a frustum)."""
+    return cylinder_mesh(radius1, radius2, height, sides, "Z", False, True, height_segments, cap_segments)
+
+
+def tube(radius1: float = 0.5, radius2: float = 0.25, height: float = 1.0, sides: int = 18,
+         height_segments: int = 5, cap_segments: int = 1) -> MeshData:
+    """3ds Max Tube: outer radius1, inner radius2, annular caps, base at z = 0."""
+    ro, ri, h = float(radius1), float(radius2), float(height)
+    if not 0 < ri < ro:
+        raise ValueError(f"radius2 (inner) must be in (0, radius1), got {ri:g}")
+    hs, cs = int(height_segments), int(cap_segments)
+    profiles = [
+        _disc(ri, ro, 0.0, cs, up=False),
+        (ro, _lin(0.0, h, hs), 1.0, 0.0),
+        _disc(ro, ri, h, cs, up=True),
+        (ri, _lin(h, 0.0, hs), -1.0, 0.0),
+    ]
+    return _build(_revolve(profiles, int(sides)))
+
+
+def torus(radius1: float = 0.375, radius2: float = 0.125, segments: int = 24, sides: int = 12) -> MeshData:
+    """
+    3ds Max Torus, centred, around Z: radius1 from the centre to the middle of the tube,
+    radius2 the tube's radius; `segments` around the ring, `sides` around the tube.
+    """
+    R, a = float(radius1), float(radius2)
+    if not 0 < a < R:
+        raise ValueError(f"radius2 must be in (0, radius1), got {a:g}")
+    c, s = _cos_sin(np.arange(int(sides) + 1), int(sides))
+    return _build(_revolve([(R + a * c, a * s, c, s)], int(segments)))
+
+
+def capsule_mesh(radius: float = 0.5, height: float = 1.0, sides: int = 32, rings: int = 8,
+                 axis: str = "Z", radius_top: float | None = None) -> MeshData:
+    """
+    A capsule along `axis`, centred: a shaft of length `height` with a hemisphere on each end
+    (USD Capsule; total length height + 2 * radius).
+
+    Parameters
+    ----------
+    radius : float
+      Radius of the shaft and the bottom hemisphere, > 0.
+    height : float
+      Shaft length, >= 0.
+    sides : int
+      Divisions around the axis, >= 3.
+    rings : int
+      Latitude divisions of each hemisphere, >= 1.
+    radius_top : float, optional
+      Radius of the top hemisphere (USD Capsule_1); the shaft is then a frustum joining the
+      two equators (normals are faceVarying at the seams).
+    """
+    rb = _check_pos("radius", radius)
+    rt = rb if radius_top is None else _check_pos("radius_top", radius_top)
+    h = _check_nonneg("height", height)
+    sides = _check_count("sides", sides, 3)
+    rings = _check_count("rings", rings, 1)
+    cb, sb = _cos_sin(np.arange(-rings, 1), 4 * rings)  # -90..0 degrees
+    ct, st = _cos_sin(np.arange(0, rings + 1), 4 * rings)  # 0..90 degrees
+    profiles = [(rb * cb, -h / 2 + rb * sb, cb, sb)]
+    if h > 0:
+        slope = math.hypot(h, rb - rt)
+        profiles.append((np.array([rb, rt]), np.array([-h / 2, h / 2]), h / slope, (rb - rt) / slope))
+    profiles.append((rt * ct, h / 2 + rt * st, ct, st))
+    return _rotated(_build(_revolve(profiles, sides)), _axis(axis))
+
+
+def cube_mesh(size: float = 2.0) -> MeshData:
+    """An axis-aligned cube centred on the origin, edges `size` long (USD Cube, fallback 2)."""
+    s = _check_pos("size", size)
+    m = box(s, s, s)
+    t = np.eye(4)
+    t[2, 3] = -s / 2
+    return m.transformed(t)
+
+
+def plane_mesh(width: float = 2.0, length: float = 2.0, axis: str = "Z") -> MeshData:
+    """
+    One quad centred on the origin, facing +axis (USD Plane): width along X (along Z when
+    axis is X), length along Y (along Z when axis is Y).
+    """
+    w, l = _check_pos("width", width), _check_pos("length", length)
+    a = str(axis).upper()
+    X, Y, Z = np.eye(3)
+    if a == "Z":
+        u, v = w * X, l * Y       # X x Y = +Z
+    elif a == "Y":
+        u, v = l * Z, w * X       # Z x X = +Y
+    elif a == "X":
+        u, v = l * Y, w * Z       # Y x Z = +X
+    else:
+        raise ValueError(f"axis must be X, Y or Z, got {axis!r}")
+    o = -(u + v) / 2
+    P = np.array([[o, o + v], [o + u, o + u + v]])
+    n = np.cross(u, v)
+    n /= np.linalg.norm(n)
+    return _build([_grid_soup(P, np.broadcast_to(n, P.shape))])
+
+
+# --------------------------------------------------------------------------------------------
+# teapot (added below)
+# --------------------------------------------------------------------------------------------
+def teapot(radius: float = 0.5, segments: int = 4, body: bool = True, handle: bool = True,
+           spout: bool = True, lid: bool = True) -> MeshData:
+    """3ds Max Teapot (the Newell Bezier patches), base at z = 0."""
+    raise NotImplementedError("teapot is not implemented yet")
+
+
+_BUILDERS = {
+    "box": box, "sphere": sphere, "geosphere": geosphere, "cylinder": cylinder,
+    "cone": cone, "tube": tube, "torus": torus, "teapot": teapot,
+}
+
+
+# --------------------------------------------------------------------------------------------
+# small checks for the generic builders (ValueError naming the parameter)
+# --------------------------------------------------------------------------------------------
+def _check_pos(name: str, v) -> float:
+    x = float(v)
+    if not (math.isfinite(x) and x > 0):
+        raise ValueError(f"{name} must be a finite number > 0, got {v!r}")
+    return x
+
+
+def _check_nonneg(name: str, v) -> float:
+    x = float(v)
+    if not (math.isfinite(x) and x >= 0):
+        raise ValueError(f"{name} must be a finite number >= 0, got {v!r}")
+    return x
+
+
+def _check_count(name: str, v, lo: int) -> int:
+    if isinstance(v, bool) or float(v) != int(v):
+        raise ValueError(f"{name} must be a whole number >= {lo}, got {v!r}")
+    n = int(v)
+    if n < lo:
+        raise ValueError(f"{name} must be a whole number >= {lo}, got {v!r}")
+    return n
+
+
+# --------------------------------------------------------------------------------------------
+# mesh files
+# --------------------------------------------------------------------------------------------
+MESH_EXTENSIONS = (".obj", ".stl", ".ply", ".off", ".glb", ".gltf")
+"""File types a mesh symbol may use (read through trimesh)."""
+
+
+def load_mesh_file(path) -> MeshData:
+    """
+    Read a triangle mesh through trimesh (OBJ, STL, PLY, OFF, GLB/glTF; scenes are flattened
+    with their node transforms applied).
+
+    Coordinates are taken as they are in the file. The file's own vertex normals are kept
+    ("vertex" interpolation) when it has them; otherwise the mesh has no normals.
+
+    Raises
+    ------
+    InputError
+      The file is missing, of an unknown type, unreadable, or holds no triangles.
+    """
+    p = Path(path)
+    if p.suffix.lower() not in MESH_EXTENSIONS:
+        raise InputError(p, None, f"not a mesh file (known types: {', '.join(MESH_EXTENSIONS)})")
+    if not p.exists():
+        raise InputError(p, None, "no such file")
+    if p.is_dir():
+        raise InputError(p, None, "is a folder, not a mesh file")
+    if not os.access(p, os.R_OK):
+        raise InputError(p, None, "permission denied")
+    import trimesh
+
+    try:
+        loaded = trimesh.load(str(p), force="mesh", process=False)
+    except Exception as exc:  # trimesh raises many kinds
+        raise InputError(p, None, f"cannot read as a mesh: {exc}".strip()) from None
+    faces = getattr(loaded, "faces", None)
+    verts = getattr(loaded, "vertices", None)
+    if faces is None or verts is None or len(faces) == 0:
+        raise InputError(p, None, "contains no triangles")
+    verts = np.asarray(verts, dtype=np.float64)
+    faces = np.asarray(faces, dtype=np.int64)
+    if not np.isfinite(verts).all():
+        raise InputError(p, None, "has non-finite vertex coordinates")
+    normals, interp = None, None
+    cached = loaded._cache.cache.get("vertex_normals") if hasattr(loaded, "_cache") else None
+    if cached is not None and np.shape(cached) == verts.shape:
+        n = np.asarray(cached, dtype=np.float64)
+        ln = np.linalg.norm(n, axis=1, keepdims=True)
+        if np.isfinite(n).all() and (ln > 1e-12).all():
+            normals, interp = n / ln, "vertex"
+    return MeshData(verts, np.full(len(faces), 3), faces.reshape(-1), normals, interp)
+
+
+def to_trimesh(mesh: MeshData):
+    """A ``trimesh.Trimesh`` of the fan-triangulated mesh (process=False: nothing merged)."""
+    import trimesh
+
+    tris, _ = mesh.triangulate()
+    return trimesh.Trimesh(vertices=np.array(mesh.points), faces=tris, process=False)
