@@ -1,0 +1,268 @@
+"""
+Hierarchical and articulated models authored as USD stages. L3.
+
+Each model node becomes a ``UsdGeom.Xform`` whose xformOps are exactly the
+node's incremental matrix (xformOpOrder = the notes' code order = the column
+product). DOFs are recorded with the codeless ``HierusdDofAPI`` schema on the
+node that owns the op. A node's geometry is a child prim ``Geom``; a box is the
+notes' unit cube, ``Cube(size=1)`` with ``[translate(0, h/2, 0), scale(l, h, w)]``.
+Shared parts are authored once as ``class`` prims under ``/Symbols`` and
+instanced (``instanceable`` internal references), or copied with
+``instancing=False``.
+"""
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any, Mapping
+
+from . import schema as _schema  # noqa: F401  (registers HierusdDofAPI / HierusdNodeAPI)
+from ._types import PathLike
+from .errors import InputError
+from .model import DOF, Animation, Geometry, Model, Node, Op, model_from_json, read_model  # noqa: F401
+from .stageio import new_stage, save_stage
+
+__all__ = ["Node", "Op", "DOF", "Geometry", "Model", "Animation", "build_model", "load_model"]
+
+SYMBOLS_ROOT = "/Symbols"
+NODE_API = "HierusdNodeAPI"
+DOF_API = "HierusdDofAPI"
+
+
+def load_model(path: PathLike) -> Model:
+    """
+    Read and check a model file (JSON, see ``schemas/model.schema.json``).
+
+    Parameters
+    ----------
+    path : path
+
+    Raises
+    ------
+    InputError
+      Naming the file and the JSON pointer of the mistake, e.g.
+      ``arm.json:#/nodes/2/parent: node 'upper' has unknown parent 'lowr' (...)``.
+    """
+    return read_model(path)
+
+
+def _as_model(model: Any) -> Model:
+    if isinstance(model, Model):
+        return model
+    if isinstance(model, Node):
+        return Model(root=model)
+    if isinstance(model, Mapping):
+        return model_from_json(dict(model))
+    if isinstance(model, (str, Path)):
+        return read_model(model)
+    raise TypeError(f"model must be a Model, Node, dict or path, got {type(model).__name__}")
+
+
+def build_model(model: Model | Node | Mapping | PathLike, output: PathLike | None = None, *,
+                up_axis: str | None = None, instancing: bool = True, physics: bool | None = None,
+                animate: bool = True):
+    """
+    Author `model` as a USD stage (and write it to `output` if given).
+
+    Parameters
+    ----------
+    model : Model, Node, dict or path
+      A model value, a bare root node, a parsed JSON document, or a model file.
+    output : path, optional
+      Written atomically (format from the extension); nothing is written on error.
+    up_axis : {"Y", "Z"}, optional
+      Overrides the model's upAxis.
+    instancing : bool
+      True: shared parts are one class prim each, referenced by ``instanceable`` prims.
+      False: every use is an independent copy (the "all copies" stage).
+    physics : bool, optional
+      Also author ``UsdPhysics`` revolute/prismatic joints (default: the model's flag).
+    animate : bool
+      Author the model's animation, if it has one.
+
+    Returns
+    -------
+    stage : Usd.Stage
+      In memory; its root layer is what `output` holds.
+    """
+    from pxr import Usd
+
+    m = _as_model(model)
+    up = (up_axis or m.up_axis).upper()
+    if up not in ("Y", "Z"):
+        raise ValueError(f"up_axis must be Y or Z, got {up_axis!r}")
+    for pname, proot in m.parts.items():
+        if proot.ops or proot.dofs or proot.array:
+            raise InputError(m.source, proot.where or f"part {pname!r}",
+                             f"part {pname!r}: its root node {proot.name!r} cannot have ops, DOFs or an array; "
+                             "place each use with the instancing node")
+    stage = new_stage(up_axis=up, meters_per_unit=m.meters_per_unit, default_prim=None)
+    b = _Builder(stage, m, up, instancing)
+    if instancing and m.parts:
+        for pname in m.parts:
+            b.author_part_class(pname)
+    root = b.author(m.root, "/" + m.root.name, top=True)
+    stage.SetDefaultPrim(root)
+    Usd.ModelAPI(root).SetKind(m.kind)
+    if physics if physics is not None else m.physics:
+        from .articulation import author_physics_joints
+
+        author_physics_joints(stage)
+    if animate and m.animation is not None:
+        from .articulation import animate as _animate
+
+        a = m.animation
+        _animate(stage, a.resolved_keys(), fps=a.fps, start=a.start, end=a.end)
+    if output is not None:
+        save_stage(stage, output)
+    return stage
+
+
+class _Builder:
+    def __init__(self, stage, model: Model, up: str, instancing: bool):
+        self.stage = stage
+        self.model = model
+        self.up = up
+        self.instancing = instancing
+
+    # parts -------------------------------------------------------------
+    def author_part_class(self, pname: str) -> None:
+        from pxr import Usd
+
+        path = f"{SYMBOLS_ROOT}/{pname}"
+        symbols = self.stage.GetPrimAtPath(SYMBOLS_ROOT)
+        if not symbols:
+            symbols = self.stage.CreateClassPrim(SYMBOLS_ROOT)
+        prim = self.stage.CreateClassPrim(path)
+        prim.SetTypeName("Xform")
+        kind = self.model.part_kinds.get(pname)
+        if kind:
+            Usd.ModelAPI(prim).SetKind(kind)
+        self.author_contents(self.model.parts[pname], prim)
+
+    # nodes -------------------------------------------------------------
+    def author(self, node: Node, path: str, top: bool = False):
+        """Author `node` (all array clones) at `path`; return the (first) prim."""
+        if node.array is None:
+            return self._author_one(node, path, None)
+        count, step = node.array
+        parent = path.rsplit("/", 1)[0]
+        first = None
+        for i in range(count):
+            p = self._author_one(node, f"{parent}/{node.name}_{i}", tuple(s * i for s in step))
+            first = first or p
+        return first
+
+    def _author_one(self, node: Node, path: str, array_offset):
+        from pxr import Usd, UsdGeom
+
+        xf = UsdGeom.Xform.Define(self.stage, path)
+        prim = xf.GetPrim()
+        prim.ApplyAPI(NODE_API)
+        ops = ([Op("translate:array", array_offset)] if array_offset is not None else []) + list(node.ops)
+        _author_ops(xf, ops, node)
+        for d in node.dofs:
+            _author_dof(prim, node, d, self.model)
+        if node.kind:
+            Usd.ModelAPI(prim).SetKind(node.kind)
+        if node.instance is not None:
+            if self.instancing:
+                prim.GetReferences().AddInternalReference(f"{SYMBOLS_ROOT}/{node.instance}")
+                prim.SetInstanceable(True)
+            else:
+                kind = self.model.part_kinds.get(node.instance)
+                if kind and not node.kind:
+                    Usd.ModelAPI(prim).SetKind(kind)
+                self.author_contents(self.model.parts[node.instance], prim)
+        else:
+            self.author_contents(node, prim)
+        return prim
+
+    def author_contents(self, node: Node, prim) -> None:
+        """Geometry and children of `node` under `prim` (not the node's own ops)."""
+        path = str(prim.GetPath())
+        if node.geometry is not None:
+            self.author_geometry(node, node.geometry, path + "/Geom")
+        for child in node.children:
+            self.author(child, f"{path}/{child.name}")
+
+    def author_geometry(self, node: Node, g: Geometry, path: str) -> None:
+        from pxr import Gf, UsdGeom
+
+        where = g.where or f"node {node.name!r}"
+        if g.symbol == "box":
+            p = {"length": 1.0, "width": 1.0, "height": 1.0, **g.params}
+            cube = UsdGeom.Cube.Define(self.stage, path)
+            cube.CreateSizeAttr(1.0)
+            cube.CreateExtentAttr([Gf.Vec3f(-0.5, -0.5, -0.5), Gf.Vec3f(0.5, 0.5, 0.5)])
+            h = float(p["height"])
+            if self.up == "Y":
+                off, dims = (0.0, h / 2, 0.0), (p["length"], h, p["width"])
+            else:
+                off, dims = (0.0, 0.0, h / 2), (p["length"], p["width"], h)
+            cube.AddTranslateOp().Set(Gf.Vec3d(*off))
+            cube.AddScaleOp().Set(Gf.Vec3f(*map(float, dims)))
+            if g.color is not None:
+                cube.CreateDisplayColorAttr([Gf.Vec3f(*g.color)])
+            return
+        from .symbols import SymbolSpec, define_symbol
+
+        spec = SymbolSpec(kind=g.symbol, params=dict(g.params), source=g.source, prim_path=g.prim, color=g.color)
+        try:
+            root = define_symbol(self.stage, path, spec, up_axis=self.up)
+        except NotImplementedError as exc:
+            raise InputError(self.model.source, where, f"symbol {g.symbol!r} is not available: {exc}") from None
+        except (ValueError, KeyError, TypeError) as exc:
+            if isinstance(exc, InputError):
+                raise InputError(self.model.source, where, exc.message) from None
+            raise InputError(self.model.source, where, f"symbol {g.symbol!r}: {exc}") from None
+        if g.ops:
+            xf = UsdGeom.Xformable(root)
+            theirs = list(xf.GetXformOpOrderAttr().Get() or [])
+            _author_ops(xf, list(g.ops), node)
+            mine = list(xf.GetXformOpOrderAttr().Get() or [])
+            xf.GetXformOpOrderAttr().Set([t for t in mine if t not in theirs] + theirs)
+
+
+def _op_type(typ: str):
+    from pxr import UsdGeom
+
+    return getattr(UsdGeom.XformOp, "Type" + typ[0].upper() + typ[1:])
+
+
+def _author_ops(xf, ops: list[Op], node: Node) -> None:
+    from pxr import Gf, UsdGeom
+
+    dbl = UsdGeom.XformOp.PrecisionDouble
+    for op in ops:
+        parts = op.base_key.split(":", 1)
+        suffix = parts[1] if len(parts) > 1 else ""
+        xop = xf.AddXformOp(_op_type(op.type), dbl, suffix, op.inverse)
+        if op.inverse:
+            continue
+        v = node.op_value(op)
+        xop.Set(float(v) if op.type in ("rotateX", "rotateY", "rotateZ") else Gf.Vec3d(*v))
+
+
+def _author_dof(prim, node: Node, d: DOF, model: Model) -> None:
+    from pxr import Sdf
+
+    prim.ApplyAPI(DOF_API, d.name)
+    ns = f"hierusd:dof:{d.name}:"
+    prim.CreateAttribute(ns + "op", Sdf.ValueTypeNames.Token, custom=False, variability=Sdf.VariabilityUniform).Set(
+        "xformOp:" + d.op)
+    prim.CreateAttribute(ns + "type", Sdf.ValueTypeNames.Token, custom=False,
+                         variability=Sdf.VariabilityUniform).Set(d.type)
+    prim.CreateAttribute(ns + "axis", Sdf.ValueTypeNames.Token, custom=False,
+                         variability=Sdf.VariabilityUniform).Set(d.axis)
+    dbl = Sdf.ValueTypeNames.Double
+    uni = Sdf.VariabilityUniform
+    prim.CreateAttribute(ns + "lower", dbl, custom=False, variability=uni).Set(
+        -math.inf if d.lower is None else d.lower)
+    prim.CreateAttribute(ns + "upper", dbl, custom=False, variability=uni).Set(
+        math.inf if d.upper is None else d.upper)
+    prim.CreateAttribute(ns + "default", dbl, custom=False, variability=uni).Set(d.default)
+    if d.driven_by is not None:
+        prim.CreateAttribute(ns + "drivenBy", Sdf.ValueTypeNames.Token, custom=False, variability=uni).Set(
+            d.driven_by)
+        prim.CreateAttribute(ns + "gain", dbl, custom=False, variability=uni).Set(model.dof_gain(d))

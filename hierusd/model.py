@@ -1,0 +1,684 @@
+"""
+Hierarchical / articulated models as plain values, parsed and checked without pxr. L1.
+
+A model is the notes' ``treenode`` tree: each :class:`Node` has a geometry (a
+symbol), an ordered list of placement ops (its incremental matrix relative to
+its parent, in xformOpOrder = column-product order), DOFs that drive some of
+those ops, and children. Shared parts are trees authored once and instanced.
+
+The JSON form (``schemas/model.schema.json``) lists nodes flat, each naming
+its parent; :func:`read_model` checks it and reports mistakes as
+``InputError(file, "#/nodes/3/parent", ...)`` (a JSON pointer).
+"""
+from __future__ import annotations
+
+import json
+import math
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Iterator, Mapping, Sequence
+
+import numpy as np
+
+from . import xforms
+from ._types import Matrix, PathLike
+from .errors import InputError
+
+ROTATE1 = ("rotateX", "rotateY", "rotateZ")
+EULER = tuple("rotate" + o for o in ("XYZ", "XZY", "YXZ", "YZX", "ZXY", "ZYX"))
+OP_TYPES = ("translate", "scale") + ROTATE1 + EULER
+INVERT = "!invert!"
+GEOM_CHILD = "Geom"
+_IDENT = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
+_AXES = {"X": 0, "Y": 1, "Z": 2}
+
+
+def _w(where: str | None, fallback: str) -> str:
+    return where if where else fallback
+
+
+@dataclass(frozen=True)
+class Op:
+    """
+    One placement op of a node, as USD will author it.
+
+    Attributes
+    ----------
+    key : str
+      Model form of the op: its type plus optional suffix, e.g. ``"rotateZ"`` or
+      ``"translate:pivot"``; with a leading ``"!invert!"`` it is the inverse of an
+      earlier op with the same key (the pivot pattern).
+    value : float or (3,) float or None
+      Degrees for rotateX/Y/Z, (3,) for the others; None: the type's identity value,
+      or the driving DOF's default.
+    """
+
+    key: str
+    value: Any = None
+    where: str | None = field(default=None, compare=False, repr=False)
+
+    def __post_init__(self):
+        base = self.key[len(INVERT):] if self.inverse else self.key
+        typ = base.split(":", 1)[0]
+        if typ not in OP_TYPES or not all(_IDENT.match(p) for p in base.split(":")[1:]):
+            raise InputError(None, _w(self.where, f"op {self.key!r}"),
+                             f"unknown op {self.key!r} (types: {', '.join(OP_TYPES)})")
+        if self.value is not None:
+            if self.inverse:
+                raise InputError(None, _w(self.where, f"op {self.key!r}"),
+                                 "an !invert! op takes its value from its partner; give no value")
+            v = np.asarray(self.value, dtype=np.float64)
+            want = () if typ in ROTATE1 else (3,)
+            if v.shape != want or not np.all(np.isfinite(v)):
+                raise InputError(None, _w(self.where, f"op {self.key!r}"),
+                                 f"{typ} takes {'a number' if want == () else '3 numbers'}, got {self.value!r}")
+            object.__setattr__(self, "value", float(v) if want == () else tuple(float(x) for x in v))
+
+    @property
+    def inverse(self) -> bool:
+        return self.key.startswith(INVERT)
+
+    @property
+    def base_key(self) -> str:
+        """The key without ``!invert!``."""
+        return self.key[len(INVERT):] if self.inverse else self.key
+
+    @property
+    def type(self) -> str:
+        return self.base_key.split(":", 1)[0]
+
+    @property
+    def attr_name(self) -> str:
+        """The USD attribute, e.g. ``xformOp:translate:pivot``."""
+        return "xformOp:" + self.base_key
+
+    @property
+    def token(self) -> str:
+        """The xformOpOrder entry, with ``!invert!`` where inverse."""
+        return (INVERT if self.inverse else "") + self.attr_name
+
+    def identity_value(self):
+        if self.type in ROTATE1:
+            return 0.0
+        return (1.0, 1.0, 1.0) if self.type == "scale" else (0.0, 0.0, 0.0)
+
+
+def op_matrix(op_type: str, value) -> Matrix:
+    """
+    Column-form matrix of one op type at `value` (degrees for rotations).
+
+    Parameters
+    ----------
+    op_type : str
+      translate, scale, rotateX/Y/Z or rotateABC.
+    value : float or (3,) float
+    """
+    if op_type == "translate":
+        return xforms.translate(value)
+    if op_type == "scale":
+        return xforms.scale(value)
+    if op_type in ROTATE1:
+        return [xforms.rotate_x, xforms.rotate_y, xforms.rotate_z][ROTATE1.index(op_type)](float(value))
+    if op_type in EULER:
+        return xforms.rotate_euler(op_type[6:], value)
+    raise ValueError(f"unknown op type {op_type!r}")
+
+
+@dataclass(frozen=True)
+class DOF:
+    """
+    One degree of freedom: drives one op of its node.
+
+    Attributes
+    ----------
+    name : str
+      Unique in the model (``--set NAME=VALUE``).
+    op : str
+      Key of the node op it drives: rotateX/Y/Z (revolute, degrees) or a translate op
+      (prismatic, stage units, along `axis`).
+    lower, upper : float or None
+      Limits; None is unbounded.
+    default : float
+      Rest value.
+    axis : {"X", "Y", "Z"} or None
+      Prismatic axis (required for translate ops); for revolute DOFs the op's axis.
+    driven_by : str or None
+      Another DOF whose value drives this one: value = gain * value(driven_by).
+    gain : float or None
+      Coupling factor (default 1).
+    rolling_radius : float or None
+      With `driven_by` naming a prismatic DOF: a wheel of this radius rolling without
+      slipping, gain = +-180 / (pi * radius) (sign from the up axis, travel and spin axes).
+    """
+
+    name: str
+    op: str
+    lower: float | None = None
+    upper: float | None = None
+    default: float = 0.0
+    axis: str | None = None
+    driven_by: str | None = None
+    gain: float | None = None
+    rolling_radius: float | None = None
+    where: str | None = field(default=None, compare=False, repr=False)
+
+    def __post_init__(self):
+        where = _w(self.where, f"DOF {self.name!r}")
+        if not isinstance(self.name, str) or not _IDENT.match(self.name):
+            raise InputError(None, where, f"DOF name {self.name!r} is not an identifier")
+        typ = self.op.split(":", 1)[0]
+        if typ in ROTATE1:
+            ax = typ[-1]
+            if self.axis not in (None, ax):
+                raise InputError(None, where, f"DOF {self.name!r}: axis {self.axis} does not match op {self.op!r}")
+            object.__setattr__(self, "axis", ax)
+        elif typ == "translate":
+            if self.axis not in _AXES:
+                raise InputError(None, where, f"prismatic DOF {self.name!r} needs an axis (X, Y or Z)")
+        else:
+            raise InputError(None, where, f"DOF {self.name!r} drives op {self.op!r}; a DOF drives a "
+                                          "rotateX, rotateY, rotateZ (revolute) or translate (prismatic) op")
+        for k in ("lower", "upper", "default", "gain", "rolling_radius"):
+            v = getattr(self, k)
+            if v is not None:
+                if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+                    raise InputError(None, where, f"DOF {self.name!r}: {k} must be a finite number, got {v!r}")
+                object.__setattr__(self, k, float(v))
+        if self.lower is not None and self.upper is not None and self.lower > self.upper:
+            raise InputError(None, where, f"DOF {self.name!r}: lower limit {_num(self.lower)} > upper limit "
+                                          f"{_num(self.upper)}")
+        if not self.within(self.default):
+            raise InputError(None, where, f"DOF {self.name!r}: default {_num(self.default)} is outside its limits "
+                                          f"{self.limits_text()}")
+        if self.rolling_radius is not None and self.rolling_radius <= 0:
+            raise InputError(None, where, f"DOF {self.name!r}: rolling radius must be > 0")
+        if (self.gain is not None or self.rolling_radius is not None) and self.driven_by is None:
+            raise InputError(None, where, f"DOF {self.name!r}: gain/rolling need drivenBy (the driving DOF)")
+
+    @property
+    def type(self) -> str:
+        return "prismatic" if self.op.split(":", 1)[0] == "translate" else "revolute"
+
+    def within(self, value: float) -> bool:
+        return (self.lower is None or value >= self.lower) and (self.upper is None or value <= self.upper)
+
+    def limits_text(self) -> str:
+        return limits_text(self.lower, self.upper)
+
+
+def _num(v: float) -> str:
+    return f"{v:g}"
+
+
+def limits_text(lower: float | None, upper: float | None) -> str:
+    """``[-180, 180]``; unbounded ends print as -inf / inf."""
+    lo = "-inf" if lower is None or lower == -math.inf else _num(lower)
+    hi = "inf" if upper is None or upper == math.inf else _num(upper)
+    return f"[{lo}, {hi}]"
+
+
+@dataclass(frozen=True)
+class Geometry:
+    """
+    What a node draws: a symbol (see hierusd.symbols) placed in the node's frame.
+
+    A ``box`` is authored as in the notes, a unit Cube (size 1) with
+    ``[translate(0, h/2, 0), scale(l, h, w)]``: its origin is the centre of its base.
+
+    Attributes
+    ----------
+    symbol : str
+      Primitive name, ``mesh`` or ``usd``.
+    params : mapping
+      Primitive parameters (box: length, width, height).
+    color : (3,) float or None
+    ops : tuple of Op
+      Extra placement of the geometry inside the node (not for boxes).
+    source, prim : str or None
+      For mesh/usd symbols.
+    """
+
+    symbol: str
+    params: Mapping[str, Any] = field(default_factory=dict)
+    color: tuple[float, float, float] | None = None
+    ops: tuple[Op, ...] = ()
+    source: str | None = None
+    prim: str | None = None
+    where: str | None = field(default=None, compare=False, repr=False)
+
+    def __post_init__(self):
+        object.__setattr__(self, "ops", tuple(self.ops))
+        object.__setattr__(self, "params", dict(self.params))
+        if self.color is not None:
+            object.__setattr__(self, "color", tuple(float(c) for c in self.color))
+        if self.symbol == "box":
+            for k in self.params:
+                if k not in ("length", "width", "height"):
+                    raise InputError(None, _w(self.where, "geometry"), f"box has no parameter {k!r} "
+                                                                     "(length, width, height)")
+            for k, v in self.params.items():
+                if isinstance(v, bool) or not isinstance(v, (int, float)) or not v > 0:
+                    raise InputError(None, _w(self.where, "geometry"), f"box {k} must be > 0, got {v!r}")
+            if self.ops:
+                raise InputError(None, _w(self.where, "geometry"),
+                                 "a box is placed by its node; put the ops on the node")
+
+
+@dataclass(frozen=True)
+class Node:
+    """
+    One node of the tree (the notes' ``treenode``): what to draw, where, and its children.
+
+    Attributes
+    ----------
+    name : str
+      Prim name (an identifier, unique among siblings).
+    geometry : Geometry or None
+      Drawn in the node's frame, as a child prim named ``Geom``.
+    ops : sequence of Op
+      The node's incremental matrix, in xformOpOrder (= column-product) order.
+    dofs : sequence of DOF
+      Joint DOFs; each drives one of `ops`.
+    children : sequence of Node
+      Left to right (the notes' first child, next sibling, ...).
+    instance : str or None
+      Name of a shared part this node instances (then no geometry and no children).
+    array : (int, (3,) float) or None
+      ``(count, step)``: the node (with its subtree) is repeated `count` times,
+      clone i prefixed by ``translate(i * step)`` and named ``NAME_i``.
+    kind : str or None
+      USD kind of the prim.
+    """
+
+    name: str
+    geometry: Geometry | None = None
+    ops: Sequence[Op] = ()
+    dofs: Sequence[DOF] = ()
+    children: Sequence["Node"] = ()
+    instance: str | None = None
+    array: tuple[int, tuple[float, float, float]] | None = None
+    kind: str | None = None
+    where: str | None = field(default=None, compare=False, repr=False)
+
+    def __post_init__(self):
+        for k in ("ops", "dofs", "children"):
+            object.__setattr__(self, k, tuple(getattr(self, k)))
+        where = _w(self.where, f"node {self.name!r}")
+        if not isinstance(self.name, str) or not _IDENT.match(self.name):
+            raise InputError(None, where, f"node name {self.name!r} is not an identifier")
+        seen: dict[str, int] = {}
+        for i, op in enumerate(self.ops):
+            if op.inverse:
+                if op.base_key not in seen:
+                    raise InputError(None, _w(op.where, where), f"node {self.name!r}: {op.key!r} has no earlier "
+                                                                f"op {op.base_key!r} to invert")
+            elif op.base_key in seen:
+                raise InputError(None, _w(op.where, where), f"node {self.name!r}: op {op.key!r} appears twice; "
+                                                            "give the second one a suffix (e.g. translate:offset)")
+            else:
+                seen[op.base_key] = i
+        driven: dict[str, str] = {}
+        for d in self.dofs:
+            dw = _w(d.where, where)
+            if d.op not in seen:
+                have = ", ".join(o.key for o in self.ops) or "none"
+                raise InputError(None, dw, f"DOF {d.name!r} drives op {d.op!r}, which node {self.name!r} does not "
+                                           f"have (its ops: {have})")
+            if d.op in driven:
+                raise InputError(None, dw, f"DOFs {driven[d.op]!r} and {d.name!r} both drive op {d.op!r}")
+            driven[d.op] = d.name
+            if self.ops[seen[d.op]].value is not None and d.type == "revolute":
+                raise InputError(None, dw, f"op {d.op!r} is driven by DOF {d.name!r}; its value is the DOF's "
+                                           "default (remove the op's value)")
+        if self.instance is not None and (self.geometry is not None or self.children):
+            raise InputError(None, where, f"node {self.name!r} instances part {self.instance!r}, so it can have "
+                                          "neither geometry nor children (they belong in the part)")
+        names = [c.name for c in self.children]
+        for c in self.children:
+            if c.name == GEOM_CHILD and self.geometry is not None:
+                raise InputError(None, _w(c.where, where), f"child name {GEOM_CHILD!r} is reserved for the node's "
+                                                           "geometry")
+            if names.count(c.name) > 1:
+                raise InputError(None, _w(c.where, where), f"node {self.name!r} has two children named {c.name!r}")
+        if self.array is not None:
+            count, step = self.array
+            if isinstance(count, bool) or not isinstance(count, int) or count < 1:
+                raise InputError(None, where, f"array count must be an integer >= 1, got {count!r}")
+            object.__setattr__(self, "array", (count, tuple(float(s) for s in step)))
+
+    def op(self, key: str) -> Op:
+        for o in self.ops:
+            if o.key == key:
+                return o
+        raise KeyError(key)
+
+    def walk(self, depth: int = 0) -> Iterator[tuple["Node", int]]:
+        """Pre-order, left to right: (node, depth)."""
+        yield self, depth
+        for c in self.children:
+            yield from c.walk(depth + 1)
+
+    def op_value(self, op: Op, values: Mapping[str, float] | None = None):
+        """Value of `op` with the node's DOFs at `values` (default: their defaults)."""
+        for d in self.dofs:
+            if d.op == op.base_key:
+                v = (values or {}).get(d.name, d.default)
+                if d.type == "revolute":
+                    return float(v)
+                base = list(op.value if op.value is not None else (0.0, 0.0, 0.0))
+                base[_AXES[d.axis]] = float(v)
+                return tuple(base)
+        return op.value if op.value is not None else op.identity_value()
+
+    def local_matrix(self, values: Mapping[str, float] | None = None) -> Matrix:
+        """The node's incremental matrix (column form) at DOF `values`."""
+        m = np.eye(4)
+        vals = {o.base_key: self.op_value(o, values) for o in self.ops if not o.inverse}
+        for o in self.ops:
+            mo = op_matrix(o.type, vals[o.base_key])
+            m = m @ (np.linalg.inv(mo) if o.inverse else mo)
+        return m
+
+
+@dataclass(frozen=True)
+class Animation:
+    """
+    Keys per DOF: ``{"theta": ((0, 0), (48, 360))}`` (time code, value); fps in frames per second.
+
+    ``speed`` maps a DOF to a rate per second, keyed linearly from `start` to `end`.
+    """
+
+    keys: Mapping[str, tuple[tuple[float, float], ...]] = field(default_factory=dict)
+    fps: float = 24.0
+    start: float | None = None
+    end: float | None = None
+    speed: Mapping[str, float] = field(default_factory=dict)
+    where: str | None = field(default=None, compare=False, repr=False)
+
+    def resolved_keys(self) -> dict[str, list[tuple[float, float]]]:
+        """`keys` plus the `speed` entries turned into keys at start and end."""
+        out = {k: [(float(t), float(v)) for t, v in ks] for k, ks in self.keys.items()}
+        for name, rate in self.speed.items():
+            if self.start is None or self.end is None:
+                raise InputError(None, _w(self.where, "animation"), "speed needs start and end")
+            t0, t1 = float(self.start), float(self.end)
+            out[name] = [(t0, 0.0), (t1, rate * (t1 - t0) / self.fps)]
+        return out
+
+
+@dataclass(frozen=True)
+class Model:
+    """
+    A whole model: the root node, shared parts, stage metrics and an optional animation.
+
+    Attributes
+    ----------
+    root : Node
+    parts : mapping of str to Node
+      Shared parts (authored once under ``/Symbols`` and instanced); no DOFs inside.
+    up_axis : {"Y", "Z"}
+    meters_per_unit : float
+    kind : str
+      Kind of the root prim.
+    animation : Animation or None
+    physics : bool
+      Also author UsdPhysics joints.
+    part_kinds : mapping of str to str
+      Kind of each part's prototype root.
+    source : str or None
+      File it came from (for error messages).
+    """
+
+    root: Node
+    parts: Mapping[str, Node] = field(default_factory=dict)
+    up_axis: str = "Y"
+    meters_per_unit: float = 1.0
+    kind: str = "component"
+    animation: Animation | None = None
+    physics: bool = False
+    part_kinds: Mapping[str, str] = field(default_factory=dict)
+    name: str | None = None
+    source: str | None = None
+
+    def __post_init__(self):
+        object.__setattr__(self, "parts", dict(self.parts))
+        if self.up_axis not in ("Y", "Z"):
+            raise InputError(self.source, "upAxis", f"upAxis must be Y or Z, got {self.up_axis!r}")
+        _validate(self)
+
+    def dofs(self) -> dict[str, tuple[Node, DOF]]:
+        """Every DOF of the model, by name, with its node (pre-order)."""
+        return {d.name: (n, d) for n, _ in self.root.walk() for d in n.dofs}
+
+    def dof_gain(self, dof: DOF) -> float:
+        """The coupling factor of a driven DOF (rolling wheels get +-180/(pi r))."""
+        if dof.rolling_radius is None:
+            return 1.0 if dof.gain is None else dof.gain
+        src = self.dofs()[dof.driven_by][1]
+        up = np.eye(3)[_AXES[self.up_axis]]
+        travel = np.eye(3)[_AXES[src.axis]]
+        spin = np.eye(3)[_AXES[dof.axis]]
+        sign = float(np.dot(np.cross(up, travel), spin))
+        return sign * 180.0 / (math.pi * dof.rolling_radius)
+
+
+def _err(model: Model, where: str | None, fallback: str, message: str) -> InputError:
+    return InputError(model.source, _w(where, fallback), message)
+
+
+def _validate(model: Model) -> None:
+    dofs: dict[str, tuple[Node, DOF]] = {}
+    for node, _ in model.root.walk():
+        for d in node.dofs:
+            if d.name in dofs:
+                raise _err(model, d.where, f"node {node.name!r}", f"DOF name {d.name!r} is used twice "
+                                                                  f"(nodes {dofs[d.name][0].name!r}, {node.name!r})")
+            dofs[d.name] = (node, d)
+        if node.instance is not None and node.instance not in model.parts:
+            known = ", ".join(sorted(model.parts)) or "none"
+            raise _err(model, node.where, f"node {node.name!r}",
+                       f"node {node.name!r} instances unknown part {node.instance!r} (parts: {known})")
+        if node.array is not None:
+            for sub, _ in node.walk():
+                if sub.dofs:
+                    raise _err(model, node.where, f"node {node.name!r}",
+                               f"arrayed node {node.name!r} contains DOFs ({sub.dofs[0].name!r}); "
+                               "arrays repeat fixed geometry")
+    for name, (node, d) in dofs.items():
+        if d.driven_by is None:
+            continue
+        where = _w(d.where, f"node {node.name!r}")
+        if d.driven_by not in dofs:
+            raise InputError(model.source, where, f"DOF {name!r} is driven by unknown DOF {d.driven_by!r}")
+        src = dofs[d.driven_by][1]
+        if src.driven_by is not None or d.driven_by == name:
+            raise InputError(model.source, where, f"DOF {name!r} must be driven by an independent DOF, and "
+                                                  f"{d.driven_by!r} is driven itself")
+        if d.rolling_radius is not None and (src.type != "prismatic" or d.type != "revolute"):
+            raise InputError(model.source, where, f"rolling DOF {name!r} must be revolute and driven by a "
+                                                  f"prismatic DOF ({d.driven_by!r} is {src.type})")
+        if d.rolling_radius is not None and model.dof_gain(d) == 0:
+            raise InputError(model.source, where, f"rolling DOF {name!r}: its axis {d.axis} is parallel to the "
+                                                  f"travel axis {src.axis} or the up axis {model.up_axis}")
+    # parts: no DOFs inside, no part instancing itself (directly or not)
+    for pname, proot in model.parts.items():
+        for node, _ in proot.walk():
+            if node.dofs:
+                raise _err(model, node.dofs[0].where, f"part {pname!r}",
+                           f"part {pname!r} node {node.name!r} has DOF {node.dofs[0].name!r}: a shared part is "
+                           "the same in every instance, so put the DOF on the instancing node")
+            if node.instance is not None and node.instance not in model.parts:
+                raise _err(model, node.where, f"part {pname!r}",
+                           f"node {node.name!r} instances unknown part {node.instance!r}")
+
+    def visit(p: str, chain: list[str]):
+        if p in chain:
+            raise InputError(model.source, f"part {p!r}", "parts instance each other in a cycle: "
+                                                          + " -> ".join(chain[chain.index(p):] + [p]))
+        for node, _ in model.parts[p].walk():
+            if node.instance is not None:
+                visit(node.instance, chain + [p])
+
+    for p in model.parts:
+        visit(p, [])
+    if model.animation is not None:
+        for name, ks in model.animation.resolved_keys().items():
+            where = _w(model.animation.where, "animation")
+            if name not in dofs:
+                raise InputError(model.source, where, f"animation keys unknown DOF {name!r} "
+                                                      f"(known: {', '.join(sorted(dofs)) or 'none'})")
+            d = dofs[name][1]
+            if d.driven_by is not None:
+                raise InputError(model.source, where, f"DOF {name!r} is driven by {d.driven_by!r}; key "
+                                                      f"{d.driven_by!r} instead")
+            for t, v in ks:
+                if not d.within(v):
+                    raise InputError(model.source, where, f"DOF {name!r} = {_num(v)} at time {_num(t)} is "
+                                                          f"outside its limits {d.limits_text()}")
+
+
+# --------------------------------------------------------------------------- JSON
+
+
+def _schema():
+    path = Path(__file__).resolve().parent.parent / "schemas" / "model.schema.json"
+    if not path.exists():  # installed (non-editable): the data package
+        from hierusd import schemas
+
+        path = Path(schemas.__file__).resolve().parent / "model.schema.json"
+    return json.loads(path.read_text())
+
+
+def _ptr(parts: Sequence[Any]) -> str:
+    return "#/" + "/".join(str(p).replace("~", "~0").replace("/", "~1") for p in parts)
+
+
+def read_model(path: PathLike) -> Model:
+    """
+    Read and check a model file.
+
+    Parameters
+    ----------
+    path : path
+      A ``.json`` model (see ``schemas/model.schema.json``).
+
+    Raises
+    ------
+    InputError
+      Naming the file and the JSON pointer (or line) of the first mistake.
+    """
+    path = Path(path)
+    if not path.exists():
+        raise InputError(path, None, "no such file")
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except json.JSONDecodeError as exc:
+        raise InputError(path, exc.lineno, f"not valid JSON: {exc.msg} (column {exc.colno})") from None
+    except (UnicodeDecodeError, IsADirectoryError) as exc:
+        raise InputError(path, None, f"cannot read: {exc}") from None
+    return model_from_json(data, source=str(path))
+
+
+def model_from_json(data: Any, source: str | None = None) -> Model:
+    """
+    Build a :class:`Model` from the parsed JSON document `data`.
+
+    Parameters
+    ----------
+    data : dict
+      The document.
+    source : str, optional
+      File name for error messages.
+    """
+    import jsonschema
+
+    validator = jsonschema.Draft202012Validator(_schema())
+    errors = sorted(validator.iter_errors(data), key=lambda e: (len(e.absolute_path), list(map(str, e.absolute_path))))
+    if errors:
+        e = jsonschema.exceptions.best_match(errors)
+        raise InputError(source, _ptr(e.absolute_path), _schema_message(e))
+    try:
+        root = _tree(data["nodes"], ["nodes"], source, "model")
+        parts = {k: _tree(v["nodes"], ["parts", k, "nodes"], source, f"part {k!r}")
+                 for k, v in data.get("parts", {}).items()}
+        anim = None
+        if "animation" in data:
+            a = data["animation"]
+            anim = Animation(keys={k: tuple(tuple(x) for x in v) for k, v in a.get("keys", {}).items()},
+                             fps=float(a.get("fps", 24.0)), start=a.get("start"), end=a.get("end"),
+                             speed=dict(a.get("speed", {})), where="#/animation")
+        return Model(root=root, parts=parts, up_axis=data.get("upAxis", "Y"),
+                     meters_per_unit=float(data.get("metersPerUnit", 1.0)), kind=data.get("kind", "component"),
+                     animation=anim, physics=bool(data.get("physics", False)),
+                     part_kinds={k: v["kind"] for k, v in data.get("parts", {}).items() if "kind" in v},
+                     name=data.get("name"), source=source)
+    except InputError as exc:
+        if exc.source is None:
+            raise InputError(source, exc.where, exc.message) from None
+        raise
+
+
+def _schema_message(e) -> str:
+    if e.validator == "additionalProperties":
+        return e.message.replace("Additional properties are not allowed", "unknown key(s)")
+    if e.validator == "pattern" and isinstance(e.instance, str):
+        return f"{e.instance!r} is not a valid name here"
+    return e.message
+
+
+def _tree(items: list[dict], base: list, source: str | None, what: str) -> Node:
+    """Flat node list with parent names -> the root Node (checks parents, cycles, one root)."""
+    index: dict[str, int] = {}
+    for i, item in enumerate(items):
+        if item["name"] in index:
+            raise InputError(source, _ptr(base + [i, "name"]), f"node name {item['name']!r} is used twice in the "
+                                                               f"{what} (also {_ptr(base + [index[item['name']]])})")
+        index[item["name"]] = i
+    for i, item in enumerate(items):
+        p = item.get("parent")
+        if p is not None and p not in index:
+            raise InputError(source, _ptr(base + [i, "parent"]),
+                             f"node {item['name']!r} has unknown parent {p!r} (nodes: {', '.join(index)})")
+    for i, item in enumerate(items):  # cycles: follow parents
+        chain = [item["name"]]
+        cur = item.get("parent")
+        while cur is not None:
+            if cur in chain:
+                loop = chain[chain.index(cur):] + [cur]
+                raise InputError(source, _ptr(base + [i, "parent"]), f"parent cycle: {' -> '.join(loop)}")
+            chain.append(cur)
+            cur = items[index[cur]].get("parent")
+    roots = [it["name"] for it in items if it.get("parent") is None]
+    if len(roots) != 1:
+        raise InputError(source, _ptr(base), f"the {what} needs exactly one root node (no parent), found "
+                                             f"{len(roots)}: {', '.join(roots)}")
+    kids: dict[str, list[int]] = {n: [] for n in index}
+    for i, it in enumerate(items):
+        if it.get("parent") is not None:
+            kids[it["parent"]].append(i)
+
+    def make(i: int) -> Node:
+        it = items[i]
+        here = base + [i]
+        ops = tuple(Op(o["op"], o.get("value"), where=_ptr(here + ["ops", k])) for k, o in enumerate(it.get("ops", [])))
+        dofs = tuple(DOF(name=d["name"], op=d["op"], lower=d.get("lower"), upper=d.get("upper"),
+                         default=d.get("default", 0.0), axis=d.get("axis"),
+                         driven_by=d.get("drivenBy", d.get("rolling", {}).get("dof")), gain=d.get("gain"),
+                         rolling_radius=d.get("rolling", {}).get("radius"), where=_ptr(here + ["dofs", k]))
+                     for k, d in enumerate(it.get("dofs", [])))
+        geom = None
+        if "geometry" in it:
+            g = it["geometry"]
+            gw = _ptr(here + ["geometry"])
+            geom = Geometry(symbol=g["symbol"], params=g.get("params", {}), color=g.get("color"),
+                            ops=tuple(Op(o["op"], o.get("value"), where=gw + f"/ops/{k}")
+                                      for k, o in enumerate(g.get("ops", []))),
+                            source=g.get("source"), prim=g.get("prim"), where=gw)
+        arr = it.get("array")
+        return Node(name=it["name"], geometry=geom, ops=ops, dofs=dofs,
+                    children=tuple(make(k) for k in kids[it["name"]]), instance=it.get("instance"),
+                    array=None if arr is None else (arr["count"], tuple(arr["step"])), kind=it.get("kind"),
+                    where=_ptr(here))
+
+    return make(index[roots[0]])
