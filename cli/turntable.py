@@ -1,0 +1,133 @@
+"""``hierusd turntable``: orbit turntables of many stages, in parallel, against goldens. L5."""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+
+from hierusd import InputError
+
+from ._args import add_frames_args, add_json_arg, add_time_arg, finite_float, parse_size, positive_int
+
+EPILOG = """\
+outputs (per asset NAME, in DIR/NAME/):
+  NAME.0001.png ...     the frames (--pattern), with the resume key in their metadata
+  NAME.turntable.usda   the orbit camera: sublayers the asset, camera /HierusdTurntable/Camera,
+                        frame N at time code N (the asset itself is never modified)
+  NAME.turntable.json   what was rendered, from what, and the golden results
+  NAME.gif NAME.webp NAME.sheet.png   with --gif, --webp, --sheet
+  NAME.0001.diff.png    the difference image of a frame that failed its golden check
+
+exit codes: 0 all ok; 1 a golden check failed or a render crashed; 2 bad input
+(a stage that cannot be read, a bad option) -- the other stages are still rendered.
+
+examples:
+  hierusd turntable samples/*.usda -o out/tt --frames 36 --gif --sheet
+  hierusd turntable --manifest assets.txt -o out/tt --jobs 2 --shard 1/3 --resume --junit report.xml
+  hierusd turntable chair.usda -o out/tt --golden goldens --update-golden
+"""
+
+
+def register(sub):
+    p = sub.add_parser("turntable", help="render orbit turntables of stages (batch, golden checks, CI reports)",
+                       description="Render a camera orbit around each stage's up axis: frames, GIF/WebP, "
+                                   "contact sheet, golden-image checks; many stages in parallel.",
+                       epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("stages", nargs="*", metavar="STAGE", help="stage files or glob patterns (quote globs)")
+    p.add_argument("--manifest", action="append", default=[], metavar="FILE",
+                   help="text file with one stage path or glob per line (# comments); repeatable")
+    p.add_argument("-o", "--out", required=True, metavar="DIR", help="output folder; asset NAME goes to DIR/NAME/")
+    add_frames_args(p)
+    g = p.add_argument_group("image")
+    g.add_argument("--size", type=parse_size, default=(512, 512), metavar="WxH",
+                   help="image size in pixels (default: 512x512)")
+    add_time_arg(g)
+    g.add_argument("--animate", action="store_true",
+                   help="play the stage's time range while turning (extracted per frame)")
+    g.add_argument("--format", dest="fmt", choices=("png", "exr"), default="png",
+                   help="frame format when --pattern is not given (default: png)")
+    g.add_argument("--fov", type=finite_float, default=40.0, metavar="DEG",
+                   help="vertical field of view in degrees (default: 40)")
+    g.add_argument("--aa", type=positive_int, default=1, metavar="N",
+                   help="supersampling, N x N samples per pixel (default: 1)")
+    g = p.add_argument_group("extra outputs")
+    g.add_argument("--gif", action="store_true", help="also write NAME.gif")
+    g.add_argument("--webp", action="store_true", help="also write an animated NAME.webp")
+    g.add_argument("--sheet", action="store_true", help="also write NAME.sheet.png, frame numbers on the tiles")
+    g.add_argument("--fps", type=finite_float, default=12.0, metavar="FPS",
+                   help="frames per second of the GIF/WebP (default: 12)")
+    g = p.add_argument_group("golden images (idiff semantics; differences are on 0..1 channel values)")
+    g.add_argument("--golden", metavar="DIR", help="compare every frame with DIR/NAME/<frame file>")
+    g.add_argument("--update-golden", action="store_true", help="write the frames into --golden DIR instead")
+    g.add_argument("--fail", type=finite_float, default=0.02, metavar="F",
+                   help="a pixel fails when a channel differs by more than F (default: 0.02)")
+    g.add_argument("--failpercent", type=finite_float, default=0.1, metavar="P",
+                   help="pass while at most P%% of the pixels fail (default: 0.1)")
+    g.add_argument("--hardfail", type=finite_float, default=0.5, metavar="H",
+                   help="fail if any one pixel differs by more than H (default: 0.5)")
+    g.add_argument("--warn", type=finite_float, default=0.01, metavar="W",
+                   help="a pixel warns when a channel differs by more than W (default: 0.01)")
+    g.add_argument("--warnpercent", type=finite_float, default=0.0, metavar="P",
+                   help="warn once more than P%% of the pixels warn (default: 0)")
+    g = p.add_argument_group("batch")
+    g.add_argument("-j", "--jobs", type=positive_int, default=1, metavar="N",
+                   help="worker processes (default: 1, in this process)")
+    g.add_argument("--threads", type=positive_int, default=None, metavar="N",
+                   help="rasteriser threads per worker with --jobs > 1 (default: cores / jobs)")
+    g.add_argument("--shard", default=None, metavar="K/N",
+                   help="render only shard K of N (assets sorted by name, dealt round-robin)")
+    g.add_argument("--resume", action="store_true",
+                   help="keep frames whose inputs (stage layers, options, hierusd version) are unchanged")
+    g.add_argument("--junit", metavar="FILE", help="write a JUnit XML report (one case per asset and frame check)")
+    add_json_arg(g)
+    return p
+
+
+def run(args, console) -> int:
+    from hierusd import TurntableOptions, Thresholds, batch_turntables, collect_stages, parse_shard
+
+    shard = parse_shard(args.shard) if args.shard else None
+    stages = collect_stages(args.stages, args.manifest)
+    if not stages:
+        raise InputError(None, None, "no stages given (STAGE arguments or --manifest FILE)")
+    if args.golden and not args.update_golden and not os.path.isdir(args.golden):
+        raise InputError(args.golden, None, "golden folder does not exist (create it with --update-golden)")
+    options = TurntableOptions(
+        frames=args.frames, elevation=args.elevation, size=args.size, time=args.time, animate=args.animate,
+        pattern=args.pattern, fmt=args.fmt, start_frame=args.start_frame, fov=args.fov, aa=args.aa,
+        gif=args.gif, webp=args.webp, sheet=args.sheet, fps=args.fps, golden=args.golden,
+        update_golden=args.update_golden,
+        thresholds=Thresholds(fail=args.fail, failpercent=args.failpercent, hardfail=args.hardfail,
+                              warn=args.warn, warnpercent=args.warnpercent))
+
+    def progress(rep, done, total):
+        if rep.status == "ok":
+            status = f"ok {rep.name}: {rep.frames} frames ({rep.rendered} rendered, {rep.kept} kept)"
+        elif rep.status == "golden-failed":
+            status = f"FAILED {rep.name}: {len(rep.failed_checks)} of {len(rep.checks)} frames differ from golden"
+        else:
+            status = f"FAILED {rep.name}: {rep.error}"
+        console.step(done, total, "turntable", status=status)
+
+    report = batch_turntables(stages, args.out, options=options, jobs=args.jobs, shard=shard,
+                              resume=args.resume, threads=args.threads, progress=progress)
+    for a in report.assets:
+        if a.error_kind == "internal" and a.traceback:
+            console.err.write(a.traceback)
+        if a.error:
+            console.error(a.error if a.error.startswith(a.stage) else f"{a.stage}: {a.error}")
+        for c in a.failed_checks:
+            console.error(f"{c['path']}: {c['message']}" + (f" (diff: {c['diff']})" if c.get("diff") else ""))
+    if args.junit:
+        report.write_junit(args.junit)
+    s = report.to_dict()["summary"]
+    fps = report.frames_rendered / report.seconds if report.seconds > 0 else 0.0
+    shard_txt = f" (shard {shard[0]}/{shard[1]}, {s['skipped_by_shard']} other assets skipped)" if shard else ""
+    console.info(f"turntable: {s['assets']} assets, {s['ok']} ok, {s['failed']} failed; {s['rendered']} frames "
+                 f"rendered, {s['kept']} kept, in {report.seconds:.1f} s ({fps:.1f} frames/s){shard_txt}")
+    if args.json:
+        console.print(json.dumps(report.to_dict(), indent=1, sort_keys=True))
+    else:
+        for a in report.assets:
+            console.print(f"{a.name}\t{a.status}\t{a.out_dir}")
+    return report.exit_code

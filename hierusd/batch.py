@@ -1,0 +1,606 @@
+"""
+Batch turntables: many stages, worker processes, shards, resume, reports. L4.
+
+The work is a list of *units*, each a plain dict handled by :func:`run_unit` (a
+top-level, picklable function of plain arguments, so the same units can be sent to
+any process pool or cluster). A unit either renders some frames of one asset
+(``"frames"``) or, once all of that asset's frames exist, assembles its GIF, contact
+sheet, camera layer and record (``"finish"``). A unit never raises: it returns a dict
+with ``ok`` and, on failure, the error's kind (``input``, ``internal``, ``crash``).
+
+With ``jobs > 1`` units run in worker processes started from a clean fork server; a
+worker that dies (segfault, ``os._exit``, out of memory) fails only the unit it was
+running, and a fresh worker takes its place.
+"""
+from __future__ import annotations
+
+import glob as _glob
+import json
+import math
+import os
+import signal
+import time as _time
+import traceback
+from collections import deque
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Iterable, Sequence
+
+from . import __version__
+from ._fs import write_text_atomic
+from ._types import PathLike
+from .errors import InputError
+from .turntable import TurntableOptions, check_golden, finish_turntable, plan_turntable, render_frames
+
+GLOB_CHARS = set("*?[")
+
+# ---------------------------------------------------------------------------------------------
+# inputs: paths, globs, manifests; shards
+
+
+def collect_stages(inputs: Iterable[PathLike] = (), manifests: Iterable[PathLike] = ()) -> list[str]:
+    """
+    Expand stage arguments into a sorted, de-duplicated list of stage paths.
+
+    Parameters
+    ----------
+    inputs : iterable of path
+      Stage paths or glob patterns (``assets/*.usda``, ``assets/**/*.usd*``). A plain path is
+      kept even if it does not exist, so that it fails alone at render time.
+    manifests : iterable of path
+      Text files with one path or glob per line; blank lines and ``#`` comments are skipped;
+      relative entries are relative to the manifest's folder.
+
+    Returns
+    -------
+    stages : list of str
+
+    Raises
+    ------
+    InputError
+      A manifest that cannot be read, or a glob that matches no file (naming the manifest line).
+    """
+    found: list[str] = []
+
+    def add(entry: str, source, where):
+        if GLOB_CHARS & set(entry):
+            hits = sorted(p for p in _glob.glob(entry, recursive=True) if os.path.isfile(p))
+            if not hits:
+                raise InputError(source, where, f"{entry}: the pattern matches no file")
+            found.extend(hits)
+        else:
+            found.append(entry)
+
+    for item in inputs:
+        add(os.fspath(item), None, None)
+    for man in manifests:
+        man = Path(man)
+        try:
+            text = man.read_text(encoding="utf-8")
+        except FileNotFoundError:
+            raise InputError(man, None, "no such manifest file") from None
+        except (OSError, UnicodeDecodeError) as exc:
+            raise InputError(man, None, f"cannot read manifest: {exc}") from None
+        for lineno, line in enumerate(text.splitlines(), 1):
+            line = line.split("#", 1)[0].strip() if not line.lstrip().startswith("#") else ""
+            if not line:
+                continue
+            entry = line if os.path.isabs(line) else os.path.join(man.parent, line)
+            add(os.path.normpath(entry), man, lineno)
+    seen, out = set(), []
+    for p in found:
+        k = os.path.normpath(os.path.abspath(p))
+        if k not in seen:
+            seen.add(k)
+            out.append(os.path.normpath(p))
+    return sorted(out)
+
+
+def parse_shard(text: str) -> tuple[int, int]:
+    """``"2/3"`` -> (2, 3); K counts from 1. Raises InputError for anything else."""
+    try:
+        k_s, n_s = str(text).split("/")
+        k, n = int(k_s), int(n_s)
+    except ValueError:
+        raise InputError(None, "--shard", f"shard must be K/N with whole numbers, e.g. 2/3, got {text!r}") from None
+    if n < 1 or not 1 <= k <= n:
+        raise InputError(None, "--shard", f"shard K/N needs 1 <= K <= N, got {text!r}")
+    return k, n
+
+
+def select_shard(names: Sequence[str], shard: tuple[int, int] | None) -> list[str]:
+    """
+    The deterministic share of `names` for shard ``(K, N)``.
+
+    Names are sorted, then dealt round-robin: shard K gets positions K-1, K-1+N, ...
+    The shards of one N partition the set (their union is all names, with no overlap)
+    and differ in size by at most one.
+    """
+    ordered = sorted(names)
+    if shard is None:
+        return ordered
+    k, n = shard
+    return ordered[k - 1::n]
+
+
+# ---------------------------------------------------------------------------------------------
+# units
+
+
+def _fault(stage: str, frames_done: int = 0) -> None:
+    """Fault injection for tests: ``HIERUSD_FAULT=crash:NAME`` kills the worker on asset NAME;
+    ``exit-after:N`` kills the process after N frames."""
+    spec = os.environ.get("HIERUSD_FAULT", "")
+    if not spec:
+        return
+    kind, _, arg = spec.partition(":")
+    if kind == "crash" and Path(stage).stem == arg:
+        os.kill(os.getpid(), signal.SIGKILL)
+    if kind == "exit-after" and frames_done >= int(arg):
+        os.kill(os.getpid(), signal.SIGKILL)
+
+
+def run_unit(unit: dict) -> dict:
+    """
+    Run one unit of batch work; never raises.
+
+    Parameters
+    ----------
+    unit : dict
+      Plain values: ``kind`` (``"frames"`` or ``"finish"``), ``asset``, ``stage``, ``out_dir``,
+      ``options`` (:meth:`TurntableOptions.to_dict`), ``indices`` (frames), ``resume``,
+      and for ``finish`` the frame units' results (``results``).
+
+    Returns
+    -------
+    result : dict
+      ``ok`` plus the step's plain outputs, or ``error``, ``kind`` (``"input"``/``"internal"``)
+      and ``traceback``.
+    """
+    t0 = _time.perf_counter()
+    try:
+        options = TurntableOptions.from_dict(unit["options"])
+        plan = plan_turntable(unit["stage"], unit["out_dir"], options, unit["asset"])
+        _fault(unit["stage"])
+        if unit["kind"] == "frames":
+            done = [0]
+
+            def on_frame(i, status):
+                if status == "rendered":
+                    done[0] += 1
+                    _fault("", done[0])
+
+            res = render_frames(unit["stage"], plan, options, unit["indices"], resume=unit.get("resume", False),
+                                on_frame=on_frame if os.environ.get("HIERUSD_FAULT") else None)
+        elif unit["kind"] == "finish":
+            res = {"outputs": finish_turntable(unit["stage"], plan, options, unit.get("results", []))}
+        else:
+            raise ValueError(f"unknown unit kind {unit['kind']!r}")
+        res["ok"] = True
+    except InputError as exc:
+        res = {"ok": False, "kind": "input", "error": str(exc), "traceback": ""}
+    except Exception as exc:  # a bug or an environment failure: keep the traceback
+        res = {"ok": False, "kind": "internal", "error": f"{type(exc).__name__}: {exc}",
+               "traceback": traceback.format_exc()}
+    res["unit_seconds"] = _time.perf_counter() - t0
+    res["pid"] = os.getpid()
+    return res
+
+
+def _worker_main(conn, threads: int | None) -> None:
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent decides; Ctrl-C must not spray tracebacks
+    if threads:
+        os.environ["NUMBA_NUM_THREADS"] = str(threads)
+    while True:
+        try:
+            unit = conn.recv()
+        except (EOFError, OSError):
+            return
+        if unit is None:
+            return
+        conn.send(run_unit(unit))
+
+
+class _WorkerPool:
+    """`jobs` worker processes from a fork server; knows which unit each worker runs."""
+
+    def __init__(self, jobs: int, threads: int | None):
+        import multiprocessing as mp
+
+        self.ctx = mp.get_context("forkserver")
+        try:
+            self.ctx.set_forkserver_preload(["hierusd.batch", "pxr.Usd", "pxr.UsdGeom", "numpy"])
+        except Exception:  # pragma: no cover - preload is an optimisation
+            pass
+        self.jobs = jobs
+        self.threads = threads
+        self.workers: list = []
+
+    def _spawn(self):
+        parent, child = self.ctx.Pipe()
+        proc = self.ctx.Process(target=_worker_main, args=(child, self.threads), daemon=True)
+        proc.start()
+        child.close()
+        return [proc, parent]
+
+    def run(self, units: Iterable[dict], on_done: Callable[[dict, dict], list]) -> None:
+        from multiprocessing.connection import wait
+
+        pending = deque(units)
+        idle = [self._spawn() for _ in range(min(self.jobs, max(1, len(pending))))]
+        self.workers = list(idle)
+        busy: dict[int, tuple] = {}  # id(worker) -> (worker, unit)
+        try:
+            while pending or busy:
+                while pending and idle:
+                    w = idle.pop()
+                    u = pending.popleft()
+                    try:
+                        w[1].send(u)
+                    except (BrokenPipeError, OSError):
+                        pending.appendleft(u)
+                        self._replace(w)
+                        idle.append(self.workers[-1])
+                        continue
+                    busy[id(w)] = (w, u)
+                if not busy:
+                    continue
+                waitables = {}
+                for w, _ in busy.values():
+                    waitables[w[1]] = w
+                    waitables[w[0].sentinel] = w
+                for ready in wait(list(waitables)):
+                    w = waitables[ready]
+                    if id(w) not in busy:
+                        continue
+                    _, u = busy[id(w)]
+                    result = None
+                    try:
+                        if w[1].poll():
+                            result = w[1].recv()
+                    except (EOFError, OSError):
+                        result = None
+                    if result is None:
+                        if w[0].is_alive() and ready is w[1]:
+                            continue  # spurious wake-up
+                        w[0].join(5)
+                        code = w[0].exitcode
+                        how = f"signal {-code}" if code is not None and code < 0 else f"exit code {code}"
+                        result = {"ok": False, "kind": "crash", "traceback": "",
+                                  "error": f"the worker process died ({how}) while rendering this asset"}
+                        del busy[id(w)]
+                        idle.append(self._replace(w))
+                    else:
+                        del busy[id(w)]
+                        idle.append(w)
+                    pending.extend(on_done(u, result))
+        finally:
+            self.close()
+
+    def _replace(self, w):
+        try:
+            w[1].close()
+        except OSError:
+            pass
+        if w in self.workers:
+            self.workers.remove(w)
+        nw = self._spawn()
+        self.workers.append(nw)
+        return nw
+
+    def close(self):
+        for proc, conn in self.workers:
+            try:
+                conn.send(None)
+            except (BrokenPipeError, OSError):
+                pass
+        for proc, conn in self.workers:
+            proc.join(2)
+            if proc.is_alive():
+                proc.kill()
+                proc.join(2)
+            conn.close()
+        self.workers = []
+
+
+# ---------------------------------------------------------------------------------------------
+# reports
+
+
+@dataclass
+class AssetReport:
+    """
+    One asset's outcome.
+
+    Attributes
+    ----------
+    name, stage, out_dir : str
+    status : {"ok", "failed", "golden-failed"}
+    frames : int
+      Frames in the turntable.
+    rendered, kept : int
+      Frames rendered in this run / reused by resume.
+    outputs : dict
+      Paths of the camera layer, record, GIF, WebP, contact sheet.
+    checks : list of dict
+      Golden checks (see :class:`hierusd.turntable.FrameCheck`).
+    error, error_kind, traceback : str
+      Why it failed (``error_kind`` is ``input``, ``internal`` or ``crash``).
+    seconds : float
+      Sum of the asset's unit times.
+    """
+
+    name: str
+    stage: str
+    out_dir: str
+    frames: int
+    status: str = "ok"
+    rendered: int = 0
+    kept: int = 0
+    outputs: dict = field(default_factory=dict)
+    checks: list = field(default_factory=list)
+    error: str = ""
+    error_kind: str = ""
+    traceback: str = ""
+    seconds: float = 0.0
+
+    @property
+    def failed_checks(self) -> list:
+        return [c for c in self.checks if c["status"] in ("fail", "missing")]
+
+
+@dataclass
+class BatchReport:
+    """
+    The outcome of :func:`batch_turntables`.
+
+    Attributes
+    ----------
+    assets : list of AssetReport
+      In name order.
+    skipped : list of str
+      Stages outside this shard.
+    jobs : int
+    shard : (int, int) or None
+    seconds : float
+      Wall time.
+    """
+
+    assets: list
+    skipped: list = field(default_factory=list)
+    jobs: int = 1
+    shard: tuple | None = None
+    seconds: float = 0.0
+
+    @property
+    def failed(self) -> list:
+        return [a for a in self.assets if a.status != "ok"]
+
+    @property
+    def exit_code(self) -> int:
+        """0 all ok; 2 some stage was bad input; otherwise 1 if a render crashed or a golden check failed."""
+        if any(a.error_kind == "input" for a in self.assets):
+            return 2
+        return 1 if self.failed else 0
+
+    @property
+    def frames_rendered(self) -> int:
+        return sum(a.rendered for a in self.assets)
+
+    def to_dict(self) -> dict:
+        return {
+            "hierusd": __version__,
+            "jobs": self.jobs,
+            "shard": None if self.shard is None else f"{self.shard[0]}/{self.shard[1]}",
+            "seconds": round(self.seconds, 3),
+            "summary": {
+                "assets": len(self.assets),
+                "ok": sum(a.status == "ok" for a in self.assets),
+                "failed": len(self.failed),
+                "frames": sum(a.frames for a in self.assets),
+                "rendered": self.frames_rendered,
+                "kept": sum(a.kept for a in self.assets),
+                "golden_checks": sum(len(a.checks) for a in self.assets),
+                "golden_failed": sum(len(a.failed_checks) for a in self.assets),
+                "skipped_by_shard": len(self.skipped),
+            },
+            "assets": [{
+                "name": a.name, "stage": a.stage, "out_dir": a.out_dir, "status": a.status,
+                "frames": a.frames, "rendered": a.rendered, "kept": a.kept, "outputs": a.outputs,
+                "golden": a.checks, "error": a.error or None, "error_kind": a.error_kind or None,
+                "seconds": round(a.seconds, 3),
+            } for a in self.assets],
+        }
+
+    def write_junit(self, path: PathLike) -> Path:
+        """
+        A JUnit XML report: one test case per asset render, one per frame golden check.
+
+        Failed renders are ``<error>`` (crash, internal) or ``<failure>`` (bad input), failed
+        golden checks ``<failure>``; written atomically.
+        """
+        import xml.etree.ElementTree as ET
+
+        cases = []
+        for a in self.assets:
+            cls = f"hierusd.turntable.{a.name}"
+            c = ET.Element("testcase", classname=cls, name="render", time=f"{a.seconds:.3f}")
+            c.set("file", a.stage)
+            if a.error:
+                tag = "failure" if a.error_kind == "input" else "error"
+                e = ET.SubElement(c, tag, message=a.error, type=a.error_kind)
+                e.text = a.traceback or a.error
+            else:
+                out = ET.SubElement(c, "system-out")
+                out.text = f"{a.frames} frames ({a.rendered} rendered, {a.kept} kept) in {a.out_dir}"
+            cases.append(c)
+            for chk in a.checks:
+                cc = ET.Element("testcase", classname=cls, name=f"golden frame {chk['frame']}", time="0")
+                cc.set("file", chk["path"])
+                if chk["status"] in ("fail", "missing"):
+                    e = ET.SubElement(cc, "failure", message=chk["message"] or chk["status"], type=chk["status"])
+                    e.text = f"{chk['path']} vs {chk['golden']}: {chk['message']}" + (
+                        f"\ndiff image: {chk['diff']}" if chk.get("diff") else "")
+                cases.append(cc)
+        failures = sum(1 for c in cases if c.find("failure") is not None)
+        errors = sum(1 for c in cases if c.find("error") is not None)
+        suite = ET.Element("testsuite", name="hierusd turntable", tests=str(len(cases)), failures=str(failures),
+                           errors=str(errors), skipped="0", time=f"{self.seconds:.3f}")
+        suite.extend(cases)
+        root = ET.Element("testsuites", name="hierusd", tests=str(len(cases)), failures=str(failures),
+                          errors=str(errors), time=f"{self.seconds:.3f}")
+        root.append(suite)
+        ET.indent(root)
+        text = '<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="unicode") + "\n"
+        write_text_atomic(path, text)
+        return Path(path)
+
+
+# ---------------------------------------------------------------------------------------------
+# the batch
+
+
+def _chunks(frames: int, n_assets: int, jobs: int) -> list[list[int]]:
+    """Frame indices of each unit of one asset: one unit, or (few assets, many jobs) strided shares."""
+    if jobs <= 1 or n_assets >= 2 * jobs:
+        return [list(range(frames))]
+    k = min(frames, math.ceil(2 * jobs / n_assets))
+    return [list(range(frames))[j::k] for j in range(k)]
+
+
+def _default_threads(jobs: int) -> int:
+    return max(1, (os.cpu_count() or 1) // max(1, jobs))
+
+
+def batch_turntables(stages: Sequence[PathLike], out_dir: PathLike, *, options: TurntableOptions | None = None,
+                     jobs: int = 1, shard: tuple[int, int] | None = None, resume: bool = False,
+                     threads: int | None = None, progress: Callable[[AssetReport, int, int], None] | None = None,
+                     **option_kwargs) -> BatchReport:
+    """
+    Render the turntables of many stages, each into ``out_dir/NAME/``.
+
+    Parameters
+    ----------
+    stages : sequence of path
+      Stage files (see :func:`collect_stages` for globs and manifests). Names (file stems)
+      must be unique.
+    out_dir : path
+      Output root; asset NAME goes to ``out_dir/NAME/``; goldens are looked up in
+      ``golden/NAME/`` when `options.golden` is set.
+    options : TurntableOptions, optional
+      Shared by every asset; or give its fields as keyword arguments.
+    jobs : int
+      Worker processes (1: render in this process).
+    shard : (K, N), optional
+      Render only this shard's assets (see :func:`select_shard`).
+    resume : bool
+      Keep frames whose inputs (stage layers' content, options, hierusd version) are unchanged.
+    threads : int, optional
+      Rasteriser threads per worker process (default: cores // jobs).
+    progress : callable, optional
+      ``progress(asset_report, done, total)`` after each asset.
+
+    Returns
+    -------
+    report : BatchReport
+      One AssetReport per asset; a failing asset never stops the others.
+    """
+    t0 = _time.perf_counter()
+    if options is None:
+        options = TurntableOptions(**option_kwargs)
+    elif option_kwargs:
+        raise TypeError("give either options or option keyword arguments, not both")
+    if not isinstance(jobs, int) or jobs < 1:
+        raise InputError(None, "--jobs", f"jobs must be a whole number >= 1, got {jobs!r}")
+    stages = [os.fspath(s) for s in stages]
+    if not stages:
+        raise InputError(None, None, "no stages to render")
+    from .turntable import asset_name
+
+    by_name: dict[str, str] = {}
+    for s in stages:
+        n = asset_name(s)
+        if n in by_name and os.path.abspath(by_name[n]) != os.path.abspath(s):
+            raise InputError(s, None, f"asset name {n!r} is also the name of {by_name[n]}; outputs would collide "
+                                      f"in {Path(out_dir) / n} (rename one, or render them in separate runs)")
+        by_name[n] = s
+    chosen = set(select_shard(list(by_name), shard))
+    skipped = sorted(by_name[n] for n in by_name if n not in chosen)
+    names = sorted(chosen)
+    out_dir = Path(out_dir)
+    opt_dict = options.to_dict()
+
+    reports: dict[str, AssetReport] = {}
+    remaining: dict[str, int] = {}
+    results: dict[str, list] = {}
+    units: list[dict] = []
+    for n in names:
+        stage = by_name[n]
+        adir = out_dir / n
+        o = dict(opt_dict)
+        if options.golden:
+            o["golden"] = str(Path(options.golden) / n)
+        reports[n] = AssetReport(name=n, stage=stage, out_dir=str(adir), frames=options.frames)
+        chunks = _chunks(options.frames, len(names), jobs)
+        remaining[n] = len(chunks)
+        results[n] = []
+        for idx in chunks:
+            units.append({"kind": "frames", "asset": n, "stage": stage, "out_dir": str(adir), "options": o,
+                          "indices": idx, "resume": bool(resume)})
+    done_count = [0]
+
+    def asset_done(rep: AssetReport):
+        done_count[0] += 1
+        if progress:
+            progress(rep, done_count[0], len(names))
+
+    def fail(rep: AssetReport, result: dict):
+        if rep.error:
+            return
+        rep.status = "failed"
+        rep.error = result.get("error", "failed")
+        rep.error_kind = result.get("kind", "internal")
+        rep.traceback = result.get("traceback", "")
+
+    def on_done(unit: dict, result: dict) -> list:
+        rep = reports[unit["asset"]]
+        rep.seconds += float(result.get("unit_seconds", 0.0))
+        if unit["kind"] == "frames":
+            remaining[rep.name] -= 1
+            if result.get("ok"):
+                results[rep.name].append(result)
+                rep.rendered += len(result["rendered"])
+                rep.kept += len(result["kept"])
+                rep.checks.extend(result["checks"])
+            else:
+                fail(rep, result)
+            if remaining[rep.name] == 0:
+                if rep.error:
+                    asset_done(rep)
+                    return []
+                slim = [{"key": r["key"], "checks": r["checks"]} for r in results[rep.name]]
+                return [dict(unit, kind="finish", indices=[], results=slim)]
+            return []
+        if result.get("ok"):
+            rep.outputs = result["outputs"]
+            rep.checks.sort(key=lambda c: c["frame"])
+            if rep.failed_checks:
+                rep.status = "golden-failed"
+        else:
+            fail(rep, result)
+        asset_done(rep)
+        return []
+
+    if jobs == 1:
+        queue = deque(units)
+        while queue:
+            u = queue.popleft()
+            queue.extend(on_done(u, run_unit(u)))
+    else:
+        _WorkerPool(jobs, threads or _default_threads(jobs)).run(units, on_done)
+    return BatchReport(assets=[reports[n] for n in names], skipped=skipped, jobs=jobs, shard=shard,
+                       seconds=_time.perf_counter() - t0)
+
+
+__all__ = ["AssetReport", "BatchReport", "batch_turntables", "check_golden", "collect_stages", "parse_shard",
+           "run_unit", "select_shard"]

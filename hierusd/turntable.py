@@ -1,0 +1,842 @@
+"""
+Turntables: one stage, extracted once, rendered from N views on an orbit. L4.
+
+The camera orbits the stage's up axis around the centre of its world bound
+(``BBoxCache``), framed so the whole bound stays in view on every frame, with the
+clipping range taken from the bound. The asset is never modified: the orbit camera
+is written next to the frames as a small ``NAME.turntable.usda`` overlay that
+sublayers the asset and holds a time-sampled ``UsdGeom.Camera``, so anyone can
+reproduce a view (``frame N`` = time code N of that layer, see its customLayerData).
+
+The work is split in three plain steps so that :mod:`hierusd.batch` (and later a
+cluster) can run them in different processes:
+
+``plan_turntable``  options -> frame names and times (no rendering, validates all)
+``render_frames``   stage + some frame indices -> frames on disk (+ golden checks)
+``finish_turntable`` frames on disk -> GIF/WebP, contact sheet, camera layer, record
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import os
+import re
+import time as _time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+
+from . import __version__
+from ._fs import write_text_atomic
+from ._types import PathLike
+from .errors import InputError
+
+FRAME_EXTENSIONS = (".png", ".exr")
+DEFAULT_PATTERN = "{name}.####.{ext}"
+KEY_ATTRIBUTE = "hierusd:turntable_key"
+RECORD_SUFFIX = ".turntable.json"
+CAMERA_SUFFIX = ".turntable.usda"
+CAMERA_PRIM = "/HierusdTurntable/Camera"
+
+# ---------------------------------------------------------------------------------------------
+# options
+
+
+@dataclass(frozen=True)
+class Thresholds:
+    """
+    Golden-image tolerances, with idiff's meaning (see :func:`hierusd.imageio.compare_images`).
+
+    Attributes
+    ----------
+    fail : float
+      A pixel fails when a channel differs by more than this (0..1 for 8-bit images).
+    failpercent : float
+      The image passes while at most this percentage of pixels fail.
+    hardfail : float or None
+      Any single pixel differing by more than this fails the image (None: no limit).
+    warn : float
+      A pixel warns when a channel differs by more than this.
+    warnpercent : float
+      Warnings are reported once more than this percentage of pixels warn.
+    """
+
+    fail: float = 0.02
+    failpercent: float = 0.1
+    hardfail: float | None = 0.5
+    warn: float = 0.01
+    warnpercent: float = 0.0
+
+    def __post_init__(self):
+        for name in ("fail", "failpercent", "warn", "warnpercent"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
+                raise InputError(None, None, f"threshold {name} must be a finite number >= 0, got {v!r}")
+        if self.hardfail is not None and not (math.isfinite(self.hardfail) and self.hardfail >= 0):
+            raise InputError(None, None, f"threshold hardfail must be a finite number >= 0, got {self.hardfail!r}")
+        if self.failpercent > 100 or self.warnpercent > 100:
+            raise InputError(None, None, "threshold percentages must be between 0 and 100")
+
+
+@dataclass(frozen=True)
+class TurntableOptions:
+    """
+    Everything that decides a turntable's outputs; plain values, picklable and JSON-able.
+
+    Attributes
+    ----------
+    frames : int
+      Number of views on the orbit (>= 1); view i is at azimuth ``360 * i / frames`` degrees.
+    elevation : float
+      Camera elevation above the horizontal plane, in degrees (-89..89).
+    size : (int, int)
+      Image width and height in pixels.
+    time : float or None
+      Time code the asset is shown at (None: the stage's default time). Ignored with `animate`.
+    animate : bool
+      Play the stage's time range while turning: frame i is shown at time
+      ``start + (end - start) * i / (frames - 1)``, extracted per time.
+    pattern : str or None
+      Frame file names: ``{name}`` is the asset's name and one run of ``#`` the zero-padded
+      frame number, e.g. ``"{name}.####.png"``. None: ``{name}.####.<fmt>``.
+    fmt : {"png", "exr"}
+      Frame format when `pattern` is None.
+    start_frame : int
+      Number of the first frame (default 1).
+    fov : float
+      Vertical field of view of the orbit camera, in degrees.
+    aa : int
+      Supersampling factor per axis passed to the rasteriser.
+    background : (4,) float or None
+      Linear RGBA background (None: the rasteriser's default).
+    gif, webp, sheet : bool
+      Also write ``NAME.gif`` / ``NAME.webp`` and the labelled contact sheet ``NAME.sheet.png``.
+    fps : float
+      Frames per second of the GIF/WebP.
+    sheet_columns : int or None
+      Contact-sheet columns (None: about square).
+    golden : str or None
+      Folder of approved frames (same file names); every frame is compared with its golden.
+    update_golden : bool
+      Write the produced frames into `golden` instead of comparing.
+    thresholds : Thresholds
+    """
+
+    frames: int = 36
+    elevation: float = 20.0
+    size: tuple = (512, 512)
+    time: float | None = None
+    animate: bool = False
+    pattern: str | None = None
+    fmt: str = "png"
+    start_frame: int = 1
+    fov: float = 40.0
+    aa: int = 1
+    background: tuple | None = None
+    gif: bool = False
+    webp: bool = False
+    sheet: bool = False
+    fps: float = 12.0
+    sheet_columns: int | None = None
+    golden: str | None = None
+    update_golden: bool = False
+    thresholds: Thresholds = field(default_factory=Thresholds)
+
+    def __post_init__(self):
+        if not isinstance(self.frames, int) or isinstance(self.frames, bool) or self.frames < 1:
+            raise InputError(None, None, f"--frames must be a whole number >= 1, got {self.frames!r}")
+        if self.frames > 100000:
+            raise InputError(None, None, f"--frames must be at most 100000, got {self.frames}")
+        if not (math.isfinite(self.elevation) and -89.0 <= self.elevation <= 89.0):
+            raise InputError(None, None, f"--elevation must be between -89 and 89 degrees, got {self.elevation}")
+        size = tuple(int(v) for v in self.size)
+        if len(size) != 2 or min(size) < 1:
+            raise InputError(None, None, f"--size must be two positive integers, got {self.size!r}")
+        object.__setattr__(self, "size", size)
+        if self.fmt not in ("png", "exr"):
+            raise InputError(None, None, f"--format must be png or exr, got {self.fmt!r}")
+        if not (math.isfinite(self.fov) and 1.0 <= self.fov <= 170.0):
+            raise InputError(None, None, f"--fov must be between 1 and 170 degrees, got {self.fov}")
+        if not isinstance(self.aa, int) or not 1 <= self.aa <= 8:
+            raise InputError(None, None, f"--aa must be a whole number 1..8, got {self.aa!r}")
+        if not (math.isfinite(self.fps) and self.fps > 0):
+            raise InputError(None, None, f"--fps must be > 0, got {self.fps}")
+        if self.start_frame < 0:
+            raise InputError(None, None, f"--start-frame must be >= 0, got {self.start_frame}")
+        if self.background is not None:
+            bg = tuple(float(v) for v in self.background)
+            if len(bg) == 3:
+                bg = bg + (1.0,)
+            if len(bg) != 4:
+                raise InputError(None, None, f"--background must be 3 or 4 numbers, got {self.background!r}")
+            object.__setattr__(self, "background", bg)
+        if self.time is not None and not math.isfinite(self.time):
+            raise InputError(None, None, f"--time must be finite, got {self.time}")
+        if self.update_golden and not self.golden:
+            raise InputError(None, None, "--update-golden needs --golden DIR")
+        if isinstance(self.thresholds, dict):
+            object.__setattr__(self, "thresholds", Thresholds(**self.thresholds))
+        if self.sheet_columns is not None and self.sheet_columns < 1:
+            raise InputError(None, None, f"--sheet-columns must be >= 1, got {self.sheet_columns}")
+        # validates the pattern against the frame count before anything renders
+        frame_names(self.resolved_pattern, "x", self.frames, self.start_frame)
+
+    @property
+    def resolved_pattern(self) -> str:
+        return self.pattern if self.pattern is not None else DEFAULT_PATTERN.replace("{ext}", self.fmt)
+
+    def to_dict(self) -> dict:
+        d = asdict(self)
+        d["size"] = list(self.size)
+        if self.background is not None:
+            d["background"] = list(self.background)
+        return d
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "TurntableOptions":
+        d = dict(d)
+        d["size"] = tuple(d["size"])
+        if d.get("background") is not None:
+            d["background"] = tuple(d["background"])
+        d["thresholds"] = Thresholds(**d.get("thresholds", {}))
+        return cls(**d)
+
+    def render_dict(self) -> dict:
+        """The options that change the pixels of a frame (the resume key's part)."""
+        return {k: v for k, v in self.to_dict().items()
+                if k in ("frames", "elevation", "size", "time", "animate", "pattern", "fmt",
+                         "start_frame", "fov", "aa", "background")} | {"pattern": self.resolved_pattern}
+
+
+_HASHES = re.compile(r"#+")
+
+
+def frame_names(pattern: str, name: str, frames: int, start_frame: int = 1) -> list[str]:
+    """
+    The frame file names of a turntable, checked before anything renders.
+
+    Parameters
+    ----------
+    pattern : str
+      A file name (no folder) with ``{name}`` for the asset name and exactly one run of
+      ``#`` for the zero-padded frame number, ending in ``.png`` or ``.exr``.
+    name : str
+      The asset's name.
+    frames : int
+      Number of frames.
+    start_frame : int
+      Number of the first frame.
+
+    Returns
+    -------
+    names : list of str
+      ``frames`` distinct file names, in frame order.
+
+    Raises
+    ------
+    InputError
+      When the pattern has no or several ``#`` runs, a folder part, an unknown
+      placeholder, an extension other than .png/.exr, or too few ``#`` for the last
+      frame number.
+    """
+    where = "--pattern"
+    if not isinstance(pattern, str) or not pattern:
+        raise InputError(None, where, "frame pattern must be a file name such as turntable.####.png")
+    if "/" in pattern or "\\" in pattern:
+        raise InputError(None, where, f"{pattern}: frame pattern must be a file name without a folder "
+                                      f"(use -o DIR for the folder)")
+    runs = _HASHES.findall(pattern)
+    if len(runs) != 1:
+        raise InputError(None, where, f"{pattern}: frame pattern needs exactly one run of '#' for the frame "
+                                      f"number, e.g. turntable.####.png (found {len(runs)})")
+    ext = os.path.splitext(pattern)[1].lower()
+    if ext not in FRAME_EXTENSIONS:
+        raise InputError(None, where, f"{pattern}: frames must be .png or .exr, got {ext or 'no extension'!r}")
+    rest = pattern.replace("{name}", "")
+    if "{" in rest or "}" in rest:
+        raise InputError(None, where, f"{pattern}: the only placeholder allowed is {{name}}")
+    width = len(runs[0])
+    last = start_frame + frames - 1
+    if len(str(last)) > width:
+        need = len(str(last))
+        fixed = _HASHES.sub("#" * need, pattern)
+        raise InputError(None, where, f"{pattern}: {width} '#' cannot number frame {last} of --frames {frames} "
+                                      f"(need {need}: {fixed})")
+    head = pattern.replace("{name}", name)
+    names = [_HASHES.sub(str(start_frame + i).zfill(width), head, count=1) for i in range(frames)]
+    if len(set(names)) != len(names):  # pragma: no cover - guarded by the checks above
+        raise InputError(None, where, f"{pattern}: frame names collide")
+    return names
+
+
+# ---------------------------------------------------------------------------------------------
+# planning
+
+
+@dataclass(frozen=True)
+class TurntablePlan:
+    """
+    What a turntable will write, computed before any rendering.
+
+    Attributes
+    ----------
+    name : str
+      Asset name (used in file names).
+    out_dir : str
+      Folder of the frames and the other outputs.
+    frame_files : tuple of str
+      Frame file names (in `out_dir`), frame order.
+    frame_numbers : tuple of int
+    """
+
+    name: str
+    out_dir: str
+    frame_files: tuple
+    frame_numbers: tuple
+
+    def frame_path(self, i: int) -> Path:
+        return Path(self.out_dir) / self.frame_files[i]
+
+    @property
+    def record_path(self) -> Path:
+        return Path(self.out_dir) / f"{self.name}{RECORD_SUFFIX}"
+
+    @property
+    def camera_path(self) -> Path:
+        return Path(self.out_dir) / f"{self.name}{CAMERA_SUFFIX}"
+
+
+def asset_name(stage_path: PathLike) -> str:
+    """The name a stage's outputs are written under: its file stem (``chair.usda`` -> ``chair``)."""
+    stem = Path(stage_path).name
+    for ext in (".usda", ".usdc", ".usdz", ".usd"):
+        if stem.lower().endswith(ext):
+            return stem[: -len(ext)]
+    return Path(stage_path).stem
+
+
+def plan_turntable(stage_path: PathLike, out_dir: PathLike, options: TurntableOptions,
+                   name: str | None = None) -> TurntablePlan:
+    """Frame names and output folder for `stage_path`; validates the pattern against the frame count."""
+    name = name or asset_name(stage_path)
+    files = frame_names(options.resolved_pattern, name, options.frames, options.start_frame)
+    numbers = tuple(options.start_frame + i for i in range(options.frames))
+    return TurntablePlan(name=name, out_dir=str(out_dir), frame_files=tuple(files), frame_numbers=numbers)
+
+
+# ---------------------------------------------------------------------------------------------
+# the resume key
+
+
+def stage_key(stage, options: TurntableOptions) -> str:
+    """
+    A hash of everything a frame's pixels depend on.
+
+    The content of every layer the stage uses (its files' bytes; anonymous layers by their
+    text), the options that change pixels, and the hierusd version. Equal keys mean an
+    existing frame can be reused by ``--resume``.
+    """
+    h = hashlib.sha256()
+    h.update(f"hierusd {__version__}\n".encode())
+    h.update(json.dumps(options.render_dict(), sort_keys=True).encode())
+    entries = []
+    for layer in stage.GetUsedLayers():
+        if layer.anonymous:
+            if layer == stage.GetSessionLayer() and layer.empty:
+                continue
+            data = layer.ExportToString().encode()
+            ident = "anon"
+        else:
+            real = layer.realPath
+            try:
+                data = Path(real).read_bytes() if real else layer.ExportToString().encode()
+            except OSError:
+                data = layer.ExportToString().encode()
+            ident = Path(real).name if real else layer.identifier
+        entries.append((ident, hashlib.sha256(data).hexdigest()))
+    for ident, digest in sorted(entries):
+        h.update(f"{ident} {digest}\n".encode())
+    return h.hexdigest()[:32]
+
+
+# ---------------------------------------------------------------------------------------------
+# cameras and times
+
+
+def frame_times(stage, options: TurntableOptions, where: str) -> list:
+    """The time code each frame shows the asset at (None = default time)."""
+    n = options.frames
+    if not options.animate:
+        return [options.time] * n
+    start, end = stage.GetStartTimeCode(), stage.GetEndTimeCode()
+    if not stage.HasAuthoredTimeCodeRange() or end <= start:
+        raise InputError(where, None, "--animate needs a stage with a time range (startTimeCode < endTimeCode)")
+    if n == 1:
+        return [float(start)]
+    return [float(start + (end - start) * i / (n - 1)) for i in range(n)]
+
+
+def world_bound(stage, times: Sequence, where: str) -> np.ndarray:
+    """
+    Union of the stage's world bounds over `times`, from ``UsdGeom.BBoxCache`` (default and render purposes).
+
+    Returns
+    -------
+    bounds : (2, 3) float64
+      min and max corners.
+    """
+    from pxr import Usd, UsdGeom
+
+    lo = np.full(3, np.inf)
+    hi = np.full(3, -np.inf)
+    purposes = [UsdGeom.Tokens.default_, UsdGeom.Tokens.render]
+    for t in sorted(set(times), key=lambda v: (v is not None, v or 0.0)):
+        tc = Usd.TimeCode.Default() if t is None else Usd.TimeCode(t)
+        cache = UsdGeom.BBoxCache(tc, purposes, useExtentsHint=False)
+        rng = cache.ComputeWorldBound(stage.GetPseudoRoot()).ComputeAlignedRange()
+        if rng.IsEmpty():
+            continue
+        lo = np.minimum(lo, np.array(rng.GetMin(), dtype=np.float64))
+        hi = np.maximum(hi, np.array(rng.GetMax(), dtype=np.float64))
+    if not np.all(np.isfinite(lo)):
+        raise InputError(where, None, "nothing to render: the stage has no geometry with a bound")
+    return np.stack([lo, hi])
+
+
+def orbit(bounds: np.ndarray, up_axis: str, options: TurntableOptions) -> list:
+    """The orbit cameras, one per frame, from :func:`hierusd.camera.orbit_cameras`."""
+    from . import camera as _camera
+
+    w, h = options.size
+    return list(_camera.orbit_cameras(bounds, up_axis, options.frames, options.elevation,
+                                      fov_deg=options.fov, aspect=w / h))
+
+
+# ---------------------------------------------------------------------------------------------
+# rendering frames
+
+
+@dataclass(frozen=True)
+class FrameCheck:
+    """One frame against its golden image."""
+
+    frame: int
+    path: str
+    golden: str
+    status: str  # "pass", "warn", "fail", "missing", "updated"
+    message: str = ""
+    diff: str | None = None
+    max_error: float | None = None
+    fail_percent: float | None = None
+
+    @property
+    def passed(self) -> bool:
+        return self.status in ("pass", "warn", "updated")
+
+
+# the last extracted scenes of this process: (stage path, key, time) -> DrawList
+_SCENES: dict = {}
+_SCENE_CACHE_SIZE = 4
+
+
+def _scene(stage, stage_path: str, key: str, t):
+    from . import extract as _extract
+
+    k = (stage_path, key, t)
+    dl = _SCENES.get(k)
+    if dl is None:
+        dl = _extract.extract_scene(stage, time=t)
+        while len(_SCENES) >= _SCENE_CACHE_SIZE:
+            _SCENES.pop(next(iter(_SCENES)))
+        _SCENES[k] = dl
+    return dl
+
+
+def _existing_key(path: Path) -> str | None:
+    from . import imageio as _imageio
+
+    try:
+        meta = _imageio.read_metadata(path)
+    except Exception:  # unreadable or half-written by someone else: render it again
+        return None
+    value = meta.get(KEY_ATTRIBUTE)
+    return str(value) if value is not None else None
+
+
+def render_frames(stage_path: PathLike, plan: TurntablePlan, options: TurntableOptions,
+                  indices: Sequence[int] | None = None, *, resume: bool = False,
+                  on_frame=None) -> dict:
+    """
+    Render some frames of a turntable to disk (and check them against goldens).
+
+    The stage is opened and extracted once (per time with ``animate``); each frame is
+    written atomically with the resume key in its metadata.
+
+    Parameters
+    ----------
+    stage_path : path
+    plan : TurntablePlan
+    options : TurntableOptions
+    indices : sequence of int, optional
+      Frame indices (0-based) to produce; default all.
+    resume : bool
+      Keep a frame that exists with the same key instead of rendering it.
+    on_frame : callable, optional
+      Called as ``on_frame(index, status)`` after each frame (status ``"rendered"``/``"kept"``).
+
+    Returns
+    -------
+    result : dict
+      Plain values: ``key``, ``rendered`` / ``kept`` (frame indices), ``checks``
+      (list of FrameCheck dicts), ``seconds``, ``extract_seconds``, ``up_axis``, ``bounds``.
+    """
+    from pxr import UsdGeom
+
+    from . import raster as _raster
+    from . import imageio as _imageio
+    from .stageio import open_stage
+
+    t0 = _time.perf_counter()
+    stage_path = str(stage_path)
+    indices = list(range(options.frames)) if indices is None else [int(i) for i in indices]
+    stage = open_stage(stage_path)
+    key = stage_key(stage, options)
+    times = frame_times(stage, options, stage_path)
+    up_axis = str(UsdGeom.GetStageUpAxis(stage))
+    bounds = world_bound(stage, times, stage_path)
+    cameras = orbit(bounds, up_axis, options)
+    out_dir = Path(plan.out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    w, h = options.size
+    rendered, kept = [], []
+    extract_s = 0.0
+    kwargs: dict[str, Any] = {"aa": options.aa}
+    if options.background is not None:
+        kwargs["background"] = options.background
+    for i in indices:
+        path = plan.frame_path(i)
+        if resume and path.exists() and _existing_key(path) == key:
+            kept.append(i)
+            if on_frame:
+                on_frame(i, "kept")
+            continue
+        te = _time.perf_counter()
+        dl = _scene(stage, stage_path, key, times[i])
+        extract_s += _time.perf_counter() - te
+        frame = _raster.render(dl, cameras[i], w, h, **kwargs)
+        _imageio.write_image(path, frame, metadata={KEY_ATTRIBUTE: key,
+                                                    "hierusd:frame": str(plan.frame_numbers[i])})
+        rendered.append(i)
+        if on_frame:
+            on_frame(i, "rendered")
+    checks = [asdict(c) for c in check_golden(plan, options, indices)] if options.golden else []
+    return {"key": key, "rendered": rendered, "kept": kept, "checks": checks,
+            "seconds": _time.perf_counter() - t0, "extract_seconds": extract_s,
+            "up_axis": up_axis, "bounds": bounds.tolist()}
+
+
+def check_golden(plan: TurntablePlan, options: TurntableOptions, indices: Sequence[int]) -> list[FrameCheck]:
+    """Compare (or, with ``update_golden``, copy) each frame in `indices` with its golden."""
+    import shutil
+
+    from . import imageio as _imageio
+    from ._fs import atomic_path
+
+    gdir = Path(options.golden)
+    th = options.thresholds
+    out = []
+    for i in indices:
+        path = plan.frame_path(i)
+        gpath = gdir / plan.frame_files[i]
+        n = plan.frame_numbers[i]
+        if options.update_golden:
+            with atomic_path(gpath) as tmp:
+                shutil.copyfile(path, tmp)
+            out.append(FrameCheck(n, str(path), str(gpath), "updated"))
+            continue
+        if not gpath.exists():
+            out.append(FrameCheck(n, str(path), str(gpath), "missing",
+                                  f"no golden image {gpath} (run with --update-golden to approve this frame)"))
+            continue
+        diff_path = path.with_name(_diff_name(path.name))
+        res = _imageio.compare_images(path, gpath, fail=th.fail, failpercent=th.failpercent,
+                                      hardfail=th.hardfail, warn=th.warn, warnpercent=th.warnpercent)
+        status = "pass" if res.passed and not getattr(res, "warned", False) else ("warn" if res.passed else "fail")
+        diff = None
+        if not res.passed:
+            _imageio.write_diff_image(path, gpath, diff_path)
+            diff = str(diff_path)
+        elif diff_path.exists():
+            diff_path.unlink()
+        out.append(FrameCheck(n, str(path), str(gpath), status, _describe(res), diff,
+                              _num(getattr(res, "max_error", None)), _num(getattr(res, "fail_percent", None))))
+    return out
+
+
+def _num(v):
+    return None if v is None else float(v)
+
+
+def _describe(res) -> str:
+    msg = getattr(res, "message", None)
+    if msg:
+        return str(msg)
+    parts = []
+    for attr in ("mean_error", "max_error", "fail_percent"):
+        v = getattr(res, attr, None)
+        if v is not None:
+            parts.append(f"{attr.replace('_', ' ')} {float(v):.6g}")
+    return ", ".join(parts)
+
+
+def _diff_name(frame_file: str) -> str:
+    stem, ext = os.path.splitext(frame_file)
+    return f"{stem}.diff{ext if ext == '.exr' else '.png'}"
+
+
+# ---------------------------------------------------------------------------------------------
+# finishing: animation, contact sheet, camera layer, record
+
+
+def write_camera_layer(path: PathLike, stage_path: PathLike, cameras: Sequence, sample_times: Sequence[float],
+                       *, up_axis: str, meters_per_unit: float, frame_numbers: Sequence[int],
+                       asset_times: Sequence, default_prim: str | None = None) -> Path:
+    """
+    Write the turntable overlay: a layer that sublayers the asset and defines the orbit camera.
+
+    The asset file is only referenced (by a path relative to the overlay), never changed.
+    The camera ``/HierusdTurntable/Camera`` has one ``xformOp:transform`` sample per frame
+    at `sample_times`; lens and clipping follow :class:`hierusd.camera.Camera`.
+
+    Parameters
+    ----------
+    path : path
+      The ``.usda`` to write (atomically).
+    stage_path : path
+      The asset.
+    cameras : sequence of Camera
+    sample_times : sequence of float
+      Time code of each frame's camera sample.
+    up_axis, meters_per_unit : stage metrics copied from the asset.
+    frame_numbers : frame number of each sample (recorded in customLayerData).
+    asset_times : time the asset is shown at in each frame (None: default).
+    default_prim : str, optional
+      The asset's defaultPrim, repeated on the overlay.
+    """
+    from pxr import Sdf, Usd, UsdGeom, Vt
+
+    from .stageio import save_stage
+    from .usdmath import to_gf
+
+    path = Path(path)
+    rel = os.path.relpath(os.path.abspath(stage_path), os.path.abspath(path.parent))
+    stage = Usd.Stage.CreateInMemory()
+    UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.y if up_axis == "Y" else UsdGeom.Tokens.z)
+    UsdGeom.SetStageMetersPerUnit(stage, float(meters_per_unit))
+    stage.SetStartTimeCode(float(min(sample_times)))
+    stage.SetEndTimeCode(float(max(sample_times)))
+    UsdGeom.Xform.Define(stage, "/HierusdTurntable")
+    cam = UsdGeom.Camera.Define(stage, CAMERA_PRIM)
+    op = cam.AddTransformOp()
+    for c, t in zip(cameras, sample_times):
+        op.Set(to_gf(c.to_world), float(t))
+    first = cameras[0]
+
+    def put(attr, getter, conv=float):
+        values = [getter(c) for c in cameras]
+        if all(v == values[0] for v in values):
+            attr.Set(conv(values[0]))
+        else:
+            for v, t in zip(values, sample_times):
+                attr.Set(conv(v), float(t))
+
+    cam.GetProjectionAttr().Set(first.projection)
+    put(cam.GetFocalLengthAttr(), lambda c: c.focal_length)
+    put(cam.GetHorizontalApertureAttr(), lambda c: c.horizontal_aperture)
+    put(cam.GetVerticalApertureAttr(), lambda c: c.vertical_aperture)
+    put(cam.GetHorizontalApertureOffsetAttr(), lambda c: c.horizontal_aperture_offset)
+    put(cam.GetVerticalApertureOffsetAttr(), lambda c: c.vertical_aperture_offset)
+    from pxr import Gf
+
+    put(cam.GetClippingRangeAttr(), lambda c: (c.near, c.far), lambda v: Gf.Vec2f(*v))
+    root = stage.GetRootLayer()
+    root.subLayerPaths.append(Path(rel).as_posix())
+    if default_prim:
+        root.defaultPrim = default_prim
+    root.customLayerData = {"hierusd": {
+        "kind": "turntable camera",
+        "camera": CAMERA_PRIM,
+        "asset": Path(rel).as_posix(),
+        "frames": Vt.IntArray([int(n) for n in frame_numbers]),
+        "cameraTimes": Vt.DoubleArray([float(t) for t in sample_times]),
+        "assetTimes": Vt.StringArray(["default" if t is None else repr(float(t)) for t in asset_times]),
+        "version": __version__,
+    }}
+    root.comment = ("hierusd turntable camera: frame N is this layer's camera at time code "
+                    "cameraTimes[N - first frame]; the asset is sublayered unchanged")
+    return save_stage(stage, path)
+
+
+def finish_turntable(stage_path: PathLike, plan: TurntablePlan, options: TurntableOptions,
+                     frame_results: Sequence[dict]) -> dict:
+    """
+    Assemble the per-asset outputs once every frame is on disk.
+
+    Writes the GIF/WebP and contact sheet when asked (from the frame files), the camera
+    overlay ``NAME.turntable.usda`` and the record ``NAME.turntable.json``.
+
+    Returns
+    -------
+    outputs : dict
+      Plain values: paths written (``gif``, ``webp``, ``sheet``, ``camera``, ``record``).
+    """
+    from pxr import UsdGeom
+
+    from . import imageio as _imageio
+    from .stageio import open_stage
+
+    stage = open_stage(stage_path)
+    times = frame_times(stage, options, str(stage_path))
+    up_axis = str(UsdGeom.GetStageUpAxis(stage))
+    bounds = world_bound(stage, times, str(stage_path))
+    cameras = orbit(bounds, up_axis, options)
+    out_dir = Path(plan.out_dir)
+    outputs: dict[str, Any] = {}
+    sample_times = times if options.animate else [float(n) for n in plan.frame_numbers]
+    default_prim = stage.GetRootLayer().defaultPrim or None
+    outputs["camera"] = str(write_camera_layer(
+        plan.camera_path, stage_path, cameras, sample_times, up_axis=up_axis,
+        meters_per_unit=float(UsdGeom.GetStageMetersPerUnit(stage)), frame_numbers=plan.frame_numbers,
+        asset_times=times, default_prim=default_prim))
+    if options.gif or options.webp or options.sheet:
+        images = [_imageio.read_image(plan.frame_path(i)) for i in range(options.frames)]
+        if options.gif:
+            p = out_dir / f"{plan.name}.gif"
+            _imageio.write_animation(p, images, options.fps)
+            outputs["gif"] = str(p)
+        if options.webp:
+            p = out_dir / f"{plan.name}.webp"
+            _imageio.write_animation(p, images, options.fps)
+            outputs["webp"] = str(p)
+        if options.sheet:
+            p = out_dir / f"{plan.name}.sheet.png"
+            cols = options.sheet_columns or max(1, math.ceil(math.sqrt(options.frames)))
+            sheet = _imageio.contact_sheet(images, [str(n) for n in plan.frame_numbers], cols)
+            _imageio.write_image(p, sheet)
+            outputs["sheet"] = str(p)
+    keys = {r["key"] for r in frame_results if r.get("key")}
+    checks = [c for r in frame_results for c in r.get("checks", [])]
+    checks.sort(key=lambda c: c["frame"])
+    record = {
+        "hierusd": __version__,
+        "asset": plan.name,
+        "stage": str(stage_path),
+        "key": sorted(keys)[0] if len(keys) == 1 else sorted(keys),
+        "options": options.render_dict(),
+        "frames": [str(plan.frame_path(i)) for i in range(options.frames)],
+        "up_axis": up_axis,
+        "bounds": bounds.tolist(),
+        "camera": {"prim": CAMERA_PRIM, "layer": outputs["camera"],
+                   "times": [float(t) for t in sample_times]},
+        "golden": checks,
+        "outputs": {k: v for k, v in outputs.items()},
+    }
+    write_text_atomic(plan.record_path, json.dumps(record, indent=1, sort_keys=True) + "\n")
+    outputs["record"] = str(plan.record_path)
+    return outputs
+
+
+# ---------------------------------------------------------------------------------------------
+# the one-call API
+
+
+@dataclass(frozen=True)
+class TurntableResult:
+    """
+    What :func:`render_turntable` produced.
+
+    Attributes
+    ----------
+    name : str
+      Asset name.
+    stage : str
+    frames : tuple of str
+      Frame paths in frame order.
+    rendered, kept : int
+      Frames rendered now / reused by ``resume``.
+    outputs : dict
+      Paths of ``camera``, ``record`` and (when asked) ``gif``, ``webp``, ``sheet``.
+    checks : tuple of FrameCheck
+      Golden comparisons (empty without ``golden``).
+    seconds : float
+    key : str
+      The resume key.
+    """
+
+    name: str
+    stage: str
+    frames: tuple
+    rendered: int
+    kept: int
+    outputs: dict
+    checks: tuple
+    seconds: float
+    key: str
+
+    @property
+    def passed(self) -> bool:
+        """True unless a golden check failed (or a golden is missing)."""
+        return all(c.passed for c in self.checks)
+
+
+def render_turntable(stage_path: PathLike, out_dir: PathLike, *, frames: int = 36, elevation: float = 20.0,
+                     size: tuple[int, int] = (512, 512), time: float | None = None, animate: bool = False,
+                     fmt: str = "png", pattern: str | None = None, gif: bool = False, webp: bool = False,
+                     sheet: bool = False, aa: int = 1, fov: float = 40.0, background=None,
+                     golden: PathLike | None = None, update_golden: bool = False,
+                     fail: float = 0.02, failpercent: float = 0.1, hardfail: float | None = 0.5,
+                     warn: float = 0.01, warnpercent: float = 0.0, fps: float = 12.0,
+                     start_frame: int = 1, resume: bool = False, name: str | None = None) -> TurntableResult:
+    """
+    Render a turntable of one stage into `out_dir`.
+
+    The stage is opened and extracted once and rendered from `frames` views orbiting its
+    up axis (with `animate`, extracted per frame time instead). See :class:`TurntableOptions`
+    for the options; the thresholds have idiff's meaning.
+
+    Parameters
+    ----------
+    stage_path : path
+      The asset (never modified).
+    out_dir : path
+      Output folder, created if missing.
+    frames, elevation, size, time, animate, fmt, pattern, gif, webp, sheet, aa, fov, background,
+    golden, update_golden, fail, failpercent, hardfail, warn, warnpercent, fps, start_frame
+      As :class:`TurntableOptions` / :class:`Thresholds`.
+    resume : bool
+      Keep frames that already exist with the same inputs.
+    name : str, optional
+      Asset name in file names (default: the stage's file stem).
+
+    Returns
+    -------
+    result : TurntableResult
+    """
+    t0 = _time.perf_counter()
+    options = TurntableOptions(
+        frames=frames, elevation=float(elevation), size=tuple(size), time=time, animate=animate, fmt=fmt,
+        pattern=pattern, gif=gif, webp=webp, sheet=sheet, aa=aa, fov=float(fov), background=background,
+        golden=None if golden is None else str(golden), update_golden=update_golden, fps=float(fps),
+        start_frame=start_frame,
+        thresholds=Thresholds(fail=fail, failpercent=failpercent, hardfail=hardfail, warn=warn,
+                              warnpercent=warnpercent))
+    plan = plan_turntable(stage_path, out_dir, options, name)
+    res = render_frames(stage_path, plan, options, resume=resume)
+    outputs = finish_turntable(stage_path, plan, options, [res])
+    return TurntableResult(
+        name=plan.name, stage=str(stage_path), frames=tuple(str(plan.frame_path(i)) for i in range(frames)),
+        rendered=len(res["rendered"]), kept=len(res["kept"]), outputs=outputs,
+        checks=tuple(FrameCheck(**c) for c in res["checks"]), seconds=_time.perf_counter() - t0, key=res["key"])
