@@ -26,7 +26,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Iterable, Sequence
 
-from . import __version__
+from hierusd import __version__
 from ._fs import write_text_atomic
 from ._types import PathLike
 from .errors import InputError

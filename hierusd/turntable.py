@@ -29,7 +29,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from . import __version__
+from hierusd import __version__
 from ._fs import write_text_atomic
 from ._types import PathLike
 from .errors import InputError
