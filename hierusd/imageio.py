@@ -1,0 +1,337 @@
+"""
+Image files through OpenImageIO: frames with AOVs, comparisons, animations, contact sheets. L2.
+
+Conventions: colour arrays are linear float unless they are ``uint8`` (then they are
+already-encoded 8-bit values and are written as they are). PNG/JPEG/GIF/WebP get
+sRGB-encoded 8-bit colour; EXR/TIFF keep linear float32 and carry AOVs as named
+channels. Row 0 is the top of the image; nothing flips. Every file is written to a
+temporary name beside the target and renamed (``hierusd._fs.atomic_path``).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Mapping, Sequence
+
+import numpy as np
+
+from ._fs import atomic_path
+from ._optional import require
+from ._types import PathLike
+
+FLOAT_FORMATS = (".exr", ".tif", ".tiff")
+BYTE_FORMATS = (".png", ".jpg", ".jpeg", ".gif", ".webp")
+#: AOV name -> channel names in float files.
+AOV_CHANNELS = {"depth": ("Z",), "normal": ("N.x", "N.y", "N.z"), "id": ("id", "instanceId")}
+
+
+def _oiio():
+    return require("OpenImageIO", hint="pip install OpenImageIO")
+
+
+def srgb_encode(linear) -> np.ndarray:
+    """
+    Linear [0, 1] -> 8-bit sRGB (IEC 61966-2-1), rounded to nearest; values are clipped.
+
+    Parameters
+    ----------
+    linear : array of float
+
+    Returns
+    -------
+    encoded : array of uint8, same shape
+    """
+    x = np.clip(np.nan_to_num(np.asarray(linear, dtype=np.float64), nan=0.0), 0.0, 1.0)
+    v = np.where(x <= 0.0031308, 12.92 * x, 1.055 * np.power(x, 1.0 / 2.4) - 0.055)
+    return np.floor(v * 255.0 + 0.5).astype(np.uint8)
+
+
+def srgb_decode(encoded) -> np.ndarray:
+    """8-bit (or [0, 1] float) sRGB -> linear float64."""
+    e = np.asarray(encoded)
+    v = e.astype(np.float64) / 255.0 if e.dtype == np.uint8 else e.astype(np.float64)
+    return np.where(v <= 0.04045, v / 12.92, np.power((v + 0.055) / 1.055, 2.4))
+
+
+def _as_image(img) -> np.ndarray:
+    """Frame / array -> (h, w, c) array (float32 linear or uint8 encoded)."""
+    if hasattr(img, "rgba"):
+        img = img.rgba
+    a = np.asarray(img)
+    if a.ndim == 2:
+        a = a[:, :, None]
+    if a.ndim != 3 or a.shape[2] not in (1, 2, 3, 4) or a.shape[0] < 1 or a.shape[1] < 1:
+        raise ValueError(f"image must be (h, w), (h, w, 3) or (h, w, 4), got {a.shape}")
+    if a.dtype != np.uint8:
+        a = a.astype(np.float32)
+    return a
+
+
+def _encode8(a: np.ndarray) -> np.ndarray:
+    if a.dtype == np.uint8:
+        return a
+    out = np.empty(a.shape, np.uint8)
+    nc = a.shape[2]
+    colour = 3 if nc >= 3 else 1
+    out[..., :colour] = srgb_encode(a[..., :colour])
+    if nc > colour:  # alpha is linear coverage: plain quantisation
+        out[..., colour:] = np.floor(np.clip(np.nan_to_num(a[..., colour:]), 0, 1) * 255.0 + 0.5).astype(np.uint8)
+    return out
+
+
+def _names(nc: int):
+    return {1: ("Y",), 2: ("Y", "A"), 3: ("R", "G", "B"), 4: ("R", "G", "B", "A")}[nc]
+
+
+def _aov_planes(frame, aovs: Sequence[str]):
+    planes, names = [], []
+    for aov in aovs:
+        if aov not in AOV_CHANNELS:
+            raise ValueError(f"unknown AOV {aov!r}; known: {', '.join(AOV_CHANNELS)}")
+        if not hasattr(frame, "rgba"):
+            raise ValueError(f"AOV {aov!r} needs a rendered frame, not a bare array")
+        if aov == "depth":
+            planes.append(np.asarray(frame.depth, np.float32)[..., None])
+        elif aov == "normal":
+            if frame.normal is None:
+                raise ValueError("the frame has no normal AOV (render with aovs=('normal',))")
+            planes.append(np.asarray(frame.normal, np.float32))
+        else:
+            planes.append(np.stack([np.asarray(frame.prim_id, np.float32),
+                                    np.asarray(frame.instance_id, np.float32)], axis=-1))
+        names += AOV_CHANNELS[aov]
+    return planes, names
+
+
+def _write_array(path: Path, tmp: Path, pixels: np.ndarray, names, metadata, quality):
+    oiio = _oiio()
+    h, w, nc = pixels.shape
+    fmt = oiio.UINT8 if pixels.dtype == np.uint8 else oiio.FLOAT
+    spec = oiio.ImageSpec(w, h, nc, fmt)
+    spec.channelnames = tuple(names)
+    if "A" in names:
+        spec.alpha_channel = list(names).index("A")
+    if "Z" in names:
+        spec.z_channel = list(names).index("Z")
+    spec.attribute("oiio:ColorSpace", "sRGB" if fmt == oiio.UINT8 else "lin_rec709")
+    if path.suffix.lower() == ".exr":
+        spec.attribute("compression", "zip")
+    if quality is not None:
+        spec.attribute("Compression", f"jpeg:{int(quality)}")
+    for k, v in (metadata or {}).items():
+        spec.attribute(str(k), str(v))
+    out = oiio.ImageOutput.create(str(tmp))
+    if out is None:
+        raise ValueError(f"{path}: OpenImageIO cannot write this format ({oiio.geterror()})")
+    try:
+        if not out.open(str(tmp), spec):
+            raise OSError(f"{path}: {out.geterror()}")
+        if not out.write_image(np.ascontiguousarray(pixels)):
+            raise OSError(f"{path}: {out.geterror()}")
+    finally:
+        out.close()
+
+
+def write_image(path: PathLike, frame_or_rgba, *, aovs: Sequence[str] = (),
+                metadata: Mapping[str, str] | None = None, quality: int | None = None) -> Path:
+    """
+    Write a frame (or a colour array) to `path`, atomically.
+
+    Parameters
+    ----------
+    path : path
+      ``.png``/``.jpg``/``.jpeg``/``.gif``/``.webp``: 8-bit sRGB colour (JPEG drops alpha).
+      ``.exr``/``.tif``/``.tiff``: float32 linear colour plus AOV channels.
+    frame_or_rgba : Frame or (h, w[, c]) array
+      Float arrays are linear; uint8 arrays are written as already encoded.
+    aovs : sequence of {"depth", "normal", "id"}
+      Extra channels (float formats only): depth as ``Z``, normal as ``N.x N.y N.z``,
+      ids as ``id`` (prim) and ``instanceId`` (-1 where empty).
+    metadata : mapping of str to str, optional
+      Stored as string attributes (e.g. ``{"hierusd:stage": "a.usda", "hierusd:camera": ..., "hierusd:time": ...}``).
+    quality : int, optional
+      JPEG quality (1-100).
+
+    Returns
+    -------
+    path : Path
+    """
+    path = Path(path)
+    ext = path.suffix.lower()
+    if ext not in FLOAT_FORMATS + BYTE_FORMATS:
+        raise ValueError(f"{path}: unsupported image format {ext or '(none)'!r}; "
+                         f"use one of {', '.join(FLOAT_FORMATS + BYTE_FORMATS)}")
+    img = _as_image(frame_or_rgba)
+    names = list(_names(img.shape[2]))
+    if ext in BYTE_FORMATS:
+        if aovs:
+            raise ValueError(f"{path}: AOVs ({', '.join(aovs)}) need a float format (.exr or .tif)")
+        pixels = _encode8(img)
+        if ext in (".jpg", ".jpeg") and "A" in names:
+            pixels = pixels[..., :-1]
+            names = names[:-1]
+    else:
+        planes, extra = _aov_planes(frame_or_rgba, aovs)
+        base = img.astype(np.float32) / 255.0 if img.dtype == np.uint8 else img
+        pixels = np.concatenate([base] + planes, axis=-1) if planes else base
+        names += extra
+    with atomic_path(path) as tmp:
+        _write_array(path, tmp, pixels, names, metadata, quality)
+    return path
+
+
+def _input(path: PathLike):
+    oiio = _oiio()
+    inp = oiio.ImageInput.open(str(path))
+    if inp is None:
+        raise ValueError(f"{path}: cannot read image ({oiio.geterror()})")
+    return inp
+
+
+def read_image(path: PathLike) -> np.ndarray:
+    """
+    The stored pixel values of the first subimage, as float32 (h, w, c).
+
+    8-bit files come back as encoded values scaled to [0, 1] (not linearised; use
+    `srgb_decode` for that), float files as stored.
+    """
+    inp = _input(path)
+    try:
+        data = inp.read_image(format="float")
+    finally:
+        inp.close()
+    a = np.asarray(data, dtype=np.float32)
+    return a if a.ndim == 3 else a[:, :, None]
+
+
+def read_channels(path: PathLike) -> dict[str, np.ndarray]:
+    """Channel name -> (h, w) float32 plane, e.g. ``{"R": ..., "Z": ..., "N.x": ...}``."""
+    inp = _input(path)
+    try:
+        names = list(inp.spec().channelnames)
+        data = np.asarray(inp.read_image(format="float"), dtype=np.float32)
+    finally:
+        inp.close()
+    if data.ndim == 2:
+        data = data[:, :, None]
+    return {n: data[:, :, i] for i, n in enumerate(names)}
+
+
+def read_metadata(path: PathLike) -> dict[str, str]:
+    """String attributes of the first subimage (e.g. the ``hierusd:*`` metadata)."""
+    inp = _input(path)
+    try:
+        spec = inp.spec()
+        return {p.name: str(p.value) for p in spec.extra_attribs if isinstance(p.value, str)}
+    finally:
+        inp.close()
+
+
+@dataclass(frozen=True)
+class CompareResult:
+    """
+    The outcome of `compare_images` (idiff semantics).
+
+    Attributes
+    ----------
+    meanerror, rms, psnr, maxerror : float
+      As ``ImageBufAlgo.compare`` (inf/NaN when the images cannot be compared).
+    maxx, maxy : int
+      Where the largest error is.
+    nfail, nwarn : int
+      Pixels with some channel error above the fail / warn threshold.
+    npixels : int
+    status : {"PASS", "WARNING", "FAILURE"}
+    passed : bool
+      ``status != "FAILURE"``.
+    reason : str
+      Why it failed ("" when it passed).
+    """
+
+    meanerror: float
+    rms: float
+    psnr: float
+    maxerror: float
+    maxx: int
+    maxy: int
+    nfail: int
+    nwarn: int
+    npixels: int
+    status: str
+    passed: bool
+    reason: str = ""
+
+
+def _buf(x):
+    oiio = _oiio()
+    if isinstance(x, oiio.ImageBuf):
+        return x
+    if isinstance(x, (str, Path)):
+        b = oiio.ImageBuf(str(x))
+        if not b.read(force=True):
+            raise ValueError(f"{x}: cannot read image ({b.geterror()})")
+        return b
+    a = _as_image(x)
+    if a.dtype == np.uint8:
+        a = a.astype(np.float32) / 255.0
+    return oiio.ImageBuf(np.ascontiguousarray(a))
+
+
+def compare_images(a, b, *, fail: float = 1e-6, failpercent: float = 0.0, hardfail: float = math.inf,
+                   allowfailures: int = 0, warn: float = 1e-6, warnpercent: float = 0.0,
+                   hardwarn: float = math.inf, diff: PathLike | None = None,
+                   diff_scale: float = 1.0) -> CompareResult:
+    """
+    Compare two images the way ``idiff`` does.
+
+    A pixel fails when any channel differs by more than `fail` (warns above `warn`).
+    The comparison is a FAILURE when more than ``max(allowfailures, failpercent% of
+    the pixels)`` pixels fail or the largest error exceeds `hardfail`; a WARNING on the
+    same rules with the warn thresholds; else PASS. Different sizes or channel counts
+    fail at once, as in idiff.
+
+    Parameters
+    ----------
+    a, b : path, array, Frame or ImageBuf
+      Paths are compared on their stored values (8-bit files as value / 255).
+    diff : path, optional
+      Write ``|a - b| * diff_scale`` there (atomic), like ``idiff -o -abs -scale``.
+
+    Returns
+    -------
+    result : CompareResult
+    """
+    oiio = _oiio()
+    A, B = _buf(a), _buf(b)
+    sa, sb = A.spec(), B.spec()
+    npix = sa.width * sa.height
+    if (sa.width, sa.height, sa.nchannels) != (sb.width, sb.height, sb.nchannels):
+        return CompareResult(math.inf, math.inf, 0.0, math.inf, 0, 0, npix, npix, npix, "FAILURE", False,
+                             f"size/channels differ: {sa.width}x{sa.height}x{sa.nchannels} vs "
+                             f"{sb.width}x{sb.height}x{sb.nchannels}")
+    cr = oiio.ImageBufAlgo.compare(A, B, fail, warn)  # cr.error only says "some pixel failed"
+    allowed_fail = max(allowfailures, failpercent / 100.0 * npix)
+    allowed_warn = max(allowfailures, warnpercent / 100.0 * npix)
+    if cr.nfail > allowed_fail or cr.maxerror > hardfail:
+        status = "FAILURE"
+        reason = (f"{cr.nfail} of {npix} pixels differ by more than {fail} (allowed {allowed_fail:g})"
+                  if cr.nfail > allowed_fail else f"max error {cr.maxerror:g} > hardfail {hardfail:g}")
+    elif cr.nwarn > allowed_warn or cr.maxerror > hardwarn:
+        status, reason = "WARNING", ""
+    else:
+        status, reason = "PASS", ""
+    if diff is not None:
+        d = oiio.ImageBufAlgo.absdiff(A, B)
+        if diff_scale != 1.0:
+            d = oiio.ImageBufAlgo.mul(d, float(diff_scale))
+        arr = np.asarray(d.get_pixels(oiio.FLOAT), dtype=np.float32)
+        dpath = Path(diff)
+        if dpath.suffix.lower() in BYTE_FORMATS:
+            arr = np.floor(np.clip(arr, 0, 1) * 255 + 0.5).astype(np.uint8)
+        with atomic_path(dpath) as tmp:
+            _write_array(dpath, tmp, arr, _names(arr.shape[2]) if arr.shape[2] <= 4 else
+                         [f"c{i}" for i in range(arr.shape[2])], None, None)
+    return CompareResult(float(cr.meanerror), float(cr.rms_error), float(cr.PSNR), float(cr.maxerror),
+                         int(cr.maxx), int(cr.maxy), int(cr.nfail), int(cr.nwarn), npix, status,
+                         status != "FAILURE", reason)

@@ -1,0 +1,132 @@
+"""
+Frame buffers, the rendered `Frame`, and the anti-aliasing resolve. L2.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit, prange
+
+#: Default background, linear RGBA: a dark slate (sRGB about (63, 66, 72)).
+DEFAULT_BACKGROUND = (0.05, 0.055, 0.065, 1.0)
+
+
+@dataclass(frozen=True)
+class Frame:
+    """
+    A rendered image and its AOVs. Row 0 is the top of the image.
+
+    Attributes
+    ----------
+    rgba : (h, w, 4) float32
+      Linear colour, straight (not premultiplied) alpha.
+    depth : (h, w) float32
+      View depth: distance from the camera plane along the view direction (-Z of the
+      camera), in scene units; +inf where nothing was drawn. With anti-aliasing, the
+      nearest sample of the pixel.
+    normal : (h, w, 3) float32 or None
+      World-space unit shading normal facing the camera (None unless asked for);
+      zeros where empty.
+    prim_id : (h, w) int32
+      ``MeshBatch.prim_id`` of the visible surface, -1 where empty.
+    instance_id : (h, w) int32
+      Index into the batch's instance stack, -1 where empty.
+    """
+
+    rgba: np.ndarray
+    depth: np.ndarray
+    normal: np.ndarray | None
+    prim_id: np.ndarray
+    instance_id: np.ndarray
+
+    @property
+    def width(self) -> int:
+        return int(self.rgba.shape[1])
+
+    @property
+    def height(self) -> int:
+        return int(self.rgba.shape[0])
+
+    @property
+    def coverage(self) -> np.ndarray:
+        """(h, w) bool: pixels where something was drawn."""
+        return self.prim_id >= 0
+
+
+def allocate(width: int, height: int, background, want_normal: bool):
+    """Buffers at raster (supersampled) size: zbuf, rgba, normal, prim id, instance id."""
+    zbuf = np.full((height, width), np.inf, np.float32)
+    rgba = np.empty((height, width, 4), np.float32)
+    rgba[:] = np.asarray(background, dtype=np.float32)
+    nrm = np.zeros((height, width, 3) if want_normal else (0, 0, 3), np.float32)
+    pid = np.full((height, width), -1, np.int32)
+    iid = np.full((height, width), -1, np.int32)
+    return zbuf, rgba, nrm, pid, iid
+
+
+@njit(parallel=True, cache=True)
+def resolve(aa, zbuf, rgba, nrm, pid, iid, o_z, o_rgba, o_n, o_pid, o_iid):
+    """
+    Box-filter `aa` x `aa` samples into each output pixel.
+
+    Colour is averaged premultiplied and returned straight; depth, normal and ids come
+    from the nearest sample (the first one in scan order on ties).
+    """
+    h = o_z.shape[0]
+    w = o_z.shape[1]
+    want_n = o_n.shape[0] > 0
+    inv = 1.0 / (aa * aa)
+    for y in prange(h):
+        for x in range(w):
+            r = 0.0
+            g = 0.0
+            b = 0.0
+            a = 0.0
+            best = np.inf
+            by = y * aa
+            bx = x * aa
+            for j in range(aa):
+                for i in range(aa):
+                    sy = y * aa + j
+                    sx = x * aa + i
+                    al = np.float64(rgba[sy, sx, 3])
+                    r += rgba[sy, sx, 0] * al
+                    g += rgba[sy, sx, 1] * al
+                    b += rgba[sy, sx, 2] * al
+                    a += al
+                    if zbuf[sy, sx] < best:
+                        best = zbuf[sy, sx]
+                        by = sy
+                        bx = sx
+            if a > 0.0:
+                o_rgba[y, x, 0] = r / a
+                o_rgba[y, x, 1] = g / a
+                o_rgba[y, x, 2] = b / a
+            else:
+                o_rgba[y, x, 0] = 0.0
+                o_rgba[y, x, 1] = 0.0
+                o_rgba[y, x, 2] = 0.0
+            o_rgba[y, x, 3] = a * inv
+            o_z[y, x] = zbuf[by, bx]
+            o_pid[y, x] = pid[by, bx]
+            o_iid[y, x] = iid[by, bx]
+            if want_n:
+                o_n[y, x, 0] = nrm[by, bx, 0]
+                o_n[y, x, 1] = nrm[by, bx, 1]
+                o_n[y, x, 2] = nrm[by, bx, 2]
+
+
+def finish(aa: int, zbuf, rgba, nrm, pid, iid) -> Frame:
+    """Resolve the sample buffers into a `Frame` (a no-op copy-free wrap when ``aa == 1``)."""
+    if aa == 1:
+        return Frame(rgba=rgba, depth=zbuf, normal=nrm if nrm.shape[0] else None, prim_id=pid, instance_id=iid)
+    H, W = zbuf.shape
+    h, w = H // aa, W // aa
+    o_z = np.empty((h, w), np.float32)
+    o_rgba = np.empty((h, w, 4), np.float32)
+    o_n = np.empty((h, w, 3) if nrm.shape[0] else (0, 0, 3), np.float32)
+    o_pid = np.empty((h, w), np.int32)
+    o_iid = np.empty((h, w), np.int32)
+    resolve(aa, zbuf, rgba, nrm, pid, iid, o_z, o_rgba, o_n, o_pid, o_iid)
+    return Frame(rgba=o_rgba, depth=o_z, normal=o_n if o_n.shape[0] else None, prim_id=o_pid, instance_id=o_iid)

@@ -1,0 +1,313 @@
+"""
+Tile binning and the per-tile rasteriser. L2: numba kernels over plain arrays.
+
+A chunk (one batch, a range of its instances) is drawn in three passes:
+
+1. `bin_count`  (parallel over fixed blocks of triangles): how many pieces land in each tile;
+2. `bin_write`  (same blocks): the piece ids, per tile in submission order
+   (tile-major, then block, then triangle: identical for any thread count);
+3. `raster_tiles` (parallel over tiles): each tile draws its pieces in order with a
+   z-test against the shared depth buffer (no two threads touch the same pixel),
+   then shades the pixels this chunk won.
+
+A piece id is ``2 * f + piece`` with ``f = instance_in_chunk * m + triangle``; pieces are
+recomputed where needed (cheap) instead of being stored.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+from .shading import lambert
+from .vertex import PB0, PQ, PX, PY, PZQ, cull_bbox, edge_setup, signed_area, triangle_piece
+
+
+@njit(cache=True)
+def _item(vb, tris, m, n, f, piece, near, far, width, height, flips, double_sided, poly, out):
+    i = f // m
+    t = f - i * m
+    base = i * n
+    if not triangle_piece(vb, base + tris[t, 0], base + tris[t, 1], base + tris[t, 2], piece,
+                          near, far, width, height, poly, out):
+        return False, False, 0, -1, 0, -1
+    return cull_bbox(out, flips[i] != 0, double_sided, width, height)
+
+
+@njit(parallel=True, cache=True)
+def bin_count(vb, tris, n, nitems, near, far, width, height, flips, double_sided, tile, ntx, counts):
+    """
+    Count pieces per (block, tile).
+
+    Parameters
+    ----------
+    counts : (nblocks, ntiles) int64
+      Zeroed on entry; block b covers items ``[b * nitems // nblocks, (b + 1) * nitems // nblocks)``.
+    """
+    m = tris.shape[0]
+    nblocks = counts.shape[0]
+    for blk in prange(nblocks):
+        poly = np.empty((4, 7))
+        out = np.empty((3, 7))
+        f0 = blk * nitems // nblocks
+        f1 = (blk + 1) * nitems // nblocks
+        for f in range(f0, f1):
+            for piece in range(2):
+                ok, back, x0, x1, y0, y1 = _item(vb, tris, m, n, f, piece, near, far, width, height,
+                                                 flips, double_sided, poly, out)
+                if not ok:
+                    continue
+                for ty in range(y0 // tile, y1 // tile + 1):
+                    for tx in range(x0 // tile, x1 // tile + 1):
+                        counts[blk, ty * ntx + tx] += 1
+
+
+@njit(parallel=True, cache=True)
+def bin_write(vb, tris, n, nitems, near, far, width, height, flips, double_sided, tile, ntx, pos, items):
+    """
+    Write piece ids into `items` at the per-(block, tile) cursors `pos` (advanced in place).
+    """
+    m = tris.shape[0]
+    nblocks = pos.shape[0]
+    for blk in prange(nblocks):
+        poly = np.empty((4, 7))
+        out = np.empty((3, 7))
+        f0 = blk * nitems // nblocks
+        f1 = (blk + 1) * nitems // nblocks
+        for f in range(f0, f1):
+            for piece in range(2):
+                ok, back, x0, x1, y0, y1 = _item(vb, tris, m, n, f, piece, near, far, width, height,
+                                                 flips, double_sided, poly, out)
+                if not ok:
+                    continue
+                for ty in range(y0 // tile, y1 // tile + 1):
+                    for tx in range(x0 // tile, x1 // tile + 1):
+                        t = ty * ntx + tx
+                        items[pos[blk, t]] = 2 * f + piece
+                        pos[blk, t] += 1
+
+
+@njit(cache=True)
+def _is_orig_edge(out, i, j):
+    for c in range(3):
+        if out[i, PB0 + c] == 0.0 and out[j, PB0 + c] == 0.0:
+            return True
+    return False
+
+
+@njit(parallel=True, cache=True)
+def raster_tiles(tile_start, items, ntx, tile, width, height,
+                 vb, points, tris, normals, colors, opacity, inst_colors, color,
+                 nmat, flips, double_sided, left_handed, smooth, inst_base, prim_id,
+                 near, far, light_dirs, light_int, ambient, background,
+                 wire, wire_width, wire_color,
+                 zbuf, rgba, nrm, pid, iid):
+    """
+    Draw the binned pieces of one chunk into the frame buffers, tile by tile.
+
+    Parameters
+    ----------
+    tile_start : (ntiles + 1,) int64
+      ``items[tile_start[t]:tile_start[t + 1]]`` are tile t's piece ids, in order.
+    vb : (k * n, 6) float64
+      Transformed vertices of the chunk.
+    points, normals, colors, opacity :
+      Object-space batch attributes; empty (0, ...) arrays mean absent.
+    inst_colors : (K, 3) float32
+      Per-instance colours for the whole batch (indexed by ``inst_base + i``), or empty.
+    color : (3,) float64
+      Fallback colour.
+    nmat : (k, 3, 3) float64
+      Normal matrices of the chunk's instances.
+    smooth : bool
+      Interpolate authored normals (when present); otherwise face normals.
+    zbuf : (H, W) float32
+      View depth, +inf where empty; updated in place.
+    rgba, nrm, pid, iid :
+      Output buffers (``nrm`` may be (0, 0, 3) when the normal AOV is not wanted).
+    """
+    m = tris.shape[0]
+    n = points.shape[0]
+    ntiles = tile_start.shape[0] - 1
+    has_n = normals.shape[0] > 0 and smooth
+    has_c = colors.shape[0] > 0
+    has_o = opacity.shape[0] > 0
+    has_ic = inst_colors.shape[0] > 0
+    want_n = nrm.shape[0] > 0
+    hw = 0.5 * wire_width
+    for tl in prange(ntiles):
+        s = tile_start[tl]
+        e = tile_start[tl + 1]
+        if s == e:
+            continue
+        X0 = (tl % ntx) * tile
+        Y0 = (tl // ntx) * tile
+        X1 = min(X0 + tile, width) - 1
+        Y1 = min(Y0 + tile, height) - 1
+        tid = np.full(tile * tile, -1, np.int32)
+        ob0 = np.empty(tile * tile)
+        ob1 = np.empty(tile * tile)
+        bk = np.zeros(tile * tile, np.bool_)
+        ed = np.full(tile * tile, np.inf)
+        poly = np.empty((4, 7))
+        out = np.empty((3, 7))
+        for it in range(s, e):
+            item = items[it]
+            f = item >> 1
+            piece = item & 1
+            ok, back, x0, x1, y0, y1 = _item(vb, tris, m, n, f, piece, near, far, width, height,
+                                             flips, double_sided, poly, out)
+            if not ok:
+                continue
+            x0 = max(x0, X0)
+            x1 = min(x1, X1)
+            y0 = max(y0, Y0)
+            y1 = min(y1, Y1)
+            if x1 < x0 or y1 < y0:
+                continue
+            area = signed_area(out)
+            ra = -1.0 / area
+            a0x, a0y, e0x, e0y, s0 = edge_setup(out, 1, 2)
+            a1x, a1y, e1x, e1y, s1 = edge_setup(out, 2, 0)
+            a2x, a2y, e2x, e2y, s2 = edge_setup(out, 0, 1)
+            q0 = out[0, PQ]
+            q1 = out[1, PQ]
+            q2 = out[2, PQ]
+            z0 = out[0, PZQ]
+            z1 = out[1, PZQ]
+            z2 = out[2, PZQ]
+            il0 = 0.0
+            il1 = 0.0
+            il2 = 0.0
+            if wire:
+                il0 = 1.0 / math.sqrt(e0x * e0x + e0y * e0y) if _is_orig_edge(out, 1, 2) else 0.0
+                il1 = 1.0 / math.sqrt(e1x * e1x + e1y * e1y) if _is_orig_edge(out, 2, 0) else 0.0
+                il2 = 1.0 / math.sqrt(e2x * e2x + e2y * e2y) if _is_orig_edge(out, 0, 1) else 0.0
+            for py in range(y0, y1 + 1):
+                yc = py + 0.5
+                t0 = (yc - a0y) * e0x
+                t1 = (yc - a1y) * e1x
+                t2 = (yc - a2y) * e2x
+                for px in range(x0, x1 + 1):
+                    xc = px + 0.5
+                    l0 = s0 * ((xc - a0x) * e0y - t0) * ra
+                    if l0 < 0.0:
+                        continue
+                    l1 = s1 * ((xc - a1x) * e1y - t1) * ra
+                    if l1 < 0.0:
+                        continue
+                    l2 = s2 * ((xc - a2x) * e2y - t2) * ra
+                    if l2 < 0.0:
+                        continue
+                    iq = l0 * q0 + l1 * q1 + l2 * q2
+                    z = (l0 * z0 + l1 * z1 + l2 * z2) / iq
+                    if not (z <= far):
+                        continue
+                    z32 = np.float32(z)
+                    if z32 < zbuf[py, px]:
+                        zbuf[py, px] = z32
+                        loc = (py - Y0) * tile + (px - X0)
+                        tid[loc] = item
+                        p0 = l0 * q0 / iq
+                        p1 = l1 * q1 / iq
+                        p2 = l2 * q2 / iq
+                        ob0[loc] = p0 * out[0, PB0] + p1 * out[1, PB0] + p2 * out[2, PB0]
+                        ob1[loc] = p0 * out[0, PB0 + 1] + p1 * out[1, PB0 + 1] + p2 * out[2, PB0 + 1]
+                        bk[loc] = back
+                        if wire:
+                            dmin = np.inf
+                            dd = abs(l0 * area) * il0
+                            if il0 > 0.0 and dd < dmin:
+                                dmin = dd
+                            dd = abs(l1 * area) * il1
+                            if il1 > 0.0 and dd < dmin:
+                                dmin = dd
+                            dd = abs(l2 * area) * il2
+                            if il2 > 0.0 and dd < dmin:
+                                dmin = dd
+                            ed[loc] = dmin
+        # shade the pixels this chunk won
+        for py in range(Y0, Y1 + 1):
+            for px in range(X0, X1 + 1):
+                loc = (py - Y0) * tile + (px - X0)
+                item = tid[loc]
+                if item < 0:
+                    continue
+                f = item >> 1
+                i = f // m
+                t = f - i * m
+                a = tris[t, 0]
+                b = tris[t, 1]
+                c = tris[t, 2]
+                w0 = ob0[loc]
+                w1 = ob1[loc]
+                w2 = 1.0 - w0 - w1
+                if has_n:
+                    nx = w0 * normals[a, 0] + w1 * normals[b, 0] + w2 * normals[c, 0]
+                    ny = w0 * normals[a, 1] + w1 * normals[b, 1] + w2 * normals[c, 1]
+                    nz = w0 * normals[a, 2] + w1 * normals[b, 2] + w2 * normals[c, 2]
+                else:
+                    ux = np.float64(points[b, 0]) - points[a, 0]
+                    uy = np.float64(points[b, 1]) - points[a, 1]
+                    uz = np.float64(points[b, 2]) - points[a, 2]
+                    vx = np.float64(points[c, 0]) - points[a, 0]
+                    vy = np.float64(points[c, 1]) - points[a, 1]
+                    vz = np.float64(points[c, 2]) - points[a, 2]
+                    nx = uy * vz - uz * vy
+                    ny = uz * vx - ux * vz
+                    nz = ux * vy - uy * vx
+                    if left_handed:
+                        nx, ny, nz = -nx, -ny, -nz
+                wx = nmat[i, 0, 0] * nx + nmat[i, 0, 1] * ny + nmat[i, 0, 2] * nz
+                wy = nmat[i, 1, 0] * nx + nmat[i, 1, 1] * ny + nmat[i, 1, 2] * nz
+                wz = nmat[i, 2, 0] * nx + nmat[i, 2, 1] * ny + nmat[i, 2, 2] * nz
+                ln = math.sqrt(wx * wx + wy * wy + wz * wz)
+                if ln > 0.0:
+                    wx /= ln
+                    wy /= ln
+                    wz /= ln
+                if bk[loc]:
+                    wx, wy, wz = -wx, -wy, -wz
+                if has_ic:
+                    ar = np.float64(inst_colors[inst_base + i, 0])
+                    ag = np.float64(inst_colors[inst_base + i, 1])
+                    ab = np.float64(inst_colors[inst_base + i, 2])
+                elif has_c:
+                    ar = w0 * colors[a, 0] + w1 * colors[b, 0] + w2 * colors[c, 0]
+                    ag = w0 * colors[a, 1] + w1 * colors[b, 1] + w2 * colors[c, 1]
+                    ab = w0 * colors[a, 2] + w1 * colors[b, 2] + w2 * colors[c, 2]
+                else:
+                    ar = color[0]
+                    ag = color[1]
+                    ab = color[2]
+                op = 1.0
+                if has_o:
+                    op = w0 * opacity[a] + w1 * opacity[b] + w2 * opacity[c]
+                    op = min(max(op, 0.0), 1.0)
+                r, g, bl = lambert(wx, wy, wz, ar, ag, ab, light_dirs, light_int, ambient)
+                if wire and ed[loc] < hw:
+                    r = wire_color[0]
+                    g = wire_color[1]
+                    bl = wire_color[2]
+                ba = background[3]
+                alpha = op + ba * (1.0 - op)
+                if alpha > 0.0:
+                    kb = ba * (1.0 - op)
+                    r = (r * op + background[0] * kb) / alpha
+                    g = (g * op + background[1] * kb) / alpha
+                    bl = (bl * op + background[2] * kb) / alpha
+                else:
+                    r = 0.0
+                    g = 0.0
+                    bl = 0.0
+                rgba[py, px, 0] = r
+                rgba[py, px, 1] = g
+                rgba[py, px, 2] = bl
+                rgba[py, px, 3] = alpha
+                if want_n:
+                    nrm[py, px, 0] = wx
+                    nrm[py, px, 1] = wy
+                    nrm[py, px, 2] = wz
+                pid[py, px] = prim_id
+                iid[py, px] = inst_base + i

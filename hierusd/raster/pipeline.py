@@ -1,0 +1,140 @@
+"""
+`render`: a DrawList seen through a Camera, to a `Frame`. L2.
+
+camera matrices -> per chunk of instances: vertex transform -> bin (clip, cull, bbox)
+-> per tile: barycentric, z-test, shade -> AA resolve.
+"""
+from __future__ import annotations
+
+from typing import Sequence
+
+import numpy as np
+
+from ..camera import Camera, projection_matrix
+from ..drawlist import DrawList
+from .framebuffer import DEFAULT_BACKGROUND, Frame, allocate, finish
+from .kernels import bin_count, bin_write, raster_tiles
+from .shading import Lights
+from .vertex import instance_matrices, transform_vertices
+
+#: Tile edge in samples.
+TILE = 32
+#: Triangles (instances x triangles) transformed and binned at once; bounds the working memory.
+CHUNK_TRIANGLES = 1 << 20
+#: Blocks of the binning passes (fixed, so bins do not depend on the thread count).
+BIN_BLOCKS = 64
+MAX_SIZE = 16384
+AOVS = ("depth", "normal", "id")
+SHADINGS = ("smooth", "flat")
+
+_E3 = np.zeros((0, 3), np.float32)
+_E1 = np.zeros((0,), np.float32)
+
+
+def _check(width, height, aa, background, aovs, shading):
+    for name, v in (("width", width), ("height", height)):
+        if int(v) != v or not (1 <= v <= MAX_SIZE):
+            raise ValueError(f"{name} must be an integer in 1..{MAX_SIZE}, got {v!r}")
+    if int(aa) != aa or not (1 <= aa <= 16):
+        raise ValueError(f"aa must be an integer in 1..16, got {aa!r}")
+    if int(width) * aa > 4 * MAX_SIZE or int(height) * aa > 4 * MAX_SIZE:
+        raise ValueError(f"{width}x{height} with aa={aa} is too many samples")
+    bg = np.asarray(background, dtype=np.float64).ravel()
+    if bg.shape == (3,):
+        bg = np.append(bg, 1.0)
+    if bg.shape != (4,) or not np.all(np.isfinite(bg)):
+        raise ValueError(f"background must be RGB or RGBA, got {background!r}")
+    for a in aovs:
+        if a not in AOVS:
+            raise ValueError(f"unknown AOV {a!r}; known: {', '.join(AOVS)}")
+    if shading not in SHADINGS:
+        raise ValueError(f"shading must be one of {SHADINGS}, got {shading!r}")
+    return bg
+
+
+def render(drawlist: DrawList, camera: Camera, width: int, height: int, *, aa: int = 1,
+           background=DEFAULT_BACKGROUND, lights: Lights | None = None, aovs: Sequence[str] = (),
+           wireframe: bool = False, shading: str = "smooth", wire_color=(0.0, 0.0, 0.0),
+           wire_width: float = 1.0, fit: str = "vertical") -> Frame:
+    """
+    Rasterise `drawlist` through `camera` into a `width` x `height` frame.
+
+    Parameters
+    ----------
+    drawlist : DrawList
+      Triangle batches with instance stacks (never expanded).
+    camera : Camera
+      Its window is conformed to ``width / height`` by `fit` (usdrecord: vertical).
+    width, height : int
+      Image size in pixels, 1..16384.
+    aa : int
+      Supersampling: ``aa x aa`` samples per pixel, box-filtered (1 = off).
+    background : (3,) or (4,) float
+      Linear RGB(A); alpha 0 gives a transparent background. Default `DEFAULT_BACKGROUND`.
+    lights : Lights, optional
+      Default ``Lights()``: headlight plus key light.
+    aovs : sequence of {"depth", "normal", "id"}
+      Depth and ids are always filled; "normal" allocates the normal buffer.
+    wireframe : bool
+      Overlay triangle edges (`wire_width` pixels, `wire_color`).
+    shading : {"smooth", "flat"}
+      Smooth uses authored normals where a batch has them; flat (or no normals) uses face normals.
+
+    Returns
+    -------
+    frame : Frame
+    """
+    bg = _check(width, height, aa, background, aovs, shading)
+    width, height, aa = int(width), int(height), int(aa)
+    lights = Lights() if lights is None else lights
+    W, H = width * aa, height * aa
+    view = camera.view
+    proj = projection_matrix(camera, width / height, fit)
+    ldirs, lint = lights.world(camera.to_world)
+    zbuf, rgba, nrm, pid, iid = allocate(W, H, bg, "normal" in aovs)
+    ntx = (W + TILE - 1) // TILE
+    nty = (H + TILE - 1) // TILE
+    ntiles = ntx * nty
+    near, far = float(camera.near), float(camera.far)
+    wire_color = np.asarray(wire_color, dtype=np.float64)
+    for batch in drawlist.batches:
+        m = len(batch.triangles)
+        n = len(batch.points)
+        k = len(batch.instances)
+        if m == 0 or k == 0:
+            continue
+        normals = batch.normals if batch.normals is not None else _E3
+        colors = batch.colors if batch.colors is not None else _E3
+        opacity = batch.opacity if batch.opacity is not None else _E1
+        icol = batch.instance_colors if batch.instance_colors is not None else _E3
+        color = np.asarray(batch.color, dtype=np.float64)
+        per = max(1, CHUNK_TRIANGLES // m)
+        for i0 in range(0, k, per):
+            inst = batch.instances[i0:i0 + per]
+            kc = len(inst)
+            pvm, vm, nmat, mirrored = instance_matrices(inst, view, proj)
+            flips = (mirrored ^ np.int8(bool(batch.left_handed))).astype(np.int8)
+            vb = np.empty((kc * n, 6))
+            transform_vertices(batch.points, pvm, vm, near, W, H, vb)
+            nitems = kc * m
+            nblocks = int(min(BIN_BLOCKS, max(1, nitems // 2048)))
+            counts = np.zeros((nblocks, ntiles), np.int64)
+            args = (vb, batch.triangles, n, nitems, near, far, W, H, flips, bool(batch.double_sided), TILE, ntx)
+            bin_count(*args, counts)
+            per_tile = counts.sum(axis=0)
+            tile_start = np.zeros(ntiles + 1, np.int64)
+            np.cumsum(per_tile, out=tile_start[1:])
+            total = int(tile_start[-1])
+            if total == 0:
+                continue
+            # cursor of block b in tile t: tile start + pieces of earlier blocks in that tile
+            pos = tile_start[:-1][None, :] + np.cumsum(counts, axis=0) - counts
+            items = np.empty(total, np.int32 if 2 * nitems < 2**31 else np.int64)
+            bin_write(*args, np.ascontiguousarray(pos), items)
+            raster_tiles(tile_start, items, ntx, TILE, W, H,
+                         vb, batch.points, batch.triangles, normals, colors, opacity, icol, color,
+                         nmat, flips, bool(batch.double_sided), bool(batch.left_handed), shading == "smooth",
+                         i0, int(batch.prim_id), near, far, ldirs, lint, float(lights.ambient), bg,
+                         bool(wireframe), float(wire_width) * aa, wire_color,
+                         zbuf, rgba, nrm, pid, iid)
+    return finish(aa, zbuf, rgba, nrm, pid, iid)

@@ -1,0 +1,283 @@
+"""
+Vertex stage: instance matrices -> clip/view coordinates -> near clipping -> screen triangles. L2.
+
+Each stage is a small function that can be called by hand (and runs as plain Python
+under ``NUMBA_DISABLE_JIT=1``):
+
+- `instance_matrices`: per-instance ``P V M``, ``V M``, normal matrix and mirror flag (numpy);
+- `transform_vertices`: every vertex of every instance of a chunk to ``(cx, cy, w, d, sx, sy)``
+  where ``d`` is the view depth (distance in front of the camera plane) and ``(sx, sy)`` the
+  screen position in pixels (row 0 at the top);
+- `triangle_piece`: one triangle, clipped against the near plane (0, 1 or 2 pieces), as
+  screen vertices with 1/w, d/w and barycentrics relative to the original triangle;
+- `cull_bbox`: signed-area culling and the pixel-centre bounding box clipped to the screen.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+# column layout of the per-vertex buffer
+CX, CY, CW, CD, SX, SY = range(6)
+# column layout of a piece (3 rows, one per vertex)
+PX, PY, PQ, PZQ, PB0, PB1, PB2 = range(7)
+
+
+def instance_matrices(instances: np.ndarray, view: np.ndarray, proj: np.ndarray):
+    """
+    Per-instance matrices for the vertex kernel.
+
+    Parameters
+    ----------
+    instances : (k, 4, 4) float64
+      Object-to-world, column form.
+    view, proj : (4, 4) float64
+      World-to-camera and camera-to-clip.
+
+    Returns
+    -------
+    pvm, vm : (k, 4, 4) float64
+    nmat : (k, 3, 3) float64
+      Inverse transpose of the linear part (world normals); zeros for singular instances.
+    mirrored : (k,) int8
+      1 where det < 0 (winding flips on screen).
+    """
+    inst = np.ascontiguousarray(instances, dtype=np.float64)
+    vm = np.matmul(view, inst)
+    pvm = np.matmul(proj, vm)
+    lin = inst[:, :3, :3]
+    det = np.linalg.det(lin)
+    ok = np.isfinite(det) & (np.abs(det) > 1e-300)
+    nmat = np.zeros((len(inst), 3, 3))
+    if ok.any():
+        nmat[ok] = np.transpose(np.linalg.inv(lin[ok]), (0, 2, 1))
+    mirrored = (det < 0).astype(np.int8)
+    return np.ascontiguousarray(pvm), np.ascontiguousarray(vm), nmat, mirrored
+
+
+@njit(parallel=True, cache=True)
+def transform_vertices(points, pvm, vm, near, width, height, out):
+    """
+    Transform all points of all instances of a chunk.
+
+    Parameters
+    ----------
+    points : (n, 3) float32
+    pvm, vm : (k, 4, 4) float64
+    near : float
+    width, height : int
+      Raster size in (super)samples.
+    out : (k * n, 6) float64
+      Filled with ``cx, cy, w, d, sx, sy``; ``sx, sy`` only where ``d >= near``.
+    """
+    n = points.shape[0]
+    k = pvm.shape[0]
+    for idx in prange(k * n):
+        i = idx // n
+        v = idx - i * n
+        x = np.float64(points[v, 0])
+        y = np.float64(points[v, 1])
+        z = np.float64(points[v, 2])
+        cx = pvm[i, 0, 0] * x + pvm[i, 0, 1] * y + pvm[i, 0, 2] * z + pvm[i, 0, 3]
+        cy = pvm[i, 1, 0] * x + pvm[i, 1, 1] * y + pvm[i, 1, 2] * z + pvm[i, 1, 3]
+        cw = pvm[i, 3, 0] * x + pvm[i, 3, 1] * y + pvm[i, 3, 2] * z + pvm[i, 3, 3]
+        d = -(vm[i, 2, 0] * x + vm[i, 2, 1] * y + vm[i, 2, 2] * z + vm[i, 2, 3])
+        out[idx, CX] = cx
+        out[idx, CY] = cy
+        out[idx, CW] = cw
+        out[idx, CD] = d
+        if d >= near and cw > 0.0:
+            out[idx, SX] = (cx / cw + 1.0) * 0.5 * width
+            out[idx, SY] = (1.0 - cy / cw) * 0.5 * height
+        else:
+            out[idx, SX] = np.nan
+            out[idx, SY] = np.nan
+
+
+@njit(cache=True)
+def _emit(poly, j, vb, a, b0, b1, b2):
+    poly[j, 0] = vb[a, CX]
+    poly[j, 1] = vb[a, CY]
+    poly[j, 2] = vb[a, CW]
+    poly[j, 3] = vb[a, CD]
+    poly[j, 4] = b0
+    poly[j, 5] = b1
+    poly[j, 6] = b2
+
+
+@njit(cache=True)
+def _emit_cut(poly, j, vb, a, b, ia, ib, near):
+    # point on edge a->b where d == near; ia, ib are the corner numbers (0..2)
+    t = (near - vb[a, CD]) / (vb[b, CD] - vb[a, CD])
+    for c in range(4):
+        poly[j, c] = vb[a, c] + t * (vb[b, c] - vb[a, c])
+    poly[j, 3] = near
+    poly[j, 4] = 0.0
+    poly[j, 5] = 0.0
+    poly[j, 6] = 0.0
+    poly[j, 4 + ia] += 1.0 - t
+    poly[j, 4 + ib] += t
+
+
+@njit(cache=True)
+def _project(poly, j, out, r, width, height):
+    cw = poly[j, 2]
+    out[r, PX] = (poly[j, 0] / cw + 1.0) * 0.5 * width
+    out[r, PY] = (1.0 - poly[j, 1] / cw) * 0.5 * height
+    out[r, PQ] = 1.0 / cw
+    out[r, PZQ] = poly[j, 3] / cw
+    out[r, PB0] = poly[j, 4]
+    out[r, PB1] = poly[j, 5]
+    out[r, PB2] = poly[j, 6]
+
+
+@njit(cache=True)
+def triangle_piece(vb, va, vbb, vc, piece, near, far, width, height, poly, out):
+    """
+    Piece `piece` (0 or 1) of the triangle with vertex rows `va, vbb, vc` of `vb`.
+
+    A triangle wholly in front of the near plane is piece 0; one crossing it becomes a
+    triangle or a quad (two pieces, fanned from the first polygon corner). Orientation
+    is preserved.
+
+    Parameters
+    ----------
+    vb : (N, 6) float64
+      Output of `transform_vertices`.
+    poly : (4, 7) float64
+      Scratch.
+    out : (3, 7) float64
+      Filled with ``sx, sy, 1/w, d/w, b0, b1, b2`` per piece corner.
+
+    Returns
+    -------
+    ok : bool
+      False when the piece does not exist (behind the near plane, beyond the far plane,
+      or a triangle that needs fewer pieces).
+    """
+    da = vb[va, CD]
+    db = vb[vbb, CD]
+    dc = vb[vc, CD]
+    if da > far and db > far and dc > far:
+        return False
+    ina = da >= near
+    inb = db >= near
+    inc = dc >= near
+    if ina and inb and inc:
+        if piece != 0:
+            return False
+        r = 0
+        for v in (va, vbb, vc):
+            cw = vb[v, CW]
+            out[r, PX] = vb[v, SX]
+            out[r, PY] = vb[v, SY]
+            out[r, PQ] = 1.0 / cw
+            out[r, PZQ] = vb[v, CD] / cw
+            out[r, PB0] = 0.0
+            out[r, PB1] = 0.0
+            out[r, PB2] = 0.0
+            out[r, PB0 + r] = 1.0
+            r += 1
+        return True
+    if not (ina or inb or inc):
+        return False
+    # Sutherland-Hodgman against d >= near
+    j = 0
+    ids = (va, vbb, vc)
+    ins = (ina, inb, inc)
+    for e in range(3):
+        f = (e + 1) % 3
+        a = ids[e]
+        b = ids[f]
+        if ins[e]:
+            _emit(poly, j, vb, a, 1.0 if e == 0 else 0.0, 1.0 if e == 1 else 0.0, 1.0 if e == 2 else 0.0)
+            j += 1
+        if ins[e] != ins[f]:
+            _emit_cut(poly, j, vb, a, b, e, f, near)
+            j += 1
+    if piece == 0:
+        _project(poly, 0, out, 0, width, height)
+        _project(poly, 1, out, 1, width, height)
+        _project(poly, 2, out, 2, width, height)
+        return True
+    if j < 4:
+        return False
+    _project(poly, 0, out, 0, width, height)
+    _project(poly, 2, out, 1, width, height)
+    _project(poly, 3, out, 2, width, height)
+    return True
+
+
+@njit(cache=True)
+def signed_area(out):
+    """Twice the signed screen area of a piece (> 0: clockwise on screen = counter-clockwise in NDC)."""
+    return (out[1, PX] - out[0, PX]) * (out[2, PY] - out[0, PY]) - \
+        (out[2, PX] - out[0, PX]) * (out[1, PY] - out[0, PY])
+
+
+@njit(cache=True)
+def cull_bbox(out, flip, double_sided, width, height):
+    """
+    Cull a piece and find the pixels whose centres its bounding box contains.
+
+    Parameters
+    ----------
+    out : (3, 7) float64
+      A piece from `triangle_piece`.
+    flip : bool
+      Clockwise front faces (``left_handed`` XOR a mirroring instance matrix).
+    double_sided : bool
+      Keep back faces.
+
+    Returns
+    -------
+    ok, back : bool
+      Drawn at all; is a back face.
+    x0, x1, y0, y1 : int
+      Inclusive pixel range, clipped to the screen.
+    """
+    area = signed_area(out)
+    if not (area == area) or area == 0.0:
+        return False, False, 0, -1, 0, -1
+    # screen y points down, so a counter-clockwise (front) triangle has negative area here
+    back = (area > 0.0) != flip
+    if back and not double_sided:
+        return False, back, 0, -1, 0, -1
+    xmin = min(out[0, PX], min(out[1, PX], out[2, PX]))
+    xmax = max(out[0, PX], max(out[1, PX], out[2, PX]))
+    ymin = min(out[0, PY], min(out[1, PY], out[2, PY]))
+    ymax = max(out[0, PY], max(out[1, PY], out[2, PY]))
+    if not (xmax >= 0.0 and ymax >= 0.0 and xmin <= width and ymin <= height):
+        return False, back, 0, -1, 0, -1
+    x0 = int(math.ceil(max(xmin, -1.0) - 0.5))
+    x1 = int(math.floor(min(xmax, width + 1.0) - 0.5))
+    y0 = int(math.ceil(max(ymin, -1.0) - 0.5))
+    y1 = int(math.floor(min(ymax, height + 1.0) - 0.5))
+    x0 = max(x0, 0)
+    y0 = max(y0, 0)
+    x1 = min(x1, width - 1)
+    y1 = min(y1, height - 1)
+    if x1 < x0 or y1 < y0:
+        return False, back, 0, -1, 0, -1
+    return True, back, x0, x1, y0, y1
+
+
+@njit(cache=True)
+def edge_setup(out, i, j):
+    """
+    Edge function coefficients of the edge from corner `i` to `j`, in a canonical order.
+
+    The shared edge of two triangles gives exactly negated values at every point,
+    so pixel centres on it are covered by at least one of them (no cracks).
+
+    Returns
+    -------
+    ax, ay, ex, ey, s : float
+      ``e(px, py) = s * ((px - ax) * ey - (py - ay) * ex)``.
+    """
+    xi, yi, xj, yj = out[i, PX], out[i, PY], out[j, PX], out[j, PY]
+    if xi < xj or (xi == xj and yi < yj):
+        return xi, yi, xj - xi, yj - yi, 1.0
+    return xj, yj, xi - xj, yi - yj, -1.0
