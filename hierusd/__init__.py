@@ -22,12 +22,18 @@ _API = {
     "linear_array": "arrays",
     "radial_array": "arrays",
     "build_primitive": "primitives",
+    "primitive_params": "primitives",
+    "PRIMITIVE_DEFAULTS": "primitives",
+    "MeshData": "primitives",
+    "load_mesh_file": "primitives",
     # stages
     "new_stage": "stageio",
     "open_stage": "stageio",
     "save_stage": "stageio",
     "SymbolSpec": "symbols",
     "define_symbol": "symbols",
+    "symbol_spec": "symbols",
+    "define_mesh": "symbols",
     # tables
     "read_table": "tables",
     "convert_table": "convert",
