@@ -99,7 +99,7 @@ def build_model(model: Model | Node | Mapping | PathLike, output: PathLike | Non
     stage = new_stage(up_axis=up, meters_per_unit=m.meters_per_unit, default_prim=None)
     b = _Builder(stage, m, up, instancing)
     if instancing and m.parts:
-        for pname in m.parts:
+        for pname in _part_order(m):
             b.author_part_class(pname)
     root = b.author(m.root, "/" + m.root.name, top=True)
     stage.SetDefaultPrim(root)
@@ -116,6 +116,23 @@ def build_model(model: Model | Node | Mapping | PathLike, output: PathLike | Non
     if output is not None:
         save_stage(stage, output)
     return stage
+
+
+def _part_order(m: Model) -> list[str]:
+    """Parts with the parts they instance first (so every reference resolves when authored)."""
+    done: list[str] = []
+
+    def visit(p: str) -> None:
+        if p in done:
+            return
+        for node, _ in m.parts[p].walk():
+            if node.instance is not None:
+                visit(node.instance)
+        done.append(p)
+
+    for p in m.parts:
+        visit(p)
+    return done
 
 
 class _Builder:
