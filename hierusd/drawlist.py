@@ -146,9 +146,10 @@ class DrawList:
             pmin, pmax = b.points.min(0).astype(np.float64), b.points.max(0).astype(np.float64)
             corners = np.array([[x, y, z, 1.0] for x in (pmin[0], pmax[0]) for y in (pmin[1], pmax[1])
                                 for z in (pmin[2], pmax[2])])
-            w = np.einsum("kij,cj->kci", b.instances, corners)[..., :3].reshape(-1, 3)
-            lo = np.minimum(lo, w.min(0))
-            hi = np.maximum(hi, w.max(0))
+            for i0 in range(0, len(b.instances), 65536):  # chunked: huge instance stacks stay cheap
+                w = np.einsum("kij,cj->kci", b.instances[i0:i0 + 65536], corners)[..., :3].reshape(-1, 3)
+                lo = np.minimum(lo, w.min(0))
+                hi = np.maximum(hi, w.max(0))
         if not np.all(np.isfinite(lo)):
             return None
         return np.stack([lo, hi])

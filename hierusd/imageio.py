@@ -335,3 +335,128 @@ def compare_images(a, b, *, fail: float = 1e-6, failpercent: float = 0.0, hardfa
     return CompareResult(float(cr.meanerror), float(cr.rms_error), float(cr.PSNR), float(cr.maxerror),
                          int(cr.maxx), int(cr.maxy), int(cr.nfail), int(cr.nwarn), npix, status,
                          status != "FAILURE", reason)
+
+
+def write_animation(path: PathLike, frames: Sequence, fps: float = 12.0, *, loop: int = 0) -> Path:
+    """
+    Write `frames` as one animated GIF (one subimage per frame), atomically.
+
+    Parameters
+    ----------
+    path : path
+      ``.gif``. (The OpenImageIO wheel's WebP writer has no multi-image support, so
+      animated WebP is refused with a clear error rather than written as one frame.)
+    frames : sequence of Frame or (h, w[, c]) arrays
+      All the same size; float = linear, uint8 = encoded.
+    fps : float
+      Frames per second (> 0).
+    loop : int
+      Loop count, 0 = forever.
+
+    Returns
+    -------
+    path : Path
+    """
+    oiio = _oiio()
+    path = Path(path)
+    if path.suffix.lower() != ".gif":
+        raise ValueError(f"{path}: animations are written as .gif (OpenImageIO has no animated "
+                         f"{path.suffix or 'extensionless'} writer)")
+    if not (fps > 0 and math.isfinite(fps)):
+        raise ValueError(f"fps must be > 0, got {fps}")
+    imgs = [_encode8(_as_image(f)) for f in frames]
+    if not imgs:
+        raise ValueError("no frames to write")
+    shape = imgs[0].shape
+    for i, im in enumerate(imgs):
+        if im.shape != shape:
+            raise ValueError(f"frame {i} is {im.shape[1]}x{im.shape[0]}, frame 0 is {shape[1]}x{shape[0]}")
+    names = _names(shape[2])
+    num, den = (int(round(fps * 100)), 100) if fps != int(fps) else (int(fps), 1)
+    specs = []
+    for _ in imgs:
+        spec = oiio.ImageSpec(shape[1], shape[0], shape[2], oiio.UINT8)
+        spec.channelnames = names
+        spec.attribute("FramesPerSecond", oiio.TypeDesc("rational"), (num, den))
+        spec.attribute("oiio:Movie", 1)
+        spec.attribute("oiio:LoopCount", int(loop))
+        specs.append(spec)
+    with atomic_path(path) as tmp:
+        out = oiio.ImageOutput.create(str(tmp))
+        try:
+            if not out.open(str(tmp), specs):
+                raise OSError(f"{path}: {out.geterror()}")
+            for i, im in enumerate(imgs):
+                if i and not out.open(str(tmp), specs[i], "AppendSubimage"):
+                    raise OSError(f"{path}: {out.geterror()}")
+                if not out.write_image(np.ascontiguousarray(im)):
+                    raise OSError(f"{path}: {out.geterror()}")
+        finally:
+            out.close()
+    return path
+
+
+def contact_sheet(images: Sequence, labels: Sequence[str] | None = None, columns: int | None = None, *,
+                  pad: int = 4, font_size: int | None = None, background=(0.0, 0.0, 0.0),
+                  text_color=(1.0, 1.0, 1.0)) -> np.ndarray:
+    """
+    Lay `images` out in a grid, each labelled (default: its frame number, 1-based).
+
+    Parameters
+    ----------
+    images : sequence of Frame or (h, w[, c]) arrays
+      All the same size; float = linear, uint8 = encoded sRGB.
+    labels : sequence of str, optional
+      One per image; drawn bottom-left with ``ImageBufAlgo.render_text``.
+    columns : int, optional
+      Default ``ceil(sqrt(n))``.
+    pad : int
+      Pixels between cells.
+
+    Returns
+    -------
+    sheet : (H, W, 4) float32
+      Linear RGBA (opaque), ready for `write_image`.
+    """
+    oiio = _oiio()
+    imgs = []
+    for f in images:
+        a = _as_image(f)
+        a = srgb_decode(a).astype(np.float32) if a.dtype == np.uint8 and a.shape[2] >= 3 else a.astype(np.float32)
+        if a.shape[2] == 1:
+            a = np.repeat(a, 3, axis=2)
+        if a.shape[2] == 3:
+            a = np.concatenate([a, np.ones(a.shape[:2] + (1,), np.float32)], axis=2)
+        imgs.append(a[:, :, :4])
+    n = len(imgs)
+    if n == 0:
+        raise ValueError("no images for the contact sheet")
+    h, w = imgs[0].shape[:2]
+    for i, a in enumerate(imgs):
+        if a.shape[:2] != (h, w):
+            raise ValueError(f"image {i} is {a.shape[1]}x{a.shape[0]}, image 0 is {w}x{h}")
+    labels = [str(i + 1) for i in range(n)] if labels is None else [str(s) for s in labels]
+    if len(labels) != n:
+        raise ValueError(f"{len(labels)} labels for {n} images")
+    cols = int(columns) if columns else int(math.ceil(math.sqrt(n)))
+    if cols < 1:
+        raise ValueError(f"columns must be >= 1, got {columns}")
+    rows = (n + cols - 1) // cols
+    H, W = rows * h + (rows + 1) * pad, cols * w + (cols + 1) * pad
+    sheet = np.empty((H, W, 4), np.float32)
+    sheet[..., :3] = np.asarray(background, np.float32)
+    sheet[..., 3] = 1.0
+    for i, a in enumerate(imgs):
+        r, c = divmod(i, cols)
+        y, x = pad + r * (h + pad), pad + c * (w + pad)
+        al = a[..., 3:4]
+        sheet[y:y + h, x:x + w, :3] = a[..., :3] * al + sheet[y:y + h, x:x + w, :3] * (1 - al)
+    buf = oiio.ImageBuf(np.ascontiguousarray(sheet))
+    fs = int(font_size) if font_size else max(10, min(32, h // 8))
+    tc = tuple(float(v) for v in text_color) + (1.0,)
+    for i, text in enumerate(labels):
+        r, c = divmod(i, cols)
+        y, x = pad + r * (h + pad), pad + c * (w + pad)
+        if not oiio.ImageBufAlgo.render_text(buf, x + 3, y + h - 4, text, fs, "", tc, "left", "baseline", 1):
+            raise OSError(f"render_text failed: {oiio.geterror()}")
+    return np.asarray(buf.get_pixels(oiio.FLOAT), dtype=np.float32).reshape(H, W, 4)
