@@ -1,0 +1,41 @@
+"""``hierusd table STAGE``: a stage back to a symbol/instance table. L5."""
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+
+def register(sub) -> argparse.ArgumentParser:
+    p = sub.add_parser(
+        "table",
+        help="write a stage back as a symbol/instance table (CSV or JSON)",
+        description="One row per placed symbol (instances, references, copies, PointInstancer points), "
+                    "its transform as sx..dz relative to its parent row (or the world). Converting the table "
+                    "again with `hierusd convert` reproduces every world transform. A transform T·R·S cannot "
+                    "express (shear) is an error naming the prim.",
+        epilog="CSV has no symbol definitions: convert it again with the same --symbols; JSON output "
+               "includes the symbols hierusd recorded on the stage.",
+    )
+    p.add_argument("stage", metavar="STAGE", help="USD stage (.usda, .usdc, .usd, .usdz)")
+    p.add_argument("-o", "--output", metavar="OUT", default=None,
+                   help="write to OUT (.csv or .json, replaced atomically) instead of stdout (default: stdout)")
+    p.add_argument("--json", action="store_true",
+                   help="JSON table document (with symbols) on stdout instead of CSV")
+    return p
+
+
+def run(args, console) -> int:
+    from hierusd import InputError, format_table, stage_symbols, stage_to_table, write_table
+
+    if args.output is not None and Path(args.output).suffix.lower() not in (".csv", ".json"):
+        raise InputError(args.output, None, "table output must end in .csv or .json")
+    rows = stage_to_table(args.stage)
+    syms = stage_symbols(args.stage)
+    if args.output is None:
+        console.write(format_table(rows, "json" if args.json else "csv", symbols=syms))
+        return 0
+    write_table(rows, args.output, symbols=syms)
+    console.info(f"wrote {args.output}: {len(rows)} rows")
+    if args.json:
+        console.write(format_table(rows, "json", symbols=syms))
+    return 0

@@ -1,0 +1,459 @@
+"""
+Arrays of clones (3ds Max's Array tool): linear and radial placements. L1: numpy only.
+
+Every clone ``i`` (0-based) gets the column-form matrix
+
+``M_i = T(p_i) @ A_i @ Rinc_i @ R(u) @ S(s * f**i)``
+
+* ``T(p_i)`` moves it to its place: ``origin + i * step * axis`` (linear) or
+  ``center + A_i @ (radius * e)`` on the circle (radial; ``e`` is the fixed
+  reference direction of :func:`reference_direction`).
+* ``A_i`` is the radial sweep ``rotate(axis, theta_i)`` (identity for linear arrays,
+  and for radial arrays with ``orient=False``): a radial array turns its clones so
+  that they all face the centre the same way.
+* ``Rinc_i = rotateXYZ(i * rotate)``: the optional per-clone rotation, about the
+  clone's own origin, in the parent frame.
+* ``R(u)`` and ``S(s)``: the object's own base rotation (``rotateXYZ``) and scale;
+  ``f`` is the optional per-clone scale factor (multiplicative, > 0).
+
+Because ``A_i @ Rinc_i @ R(u)`` is a rotation and the scales are diagonal, every
+clone is exactly a ``T·R·S`` table row (no shear), whatever the options.
+
+Incremental versus totals
+-------------------------
+``totals=False`` (incremental, the default): `distance`, `rotate` and `scale` are
+the step from one clone to the next; clone ``i`` gets ``i`` steps
+(``i * distance``, ``i * rotate``, ``scale ** i``).
+
+``totals=True``: the same values are what the *last* clone gets; the steps are the
+totals divided over ``count - 1`` intervals (``distance / (count-1)``,
+``rotate / (count-1)``, ``scale ** (1/(count-1))``), so the first clone sits at the
+start and the last one exactly at the total. With one clone a total is never reached.
+
+The radial sweep `angle` is always a total. A full turn (``angle`` a non-zero
+multiple of 360) is closed: the step is ``angle / count``, and no clone lands on
+top of the first at 360°. Any other sweep is an open arc from 0 to `angle`
+inclusive: the step is ``angle / (count - 1)``.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ._types import Matrices
+
+_AXES = {"X": (1.0, 0.0, 0.0), "Y": (0.0, 1.0, 0.0), "Z": (0.0, 0.0, 1.0)}
+
+
+def _readonly(a: np.ndarray) -> np.ndarray:
+    a.flags.writeable = False
+    return a
+
+
+def _vec3(value, name: str) -> np.ndarray:
+    v = np.asanyarray(value, dtype=np.float64)
+    if v.shape == ():
+        v = np.full(3, float(v))
+    if v.shape != (3,):
+        raise ValueError(f"{name} must be (3,), got {v.shape}")
+    if not np.all(np.isfinite(v)):
+        raise ValueError(f"{name} must be finite, got {v.tolist()}")
+    return v
+
+
+def axis_vector(axis) -> np.ndarray:
+    """
+    A unit axis from ``"X"``/``"Y"``/``"Z"`` (optionally signed, ``"-Z"``) or a 3-vector.
+
+    Parameters
+    ----------
+    axis : str or (3,) float
+      Axis name or direction; must not be zero.
+
+    Returns
+    -------
+    axis : (3,) float
+      Unit length.
+    """
+    if isinstance(axis, str):
+        name = axis.strip().upper()
+        sign = 1.0
+        if name[:1] in "+-" and len(name) > 1:
+            sign = -1.0 if name[0] == "-" else 1.0
+            name = name[1:]
+        if name not in _AXES:
+            raise ValueError(f"axis must be X, Y, Z or a 3-vector, got {axis!r}")
+        return sign * np.array(_AXES[name])
+    a = _vec3(axis, "axis")
+    n = float(np.linalg.norm(a))
+    if not n > 0:
+        raise ValueError("axis must not be zero")
+    return a / n
+
+
+def reference_direction(axis) -> np.ndarray:
+    """
+    The direction of the first clone of a radial array about `axis`.
+
+    +X for axes along Y or Z, +Y for an axis along X; in general the
+    projection of the world axis least aligned with `axis` onto its normal plane.
+
+    Parameters
+    ----------
+    axis : str or (3,) float
+
+    Returns
+    -------
+    e : (3,) float
+      Unit vector perpendicular to `axis`.
+    """
+    a = axis_vector(axis)
+    k = 0 if abs(a[0]) < 0.9 else 1
+    e = np.zeros(3)
+    e[k] = 1.0
+    e = e - a * float(a @ e)
+    return e / np.linalg.norm(e)
+
+
+def _cos_sin(deg: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """cos/sin of degrees, exact at multiples of 90 (keeps tables round-tripping cleanly)."""
+    rad = np.radians(deg)
+    c, s = np.cos(rad), np.sin(rad)
+    q = deg / 90.0
+    exact = q == np.round(q)
+    if np.any(exact):
+        k = np.mod(np.round(q[exact]).astype(np.int64), 4)
+        c[exact] = np.array([1.0, 0.0, -1.0, 0.0])[k]
+        s[exact] = np.array([0.0, 1.0, 0.0, -1.0])[k]
+    return c, s
+
+
+def euler_xyz_matrices(angles) -> np.ndarray:
+    """
+    ``rotateXYZ`` of each row of `angles`: ``Rz(z) @ Ry(y) @ Rx(x)``.
+
+    Parameters
+    ----------
+    angles : (n, 3) float
+      Degrees about x, y, z.
+
+    Returns
+    -------
+    r : (n, 3, 3) float
+    """
+    ang = np.asanyarray(angles, dtype=np.float64).reshape(-1, 3)
+    cx, sx = _cos_sin(ang[:, 0])
+    cy, sy = _cos_sin(ang[:, 1])
+    cz, sz = _cos_sin(ang[:, 2])
+    r = np.empty((len(ang), 3, 3))
+    r[:, 0, 0] = cy * cz
+    r[:, 0, 1] = sx * sy * cz - cx * sz
+    r[:, 0, 2] = cx * sy * cz + sx * sz
+    r[:, 1, 0] = cy * sz
+    r[:, 1, 1] = sx * sy * sz + cx * cz
+    r[:, 1, 2] = cx * sy * sz - sx * cz
+    r[:, 2, 0] = -sy
+    r[:, 2, 1] = sx * cy
+    r[:, 2, 2] = cx * cy
+    return r
+
+
+def axis_angle_matrices(axis, degrees) -> np.ndarray:
+    """
+    Right-handed rotations about one unit `axis` by each of `degrees` (Rodrigues).
+
+    Parameters
+    ----------
+    axis : (3,) float
+      Unit axis.
+    degrees : (n,) float
+
+    Returns
+    -------
+    r : (n, 3, 3) float
+    """
+    x, y, z = axis_vector(axis)
+    c, s = _cos_sin(np.asanyarray(degrees, dtype=np.float64).reshape(-1))
+    C = 1.0 - c
+    r = np.empty((len(c), 3, 3))
+    r[:, 0, 0] = c + x * x * C
+    r[:, 0, 1] = x * y * C - z * s
+    r[:, 0, 2] = x * z * C + y * s
+    r[:, 1, 0] = y * x * C + z * s
+    r[:, 1, 1] = c + y * y * C
+    r[:, 1, 2] = y * z * C - x * s
+    r[:, 2, 0] = z * x * C - y * s
+    r[:, 2, 1] = z * y * C + x * s
+    r[:, 2, 2] = c + z * z * C
+    return r
+
+
+def euler_xyz_from_matrices(r) -> np.ndarray:
+    """
+    Angles (x, y, z) in degrees with ``euler_xyz_matrices(angles) == r``, row by row.
+
+    Uses ``atan2`` throughout (well conditioned near gimbal lock); at the lock
+    (|y| = 90) the z angle is 0 and x takes the whole remaining rotation.
+
+    Parameters
+    ----------
+    r : (n, 3, 3) float
+      Proper rotations.
+
+    Returns
+    -------
+    angles : (n, 3) float
+    """
+    r = np.asanyarray(r, dtype=np.float64).reshape(-1, 3, 3)
+    cy = np.hypot(r[:, 0, 0], r[:, 1, 0])
+    y = np.arctan2(-r[:, 2, 0], cy)
+    x = np.arctan2(r[:, 2, 1], r[:, 2, 2])
+    z = np.arctan2(r[:, 1, 0], r[:, 0, 0])
+    lock = cy < 1e-12
+    if np.any(lock):
+        x[lock] = np.arctan2(-r[lock, 1, 2], r[lock, 1, 1])
+        z[lock] = 0.0
+    return np.degrees(np.stack([x, y, z], axis=1))
+
+
+def quaternions_from_matrices(r) -> np.ndarray:
+    """
+    Unit quaternions (w, x, y, z), real part first as in Gf, of rotations `r`.
+
+    Parameters
+    ----------
+    r : (n, 3, 3) float
+      Proper rotations, column form.
+
+    Returns
+    -------
+    q : (n, 4) float
+      ``w >= 0``.
+    """
+    r = np.asanyarray(r, dtype=np.float64).reshape(-1, 3, 3)
+    n = len(r)
+    q = np.empty((n, 4))
+    tr = r[:, 0, 0] + r[:, 1, 1] + r[:, 2, 2]
+    # pick the numerically largest component for each matrix (Shepperd's method)
+    diag = np.stack([tr, r[:, 0, 0], r[:, 1, 1], r[:, 2, 2]], axis=1)
+    k = np.argmax(diag, axis=1)
+    for case in range(4):
+        m = k == case
+        if not np.any(m):
+            continue
+        a = r[m]
+        if case == 0:
+            t = np.sqrt(1.0 + tr[m]) * 2
+            q[m, 0] = 0.25 * t
+            q[m, 1] = (a[:, 2, 1] - a[:, 1, 2]) / t
+            q[m, 2] = (a[:, 0, 2] - a[:, 2, 0]) / t
+            q[m, 3] = (a[:, 1, 0] - a[:, 0, 1]) / t
+        else:
+            i = case - 1
+            j, kk = (i + 1) % 3, (i + 2) % 3
+            t = np.sqrt(1.0 + a[:, i, i] - a[:, j, j] - a[:, kk, kk]) * 2
+            q[m, 0] = (a[:, kk, j] - a[:, j, kk]) / t
+            q[m, 1 + i] = 0.25 * t
+            q[m, 1 + j] = (a[:, j, i] + a[:, i, j]) / t
+            q[m, 1 + kk] = (a[:, kk, i] + a[:, i, kk]) / t
+    q[q[:, 0] < 0] *= -1.0
+    q /= np.linalg.norm(q, axis=1, keepdims=True)
+    return q
+
+
+@dataclass(frozen=True)
+class ArrayParts:
+    """
+    The clones of an array as T·R·S parts: ``M_i = T(positions[i]) @ rotations[i] @ S(scales[i])``.
+
+    Attributes
+    ----------
+    positions : (n, 3) float
+    rotations : (n, 3, 3) float
+      Proper rotations, column form.
+    scales : (n, 3) float
+    """
+
+    positions: np.ndarray
+    rotations: np.ndarray
+    scales: np.ndarray
+
+    def __post_init__(self):
+        n = len(self.positions)
+        if self.positions.shape != (n, 3) or self.rotations.shape != (n, 3, 3) or self.scales.shape != (n, 3):
+            raise ValueError("ArrayParts: positions (n,3), rotations (n,3,3), scales (n,3) must agree")
+        for a in (self.positions, self.rotations, self.scales):
+            a.flags.writeable = False
+
+    def __len__(self) -> int:
+        return len(self.positions)
+
+    def matrices(self) -> Matrices:
+        """The (n, 4, 4) read-only column-form placement matrices."""
+        n = len(self)
+        m = np.zeros((n, 4, 4))
+        m[:, :3, :3] = self.rotations * self.scales[:, None, :]
+        m[:, :3, 3] = self.positions
+        m[:, 3, 3] = 1.0
+        return _readonly(m)
+
+    def euler_xyz(self) -> np.ndarray:
+        """(n, 3) ``rotateXYZ`` angles in degrees of each clone's rotation."""
+        return euler_xyz_from_matrices(self.rotations)
+
+    def quaternions(self) -> np.ndarray:
+        """(n, 4) unit quaternions (w, x, y, z) of each clone's rotation."""
+        return quaternions_from_matrices(self.rotations)
+
+
+def _check_count(count) -> int:
+    if isinstance(count, bool) or int(count) != count or count < 1:
+        raise ValueError(f"count must be an integer >= 1, got {count!r}")
+    return int(count)
+
+
+def _increments(n: int, rotate, scale, totals: bool, base_u, base_s):
+    rot = _vec3(rotate, "rotate")
+    sc = _vec3(scale, "scale")
+    if np.any(sc <= 0):
+        raise ValueError(f"scale factors must be > 0, got {sc.tolist()}")
+    bu = _vec3(base_u, "u")
+    bs = _vec3(base_s, "s")
+    if np.any(bs == 0):
+        raise ValueError(f"s must not be zero, got {bs.tolist()}")
+    i = np.arange(n, dtype=np.float64)
+    if totals:
+        k = max(n - 1, 1)
+        rot = rot / k
+        sc = sc ** (1.0 / k)
+    steps = i[:, None] * rot[None, :]
+    r_inc = euler_xyz_matrices(steps) if np.any(rot) else np.broadcast_to(np.eye(3), (n, 3, 3))
+    r_base = euler_xyz_matrices(bu[None, :])[0]
+    scales = bs[None, :] * sc[None, :] ** i[:, None]
+    return r_inc @ r_base, scales
+
+
+def linear_parts(count: int, axis="X", distance: float = 1.0, *, totals: bool = False, origin=(0.0, 0.0, 0.0),
+                 rotate=(0.0, 0.0, 0.0), scale=(1.0, 1.0, 1.0), u=(0.0, 0.0, 0.0),
+                 s=(1.0, 1.0, 1.0)) -> ArrayParts:
+    """
+    Parts of a linear array; see :func:`linear_array` for the parameters.
+
+    Returns
+    -------
+    parts : ArrayParts
+    """
+    n = _check_count(count)
+    ax = axis_vector(axis)
+    dist = float(distance)
+    if not math.isfinite(dist):
+        raise ValueError(f"distance must be finite, got {distance!r}")
+    org = _vec3(origin, "origin")
+    if totals:
+        dist = dist / max(n - 1, 1)
+    i = np.arange(n, dtype=np.float64)
+    pos = org[None, :] + (i * dist)[:, None] * ax[None, :]
+    rots, scales = _increments(n, rotate, scale, totals, u, s)
+    return ArrayParts(np.ascontiguousarray(pos), np.ascontiguousarray(rots), np.ascontiguousarray(scales))
+
+
+def linear_array(count: int, axis="X", distance: float = 1.0, *, totals: bool = False, origin=(0.0, 0.0, 0.0),
+                 rotate=(0.0, 0.0, 0.0), scale=(1.0, 1.0, 1.0), u=(0.0, 0.0, 0.0),
+                 s=(1.0, 1.0, 1.0)) -> Matrices:
+    """
+    Place `count` clones in a row along `axis`.
+
+    Parameters
+    ----------
+    count : int
+      Number of clones, >= 1. The first sits at `origin`.
+    axis : str or (3,) float
+      Direction of the row: ``"X"``, ``"Y"``, ``"Z"`` (``"-X"`` ...) or a vector (normalised).
+    distance : float
+      Spacing between neighbours (incremental) or first-to-last length (`totals`), in stage units.
+    totals : bool
+      Read `distance`, `rotate` and `scale` as totals reached by the last clone
+      instead of per-clone steps (see the module docstring).
+    origin : (3,) float
+      Position of the first clone.
+    rotate : (3,) float
+      Per-clone extra ``rotateXYZ`` in degrees (step or total), about each clone's own origin.
+    scale : (3,) float
+      Per-clone scale factor, > 0 (step: clone i gets ``scale**i``; total: the last gets ``scale``).
+    u : (3,) float
+      The object's own base ``rotateXYZ`` in degrees.
+    s : (3,) float
+      The object's own base scale (non-zero).
+
+    Returns
+    -------
+    matrices : (count, 4, 4) float
+      Read-only placement matrices, column-vector form.
+    """
+    return linear_parts(count, axis, distance, totals=totals, origin=origin, rotate=rotate, scale=scale,
+                        u=u, s=s).matrices()
+
+
+def radial_parts(count: int, axis="Y", radius: float = 1.0, *, angle: float = 360.0, center=(0.0, 0.0, 0.0),
+                 orient: bool = True, totals: bool = False, rotate=(0.0, 0.0, 0.0), scale=(1.0, 1.0, 1.0),
+                 u=(0.0, 0.0, 0.0), s=(1.0, 1.0, 1.0)) -> ArrayParts:
+    """
+    Parts of a radial array; see :func:`radial_array` for the parameters.
+
+    Returns
+    -------
+    parts : ArrayParts
+    """
+    n = _check_count(count)
+    ax = axis_vector(axis)
+    rad = float(radius)
+    ang = float(angle)
+    if not (math.isfinite(rad) and math.isfinite(ang)):
+        raise ValueError(f"radius and angle must be finite, got {radius!r}, {angle!r}")
+    full = ang != 0 and (ang / 360.0) == round(ang / 360.0)
+    step = ang / n if full else ang / max(n - 1, 1)
+    theta = np.arange(n, dtype=np.float64) * step
+    sweep = axis_angle_matrices(ax, theta)
+    e = reference_direction(ax) * rad
+    pos = _vec3(center, "center")[None, :] + sweep @ e
+    rots, scales = _increments(n, rotate, scale, totals, u, s)
+    if orient:
+        rots = sweep @ rots
+    return ArrayParts(np.ascontiguousarray(pos), np.ascontiguousarray(rots), np.ascontiguousarray(scales))
+
+
+def radial_array(count: int, axis="Y", radius: float = 1.0, *, angle: float = 360.0, center=(0.0, 0.0, 0.0),
+                 orient: bool = True, totals: bool = False, rotate=(0.0, 0.0, 0.0), scale=(1.0, 1.0, 1.0),
+                 u=(0.0, 0.0, 0.0), s=(1.0, 1.0, 1.0)) -> Matrices:
+    """
+    Place `count` clones evenly on a circle (or arc) around `axis`.
+
+    Parameters
+    ----------
+    count : int
+      Number of clones, >= 1.
+    axis : str or (3,) float
+      Axis of the circle through `center`; clones turn right-handed about it.
+    radius : float
+      Distance from the axis, in stage units. The first clone sits at
+      ``center + radius * reference_direction(axis)`` (+X for a Y or Z axis).
+    angle : float
+      Total sweep in degrees. A non-zero multiple of 360 is a closed circle
+      (step ``angle/count``, no clone at 360); otherwise an arc from 0 to `angle`
+      inclusive (step ``angle/(count-1)``).
+    center : (3,) float
+      Centre of the circle.
+    orient : bool
+      Turn each clone by its sweep angle too (like rotating copies about a centre).
+    totals, rotate, scale, u, s
+      As in :func:`linear_array`.
+
+    Returns
+    -------
+    matrices : (count, 4, 4) float
+      Read-only placement matrices, column-vector form.
+    """
+    return radial_parts(count, axis, radius, angle=angle, center=center, orient=orient, totals=totals,
+                        rotate=rotate, scale=scale, u=u, s=s).matrices()

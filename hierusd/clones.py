@@ -1,0 +1,181 @@
+"""
+Copy, instance and reference: the three kinds of clone, authored at the Sdf level. L3.
+
+* **instance** — an internal reference to the symbol's ``class`` prim with
+  ``instanceable = true``: USD composes one shared prototype for all instances of
+  a symbol; editing the symbol edits every instance, and an instance cannot be
+  edited below its root (only its own transform, visibility and inherited
+  primvars such as ``displayColor`` on the root).
+* **reference** — the same internal reference, not instanceable: follows the
+  symbol, and may carry local overrides anywhere below it (3ds Max "Reference").
+* **copy** — the symbol's specs copied with ``Sdf.CopySpec``: an independent
+  clone; editing the symbol changes no copy and vice versa.
+
+Every clone root gets ``xformOpOrder = [xformOp:translate, xformOp:rotateXYZ,
+xformOp:scale]`` (``M = T · R · S``), all double precision, and an optional
+``primvars:displayColor`` (constant, inherited by the symbol's gprims).
+
+All functions here take ``Sdf.PrimSpec`` parents and are meant to be called
+inside one ``Sdf.ChangeBlock`` on a layer that no stage is composing.
+"""
+from __future__ import annotations
+
+from typing import Sequence
+
+MODES = ("copy", "instance", "reference")
+XFORM_OP_ORDER = ("xformOp:translate", "xformOp:rotateXYZ", "xformOp:scale")
+SYMBOLS_ROOT = "/Symbols"
+WRAPPER_CHILD = "Clone"
+"""Name of the clone prim under a row that has children (an instance cannot hold children of its own)."""
+
+
+class _Sdf:
+    """Cached pxr handles for the hot loop."""
+
+    _done = False
+
+    @classmethod
+    def load(cls):
+        if cls._done:
+            return cls
+        from pxr import Gf, Sdf, Vt
+
+        cls.Sdf, cls.Gf, cls.Vt = Sdf, Gf, Vt
+        cls.PrimSpec = Sdf.PrimSpec
+        cls.AttributeSpec = Sdf.AttributeSpec
+        cls.DEF = Sdf.SpecifierDef
+        cls.D3 = Sdf.ValueTypeNames.Double3
+        cls.C3A = Sdf.ValueTypeNames.Color3fArray
+        cls.TOKA = Sdf.ValueTypeNames.TokenArray
+        cls.UNIFORM = Sdf.VariabilityUniform
+        cls.Vec3d = Gf.Vec3d
+        cls.ORDER = Vt.TokenArray(list(XFORM_OP_ORDER))
+        cls.Reference = Sdf.Reference
+        cls._done = True
+        return cls
+
+
+def author_trs(spec, d: Sequence[float], u: Sequence[float], s: Sequence[float]) -> None:
+    """
+    Author ``[translate d, rotateXYZ u, scale s]`` (double precision) on prim spec `spec`.
+
+    Parameters
+    ----------
+    spec : Sdf.PrimSpec
+    d, u, s : (3,) float
+      Translation, rotateXYZ angles in degrees, scale.
+    """
+    k = _Sdf.load()
+    a = k.AttributeSpec(spec, "xformOp:translate", k.D3)
+    a.default = k.Vec3d(d[0], d[1], d[2])
+    a = k.AttributeSpec(spec, "xformOp:rotateXYZ", k.D3)
+    a.default = k.Vec3d(u[0], u[1], u[2])
+    a = k.AttributeSpec(spec, "xformOp:scale", k.D3)
+    a.default = k.Vec3d(s[0], s[1], s[2])
+    a = k.AttributeSpec(spec, "xformOpOrder", k.TOKA, k.UNIFORM)
+    a.default = k.ORDER
+
+
+def author_color(spec, color: Sequence[float]) -> None:
+    """Author a constant ``primvars:displayColor`` on `spec` (inherited by the gprims below it)."""
+    k = _Sdf.load()
+    a = spec.attributes.get("primvars:displayColor") if spec.attributes else None
+    if a is None:
+        a = k.AttributeSpec(spec, "primvars:displayColor", k.C3A)
+    a.SetInfo("interpolation", "constant")
+    a.default = k.Vt.Vec3fArray([k.Gf.Vec3f(*map(float, color))])
+
+
+def author_clone(parent, name: str, symbol_path: str, mode: str, d=(0.0, 0.0, 0.0), u=(0.0, 0.0, 0.0),
+                 s=(1.0, 1.0, 1.0), color: Sequence[float] | None = None, *, xform: bool = True):
+    """
+    Author one clone of the symbol at `symbol_path` as child `name` of prim spec `parent`.
+
+    Parameters
+    ----------
+    parent : Sdf.PrimSpec
+      Parent spec in the same layer as the symbol.
+    name : str
+      Prim name of the clone.
+    symbol_path : str
+      The symbol's prim (a ``class`` prim under ``/Symbols``).
+    mode : {"copy", "instance", "reference"}
+    d, u, s : (3,) float
+      The clone's ``T · R · S``.
+    color : (3,) float, optional
+      Local ``displayColor`` override on the clone root.
+    xform : bool
+      Author the three xformOps (False: identity, no ops).
+
+    Returns
+    -------
+    spec : Sdf.PrimSpec
+    """
+    k = _Sdf.load()
+    if mode == "copy":
+        layer = parent.layer
+        dst = parent.path.AppendChild(name)
+        if not k.Sdf.CopySpec(layer, k.Sdf.Path(symbol_path), layer, dst):
+            raise RuntimeError(f"Sdf.CopySpec failed for {symbol_path} -> {dst}")
+        spec = layer.GetPrimAtPath(dst)
+        spec.specifier = k.DEF
+        for op in list(spec.attributes.keys()):
+            if op.startswith("xformOp:") or op == "xformOpOrder":
+                del spec.attributes[op]
+    elif mode in ("instance", "reference"):
+        spec = k.PrimSpec(parent, name, k.DEF, "Xform")
+        spec.referenceList.Prepend(k.Reference(primPath=symbol_path))
+        if mode == "instance":
+            spec.instanceable = True
+    else:
+        raise ValueError(f"mode must be one of {', '.join(MODES)}, got {mode!r}")
+    if xform:
+        author_trs(spec, d, u, s)
+    if color is not None:
+        author_color(spec, color)
+    return spec
+
+
+def author_group(parent, name: str, d=None, u=None, s=None, *, wrapper: bool = False):
+    """
+    An ``Xform`` prim spec to hold clones (an array group, or a row that has children).
+
+    With `d`, `u`, `s` it gets the three xformOps. ``wrapper=True`` marks it as a
+    table row whose symbol is its ``Clone`` child (customData ``hierusd.wrapper``).
+    """
+    k = _Sdf.load()
+    spec = k.PrimSpec(parent, name, k.DEF, "Xform")
+    if d is not None:
+        author_trs(spec, d, u, s)
+    if wrapper:
+        spec.customData = {"hierusd": {"wrapper": True}}
+    return spec
+
+
+def symbol_info(prim) -> dict | None:
+    """
+    ``{"symbol": key, "mode": mode, "symbol_path": path}`` if `prim` places a symbol, else None.
+
+    Works for hierusd's clones (customData ``hierusd.symbol`` composed from the
+    symbol) and for any prim with an internal reference to a prim under ``/Symbols``.
+    """
+    from pxr import Sdf
+
+    data = prim.GetCustomDataByKey("hierusd")
+    key = data.get("symbol") if isinstance(data, dict) else None
+    target = None
+    refs = prim.GetMetadata("references")
+    if refs is not None:
+        for item in list(refs.prependedItems) + list(refs.appendedItems) + list(refs.explicitItems):
+            if not item.assetPath and item.primPath.HasPrefix(Sdf.Path(SYMBOLS_ROOT)):
+                target = item.primPath
+                break
+    if key is None and target is None:
+        return None
+    if target is not None:
+        mode = "instance" if prim.IsInstanceable() else "reference"
+    else:
+        mode = "copy"
+    if key is None:
+        key = target.name
+    return {"symbol": str(key), "mode": mode, "symbol_path": str(target) if target else None}
