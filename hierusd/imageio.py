@@ -181,6 +181,36 @@ def write_image(path: PathLike, frame_or_rgba, *, aovs: Sequence[str] = (),
     return path
 
 
+def encode_png(frame_or_rgba) -> bytes:
+    """
+    The PNG that `write_image` writes for `frame_or_rgba`, as bytes (8-bit sRGB colour).
+
+    OpenImageIO's Python API writes files only, so this goes through a temporary file in
+    the system's temporary folder, removed before returning. Used by ``hierusd poser``.
+
+    Parameters
+    ----------
+    frame_or_rgba : Frame or (h, w[, c]) array
+      Float arrays are linear; uint8 arrays are already encoded.
+
+    Returns
+    -------
+    png : bytes
+    """
+    import os
+    import tempfile
+
+    img = _as_image(frame_or_rgba)
+    fd, name = tempfile.mkstemp(prefix="hierusd-", suffix=".png")
+    os.close(fd)
+    tmp = Path(name)
+    try:
+        _write_array(tmp, tmp, _encode8(img), _names(img.shape[2]), None, None)
+        return tmp.read_bytes()
+    finally:
+        tmp.unlink(missing_ok=True)
+
+
 def _input(path: PathLike):
     oiio = _oiio()
     inp = oiio.ImageInput.open(str(path))
