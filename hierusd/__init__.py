@@ -94,6 +94,9 @@ _API = {
     "write_image": "imageio",
     "read_image": "imageio",
     "compare_images": "imageio",
+    # interactive posing
+    "make_poser": "poser",
+    "PoserSession": "poser",
 }
 
 __all__ = sorted(_API) + ["__version__"]
