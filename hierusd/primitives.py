@@ -443,6 +443,7 @@ def _coerce(name: str, key: str, info: Mapping[str, Any], value: Any):
         return v
     if isinstance(value, (bool, np.bool_)) or value is None:
         raise ValueError(f"{what} must be a number, got {value!r}")
+    orig = value
     if isinstance(value, str):
         try:
             value = float(value.strip())
@@ -453,10 +454,10 @@ def _coerce(name: str, key: str, info: Mapping[str, Any], value: Any):
     except (TypeError, ValueError):
         raise ValueError(f"{what} must be a number, got {value!r}") from None
     if not math.isfinite(x):
-        raise ValueError(f"{what} must be finite, got {value!r}")
+        raise ValueError(f"{what} must be finite, got {orig!r}")
     if t == "count":
         if x != int(x):
-            raise ValueError(f"{what} must be a whole number, got {value!r}")
+            raise ValueError(f"{what} must be a whole number, got {orig!r}")
         n = int(x)
         if n < info["min"]:
             raise ValueError(f"{what} must be >= {info['min']}, got {n}")
@@ -1060,24 +1061,34 @@ def load_mesh_file(path) -> MeshData:
     import trimesh
 
     try:
-        loaded = trimesh.load(str(p), force="mesh", process=False)
+        loaded = trimesh.load(str(p), process=False)
+        # a scene (glTF, multi-object OBJ): its meshes with their node transforms applied
+        parts = loaded.dump() if isinstance(loaded, trimesh.Scene) else [loaded]
     except Exception as exc:  # trimesh raises many kinds
         raise InputError(p, None, f"cannot read as a mesh: {exc}".strip()) from None
-    faces = getattr(loaded, "faces", None)
-    verts = getattr(loaded, "vertices", None)
-    if faces is None or verts is None or len(faces) == 0:
+    parts = [m for m in parts if isinstance(m, trimesh.Trimesh) and len(m.faces)]
+    if not parts:
         raise InputError(p, None, "contains no triangles")
-    verts = np.asarray(verts, dtype=np.float64)
-    faces = np.asarray(faces, dtype=np.int64)
+    verts, faces, normals = [], [], []
+    offset = 0
+    for m in parts:
+        v = np.asarray(m.vertices, dtype=np.float64)
+        verts.append(v)
+        faces.append(np.asarray(m.faces, dtype=np.int64) + offset)
+        offset += len(v)
+        n = m._cache.cache.get("vertex_normals")  # only the file's own (never computed here)
+        normals.append(None if n is None or np.shape(n) != v.shape else np.asarray(n, np.float64))
+    verts, faces = np.concatenate(verts), np.concatenate(faces)
     if not np.isfinite(verts).all():
         raise InputError(p, None, "has non-finite vertex coordinates")
-    normals, interp = None, None
-    cached = loaded._cache.cache.get("vertex_normals") if hasattr(loaded, "_cache") else None
-    if cached is not None and np.shape(cached) == verts.shape:
-        n = np.asarray(cached, dtype=np.float64)
+    interp = None
+    if all(n is not None for n in normals):
+        n = np.concatenate(normals)
         ln = np.linalg.norm(n, axis=1, keepdims=True)
         if np.isfinite(n).all() and (ln > 1e-12).all():
             normals, interp = n / ln, "vertex"
+    if interp is None:
+        normals = None
     return MeshData(verts, np.full(len(faces), 3), faces.reshape(-1), normals, interp)
 
 
