@@ -1,0 +1,717 @@
+"""
+Interactive posing: a local web page that drags the DOFs of an articulated stage. L4.
+
+``hierusd poser STAGE`` serves one page and a small JSON API from the standard library's
+``ThreadingHTTPServer``, bound to 127.0.0.1 only. Every change re-renders the stage with the
+bundled rasteriser. Edits go to an edit layer over the stage (``<stem>.pose.usda``, which
+sublayers the stage, so the asset itself is untouched) or, with ``edit="stage"``, to the
+stage's own root layer; a pose can also be saved as the pose JSON that ``hierusd pose`` reads.
+
+API (all JSON unless noted; errors are ``{"error": message}`` with a 4xx status and change nothing):
+
+=======================  ==============================================================
+``GET /``                the page
+``GET /api/dofs``        DOFs with limits, defaults and current values; save targets
+``GET /api/frame``       PNG; query ``az``, ``el`` (degrees), ``w``, ``h`` (pixels), ``zoom``
+``POST /api/pose``       ``{dof: value, ...}``: set those DOFs (all or nothing)
+``POST /api/save``       ``{"to": "layer"|"stage"|"json", "path": optional}``
+``POST /api/keyframe``   ``{"time": t}``: time samples of every DOF at `t`
+=======================  ==============================================================
+
+No file outside the stage's folder is ever served or written: the page is the only file
+served, and save paths must resolve inside the stage's folder.
+"""
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import os
+import threading
+import time
+from http import HTTPStatus
+from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
+from pathlib import Path
+from typing import Any, Callable
+from urllib.parse import parse_qs, urlsplit
+
+import numpy as np
+
+from ._fs import atomic_path
+from ._types import PathLike
+from .errors import InputError
+
+HOST = "127.0.0.1"
+MAX_BODY = 64 * 1024
+MAX_SIDE = 4096
+PAGE = Path(__file__).with_name("poser_page.html")
+EDIT_MODES = ("layer", "stage")
+
+
+class RequestError(Exception):
+    """A bad request: answered with `status` and a JSON message; nothing was changed."""
+
+    def __init__(self, status: int, message: str):
+        super().__init__(message)
+        self.status = int(status)
+        self.message = message
+
+
+@dataclasses.dataclass(frozen=True)
+class Dof:
+    """One DOF as the page shows it."""
+
+    name: str
+    prim: str
+    op: str
+    kind: str
+    lower: float
+    upper: float
+    default: float
+    driven_by: str = ""
+
+    @property
+    def unit(self) -> str:
+        return "deg" if self.kind == "revolute" else "units"
+
+    @property
+    def step(self) -> float:
+        if self.kind == "revolute":
+            return 1.0
+        span = self.upper - self.lower
+        return 0.1 if not math.isfinite(span) else max(span / 100.0, 1e-6)
+
+
+# ---------------------------------------------------------------------------------------
+# the session: one stage, one lock, the current view
+# ---------------------------------------------------------------------------------------
+class PoserSession:
+    """
+    A stage opened for posing, safe to share between request threads.
+
+    Parameters
+    ----------
+    stage_path : path
+      The USD stage to pose.
+    edit : {"layer", "stage"}
+      Where edits are authored: ``"layer"`` (default) an edit layer ``<stem>.pose.usda`` beside
+      the stage that sublayers it (loaded again if it exists, so posing continues); ``"stage"``
+      the stage's own root layer, saved back in place.
+    size : (int, int)
+      Default image size for the page, in pixels.
+    """
+
+    def __init__(self, stage_path: PathLike, *, edit: str = "layer", size: tuple[int, int] = (640, 480)):
+        from pxr import Sdf, Usd
+
+        from . import stageio
+
+        if edit not in EDIT_MODES:
+            raise ValueError(f"edit must be one of {EDIT_MODES}, got {edit!r}")
+        base = stageio.open_stage(stage_path)  # InputError naming the file as given
+        self.path = Path(stage_path).resolve()
+        self.folder = self.path.parent
+        self.edit = edit
+        self.size = (int(size[0]), int(size[1]))
+        self.lock = threading.RLock()
+        self.layer_path = self.folder / f"{self.path.stem}.pose.usda"
+        self.json_path = self.folder / f"{self.path.stem}.pose.json"
+        self.continued = False
+        if edit == "stage":
+            self.stage = base
+        else:
+            root = Sdf.Layer.CreateAnonymous(f"{self.path.stem}.pose.usda")
+            if self.layer_path.exists():
+                self._load_pose_layer(root)
+            root.subLayerPaths = [str(self.path)]
+            _copy_stage_metadata(base.GetRootLayer(), root, overwrite=not self.continued)
+            self.stage = Usd.Stage.Open(root)
+        self.stage.SetEditTarget(self.stage.GetRootLayer())
+        self.dofs: list[Dof] = _list_dofs(self.stage)
+        if not self.dofs:
+            raise InputError(self.path, None, "has no DOFs to pose (no prim applies HierusdDofAPI); "
+                                              "build an articulated model with `hierusd build`")
+        self.by_name = {d.name: d for d in self.dofs}
+        self.version = 0
+        self.dirty = False
+        self.keyframes: set[float] = set(self._authored_keyframes())
+        self._frame_cache: tuple | None = None
+        self._scene = _SceneCache(self.stage)
+        self.center, self.radius = self._reach()
+
+    # -- files ---------------------------------------------------------------------------
+    def _load_pose_layer(self, root) -> None:
+        from pxr import Sdf
+
+        src = Sdf.Layer.OpenAsAnonymous(str(self.layer_path))
+        if src is None:
+            raise InputError(self.layer_path, None, "cannot open the existing pose layer as USD")
+        subs = [str((self.folder / p).resolve()) if not os.path.isabs(p) else p for p in src.subLayerPaths]
+        if subs != [str(self.path)]:
+            raise InputError(self.layer_path, None,
+                             f"exists but does not sublayer {self.path.name} alone; move it away or use --edit stage")
+        root.TransferContent(src)
+        self.continued = True
+
+    def resolve_target(self, relpath: str | None, to: str) -> Path:
+        """
+        Where a save goes: the default for `to`, or `relpath` checked to stay in the stage's folder.
+
+        Raises
+        ------
+        RequestError
+          403 for a path outside the folder, 400 for a bad name or extension.
+        """
+        defaults = {"layer": self.layer_path, "json": self.json_path, "stage": self.path}
+        if relpath is None:
+            return defaults[to]
+        if to == "stage":
+            raise RequestError(400, "'path' is not allowed with to=stage: the stage is saved in place")
+        if not isinstance(relpath, str) or not relpath.strip() or "\0" in relpath:
+            raise RequestError(400, "'path' must be a non-empty file name relative to the stage's folder")
+        if os.path.isabs(relpath) or relpath.startswith(("\\", "~")) or ":" in relpath:
+            raise RequestError(403, f"'path' must be relative to the stage's folder, got {relpath!r}")
+        target = (self.folder / relpath).resolve()
+        if not target.is_relative_to(self.folder) or target == self.folder:
+            raise RequestError(403, f"'path' {relpath!r} leaves the stage's folder")
+        want = (".usda", ".usdc", ".usd") if to == "layer" else (".json",)
+        if target.suffix.lower() not in want:
+            raise RequestError(400, f"a {to} save must end in {' or '.join(want)}, got {relpath!r}")
+        if target.is_dir():
+            raise RequestError(400, f"{relpath!r} is a folder")
+        protected = {Path(p).resolve() for p in _layer_paths(self.stage)} | {self.path}
+        if target in protected:
+            raise RequestError(403, f"{relpath!r} is one of the stage's own layers; it is never overwritten "
+                                    "by a pose save (start with --edit stage to edit the stage itself)")
+        if not target.parent.is_dir():
+            raise RequestError(400, f"folder of {relpath!r} does not exist")
+        return target
+
+    def save(self, to: str | None = None, relpath: str | None = None) -> Path:
+        """
+        Write the current edits; return the path written.
+
+        Parameters
+        ----------
+        to : {"layer", "stage", "json"} or None
+          ``None`` is the edit mode's own target.
+        relpath : str or None
+          Target inside the stage's folder (``layer`` and ``json`` only).
+        """
+        from pxr import Sdf
+
+        to = self.edit if to is None else to
+        if to not in ("layer", "stage", "json"):
+            raise RequestError(400, f"'to' must be layer, stage or json, got {to!r}")
+        if to in EDIT_MODES and to != self.edit:
+            raise RequestError(409, f"this poser edits the {self.edit} (started with --edit {self.edit}); "
+                                    f"save to {self.edit} or json")
+        with self.lock:
+            target = self.resolve_target(relpath, to)
+            if to == "json":
+                from . import articulation
+
+                articulation.save_pose(target, self.free_pose())
+            elif to == "stage":
+                layer = self.stage.GetRootLayer()
+                with atomic_path(target) as tmp:
+                    if not layer.Export(str(tmp)):
+                        raise OSError(f"cannot write {target}")
+                self.dirty = False
+            else:
+                out = Sdf.Layer.CreateAnonymous(target.suffix)
+                out.TransferContent(self.stage.GetRootLayer())
+                out.subLayerPaths = [Path(os.path.relpath(self.path, target.parent)).as_posix()]
+                with atomic_path(target) as tmp:
+                    if not out.Export(str(tmp)):
+                        raise OSError(f"cannot write {target}")
+                self.dirty = False
+            return target
+
+    def free_pose(self) -> dict[str, float]:
+        """The current values of the DOFs that are not driven by another (what a pose file holds)."""
+        return {k: v for k, v in self.read_pose().items() if not self.by_name[k].driven_by}
+
+    # -- pose ----------------------------------------------------------------------------
+    def read_pose(self, time: float | None = None) -> dict[str, float]:
+        from . import articulation
+
+        with self.lock:
+            pose = articulation.read_pose(self.stage, time=time)
+        return {d.name: float(pose[d.name]) for d in self.dofs if d.name in pose}
+
+    def check_values(self, values: Any) -> dict[str, float]:
+        """Validate a ``{dof: value}`` request body; RequestError (400) for anything wrong."""
+        if not isinstance(values, dict):
+            raise RequestError(400, f"pose must be a JSON object {{dof: value}}, got {type(values).__name__}")
+        if not values:
+            raise RequestError(400, "pose is empty: send {dof: value, ...}")
+        out = {}
+        for name, v in values.items():
+            d = self.by_name.get(name)
+            if d is None:
+                known = ", ".join(sorted(self.by_name))
+                raise RequestError(400, f"unknown DOF {name!r} (known: {known})")
+            if d.driven_by:
+                raise RequestError(400, f"DOF {name!r} is driven by {d.driven_by!r}; set that one instead")
+            if isinstance(v, bool) or not isinstance(v, (int, float)):
+                raise RequestError(400, f"DOF {name!r}: value must be a number, got {json.dumps(v)}")
+            v = float(v)
+            if not math.isfinite(v):
+                raise RequestError(400, f"DOF {name!r}: value must be finite, got {v}")
+            if not (d.lower <= v <= d.upper):
+                raise RequestError(400, f"DOF {name!r}: {_fmt(v)} is outside its limits "
+                                        f"[{_fmt(d.lower)}, {_fmt(d.upper)}]")
+            out[name] = v
+        return out
+
+    def set_pose(self, values: Any, time: float | None = None) -> dict[str, float]:
+        """Set DOFs (all or nothing); return the whole current pose."""
+        from . import articulation
+
+        values = self.check_values(values)
+        with self.lock:
+            try:
+                articulation.set_pose(self.stage, values, time=time)
+            except InputError as exc:  # the library's own checks: report, nothing kept
+                raise RequestError(400, exc.message) from None
+            self.version += 1
+            self.dirty = True
+            self._scene.invalidate()
+            return self.read_pose()
+
+    def keyframe(self, time_code: Any) -> float:
+        """Author the current pose as time samples at `time_code`; widen the stage's time range."""
+        if isinstance(time_code, bool) or not isinstance(time_code, (int, float)):
+            raise RequestError(400, f"'time' must be a number, got {json.dumps(time_code)}")
+        t = float(time_code)
+        if not math.isfinite(t):
+            raise RequestError(400, f"'time' must be finite, got {t}")
+        from . import articulation
+
+        with self.lock:
+            pose = self.free_pose()
+            try:
+                articulation.set_pose(self.stage, pose, time=t)
+            except InputError as exc:
+                raise RequestError(400, exc.message) from None
+            self.keyframes.add(t)
+            root = self.stage.GetRootLayer()
+            lo, hi = min(self.keyframes), max(self.keyframes)
+            if self.stage.HasAuthoredTimeCodeRange():
+                lo = min(lo, self.stage.GetStartTimeCode())
+                hi = max(hi, self.stage.GetEndTimeCode())
+            root.startTimeCode, root.endTimeCode = lo, hi
+            if not root.HasTimeCodesPerSecond():
+                root.timeCodesPerSecond = self.stage.GetTimeCodesPerSecond()
+            self.version += 1
+            self.dirty = True
+            self._scene.invalidate()
+        return t
+
+    def _authored_keyframes(self):
+        from pxr import Usd
+
+        for d in self.dofs:
+            prim = self.stage.GetPrimAtPath(d.prim)
+            attr = prim.GetAttribute(d.op) if prim else None
+            if attr:
+                q = Usd.AttributeQuery(attr)
+                yield from (float(t) for t in q.GetTimeSamples())
+
+    def info(self) -> dict:
+        """What ``GET /api/dofs`` answers."""
+        with self.lock:
+            pose = self.read_pose()
+            targets = [{"to": self.edit, "path": self._rel(self.resolve_target(None, self.edit))},
+                       {"to": "json", "path": self._rel(self.json_path)}]
+            return {
+                "stage": self.path.name,
+                "edit": self.edit,
+                "size": list(self.size),
+                "dirty": self.dirty,
+                "keyframes": sorted(self.keyframes),
+                "save_targets": targets,
+                "dofs": [{"name": d.name, "prim": d.prim, "op": d.op, "type": d.kind, "unit": d.unit,
+                          "lower": _json_num(d.lower), "upper": _json_num(d.upper), "default": d.default,
+                          "step": d.step, "driven_by": d.driven_by, "value": pose.get(d.name, d.default)}
+                         for d in self.dofs],
+            }
+
+    def _rel(self, p: Path) -> str:
+        return p.relative_to(self.folder).as_posix()
+
+    # -- rendering -----------------------------------------------------------------------
+    def _reach(self) -> tuple[np.ndarray, float]:
+        """
+        A sphere holding the model in every pose we can sample, so the camera never jumps.
+
+        The stage is left untouched: the samples are authored on a throw-away layer above it.
+        """
+        from pxr import Sdf, Usd, UsdGeom
+
+        from . import articulation
+
+        tmp_root = Sdf.Layer.CreateAnonymous("reach.usda")
+        tmp_root.subLayerPaths = [self.stage.GetRootLayer().identifier]
+        probe = Usd.Stage.Open(tmp_root, self.stage.GetSessionLayer())
+        free = [d for d in self.dofs if not d.driven_by]
+        rng = np.random.default_rng(7)
+        poses = [{}]
+        for d in free:
+            for v in (d.lower, d.upper, 0.5 * (d.lower + d.upper)):
+                if math.isfinite(v):
+                    poses.append({d.name: v})
+        for _ in range(24):
+            pose = {}
+            for d in free:
+                lo = d.lower if math.isfinite(d.lower) else d.default - 180.0
+                hi = d.upper if math.isfinite(d.upper) else d.default + 180.0
+                pose[d.name] = float(rng.uniform(lo, hi))
+            poses.append(pose)
+        cache = UsdGeom.BBoxCache(Usd.TimeCode.Default(), [UsdGeom.Tokens.default_, UsdGeom.Tokens.render])
+        corners = []
+        base = articulation.read_pose(self.stage)
+        for pose in poses:
+            if pose:
+                articulation.set_pose(probe, {**{k: base[k] for k in pose if k in base}, **pose}, clamp=True)
+            cache.Clear()
+            r = cache.ComputeWorldBound(probe.GetPseudoRoot()).ComputeAlignedRange()
+            if r.IsEmpty():
+                continue
+            lo, hi = np.array(r.GetMin()), np.array(r.GetMax())
+            corners += [[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])]
+        if not corners:
+            return np.zeros(3), 1.0
+        corners = np.array(corners)
+        centre = 0.5 * (corners.min(0) + corners.max(0))
+        radius = float(np.max(np.linalg.norm(corners - centre, axis=1)))
+        return centre, max(radius, 1e-6)
+
+    def camera(self, az: float, el: float, w: int, h: int, zoom: float = 1.0):
+        """
+        The orbit camera around the reach sphere (see `_reach`).
+
+        Azimuth about the stage's up axis and elevation above the horizon, in degrees, as in
+        :func:`hierusd.camera.orbit_direction`; `zoom` > 1 moves closer.
+        """
+        from . import camera as cam
+
+        half = self.radius / zoom / math.sqrt(3.0)  # a cube whose half diagonal is the sphere's radius
+        bounds = np.stack([self.center - half, self.center + half])
+        c = cam.frame_bounds(bounds, _up_axis(self.stage), az, el, aspect=w / h, margin=1.0)
+        # zoomed in, the model may reach past the fitted sphere: clip against the whole reach
+        dist = float(np.linalg.norm(c.position - self.center))
+        near = max(dist - self.radius, dist * 1e-3)
+        return dataclasses.replace(c, near=near, far=max(dist + self.radius, near * 1.001))
+
+    def frame(self, az: float, el: float, w: int, h: int, zoom: float = 1.0) -> tuple[bytes, float]:
+        """
+        Render the current pose; return (PNG bytes, render milliseconds).
+
+        The last frame is cached, so a repeated request costs nothing.
+        """
+        key = (az, el, w, h, zoom)
+        with self.lock:
+            c = self._frame_cache
+            if c is not None and c[0] == (self.version, key):
+                return c[1], 0.0
+            t0 = time.perf_counter()
+            png = self._render(az, el, w, h, zoom)
+            ms = (time.perf_counter() - t0) * 1e3
+            self._frame_cache = ((self.version, key), png)
+            return png, ms
+
+    def _render(self, az, el, w, h, zoom) -> bytes:
+        from . import imageio, raster
+
+        drawlist = self._scene.get()
+        frame = raster.render(drawlist, self.camera(az, el, w, h, zoom), w, h)
+        return imageio.encode_png(frame)
+
+
+class _SceneCache:
+    """The extracted draw list, re-extracted only after an edit."""
+
+    def __init__(self, stage):
+        self.stage = stage
+        self._drawlist = None
+
+    def invalidate(self) -> None:
+        self._drawlist = None
+
+    def get(self):
+        from .extract import extract_scene
+
+        if self._drawlist is None:
+            self._drawlist = extract_scene(self.stage)
+        return self._drawlist
+
+
+# ---------------------------------------------------------------------------------------
+# helpers that read the stage
+# ---------------------------------------------------------------------------------------
+def _list_dofs(stage) -> list[Dof]:
+    from . import articulation
+
+    return [Dof(name=d.name, prim=d.prim_path, op=d.op, kind=d.type, lower=d.lower, upper=d.upper,
+                default=d.default, driven_by=d.driven_by or "")
+            for d in articulation.stage_dofs(stage).values()]
+
+
+def _layer_paths(stage) -> list[str]:
+    out = []
+    for layer in stage.GetLayerStack(includeSessionLayers=False):
+        if not layer.anonymous and layer.realPath:
+            out.append(layer.realPath)
+    return out
+
+
+def _copy_stage_metadata(src, dst, overwrite: bool = True) -> None:
+    """Stage metadata is read from the root layer only: carry it onto the edit layer."""
+    for key in ("upAxis", "metersPerUnit", "defaultPrim", "startTimeCode", "endTimeCode",
+                "timeCodesPerSecond", "framesPerSecond", "kilogramsPerUnit"):
+        if src.pseudoRoot.HasInfo(key) and (overwrite or not dst.pseudoRoot.HasInfo(key)):
+            dst.pseudoRoot.SetInfo(key, src.pseudoRoot.GetInfo(key))
+
+
+def _up_axis(stage) -> str:
+    from pxr import UsdGeom
+
+    return "Z" if UsdGeom.GetStageUpAxis(stage) == UsdGeom.Tokens.z else "Y"
+
+
+def _fmt(v: float) -> str:
+    return f"{v:g}"
+
+
+def _json_num(v: float):
+    """JSON has no infinity: unbounded limits go out as null."""
+    return v if math.isfinite(v) else None
+
+
+# ---------------------------------------------------------------------------------------
+# HTTP
+# ---------------------------------------------------------------------------------------
+def _reject_constant(name: str):
+    raise ValueError(f"{name} is not valid JSON")
+
+
+def _parse_number(q: dict, name: str, default: float, lo: float, hi: float) -> float:
+    vals = q.get(name)
+    if not vals:
+        return default
+    if len(vals) != 1:
+        raise RequestError(400, f"{name} given {len(vals)} times")
+    try:
+        v = float(vals[0])
+    except ValueError:
+        raise RequestError(400, f"{name} must be a number, got {vals[0]!r}") from None
+    if not math.isfinite(v):
+        raise RequestError(400, f"{name} must be finite, got {vals[0]!r}")
+    if not lo <= v <= hi:
+        raise RequestError(400, f"{name} must be in [{_fmt(lo)}, {_fmt(hi)}], got {vals[0]!r}")
+    return v
+
+
+def _parse_int(q: dict, name: str, default: int, lo: int, hi: int) -> int:
+    vals = q.get(name)
+    if not vals:
+        return default
+    text = vals[0].strip()
+    if len(vals) != 1 or not text.isdigit():
+        raise RequestError(400, f"{name} must be a whole number of pixels, got {vals[0]!r}")
+    v = int(text)
+    if not lo <= v <= hi:
+        raise RequestError(400, f"{name} must be in [{lo}, {hi}], got {v}")
+    return v
+
+
+class PoserHandler(BaseHTTPRequestHandler):
+    """Routes of the poser; the session is ``self.server.session``."""
+
+    server_version = "hierusd-poser"
+    protocol_version = "HTTP/1.1"
+
+    # -- plumbing ------------------------------------------------------------------------
+    def log_message(self, format, *args):  # noqa: A002  (BaseHTTPRequestHandler's name)
+        log = getattr(self.server, "log", None)
+        if log is not None:
+            log(f"{self.address_string()} {format % args}")
+
+    def _send(self, status: int, body: bytes, ctype: str, extra: dict | None = None) -> None:
+        self.send_response(status)
+        self.send_header("Content-Type", ctype)
+        self.send_header("Content-Length", str(len(body)))
+        self.send_header("Cache-Control", "no-store")
+        self.send_header("X-Content-Type-Options", "nosniff")
+        for k, v in (extra or {}).items():
+            self.send_header(k, v)
+        self.end_headers()
+        if self.command != "HEAD":
+            self.wfile.write(body)
+
+    def _json(self, status: int, obj: Any) -> None:
+        self._send(status, json.dumps(obj, allow_nan=False).encode(), "application/json")
+
+    def _error(self, status: int, message: str) -> None:
+        self._json(status, {"error": message, "status": status})
+
+    def _check_host(self) -> None:
+        """Refuse requests addressed to another host name (DNS rebinding)."""
+        host = (self.headers.get("Host") or "").strip().lower()
+        port = self.server.server_address[1]
+        if host not in {f"127.0.0.1:{port}", f"localhost:{port}"}:
+            raise RequestError(421, f"this poser answers only on 127.0.0.1:{port}")
+
+    def _body(self) -> Any:
+        ctype = (self.headers.get("Content-Type") or "").split(";")[0].strip().lower()
+        if ctype != "application/json":
+            raise RequestError(415, "send the body as Content-Type: application/json")
+        length = self.headers.get("Content-Length")
+        if length is None or not length.strip().isdigit():
+            raise RequestError(411, "Content-Length is required")
+        n = int(length)
+        if n > MAX_BODY:
+            raise RequestError(413, f"body is {n} bytes; the limit is {MAX_BODY}")
+        raw = self.rfile.read(n)
+        try:
+            return json.loads(raw.decode("utf-8"), parse_constant=_reject_constant)
+        except (UnicodeDecodeError, ValueError) as exc:
+            raise RequestError(400, f"malformed JSON: {exc}") from None
+
+    def _dispatch(self, routes: dict[str, Callable[[], None]]) -> None:
+        try:
+            self._check_host()
+            path = urlsplit(self.path).path
+            handler = routes.get(path)
+            if handler is None:
+                other = self.server.routes_any.get(path)
+                if other:
+                    raise RequestError(405, f"{path} does not accept {self.command}")
+                raise RequestError(404, f"no such page: {path[:200]}")
+            handler()
+        except RequestError as exc:
+            if exc.status == 405:
+                self.close_connection = True
+            self._error(exc.status, exc.message)
+        except InputError as exc:
+            self._error(400, str(exc))
+        except BrokenPipeError:
+            pass
+        except Exception as exc:  # a bug: answer 500 and let the server log it
+            self._error(500, f"internal error: {type(exc).__name__}: {exc}")
+            raise
+
+    # -- methods -------------------------------------------------------------------------
+    def do_GET(self):
+        self._dispatch({"/": self._page, "/index.html": self._page, "/api/dofs": self._dofs,
+                        "/api/frame": self._frame})
+
+    do_HEAD = do_GET
+
+    def do_POST(self):
+        self._dispatch({"/api/pose": self._pose, "/api/save": self._save, "/api/keyframe": self._keyframe})
+
+    def do_PUT(self):
+        self._dispatch({})
+
+    do_DELETE = do_PATCH = do_PUT
+
+    # -- routes --------------------------------------------------------------------------
+    def _page(self):
+        self._send(200, PAGE.read_bytes(), "text/html; charset=utf-8")
+
+    def _dofs(self):
+        self._json(200, self.server.session.info())
+
+    def _frame(self):
+        s = self.server.session
+        q = parse_qs(urlsplit(self.path).query, keep_blank_values=True)
+        az = _parse_number(q, "az", 30.0, -1e6, 1e6)
+        el = _parse_number(q, "el", 20.0, -89.9, 89.9)
+        w = _parse_int(q, "w", s.size[0], 1, MAX_SIDE)
+        h = _parse_int(q, "h", s.size[1], 1, MAX_SIDE)
+        zoom = _parse_number(q, "zoom", 1.0, 0.05, 20.0)
+        png, ms = s.frame(az, el, w, h, zoom)
+        self._send(200, png, "image/png", {"X-Render-Ms": f"{ms:.1f}"})
+
+    def _pose(self):
+        pose = self.server.session.set_pose(self._body())
+        self._json(200, {"pose": pose})
+
+    def _save(self):
+        body = self._body()
+        if not isinstance(body, dict):
+            raise RequestError(400, "save takes a JSON object {\"to\": ..., \"path\": ...}")
+        unknown = set(body) - {"to", "path"}
+        if unknown:
+            raise RequestError(400, f"unknown save option(s): {', '.join(sorted(unknown))}")
+        s = self.server.session
+        target = s.save(body.get("to"), body.get("path"))
+        self._json(200, {"written": s._rel(target), "to": body.get("to") or s.edit})
+
+    def _keyframe(self):
+        body = self._body()
+        if not isinstance(body, dict) or set(body) != {"time"}:
+            raise RequestError(400, "keyframe takes a JSON object {\"time\": number}")
+        s = self.server.session
+        t = s.keyframe(body["time"])
+        self._json(200, {"time": t, "keyframes": sorted(s.keyframes)})
+
+
+class PoserServer(ThreadingHTTPServer):
+    """A ThreadingHTTPServer on 127.0.0.1 carrying one PoserSession."""
+
+    daemon_threads = True
+    allow_reuse_address = True
+
+    def __init__(self, session: PoserSession, port: int = 8000, log: Callable[[str], None] | None = None):
+        self.session = session
+        self.log = log
+        self.routes_any = {"/", "/index.html", "/api/dofs", "/api/frame", "/api/pose", "/api/save",
+                           "/api/keyframe"}
+        self.routes_any = {p: True for p in self.routes_any}
+        super().__init__((HOST, int(port)), PoserHandler)
+
+    @property
+    def url(self) -> str:
+        return f"http://{HOST}:{self.server_address[1]}/"
+
+
+def make_poser(stage_path: PathLike, *, port: int = 8000, edit: str = "layer",
+               size: tuple[int, int] = (640, 480), log: Callable[[str], None] | None = None) -> PoserServer:
+    """
+    Open `stage_path` for posing and bind the server on 127.0.0.1 (not yet serving).
+
+    Parameters
+    ----------
+    stage_path : path
+      A stage whose joints apply HierusdDofAPI.
+    port : int
+      TCP port; 0 picks a free one (read it back from ``server.url``).
+    edit : {"layer", "stage"}
+      Author edits on ``<stem>.pose.usda`` (sublayering the stage) or on the stage itself.
+    size : (int, int)
+      The page's image size in pixels.
+    log : callable, optional
+      Receives one line per request.
+
+    Returns
+    -------
+    server : PoserServer
+      Call ``serve_forever()``; ``shutdown()`` and ``server_close()`` stop it.
+
+    Raises
+    ------
+    InputError
+      Unreadable stage, a stage without DOFs, or a port that is in use.
+    """
+    if not 0 <= int(port) <= 65535:
+        raise InputError(None, None, f"--port must be in 0..65535, got {port}")
+    session = PoserSession(stage_path, edit=edit, size=size)
+    try:
+        return PoserServer(session, port=port, log=log)
+    except OSError as exc:
+        raise InputError(None, None, f"cannot listen on {HOST}:{port}: {exc.strerror or exc}; "
+                                     "pick another --port (0 = any free port)") from None
