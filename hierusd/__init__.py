@@ -54,6 +54,7 @@ _API = {
     "instance_transforms": "inspection",
     "flatten_stage": "inspection",
     "check_stage": "inspection",
+    "write_xforms": "inspection",
     # hierarchies and articulated models
     "Node": "hierarchy",
     "build_model": "hierarchy",

@@ -1,0 +1,63 @@
+"""``hierusd xforms STAGE [PRIM ...]``: composed world transforms of any stage. L5."""
+from __future__ import annotations
+
+import argparse
+import json
+
+
+def register(sub) -> argparse.ArgumentParser:
+    p = sub.add_parser(
+        "xforms",
+        help="print the composed local-to-world matrix of every prim (or explain one)",
+        description="For every prim of STAGE (or of the named prims' subtrees), the composed local-to-world "
+                    "matrix, as UsdGeom.XformCache computes it, instance proxies included. Matrices are printed "
+                    "the way USD prints them: row-vector form (p' = p * M), translation in the last row. "
+                    "Output streams: memory does not grow with the number of prims.",
+        epilog="Exit codes: 0 ok; 2 bad input (missing or unreadable file, unknown prim path, bad time).",
+    )
+    p.add_argument("stage", metavar="STAGE", help="USD file (.usda, .usdc, .usd, .usdz)")
+    p.add_argument("prims", metavar="PRIM", nargs="*", help="prim paths whose subtrees to print (default: all)")
+    p.add_argument("--time", metavar="T", default=None,
+                   help="time code to evaluate, a number or 'default' (default: the default time)")
+    p.add_argument("--json", action="store_true",
+                   help='print exactly one JSON document ({"layout": "usd", ..., "prims": [...]})')
+    p.add_argument("--explain", metavar="PRIM", default=None,
+                   help="show how PRIM's world matrix is built: every prim from the root down, each xformOp "
+                        "with its matrix, the local matrix and the running product, and the T·R·S "
+                        "decomposition of the result")
+    p.add_argument("--instances", action="store_true",
+                   help="list each UsdGeom.PointInstancer instance's world transform instead of prims")
+    return p
+
+
+def _time(text):
+    from hierusd import InputError
+
+    if text is None or text.strip().lower() == "default":
+        return None
+    try:
+        v = float(text)
+    except ValueError:
+        raise InputError(None, "--time", f"time must be a number or 'default', got {text!r}") from None
+    if v != v or v in (float("inf"), float("-inf")):
+        raise InputError(None, "--time", f"time must be finite, got {text!r}")
+    return v
+
+
+def run(args, console) -> int:
+    import hierusd
+
+    time = _time(args.time)
+    stage = args.stage  # opened by the library, so messages name the file as given
+    if args.explain is not None:
+        if args.prims or args.instances:
+            raise hierusd.InputError(None, "--explain", "takes one prim; give no other PRIM and no --instances")
+        exp = hierusd.explain_transform(stage, args.explain, time=time)
+        if args.json:
+            console.print(json.dumps(exp.to_dict(), indent=1))
+        else:
+            console.write(exp.to_text())
+        return 0
+    hierusd.write_xforms(stage, console.out, args.prims, time=time, as_json=args.json,
+                         instances=args.instances)
+    return 0

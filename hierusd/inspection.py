@@ -1,0 +1,695 @@
+"""
+Composed world transforms of any stage: streaming, explained op by op, and per PointInstancer instance. L3.
+
+``world_transforms`` walks ``Usd.PrimRange`` with ``Usd.TraverseInstanceProxies``
+and never holds the whole result: it yields one prim at a time. Two methods give
+the same numbers (the tests hold both against ``UsdGeom.XformCache`` to 1e-9):
+
+- ``"cache"`` (default, fast): ``UsdGeom.XformCache`` for ordinary prims; an
+  instance's prototype subtree is evaluated once and reused for every instance
+  of it (world of a proxy = its transform relative to the prototype root, times
+  the instance's world; ``!resetXformStack!`` inside a prototype is honoured).
+- ``"ops"``: our own op-by-op evaluation (:mod:`hierusd.xformops`) with a
+  matrix stack, as the traversal of the notes does.
+
+Flattening and validation live in :mod:`hierusd.stagetools` and are re-exported here.
+"""
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+from typing import Iterator
+
+import numpy as np
+
+from . import xformops
+from ._types import Matrices, Matrix
+from .errors import STRICT, InputError
+from .stagetools import CheckIssue, CheckReport, FlattenReport, check_stage, flatten_stage  # noqa: F401
+from .stageio import open_stage
+from .xforms import decompose_trs, trs
+
+CHUNK = 2048
+"""Prims per output block: memory stays flat in the number of prims."""
+
+USD_LAYOUT_NOTE = "USD row-vector form (p' = p * M), translation in the last row"
+
+
+# ----------------------------------------------------------------------------- helpers
+def _open(stage_or_path):
+    """(stage, source name for messages)."""
+    if isinstance(stage_or_path, (str, bytes)) or hasattr(stage_or_path, "__fspath__"):
+        import os
+
+        path = os.fspath(stage_or_path)
+        return open_stage(path), str(path)
+    layer = stage_or_path.GetRootLayer()
+    return stage_or_path, (layer.realPath or layer.identifier)
+
+
+def _time_code(time, source=None):
+    from pxr import Usd
+
+    if time is None:
+        return Usd.TimeCode.Default()
+    try:
+        t = float(time)
+    except (TypeError, ValueError):
+        raise InputError(source, "--time", f"time must be a number, got {time!r}") from None
+    if not math.isfinite(t):
+        raise InputError(source, "--time", f"time must be finite, got {time!r}")
+    return Usd.TimeCode(t)
+
+
+def _predicate(instance_proxies: bool):
+    from pxr import Usd
+
+    if instance_proxies:
+        return Usd.TraverseInstanceProxies(Usd.PrimDefaultPredicate)
+    return Usd.PrimDefaultPredicate
+
+
+def _roots(stage, paths, source):
+    """Prims to start from; every path is checked before anything is produced."""
+    from pxr import Sdf
+
+    if not paths:
+        return [stage.GetPseudoRoot()]
+    prims = []
+    for text in paths:
+        text = str(text)
+        if not Sdf.Path.IsValidPathString(text) or not Sdf.Path(text).IsAbsolutePath() \
+                or not Sdf.Path(text).IsPrimPath() and text != "/":
+            raise InputError(source, None, f"{text!r} is not an absolute prim path (e.g. /World/arm)")
+        prim = stage.GetPrimAtPath(text)
+        if not prim:
+            raise InputError(source, text, "no such prim")
+        prims.append(prim)
+    return prims
+
+
+def _tf_input(exc, source, where) -> InputError:
+    """A USD error about authored data, as an InputError at `where`."""
+    lines = [ln.strip() for ln in str(exc).splitlines() if ln.strip()]
+    msg = lines[-1] if lines else "USD error"
+    if " : " in msg:
+        msg = msg.split(" : ", 1)[1]
+    return InputError(source, where, msg.strip("'"))
+
+
+def _tf_guard(fn, source, where):
+    """Run `fn`, turning a USD error about authored data into an InputError at `where`."""
+    from pxr import Tf
+
+    try:
+        return fn()
+    except Tf.ErrorException as exc:
+        raise _tf_input(exc, source, where) from None
+
+
+def _ro(m):
+    m.flags.writeable = False
+    return m
+
+
+# ----------------------------------------------------------------------------- world transforms
+class _ProtoBlocks:
+    """Per prototype: suffix paths, row-form transforms relative to the prototype root, and 'absolute' flags."""
+
+    def __init__(self, cache, predicate, source):
+        self.cache = cache
+        self.predicate = predicate
+        self.source = source
+        self.memo = {}
+
+    def get(self, proto):
+        key = proto.GetPath()
+        hit = self.memo.get(key)
+        if hit is None:
+            hit = self.memo[key] = self._build(proto)
+        return hit
+
+    def _build(self, proto):
+        from pxr import Usd
+
+        base = str(proto.GetPath())
+        n0 = len(base)
+        suffixes, mats, absolute = [], [], []
+        rel_of = {proto.GetPath(): (np.eye(4), False)}
+        it = iter(Usd.PrimRange(proto, self.predicate))
+        next(it)  # the prototype root stands for the instance prim itself
+        for p in it:
+            path = p.GetPath()
+            local, resets = _tf_guard(lambda: self.cache.GetLocalTransformation(p), self.source, str(path))
+            L = np.array(local, dtype=np.float64)
+            prel, pabs = rel_of[path.GetParentPath()]
+            rel, ab = (L, True) if resets else (L @ prel, pabs)
+            rel_of[path] = (rel, ab)
+            suffix = str(path)[n0:]
+            suffixes.append(suffix)
+            mats.append(rel)
+            absolute.append(ab)
+            if p.IsInstance():
+                it.PruneChildren()
+                sub_s, sub_m, sub_a = self.get(p.GetPrototype())
+                suffixes.extend(suffix + s for s in sub_s)
+                if len(sub_s):
+                    mats.extend(np.where(sub_a[:, None, None], sub_m, sub_m @ rel))
+                    absolute.extend((sub_a | ab).tolist())
+        m = np.array(mats, dtype=np.float64).reshape(-1, 4, 4)
+        return suffixes, _ro(m), _ro(np.array(absolute, dtype=bool))
+
+
+def _cache_blocks(stage, roots, tc, instance_proxies, source, chunk=CHUNK):
+    """
+    Yield (paths, (n, 4, 4) row-form worlds) blocks in PrimRange order.
+
+    Paths are built from a stack of names (``str(prim.GetPath())`` costs
+    microseconds on deep paths); instance subtrees come from :class:`_ProtoBlocks`.
+    """
+    from pxr import Tf, Usd, UsdGeom, Vt
+
+    cache = UsdGeom.XformCache(tc)
+    pred = _predicate(instance_proxies)
+    protos = _ProtoBlocks(cache, pred, source)
+    l2w = cache.GetLocalToWorldTransform
+    paths: list[str] = []
+    gfs: list = []          # Gf matrices of ordinary prims, not yet converted
+    segs: list = []         # converted numpy segments, in order
+    count = 0
+
+    def seal():
+        if gfs:
+            segs.append(np.array(Vt.Matrix4dArray(gfs), dtype=np.float64).reshape(-1, 4, 4))
+            gfs.clear()
+
+    for root in roots:
+        it = iter(Usd.PrimRange.PreAndPostVisit(root, pred))
+        post = it.IsPostVisit
+        rs = str(root.GetPath())
+        stack = []
+        for prim in it:
+            if post():
+                stack.pop()
+                continue
+            if stack:
+                ps = stack[-1] + "/" + prim.GetName()
+            else:  # the range's root
+                ps = rs
+                if prim.IsPseudoRoot():
+                    stack.append("")
+                    continue
+            stack.append(ps)
+            try:
+                world = l2w(prim)
+            except Tf.ErrorException as exc:  # bad authored data: name the prim
+                raise _tf_input(exc, source, ps) from None
+            paths.append(ps)
+            gfs.append(world)
+            count += 1
+            if instance_proxies and prim.IsInstance():
+                it.PruneChildren()
+                suffixes, rel, ab = protos.get(prim.GetPrototype())
+                if suffixes:
+                    seal()
+                    W = np.array(world, dtype=np.float64)
+                    segs.append(np.where(ab[:, None, None], rel, rel @ W))
+                    paths.extend([ps + x for x in suffixes])
+                    count += len(suffixes)
+            if count >= chunk:
+                seal()
+                yield paths, np.concatenate(segs)
+                paths, segs, count = [], [], 0
+    seal()
+    if paths:
+        yield paths, np.concatenate(segs)
+
+
+def _usd_texts(mats, for_json: bool = False) -> list[str]:
+    """
+    Row-form (n, 4, 4) matrices printed by USD itself, one string each without the outer parentheses:
+    ``"(1, 0, 0, 0), (0, 1, 0, 0), (0, 0, 1, 0), (0, 0, 0, 1)"``.
+
+    With `for_json`, USD's ``nan``/``inf`` become ``NaN``/``Infinity`` (what Python's json reads and writes).
+    """
+    from pxr import Vt
+
+    text = str(Vt.Matrix4dArray.FromNumpy(np.ascontiguousarray(mats, dtype=np.float64)))
+    if for_json and "n" in text:  # only numbers in here: "n" means nan or inf
+        text = text.replace("nan", "NaN").replace("inf", "Infinity")
+    # "[( (..), (..), (..), (..) ), ( ... )]"
+    return text[3:-3].split(" ), ( ") if len(mats) else []
+
+
+def _ops_walk(stage, roots, time, instance_proxies, source):
+    """Our own evaluation with a matrix stack; yields (path, column-form world)."""
+    from pxr import Usd
+
+    pred = _predicate(instance_proxies)
+    for root in roots:
+        stack = []  # (Sdf.Path, world) of the current ancestors
+        if not root.IsPseudoRoot() and not root.GetParent().IsPseudoRoot():
+            parent = root.GetParent()
+            stack.append((parent.GetPath(), xformops.world_transform(parent, time, source=source)))
+        for prim in Usd.PrimRange(root, pred):
+            if prim.IsPseudoRoot():
+                continue
+            path = prim.GetPath()
+            parent_path = path.GetParentPath()
+            while stack and stack[-1][0] != parent_path:
+                stack.pop()
+            parent_world = stack[-1][1] if stack else np.eye(4)
+            lt = xformops.local_transform(prim, time, source=source)
+            world = lt.matrix.copy() if lt.resets else parent_world @ lt.matrix
+            stack.append((path, world))
+            yield str(path), _ro(world)
+
+
+def world_transforms(stage, paths=None, *, time: float | None = None, instance_proxies: bool = True,
+                     method: str = "cache") -> Iterator[tuple[str, Matrix]]:
+    """
+    Stream every prim's composed local-to-world matrix.
+
+    Parameters
+    ----------
+    stage : Usd.Stage or path
+      The stage, or a USD file to open.
+    paths : sequence of str, optional
+      Prim paths whose subtrees to visit (default: the whole stage). Checked
+      before the first result.
+    time : float or None
+      Time code; None is the default time.
+    instance_proxies : bool
+      Descend into instances (``Usd.TraverseInstanceProxies``).
+    method : {"cache", "ops"}
+      ``"cache"``: ``UsdGeom.XformCache`` with per-prototype reuse (fast);
+      ``"ops"``: our own op-by-op evaluation.
+
+    Yields
+    ------
+    path : str
+      Prim path, in ``Usd.PrimRange`` (depth-first pre-) order.
+    matrix : (4, 4) float
+      Read-only, column-vector form (``usdmath.from_gf`` of USD's matrix).
+
+    Raises
+    ------
+    InputError
+      Unknown prim path, bad time, or authored xformOps USD cannot evaluate.
+    """
+    stage, source = _open(stage)
+    tc = _time_code(time, source)
+    roots = _roots(stage, paths, source)
+    if method == "ops":
+        yield from _ops_walk(stage, roots, None if time is None else float(time), instance_proxies, source)
+        return
+    if method != "cache":
+        raise ValueError(f"method must be 'cache' or 'ops', got {method!r}")
+    for block_paths, mats in _cache_blocks(stage, roots, tc, instance_proxies, source):
+        cols = mats.transpose(0, 2, 1)
+        cols.flags.writeable = False
+        for i, p in enumerate(block_paths):
+            yield p, cols[i]
+
+
+# ----------------------------------------------------------------------------- formatting
+def usd_number(x: float) -> str:
+    """A double the way USD prints it (``TfStringify``): shortest digits, exponent outside [1e-6, 1e15)."""
+    x = float(x)
+    if x == 0.0:
+        return "-0" if math.copysign(1.0, x) < 0 else "0"
+    if not math.isfinite(x):
+        return "nan" if x != x else ("inf" if x > 0 else "-inf")
+    r = repr(x)
+    mant, _, exp = r.partition("e")
+    neg = mant.startswith("-")
+    mant = mant.lstrip("-")
+    ip, _, fp = mant.partition(".")
+    if fp == "0":
+        fp = ""
+    e10 = int(exp) if exp else 0
+    digits = (ip + fp).lstrip("0")
+    # scientific exponent of the leading significant digit
+    if ip.strip("0"):
+        sci = len(ip.lstrip("0")) - 1 + e10
+    else:
+        sci = -(len(fp) - len(fp.lstrip("0")) + 1) + e10
+    digits = digits.rstrip("0") or "0"
+    if -6 <= sci < 15:
+        if sci >= 0:
+            if len(digits) <= sci + 1:
+                s = digits + "0" * (sci + 1 - len(digits))
+            else:
+                s = digits[:sci + 1] + "." + digits[sci + 1:]
+        else:
+            s = "0." + "0" * (-sci - 1) + digits
+    else:
+        s = digits[0] + ("." + digits[1:] if len(digits) > 1 else "") + f"e{sci}"
+    return "-" + s if neg else s
+
+
+def usd_matrix_text(rows) -> str:
+    """A row-form 4x4 (nested sequence) as USD prints a ``GfMatrix4d``: ``( (1, 0, 0, 0), ... )``."""
+    return "( " + ", ".join("(" + ", ".join(usd_number(v) for v in r) + ")" for r in rows) + " )"
+
+
+def _time_text(time) -> str:
+    return "default" if time is None else usd_number(float(time))
+
+
+def write_xforms(stage, out, paths=None, *, time: float | None = None, as_json: bool = False,
+                 instances: bool = False, instance_proxies: bool = True, source: str | None = None) -> int:
+    """
+    Write world transforms to the text stream `out` as they are computed.
+
+    The text form is a table, one prim a line: path, then the matrix as USD
+    prints it. The JSON form is one document ``{"layout": "usd", ..., "prims":
+    [{"path": ..., "matrix": [[...] x4]}, ...], "count": n}``; with `instances`,
+    ``"instances"`` lists each PointInstancer instance instead. Matrices are in
+    USD's row-vector form (translation in the last row). Memory is flat in the
+    number of prims: output is written every :data:`CHUNK` prims.
+
+    Parameters
+    ----------
+    stage : Usd.Stage or path
+    out : text stream
+    paths : sequence of str, optional
+      Subtrees to visit (default: the whole stage).
+    time : float or None
+      Time code; None is the default time.
+    as_json : bool
+      One JSON document instead of the text table.
+    instances : bool
+      PointInstancer instances (``instance_transforms``) instead of prims.
+    source : str, optional
+      Name of the stage in the header (default: the root layer's path).
+
+    Returns
+    -------
+    count : int
+      Prims (or instances) written.
+    """
+    stage, src = _open(stage)
+    source = source or src
+    tc = _time_code(time, source)
+    roots = _roots(stage, paths, source)
+    if instances:
+        return _write_instances(stage, out, roots, time, as_json, source)
+    count = 0
+    if as_json:
+        enc = json.JSONEncoder(check_circular=False, ensure_ascii=False)
+        out.write('{"layout": "usd", "matrix_form": ' + enc.encode(USD_LAYOUT_NOTE)
+                  + ', "stage": ' + enc.encode(source) + ', "time": ' + enc.encode(time) + ', "prims": [')
+        sep = "\n"
+        for block_paths, mats in _cache_blocks(stage, roots, tc, instance_proxies, source):
+            texts = _usd_texts(mats, for_json=True)
+            body = "\n".join([f'{{"path": "{p}", "matrix": [{m}]}},' for p, m in zip(block_paths, texts)])
+            body = body.replace("(", "[").replace(")", "]")  # prim paths never hold parentheses
+            out.write(sep + body[:-1])
+            sep = ",\n"
+            count += len(block_paths)
+        out.write("\n], \"count\": " + str(count) + "}\n")
+    else:
+        out.write(f"# world transforms of {source} at time {_time_text(time)}; matrices in {USD_LAYOUT_NOTE}\n")
+        for block_paths, mats in _cache_blocks(stage, roots, tc, instance_proxies, source):
+            out.write("".join([f"{p:<39} ( {m} )\n" for p, m in zip(block_paths, _usd_texts(mats))]))
+            count += len(block_paths)
+    return count
+
+
+# ----------------------------------------------------------------------------- PointInstancer
+@dataclass(frozen=True)
+class InstancerTransforms:
+    """
+    World transforms of one PointInstancer's instances.
+
+    Attributes
+    ----------
+    path : str
+      The instancer's prim path.
+    prototypes : tuple of str
+      Targets of ``prototypes``, in index order.
+    proto_indices : (n,) int
+    ids : (n,) int or None
+      Authored ``ids``, if any.
+    matrices : (n, 4, 4) float
+      Read-only, column form: instancer world @ per-instance transform
+      (``ComputeInstanceTransformsAtTime``, prototype root xform included).
+    """
+
+    path: str
+    prototypes: tuple
+    proto_indices: np.ndarray
+    ids: np.ndarray | None
+    matrices: Matrices = field(repr=False)
+
+
+def _instancers(stage, roots, time, source):
+    from pxr import Usd, UsdGeom
+
+    tc = _time_code(time, source)
+    cache = UsdGeom.XformCache(tc)
+    for root in roots:
+        for prim in Usd.PrimRange(root, _predicate(True)):
+            if not prim.IsA(UsdGeom.PointInstancer):
+                continue
+            pi = UsdGeom.PointInstancer(prim)
+            where = str(prim.GetPath())
+            rel = _tf_guard(lambda: pi.ComputeInstanceTransformsAtTime(tc, tc), source, where)
+            rel = np.array(rel, dtype=np.float64).reshape(-1, 4, 4)
+            W = np.array(cache.GetLocalToWorldTransform(prim), dtype=np.float64)
+            world_rows = rel @ W  # row form: instance * instancer world
+            idx = np.array(pi.GetProtoIndicesAttr().Get(tc) or [], dtype=np.int64)
+            ids = pi.GetIdsAttr().Get(tc)
+            ids = None if ids is None or len(ids) == 0 else _ro(np.array(ids, dtype=np.int64))
+            protos = tuple(str(t) for t in pi.GetPrototypesRel().GetForwardedTargets())
+            if len(idx) != len(world_rows):
+                raise InputError(source, where, f"protoIndices has {len(idx)} entries but "
+                                                f"{len(world_rows)} instances could be computed (check positions)")
+            yield InstancerTransforms(where, protos, _ro(idx), ids,
+                                      _ro(np.ascontiguousarray(world_rows.transpose(0, 2, 1))))
+
+
+def instance_transforms(stage, path: str | None = None, *, time: float | None = None
+                        ) -> Iterator[InstancerTransforms]:
+    """
+    Each ``UsdGeom.PointInstancer``'s instance world transforms, one instancer at a time.
+
+    Parameters
+    ----------
+    stage : Usd.Stage or path
+    path : str, optional
+      Only instancers in this prim's subtree (default: the whole stage,
+      instance proxies included).
+    time : float or None
+      Time code (also the base time for velocities); None is the default time.
+
+    Yields
+    ------
+    InstancerTransforms
+      World = ``ComputeInstanceTransformsAtTime`` times the instancer's world matrix.
+    """
+    stage, source = _open(stage)
+    roots = _roots(stage, [path] if path else None, source)
+    yield from _instancers(stage, roots, time, source)
+
+
+def _write_instances(stage, out, roots, time, as_json, source) -> int:
+    count = 0
+    if as_json:
+        enc = json.JSONEncoder(check_circular=False, ensure_ascii=False)
+        out.write('{"layout": "usd", "matrix_form": ' + enc.encode(USD_LAYOUT_NOTE) + ', "stage": '
+                  + enc.encode(source) + ', "time": ' + enc.encode(time) + ', "instances": [')
+        sep = "\n"
+        for it in _instancers(stage, roots, time, source):
+            rows = it.matrices.transpose(0, 2, 1).tolist()
+            for k in range(len(rows)):
+                item = {"instancer": it.path, "index": k,
+                        "prototype": it.prototypes[it.proto_indices[k]]
+                        if 0 <= it.proto_indices[k] < len(it.prototypes) else None,
+                        "id": None if it.ids is None else int(it.ids[k]), "matrix": rows[k]}
+                out.write(sep + enc.encode(item))
+                sep = ",\n"
+            count += len(rows)
+        out.write('\n], "count": ' + str(count) + "}\n")
+    else:
+        out.write(f"# PointInstancer instance world transforms of {source} at time {_time_text(time)}; "
+                  f"matrices in {USD_LAYOUT_NOTE}\n")
+        for it in _instancers(stage, roots, time, source):
+            rows = it.matrices.transpose(0, 2, 1).tolist()
+            for k in range(len(rows)):
+                pid = int(it.proto_indices[k])
+                proto = it.prototypes[pid] if 0 <= pid < len(it.prototypes) else f"<bad index {pid}>"
+                label = f"{it.path}[{k}]"
+                out.write(f"{label:<39} {usd_matrix_text(rows[k])}  {proto}\n")
+            count += len(rows)
+    return count
+
+
+# ----------------------------------------------------------------------------- explain
+@dataclass(frozen=True)
+class ChainStep:
+    """
+    One prim of the chain from the root to the explained prim.
+
+    Attributes
+    ----------
+    path : str
+    local : xformops.LocalTransform
+      Its ops, each with its matrix, and their product.
+    world : (4, 4) float
+      The running product up to and including this prim, column form.
+    """
+
+    path: str
+    local: xformops.LocalTransform
+    world: Matrix
+
+
+@dataclass(frozen=True)
+class Explanation:
+    """
+    Why a prim lands where it does: the chain root -> prim, op by op.
+
+    Attributes
+    ----------
+    path : str
+    time : float or None
+    chain : tuple of ChainStep
+      From the first prim below the pseudo-root down to `path`.
+    world : (4, 4) float
+      The prim's world matrix, column form (equals ``UsdGeom.XformCache`` to 1e-9).
+    trs : (d, u, s) or None
+      ``world == trs(d, u, s, "XYZ")``: translate, rotateXYZ degrees, scale.
+    trs_note : str
+      Why there is no T·R·S decomposition, when `trs` is None.
+    """
+
+    path: str
+    time: float | None
+    chain: tuple
+    world: Matrix
+    trs: tuple | None
+    trs_note: str = ""
+
+    def to_dict(self) -> dict:
+        """A JSON-ready dict; matrices in USD row form (``"layout": "usd"``)."""
+        def rows(m):
+            return np.asarray(m).T.tolist()
+
+        return {
+            "layout": "usd", "matrix_form": USD_LAYOUT_NOTE, "path": self.path, "time": self.time,
+            "chain": [{
+                "path": st.path, "xformable": st.local.xformable, "resets_xform_stack": st.local.resets,
+                "ops": [{"name": op.name, "type": op.op_type, "inverse": op.inverse,
+                         "value": _jsonable(op.value), "matrix": rows(op.matrix)} for op in st.local.ops],
+                "local": rows(st.local.matrix), "world": rows(st.world)} for st in self.chain],
+            "world": rows(self.world),
+            "trs": None if self.trs is None else {
+                "translate": self.trs[0].tolist(), "rotateXYZ": self.trs[1].tolist(), "scale": self.trs[2].tolist()},
+            "trs_note": self.trs_note,
+        }
+
+    def to_text(self) -> str:
+        """A readable account, matrices printed as USD prints them."""
+        def mt(m):
+            return usd_matrix_text(np.asarray(m).T.tolist())
+
+        lines = [f"# how <{self.path}> gets its world transform at time {_time_text(self.time)}",
+                 f"# matrices in {USD_LAYOUT_NOTE}; ops are listed in xformOpOrder order",
+                 "# (left to right = the column-vector product M = M1 * M2 * ..., the notes' order)"]
+        for st in self.chain:
+            lines.append(st.path)
+            if not st.local.xformable:
+                lines.append("  not Xformable: local = identity")
+            if st.local.resets:
+                lines.append("  !resetXformStack!: the parent's transform is ignored")
+            if st.local.xformable and not st.local.ops:
+                lines.append("  no xformOps: local = identity")
+            for op in st.local.ops:
+                val = "no value (identity)" if op.value is None else _value_text(op.value)
+                lines.append(f"  {op.name} = {val}")
+                lines.append(f"      {mt(op.matrix)}")
+            lines.append(f"  local  {mt(st.local.matrix)}")
+            lines.append(f"  world  {mt(st.world)}")
+        if self.trs is not None:
+            d, u, s = self.trs
+            lines.append("T·R·S of the world matrix: translate " + _value_text(tuple(d)) + ", rotateXYZ "
+                         + _value_text(tuple(u)) + ", scale " + _value_text(tuple(s)))
+        else:
+            lines.append(f"no T·R·S decomposition: {self.trs_note}")
+        return "\n".join(lines) + "\n"
+
+
+def _jsonable(v):
+    if v is None or isinstance(v, float):
+        return v
+    return [_jsonable(x) for x in v] if isinstance(v, (tuple, list)) else v
+
+
+def _value_text(v) -> str:
+    if isinstance(v, float):
+        return usd_number(v)
+    return "(" + ", ".join(_value_text(x) for x in v) + ")"
+
+
+def explain_transform(stage, path: str, *, time: float | None = None) -> Explanation:
+    """
+    The chain of transforms from the root to `path`, op by op, by our own evaluation.
+
+    Parameters
+    ----------
+    stage : Usd.Stage or path
+    path : str
+      Prim path (instance proxies allowed).
+    time : float or None
+      Time code; None is the default time.
+
+    Returns
+    -------
+    Explanation
+      Each prim's xformOps in order with each op's matrix, the prim's local
+      matrix and the running product (``!resetXformStack!`` restarts it), and
+      the T·R·S decomposition of the world matrix where one exists.
+
+    Raises
+    ------
+    InputError
+      Unknown prim path, bad time, or ops USD cannot evaluate.
+    """
+    stage, source = _open(stage)
+    tc = _time_code(time, source)
+    (prim,) = _roots(stage, [path], source)
+    t = None if time is None else float(time)
+    prims = []
+    p = prim
+    while p and not p.IsPseudoRoot():
+        prims.append(p)
+        p = p.GetParent()
+    chain = []
+    world = np.eye(4)
+    for p in reversed(prims):
+        lt = xformops.local_transform(p, t, source=source)
+        world = lt.matrix.copy() if lt.resets else world @ lt.matrix
+        chain.append(ChainStep(str(p.GetPath()), lt, _ro(world.copy())))
+    if STRICT:
+        from pxr import UsdGeom
+
+        usd = np.array(UsdGeom.XformCache(tc).GetLocalToWorldTransform(prim)).T
+        err = np.abs(usd - world).max()
+        if not err <= 1e-9 * max(1.0, np.abs(usd).max()):
+            raise AssertionError(f"explain_transform({path}): our op-by-op product differs from "
+                                 f"UsdGeom.XformCache by {err:.3g}")
+    dec, note = None, ""
+    try:
+        d, u, s = decompose_trs(world)
+        back = trs(d, u, s)
+        err = np.abs(back - world).max()
+        if err > 1e-9 * max(1.0, np.abs(world).max()):
+            note = f"T·R·S reproduces the matrix only to {err:.3g}"
+        else:
+            dec = (_ro(d), _ro(u), _ro(s))
+    except ValueError as exc:
+        note = str(exc)
+    return Explanation(str(prim.GetPath()), t, tuple(chain), _ro(world), dec, note)
