@@ -1,0 +1,299 @@
+"""The rasteriser against an independent oracle: trimesh ray casts on the same triangles."""
+import numpy as np
+import pytest
+import trimesh
+from trimesh.ray.ray_triangle import RayMeshIntersector
+
+from hierusd.camera import Camera, frame_bounds, look_at, window
+from hierusd.drawlist import DrawList, MeshBatch
+from hierusd.raster import Lights, render
+from hierusd.xforms import rotate_x, rotate_y, rotate_z, scale, translate
+
+W, H = 96, 72
+
+
+def pixel_rays(camera, width, height):
+    """World-space rays through every pixel centre (row 0 at the top)."""
+    (l, b), (r, t) = window(camera, width / height)
+    xs = l + (np.arange(width) + 0.5) / width * (r - l)
+    ys = t - (np.arange(height) + 0.5) / height * (t - b)
+    X, Y = np.meshgrid(xs, ys)
+    R, o = camera.to_world[:3, :3], camera.to_world[:3, 3]
+    if camera.projection == "perspective":
+        d = np.stack([X, Y, -np.ones_like(X)], -1).reshape(-1, 3) @ R.T
+        org = np.broadcast_to(o, d.shape).copy()
+    else:
+        org = np.stack([X, Y, np.zeros_like(X)], -1).reshape(-1, 3) @ R.T + o
+        d = np.broadcast_to(-R[:, 2], org.shape).copy()
+    return org, d
+
+
+def world_mesh(drawlist):
+    """All batches with their instances applied (fine for a test oracle)."""
+    verts, faces, off = [], [], 0
+    for b in drawlist.batches:
+        p = np.c_[b.points.astype(np.float64), np.ones(len(b.points))]
+        for M in b.instances:
+            verts.append((p @ M.T)[:, :3])
+            faces.append(b.triangles + off)
+            off += len(b.points)
+    return trimesh.Trimesh(np.concatenate(verts), np.concatenate(faces), process=False)
+
+
+def raycast_depth(drawlist, camera, width, height):
+    """Planar view depth of the nearest hit inside [near, far] per pixel centre (inf = miss)."""
+    mesh = world_mesh(drawlist)
+    org, d = pixel_rays(camera, width, height)
+    loc, iray, _ = RayMeshIntersector(mesh).intersects_location(org, d, multiple_hits=True)
+    view = camera.view
+    z = -(loc @ view[2, :3] + view[2, 3])
+    ok = (z >= camera.near) & (z <= camera.far)
+    depth = np.full(width * height, np.inf)
+    np.minimum.at(depth, iray[ok], z[ok])
+    return depth.reshape(height, width)
+
+
+def check_against_raycast(dl, cam, width=W, height=H, **kw):
+    f = render(dl, cam, width, height, **kw)
+    ref = raycast_depth(dl, cam, width, height)
+    hit_r, hit_o = f.prim_id >= 0, np.isfinite(ref)
+    agree = (hit_r == hit_o).mean()
+    both = hit_r & hit_o
+    rel = np.abs(f.depth[both] - ref[both]) / ref[both]
+    assert np.isfinite(f.depth[hit_r]).all() and np.isinf(f.depth[~hit_r]).all()
+    assert agree >= 0.995, f"coverage agreement {agree:.4f}"
+    assert both.sum() > 0.05 * width * height, "test scene covers too little"
+    assert rel.max() <= 1e-3, f"depth rel error {rel.max():.2e}"
+    return f, ref
+
+
+def batch(mesh, instances=None, **kw):
+    return MeshBatch(points=mesh.vertices, triangles=mesh.faces,
+                     instances=np.eye(4)[None] if instances is None else instances, **kw)
+
+
+def test_sphere_perspective_matches_raycast():
+    s = trimesh.creation.icosphere(3, radius=1.3)
+    dl = DrawList([batch(s, translate((0.2, -0.1, 0.3))[None], normals=s.vertex_normals)])
+    cam = frame_bounds(dl.computed_bounds(), "Y", 35, 25, aspect=W / H)
+    check_against_raycast(dl, cam)
+
+
+def test_box_with_aperture_offset_matches_raycast():
+    box = trimesh.creation.box((2, 1, 1.5))
+    M = rotate_y(30) @ rotate_x(20)
+    dl = DrawList([batch(box, M[None])])
+    cam = Camera(look_at((2, 2, 6), (0, 0, 0)), focal_length=35, horizontal_aperture_offset=3.0,
+                 vertical_aperture_offset=-2.0, near=0.1, far=100)
+    check_against_raycast(dl, cam, shading="flat")
+
+
+def test_orthographic_matches_raycast():
+    s = trimesh.creation.icosphere(2)
+    box = trimesh.creation.box((1, 1, 1))
+    dl = DrawList([batch(s), batch(box, translate((1.5, 0.5, -1))[None], prim_id=1)], prim_paths=("/a", "/b"))
+    cam = Camera(look_at((3, 4, 5), (0.5, 0, 0)), projection="orthographic",
+                 horizontal_aperture=50, vertical_aperture=40, near=0.5, far=50)
+    f, ref = check_against_raycast(dl, cam)
+    assert set(np.unique(f.prim_id)) == {-1, 0, 1}
+
+
+def test_near_plane_crossing_is_clipped_not_dropped():
+    # a large double-sided terrain-like grid the camera stands in, and a sphere cut by the near plane
+    g = trimesh.creation.box((20, 0.2, 20))
+    s = trimesh.creation.icosphere(3, radius=1.0)
+    cam = Camera(look_at((0, 1.0, 0.5), (0, 0.0, -4)), focal_length=18, near=0.8, far=100)
+    dl = DrawList([batch(g, translate((0, -0.5, 0))[None], double_sided=True),
+                   batch(s, translate((0.4, 0.8, -0.3))[None], double_sided=True, prim_id=1)])
+    # the near plane really cuts triangles here
+    v = (np.c_[s.vertices + (0.4, 0.8, -0.3), np.ones(len(s.vertices))] @ cam.view.T)
+    d = -v[:, 2][s.faces]
+    assert ((d.min(1) < cam.near) & (d.max(1) > cam.near)).sum() > 10
+    f, ref = check_against_raycast(dl, cam)
+    assert (f.prim_id == 1).mean() > 0.05  # the cut sphere is visible (seen from inside)
+
+
+def test_instances_with_mirror_match_raycast():
+    cyl = trimesh.creation.cylinder(radius=0.3, height=1.0, sections=24)
+    rng = np.random.default_rng(3)
+    mats = []
+    for i in range(24):
+        s = rng.uniform(0.5, 1.2, 3) * (-1 if i % 5 == 0 else 1)  # some mirrored instances
+        mats.append(translate(rng.uniform(-3, 3, 3)) @ rotate_z(rng.uniform(0, 360)) @
+                    rotate_x(rng.uniform(0, 360)) @ scale(s))
+    dl = DrawList([batch(cyl, np.array(mats))])
+    cam = frame_bounds(dl.computed_bounds(), "Z", 20, 30, aspect=W / H)
+    f, _ = check_against_raycast(dl, cam, shading="flat")
+    assert len(np.unique(f.instance_id[f.instance_id >= 0])) >= 15
+
+
+def test_chunked_instances_equal_unchunked(monkeypatch):
+    import hierusd.raster.pipeline as pl
+    tet = trimesh.creation.icosphere(0, radius=0.2)
+    rng = np.random.default_rng(1)
+    mats = np.array([translate(rng.uniform(-2, 2, 3)) for _ in range(300)])
+    dl = DrawList([batch(tet, mats)])
+    cam = frame_bounds(dl.computed_bounds(), "Y", 0, 0)
+    a = render(dl, cam, 64, 48)
+    monkeypatch.setattr(pl, "CHUNK_TRIANGLES", 100)  # 5 instances per chunk
+    b = render(dl, cam, 64, 48)
+    for x, y in ((a.rgba, b.rgba), (a.depth, b.depth), (a.instance_id, b.instance_id)):
+        assert np.array_equal(x, y)
+
+
+def _tri_scene(order, **kw):
+    pts = np.array([[-1, -1, 0], [1, -1, 0], [0, 1, 0]], np.float32)
+    return DrawList([MeshBatch(points=pts, triangles=np.array([order]), instances=np.eye(4), **kw)])
+
+
+CAM = Camera(look_at((0, 0, 5), (0, 0, 0)), near=0.1, far=100)
+
+
+@pytest.mark.parametrize("order,kw,instance,drawn", [
+    ((0, 1, 2), {}, np.eye(4), True),                       # counter-clockwise seen from +Z: front
+    ((0, 2, 1), {}, np.eye(4), False),                      # clockwise: culled
+    ((0, 2, 1), {"left_handed": True}, np.eye(4), True),    # leftHanded: clockwise is front
+    ((0, 1, 2), {"left_handed": True}, np.eye(4), False),
+    ((0, 2, 1), {"double_sided": True}, np.eye(4), True),
+    # a mirroring instance flips the screen winding, but the face the object calls front
+    # (its normal through the inverse transpose: still +Z here) stays front
+    ((0, 1, 2), {}, scale((-1, 1, 1)), True),
+    ((0, 2, 1), {}, scale((-1, 1, 1)), False),
+    ((0, 1, 2), {}, rotate_y(180), False),
+])
+def test_backface_culling_and_orientation(order, kw, instance, drawn):
+    pts = np.array([[-1, -1, 0], [1, -1, 0], [0, 1, 0]], np.float32)
+    dl = DrawList([MeshBatch(points=pts, triangles=np.array([order]), instances=instance[None], **kw)])
+    f = render(dl, CAM, 40, 40, aovs=("normal",))
+    assert ((f.prim_id >= 0).sum() > 100) == drawn
+    if drawn:  # the shading normal faces the camera
+        assert np.allclose(f.normal[20, 20], (0, 0, 1), atol=1e-6)
+
+
+def test_far_plane_and_behind_camera():
+    s = trimesh.creation.icosphere(2)
+    cam = Camera(look_at((0, 0, 5), (0, 0, 0)), near=0.1, far=4.5)
+    f = render(DrawList([batch(s)]), cam, 40, 40)
+    ref = raycast_depth(DrawList([batch(s)]), cam, 40, 40)
+    assert (f.prim_id >= 0).sum() == np.isfinite(ref).sum() > 0  # only the cap nearer than 3.5
+    assert np.nanmax(np.where(np.isfinite(f.depth), f.depth, np.nan)) <= 4.5
+    behind = Camera(look_at((0, 0, 5), (0, 0, 10)), near=0.1, far=100)
+    assert (render(DrawList([batch(s)]), behind, 40, 40).prim_id < 0).all()
+
+
+def test_perspective_correct_interpolation():
+    # a long strip receding in depth; colour = linear function of world z
+    pts = np.array([[-1, 0, 0], [1, 0, 0], [1, 0, -20], [-1, 0, -20]], np.float32)
+    col = np.array([[0, 0, 0], [0, 0, 0], [1, 1, 1], [1, 1, 1]], np.float32)
+    dl = DrawList([MeshBatch(points=pts, triangles=[[0, 1, 2], [0, 2, 3]], colors=col, instances=np.eye(4),
+                             double_sided=True)])
+    cam = Camera(look_at((0, 1, 1), (0, 0, -5)), near=0.1, far=100)
+    lights = Lights(ambient=1.0, headlight=0.0, key=0.0)
+    f = render(dl, cam, W, H, lights=lights, background=(0, 0, 0, 0))
+    org, d = pixel_rays(cam, W, H)
+    loc, iray, _ = RayMeshIntersector(world_mesh(dl)).intersects_location(org, d, multiple_hits=False)
+    want = np.full(W * H, np.nan)
+    want[iray] = -loc[:, 2] / 20.0
+    want = want.reshape(H, W)
+    both = (f.prim_id >= 0) & np.isfinite(want)
+    assert both.sum() > 500
+    assert np.abs(f.rgba[..., 0][both] - want[both]).max() < 2e-3
+
+
+def test_flat_and_smooth_shading():
+    s = trimesh.creation.icosphere(2)
+    cam = Camera(look_at((0, 0, 4), (0, 0, 0)), near=0.1, far=100)
+    smooth = render(DrawList([batch(s, normals=s.vertex_normals)]), cam, 64, 64, aovs=("normal",))
+    flat = render(DrawList([batch(s, normals=s.vertex_normals)]), cam, 64, 64, aovs=("normal",), shading="flat")
+    ref = raycast_depth(DrawList([batch(s)]), cam, 64, 64)
+    hit = (smooth.prim_id >= 0) & np.isfinite(ref)
+    # smooth normals approach the analytic sphere normal; flat ones are the facets'
+    org, d = pixel_rays(cam, 64, 64)
+    d = d / np.linalg.norm(d, axis=1, keepdims=True)
+    dist = (ref.ravel() / -(d @ cam.view[2, :3]))
+    p = org + d * dist[:, None]
+    n_true = (p / np.linalg.norm(p, axis=1, keepdims=True)).reshape(64, 64, 3)
+    err_s = np.degrees(np.arccos(np.clip((smooth.normal * n_true).sum(-1)[hit], -1, 1)))
+    err_f = np.degrees(np.arccos(np.clip((flat.normal * n_true).sum(-1)[hit], -1, 1)))
+    assert np.median(err_s) < 1.0 < np.median(err_f)
+    # flat: one colour per facet
+    fid = flat.rgba[..., 0][hit]
+    assert len(np.unique(fid)) < len(s.faces)
+    assert np.allclose(np.linalg.norm(smooth.normal[hit], axis=-1), 1, atol=1e-5)
+
+
+def test_background_and_transparent_alpha():
+    s = trimesh.creation.icosphere(2)
+    cam = Camera(look_at((0, 0, 4), (0, 0, 0)), near=0.1, far=100)
+    f = render(DrawList([batch(s)]), cam, 32, 32, background=(0.1, 0.2, 0.3, 0.0))
+    empty = f.prim_id < 0
+    assert np.array_equal(f.rgba[empty], np.tile(np.float32([0.1, 0.2, 0.3, 0.0]), (empty.sum(), 1)))
+    assert (f.rgba[~empty, 3] == 1).all()
+
+
+def test_antialiasing_coverage_matches_area():
+    # orthographic: a triangle of known area; mean alpha = covered fraction of the view
+    pts = np.array([[-0.73, -0.61, 0], [0.81, -0.37, 0], [0.05, 0.77, 0]], np.float32)
+    dl = DrawList([MeshBatch(points=pts, triangles=[[0, 1, 2]], instances=np.eye(4))])
+    cam = Camera(np.eye(4) @ translate((0, 0, 5)), projection="orthographic",
+                 horizontal_aperture=20, vertical_aperture=20, near=1, far=10)
+    v = pts[:, :2].astype(np.float64)
+    e1, e2 = v[1] - v[0], v[2] - v[0]
+    area = abs(e1[0] * e2[1] - e1[1] * e2[0]) / 2 / 4.0  # view is 2 x 2 units
+    errs = {}
+    for aa in (1, 4):
+        f = render(dl, cam, 37, 37, aa=aa, background=(0, 0, 0, 0))
+        errs[aa] = abs(f.rgba[..., 3].mean() - area)
+        edge = (f.rgba[..., 3] > 0) & (f.rgba[..., 3] < 1)
+        assert edge.any() == (aa > 1)
+    assert errs[4] < errs[1] and errs[4] < 2e-3
+    a = render(dl, cam, 37, 37, aa=3)
+    b = render(dl, cam, 37, 37, aa=3)
+    assert a.rgba.tobytes() == b.rgba.tobytes()
+
+
+def test_wireframe_overlay():
+    box = trimesh.creation.box((1, 1, 1))
+    cam = Camera(look_at((2, 1.5, 3), (0, 0, 0)), near=0.1, far=100)
+    dl = DrawList([batch(box, color=(0.8, 0.8, 0.8))])
+    plain = render(dl, cam, 96, 96)
+    wire = render(dl, cam, 96, 96, wireframe=True, wire_color=(1.0, 0.0, 0.0))
+    red = (wire.rgba[..., 0] == 1) & (wire.rgba[..., 1] == 0)
+    assert 100 < red.sum() < 0.5 * (wire.prim_id >= 0).sum()
+    assert not ((plain.rgba[..., 0] == 1) & (plain.rgba[..., 1] == 0)).any()
+    assert np.array_equal(wire.depth, plain.depth)
+
+
+def test_colours_opacity_and_instance_colours():
+    pts = np.array([[-1, -1, 0], [1, -1, 0], [0, 1, 0]], np.float32)
+    flat_light = Lights(ambient=1.0, headlight=0.0, key=0.0)
+    cols = np.array([[1, 0, 0], [0, 1, 0], [0, 0, 1]], np.float32)
+    f = render(DrawList([MeshBatch(points=pts, triangles=[[0, 1, 2]], instances=np.eye(4), colors=cols)]),
+               CAM, 64, 64, lights=flat_light)
+    c = f.rgba[f.prim_id >= 0, :3]
+    assert np.allclose(c.sum(1), 1, atol=1e-5)  # barycentric blend of the corners
+    ic = DrawList([MeshBatch(points=pts, triangles=[[0, 1, 2]], instances=np.stack([np.eye(4)]),
+                             colors=cols, instance_colors=[[0.2, 0.4, 0.6]], opacity=np.full(3, 0.5))])
+    g = render(ic, CAM, 64, 64, lights=flat_light, background=(0, 0, 0, 1))
+    px = g.rgba[32, 32]
+    assert np.allclose(px, (0.1, 0.2, 0.3, 1.0), atol=1e-6)
+
+
+def test_empty_drawlist_and_bad_arguments():
+    f = render(DrawList(), CAM, 8, 4)
+    assert f.rgba.shape == (4, 8, 4) and f.depth.shape == (4, 8) and f.normal is None
+    assert (f.prim_id == -1).all() and np.isinf(f.depth).all()
+    for kw in ({"aa": 0}, {"aovs": ("beauty",)}, {"shading": "phong"}, {"background": (1, 2)}):
+        with pytest.raises(ValueError):
+            render(DrawList(), CAM, 8, 4, **kw)
+    for w, h in ((0, 4), (16385, 4)):
+        with pytest.raises(ValueError):
+            render(DrawList(), CAM, w, h)
+
+
+def test_non_finite_geometry_is_skipped():
+    pts = np.array([[-1, -1, 0], [1, -1, 0], [0, 1, 0], [np.nan, 0, 0], [np.inf, 1, 0]], np.float32)
+    dl = DrawList([MeshBatch(points=pts, triangles=[[0, 1, 2], [0, 3, 1], [4, 1, 2]], instances=np.eye(4))])
+    f = render(dl, CAM, 40, 40)
+    good = render(_tri_scene((0, 1, 2)), CAM, 40, 40)
+    assert np.array_equal(f.prim_id, good.prim_id)
