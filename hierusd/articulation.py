@@ -66,8 +66,15 @@ class DofInfo:
 
 
 def _source(stage) -> str:
+    """The stage's file as the user most likely named it (relative to the cwd when inside it)."""
+    import os
+
     layer = stage.GetRootLayer()
-    return layer.realPath or layer.identifier
+    path = layer.realPath
+    if not path:
+        return layer.identifier
+    rel = os.path.relpath(path)
+    return path if rel.startswith("..") else rel
 
 
 def stage_dofs(stage) -> dict[str, DofInfo]:
@@ -349,7 +356,8 @@ def author_physics_joints(stage) -> list[str]:
     """
     Author a ``UsdPhysics`` revolute or prismatic joint for every single-DOF node.
 
-    The joint sits under ``/<defaultPrim>/Physics``; body0 is the parent prim and
+    The joint sits under ``/<defaultPrim>/Physics``; body0 is the parent prim (none, i.e. the
+    world, for a root prim) and
     body1 the DOF's prim; localPos0/localRot0 are the joint frame in the parent
     (the ops before the DOF's op) and localPos1/localRot1 the same frame in the child
     (the inverse of the ops after it). Limits are in degrees (revolute) or stage units.
@@ -390,7 +398,8 @@ def author_physics_joints(stage) -> list[str]:
         cls = UsdPhysics.RevoluteJoint if d.type == "revolute" else UsdPhysics.PrismaticJoint
         j = cls.Define(stage, f"{base}/{d.name}")
         j.CreateAxisAttr(d.axis)
-        j.CreateBody0Rel().SetTargets([prim.GetParent().GetPath()])
+        if not prim.GetParent().IsPseudoRoot():  # a root joint is attached to the world (no body0)
+            j.CreateBody0Rel().SetTargets([prim.GetParent().GetPath()])
         j.CreateBody1Rel().SetTargets([prim.GetPath()])
         for which, m in ((0, pre), (1, post_inv)):
             rot = Gf.Matrix4d(m.T.tolist()).ExtractRotationQuat()
