@@ -84,9 +84,12 @@ def _define_symbols(stage, symbols: Mapping[str, SymbolDef], up_axis: str) -> di
         try:
             prim = symmod.define_symbol(stage, path, spec, up_axis=up_axis)
         except InputError as exc:
-            if exc.source is None:
-                raise InputError(sd.file, sd.where, f"source: {exc.message}") from None
-            raise
+            if exc.source == sd.file:
+                raise
+            if sd.kind in ("mesh", "usd"):
+                raise InputError(sd.file, sd.where, f"source: cannot read {sd.kind} file {sd.source}: "
+                                                    f"{exc.message}") from None
+            raise InputError(sd.file, sd.where, f"symbol {key}: {exc}") from None
         except NotImplementedError as exc:
             raise InputError(sd.file, sd.where, f"kind: {sd.kind} is not supported yet ({exc})") from None
         except Exception as exc:
