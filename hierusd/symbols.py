@@ -282,7 +282,10 @@ def define_symbol(stage, path: str, spec: SymbolSpec, *, up_axis: str = "Y", as_
     gpath = root.GetPath().AppendChild("Geom")
     kind = spec.kind.lower()
     if kind in PRIMITIVE_NAMES:
-        p = primitive_params(kind, spec.params)
+        try:
+            p = primitive_params(kind, spec.params)
+        except ValueError as exc:
+            raise InputError(None, str(root.GetPath()), str(exc)) from None
         geom = None
         if not as_mesh:
             if kind == "box" and p["length_segments"] == p["width_segments"] == p["height_segments"] == 1:
