@@ -1,0 +1,674 @@
+"""
+From a composed USD stage to what the rasteriser draws (a ``DrawList``). L3.
+
+Every UsdGeom gprim becomes triangles; scenegraph prototypes and PointInstancer
+prototypes are tessellated once and drawn through an ``(k, 4, 4)`` instance stack.
+World matrices come from ``UsdGeom.XformCache`` and ``ComputeInstanceTransformsAtTime``,
+the bound from ``UsdGeom.BBoxCache``; nothing here re-derives a transform by hand.
+
+Colour resolution (displayColor / displayOpacity), nearest first:
+
+1. the gprim's own primvar (any interpolation, indexed or not);
+2. constant primvars on its ancestors inside the same prototype;
+3. per instance: constant primvars on the instance root and its ancestors
+   (``MeshBatch.instance_colors``), or a PointInstancer's per-instance
+   (vertex/varying) primvar, then constant primvars on the PointInstancer and above;
+4. the batch's fallback colour.
+
+Prims that cannot be drawn (bad topology, non-finite points, zero area, zero size)
+are skipped with a warning naming the prim; extraction never fails on geometry.
+"""
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import primitives as _prims
+from . import tessellate as _tess
+from .camera import Camera
+from .drawlist import DrawList, MeshBatch
+from .errors import InputError
+from .usdmath import from_gf, from_gf_array
+
+log = logging.getLogger("hierusd.extract")
+
+DEFAULT_PURPOSES = ("default", "render")
+PURPOSES = ("default", "render", "proxy", "guide")
+SEGMENTS = 48
+"""Segments around the axis of round gprims (a multiple of 4, so extents are exact)."""
+RINGS = 24
+"""Rings from pole to pole of spheres (even: there is an equator)."""
+
+IMPLICIT = ("Cube", "Sphere", "Cylinder", "Cone", "Capsule", "Plane", "Cylinder_1", "Capsule_1")
+GPRIMS = ("Mesh",) + IMPLICIT
+
+
+# --------------------------------------------------------------------------- values
+
+
+@dataclass
+class _Geom:
+    """One tessellated gprim: the template of a batch."""
+
+    points: np.ndarray
+    triangles: np.ndarray
+    normals: np.ndarray | None
+    colors: np.ndarray | None  # (n, 3) own per-vertex colour
+    opacity: np.ndarray | None  # (n,) own per-vertex opacity
+    color: tuple | None  # own (or in-prototype inherited) constant colour
+    opacity_const: float | None
+    double_sided: bool
+    path: str
+
+
+@dataclass
+class _Part:
+    """A geometry placed by `mats` relative to the root of the walk that made it."""
+
+    geom: _Geom
+    mats: np.ndarray  # (k, 4, 4)
+    colors: np.ndarray  # (k, 3), NaN where not yet resolved
+    opacity: np.ndarray  # (k,), NaN where not yet resolved
+    path: str
+    direct: bool = True  # drawn where it stands (not through an instance or a PointInstancer)
+
+
+def _timecode(time):
+    from pxr import Usd
+
+    if time is None:
+        return Usd.TimeCode.Default()
+    if isinstance(time, Usd.TimeCode):
+        return time
+    try:
+        t = float(time)
+    except (TypeError, ValueError):
+        raise InputError(None, None, f"time must be a number, got {time!r}") from None
+    if not math.isfinite(t):
+        raise InputError(None, None, f"time must be finite, got {time!r}")
+    return Usd.TimeCode(t)
+
+
+def _source(stage) -> str | None:
+    layer = stage.GetRootLayer()
+    if layer.anonymous:
+        return None
+    return layer.realPath or layer.identifier
+
+
+def _check_purposes(purposes) -> tuple:
+    purposes = tuple(purposes)
+    bad = [p for p in purposes if p not in PURPOSES]
+    if bad:
+        raise InputError(None, None, f"unknown purpose {bad[0]!r} (known: {', '.join(PURPOSES)})")
+    return purposes
+
+
+# --------------------------------------------------------------------------- the walker
+
+
+class _Extractor:
+    def __init__(self, stage, time, purposes, warnings):
+        from pxr import Usd, UsdGeom
+
+        self.stage = stage
+        self.time = time
+        self.purposes = set(purposes)
+        self.warnings = warnings
+        self.source = _source(stage)
+        self.xc = UsdGeom.XformCache(time)
+        self.pseudo = stage.GetPseudoRoot()
+        self.proto_parts: dict = {}
+        self.pi_targets: set = set()
+        self.geoms: dict = {}
+        self._pred = Usd.PrimDefaultPredicate
+        self._invisible = UsdGeom.Tokens.invisible
+
+    # messages
+    def warn(self, path, message: str) -> None:
+        text = str(InputError(self.source, str(path), message))
+        self.warnings.append(text)
+        log.warning(text)
+
+    # transforms
+    def rel(self, prim, root) -> np.ndarray:
+        if root == self.pseudo:
+            return from_gf(self.xc.GetLocalToWorldTransform(prim))
+        if prim == root:
+            return np.eye(4)
+        m, _reset = self.xc.ComputeRelativeTransform(prim, root)
+        return from_gf(m)
+
+    # traversal
+    def walk_children(self, prim, root, stop, pinfo, out: list) -> None:
+        for child in prim.GetFilteredChildren(self._pred):
+            self.visit(child, root, stop, pinfo, out)
+
+    def visit(self, prim, root, stop, pinfo, out: list) -> None:
+        from pxr import UsdGeom
+
+        img = UsdGeom.Imageable(prim)
+        info = pinfo
+        if img:
+            if img.GetVisibilityAttr().Get(self.time) == self._invisible:
+                return
+            info = img.ComputePurposeInfo(pinfo) if pinfo is not None else img.ComputePurposeInfo()
+        if prim.IsInstance():
+            self.visit_instance(prim, root, stop, info, out)
+            return
+        type_name = prim.GetTypeName()
+        if type_name == "PointInstancer" or (type_name and prim.IsA(UsdGeom.PointInstancer)):
+            self.visit_point_instancer(prim, root, stop, info, out)
+            return  # its children are drawn only through it
+        if type_name in GPRIMS:
+            if info is None or info.purpose in self.purposes:
+                geom = self.geom(prim, type_name, stop)
+                if geom is not None:
+                    m = self.rel(prim, root)
+                    out.append(_Part(geom, m[None], np.full((1, 3), np.nan), np.full(1, np.nan),
+                                     str(prim.GetPath())))
+        elif type_name and prim.IsA(UsdGeom.Gprim):
+            self.warn(prim.GetPath(), f"not drawn: {type_name} is not supported by the rasteriser")
+        self.walk_children(prim, root, stop, info, out)
+
+    def visit_instance(self, prim, root, stop, info, out: list) -> None:
+        proto = prim.GetPrototype()
+        key = (str(proto.GetPath()), getattr(info, "purpose", None), getattr(info, "isInheritable", None))
+        parts = self.proto_parts.get(key)
+        if parts is None:
+            parts = []
+            self.walk_children(proto, proto, proto, info, parts)
+            self.proto_parts[key] = parts
+        if not parts:
+            return
+        w = self.rel(prim, root)
+        color = self.inherited_constant(prim, "displayColor", stop)
+        opac = self.inherited_constant(prim, "displayOpacity", stop)
+        ppath, ipath = str(proto.GetPath()), str(prim.GetPath())
+        for p in parts:
+            cols = p.colors
+            if color is not None:
+                cols = cols.copy()
+                cols[np.isnan(cols[:, 0])] = color
+            ops = p.opacity
+            if opac is not None:
+                ops = ops.copy()
+                ops[np.isnan(ops)] = opac
+            out.append(_Part(p.geom, w @ p.mats, cols, ops, ipath + p.path[len(ppath):], False))
+
+    def visit_point_instancer(self, prim, root, stop, info, out: list) -> None:
+        from pxr import UsdGeom
+
+        pi = UsdGeom.PointInstancer(prim)
+        path = prim.GetPath()
+        targets = list(pi.GetPrototypesRel().GetForwardedTargets())
+        self.pi_targets.update(str(t) for t in targets)
+        proto_idx = pi.GetProtoIndicesAttr().Get(self.time)
+        if proto_idx is None or len(proto_idx) == 0:
+            return
+        proto_idx = np.asarray(proto_idx, dtype=np.int64)
+        n = len(proto_idx)
+        xf = pi.ComputeInstanceTransformsAtTime(self.time, self.time, UsdGeom.PointInstancer.IncludeProtoXform,
+                                                UsdGeom.PointInstancer.IgnoreMask)
+        if xf is None or len(xf) != n:
+            self.warn(path, f"not drawn: instance transforms could not be computed for {n} protoIndices "
+                            "(positions, orientations or scales have the wrong length?)")
+            return
+        mats = from_gf_array(xf)
+        if not np.all(np.isfinite(mats)):
+            bad = np.nonzero(~np.all(np.isfinite(mats), axis=(1, 2)))[0]
+            self.warn(path, f"{len(bad)} instances with non-finite transforms are not drawn (first: {bad[0]})")
+        keep = np.all(np.isfinite(mats), axis=(1, 2))
+        mask = pi.ComputeMaskAtTime(self.time)
+        if mask is not None and len(mask) == n:
+            keep &= np.asarray(mask, dtype=bool)
+        out_of_range = (proto_idx < 0) | (proto_idx >= len(targets))
+        if np.any(out_of_range & keep):
+            self.warn(path, f"{int(np.count_nonzero(out_of_range & keep))} instances have protoIndices outside "
+                            f"0..{len(targets) - 1} and are not drawn")
+        inst_colors = self.per_instance(prim, "displayColor", n, 3)
+        inst_opac = self.per_instance(prim, "displayOpacity", n, 0)
+        pi_color = self.inherited_constant(prim, "displayColor", stop)
+        pi_opac = self.inherited_constant(prim, "displayOpacity", stop)
+        w = self.rel(prim, root)
+        for j, target in enumerate(targets):
+            sel = np.nonzero(keep & (proto_idx == j))[0]
+            if not sel.size:
+                continue
+            tprim = self.stage.GetPrimAtPath(target)
+            if not tprim or not tprim.IsActive():
+                self.warn(path, f"prototype {target} does not exist; {sel.size} instances are not drawn")
+                continue
+            parts = self.pi_prototype(tprim)
+            a = w @ mats[sel]  # (s, 4, 4)
+            for p in parts:
+                k = len(p.mats)
+                m = (a[:, None] @ p.mats[None]).reshape(-1, 4, 4)
+                cols = np.broadcast_to(p.colors, (sel.size, k, 3)).copy()
+                fill = np.isnan(cols[..., 0])
+                if inst_colors is not None:
+                    src = np.broadcast_to(inst_colors[sel][:, None, :], cols.shape)
+                    cols[fill] = src[fill]
+                elif pi_color is not None:
+                    cols[fill] = pi_color
+                ops = np.broadcast_to(p.opacity, (sel.size, k)).copy()
+                fill = np.isnan(ops)
+                if inst_opac is not None:
+                    ops[fill] = np.broadcast_to(inst_opac[sel][:, None], ops.shape)[fill]
+                elif pi_opac is not None:
+                    ops[fill] = pi_opac
+                out.append(_Part(p.geom, m, cols.reshape(-1, 3), ops.reshape(-1), p.path, False))
+
+    def pi_prototype(self, tprim) -> list:
+        from pxr import UsdGeom
+
+        parent = tprim.GetParent()
+        pinfo = None
+        pimg = UsdGeom.Imageable(parent) if parent else None
+        if pimg:
+            pinfo = pimg.ComputePurposeInfo()
+        key = ("pi", str(tprim.GetPath()), getattr(pinfo, "purpose", None), getattr(pinfo, "isInheritable", None))
+        parts = self.proto_parts.get(key)
+        if parts is None:
+            parts = []
+            if pimg and pimg.ComputeVisibility(self.time) == self._invisible:
+                pass  # an invisible prototype draws nothing
+            else:
+                self.visit(tprim, tprim, parent, pinfo, parts)
+            self.proto_parts[key] = parts
+        return parts
+
+    # primvars
+    def inherited_constant(self, prim, name: str, stop):
+        """A constant primvar on `prim` or an ancestor below `stop` (exclusive)."""
+        from pxr import UsdGeom
+
+        p = prim
+        while p and p != stop and p != self.pseudo:
+            pv = UsdGeom.PrimvarsAPI(p).GetPrimvar(name)
+            if pv and pv.HasValue() and pv.GetInterpolation() == UsdGeom.Tokens.constant:
+                v = pv.ComputeFlattened(self.time)
+                if v is not None and len(v):
+                    val = np.asarray(v, dtype=np.float64).reshape(len(v), -1)[0]
+                    if np.all(np.isfinite(val)):
+                        return val if val.size > 1 else float(val[0])
+            p = p.GetParent()
+        return None
+
+    def per_instance(self, prim, name: str, n: int, width: int):
+        from pxr import UsdGeom
+
+        pv = UsdGeom.PrimvarsAPI(prim).GetPrimvar(name)
+        if not (pv and pv.HasValue()) or pv.GetInterpolation() not in (UsdGeom.Tokens.vertex,
+                                                                        UsdGeom.Tokens.varying):
+            return None
+        v = pv.ComputeFlattened(self.time)
+        if v is None or len(v) != n:
+            self.warn(prim.GetPath(), f"primvars:{name} has {0 if v is None else len(v)} values for "
+                                      f"{n} instances; ignored")
+            return None
+        a = np.asarray(v, dtype=np.float64)
+        return a.reshape(n, width) if width else a.reshape(n)
+
+    def own_primvar(self, prim, name: str):
+        """(interpolation, flattened values) of the gprim's own primvar, or None."""
+        from pxr import UsdGeom
+
+        pv = UsdGeom.PrimvarsAPI(prim).GetPrimvar(name)
+        if not (pv and pv.HasValue()):
+            return None
+        v = pv.ComputeFlattened(self.time)
+        if v is None:
+            return None
+        a = np.asarray(v, dtype=np.float64)
+        if a.size == 0:
+            return None
+        return str(pv.GetInterpolation()), a
+
+    # geometry
+    def geom(self, prim, type_name: str, stop) -> _Geom | None:
+        key = str(prim.GetPath())
+        if key in self.geoms:
+            return self.geoms[key]
+        try:
+            g = self.mesh(prim, stop) if type_name == "Mesh" else self.implicit(prim, type_name, stop)
+        except _Skip as exc:
+            self.warn(prim.GetPath(), f"skipped: {exc}")
+            g = None
+        self.geoms[key] = g
+        return g
+
+    def shading(self, prim, stop, counts: dict):
+        """Colours and opacity of a gprim: own primvars checked against `counts`, else inherited."""
+        out = {}
+        for name, width in (("displayColor", 3), ("displayOpacity", 1)):
+            own = self.own_primvar(prim, name)
+            if own is not None:
+                interp, a = own
+                a = a.reshape(-1, width) if a.size % width == 0 else None
+                want = counts.get(interp)
+                if a is None or want is None or (interp != "constant" and len(a) != want) or \
+                        not np.all(np.isfinite(a)):
+                    n = "?" if a is None else len(a)
+                    self.warn(prim.GetPath(), f"primvars:{name} ({interp}) has {n} values, "
+                                              f"expected {want if want is not None else 'constant'}; ignored")
+                    own = None
+                else:
+                    own = (interp, a if width > 1 else a[:, 0])
+            if own is None:
+                c = self.inherited_constant(prim.GetParent(), name, stop) if prim.GetParent() else None
+                if c is not None:
+                    own = ("constant", np.asarray(c, dtype=np.float64).reshape(1, -1) if width > 1
+                           else np.array([c], dtype=np.float64))
+            out[name] = own
+        return out["displayColor"], out["displayOpacity"]
+
+    def mesh(self, prim, stop) -> _Geom:
+        from pxr import UsdGeom
+
+        mesh = UsdGeom.Mesh(prim)
+        t = self.time
+        pts = mesh.GetPointsAttr().Get(t)
+        if pts is None or len(pts) == 0:
+            raise _Skip("the mesh has no points")
+        p = np.asarray(pts, dtype=np.float64).reshape(-1, 3)
+        if not np.all(np.isfinite(p)):
+            raise _Skip(f"{int(np.count_nonzero(~np.all(np.isfinite(p), axis=1)))} points are not finite")
+        counts = np.asarray(mesh.GetFaceVertexCountsAttr().Get(t) or [], dtype=np.int64)
+        idx = np.asarray(mesh.GetFaceVertexIndicesAttr().Get(t) or [], dtype=np.int64)
+        holes = mesh.GetHoleIndicesAttr().Get(t)
+        left = mesh.GetOrientationAttr().Get(t) == UsdGeom.Tokens.leftHanded
+        nrm = self.own_primvar(prim, "normals")
+        if nrm is None:
+            a = mesh.GetNormalsAttr().Get(t)
+            if a is not None and len(a):
+                nrm = (str(mesh.GetNormalsInterpolation()), np.asarray(a, dtype=np.float64))
+        smooth = mesh.GetSubdivisionSchemeAttr().Get(t) != UsdGeom.Tokens.none
+        return self.polygons(prim, stop, p, counts, idx, None if holes is None else np.asarray(holes), left, nrm,
+                             smooth, bool(mesh.GetDoubleSidedAttr().Get(t)), implicit=False)
+
+    def implicit(self, prim, type_name: str, stop) -> _Geom:
+        from pxr import UsdGeom
+
+        t = self.time
+
+        def num(name):
+            attr = prim.GetAttribute(name)
+            v = attr.Get(t) if attr else None
+            if v is None:
+                raise _Skip(f"{name} has no value")
+            v = float(v)
+            if not math.isfinite(v):
+                raise _Skip(f"{name} = {v:g} is not finite")
+            if name in ("radiusTop", "radiusBottom") and type_name == "Cylinder_1":
+                if v < 0:  # one zero radius is an apex
+                    raise _Skip(f"{name} must be >= 0, got {v:g}")
+            elif name == "height" and type_name in ("Capsule", "Capsule_1"):
+                if v < 0:
+                    raise _Skip(f"height must be >= 0, got {v:g}")
+            elif not v > 0:
+                raise _Skip(f"{name} must be > 0, got {v:g}")
+            return v
+
+        def axis():
+            a = prim.GetAttribute("axis")
+            v = a.Get(t) if a else None
+            return str(v) if v in ("X", "Y", "Z") else "Z"
+
+        try:
+            m = _implicit_mesh(type_name, num, axis)
+        except ValueError as exc:
+            raise _Skip(f"cannot tessellate the {type_name}: {exc}") from None
+        nrm = None if m.normals is None else (m.normals_interpolation, np.asarray(m.normals, dtype=np.float64))
+        return self.polygons(prim, stop, m.points, m.face_vertex_counts, m.face_vertex_indices, None, False, nrm,
+                             True, bool(UsdGeom.Gprim(prim).GetDoubleSidedAttr().Get(t)), implicit=True)
+
+    def polygons(self, prim, stop, p, counts, idx, holes, left, nrm, smooth, double_sided, implicit) -> _Geom:
+        """Triangulate a polygon mesh and lay out its colours, opacity and normals for one batch."""
+        p = np.asarray(p, dtype=np.float64)
+        counts = np.asarray(counts, dtype=np.int64)
+        idx = np.asarray(idx, dtype=np.int64)
+        try:
+            tri = _tess.triangulate(counts, idx, len(p), holes=holes, left_handed=left)
+        except ValueError as exc:
+            raise _Skip(str(exc)) from None
+        if tri.skipped_faces:
+            self.warn(prim.GetPath(), f"{tri.skipped_faces} faces with fewer than 3 vertices are not drawn")
+        if len(tri.triangles) == 0:
+            raise _Skip("the mesh has no faces to draw")
+        area = _tess.total_area(p, tri.triangles)
+        if not (area > 0 and math.isfinite(area)):
+            raise _Skip("the geometry is degenerate (zero area)")
+        nf, nfv = len(counts), len(idx)
+        sizes = {"constant": 1, "uniform": nf, "vertex": len(p), "varying": len(p), "faceVarying": nfv}
+        color, opac = self.shading(prim, stop, {"constant": 1} if implicit else sizes)
+        if nrm is not None:
+            interp, a = nrm
+            a = a.reshape(-1, 3)
+            if interp == "constant" or interp not in sizes or len(a) != sizes[interp] or \
+                    not np.all(np.isfinite(a)):
+                self.warn(prim.GetPath(), f"normals ({interp}) has {len(a)} values, expected "
+                                          f"{sizes.get(interp, '?')}; computed instead")
+                nrm = None
+            else:
+                nrm = (interp, a)
+        interps = {x[0] for x in (color, opac, nrm) if x is not None}
+        unweld = bool(interps & {"uniform", "faceVarying"})
+        corner_face = np.repeat(np.arange(nf), counts)
+
+        def gather(interp, a):
+            if not unweld:
+                return a  # vertex / varying
+            if interp in ("vertex", "varying"):
+                return a[idx]
+            if interp == "uniform":
+                return a[corner_face]
+            return a  # faceVarying
+
+        normals = None
+        if nrm is not None:
+            normals = gather(*nrm)
+        elif smooth:
+            sm = _tess.smooth_normals(p, tri.triangles)
+            normals = sm[idx] if unweld else sm
+        kw = dict(colors=None, color=None, opacity=None, opacity_const=None)
+        if color is not None:
+            if color[0] == "constant":
+                kw["color"] = tuple(float(x) for x in color[1][0])
+            else:
+                kw["colors"] = gather(*color)
+        if opac is not None:
+            if opac[0] == "constant":
+                kw["opacity_const"] = float(opac[1][0])
+            else:
+                kw["opacity"] = gather(*opac)
+        pts, tris = (p[idx], tri.corners) if unweld else (p, tri.triangles)
+        return _Geom(points=pts, triangles=tris, normals=normals, double_sided=double_sided,
+                     path=str(prim.GetPath()), **kw)
+
+
+class _Skip(Exception):
+    """A prim that cannot be drawn; the message goes into a warning."""
+
+
+# --------------------------------------------------------------------------- implicit surfaces
+
+
+def _implicit_mesh(type_name: str, num, axis):
+    """The ``primitives.MeshData`` of an implicit gprim per its schema (FACTS.md 3.7)."""
+    if type_name == "Cube":
+        return _prims.cube_mesh(num("size"))
+    if type_name == "Sphere":
+        return _prims.uv_sphere(num("radius"), SEGMENTS, RINGS)
+    if type_name == "Plane":
+        return _prims.plane_mesh(num("width"), num("length"), axis())
+    if type_name == "Cylinder":
+        r = num("radius")
+        return _prims.cylinder_mesh(r, r, num("height"), SEGMENTS, axis(), True, True)
+    if type_name == "Cone":
+        return _prims.cylinder_mesh(num("radius"), 0.0, num("height"), SEGMENTS, axis(), True, True)
+    if type_name == "Cylinder_1":
+        return _prims.cylinder_mesh(num("radiusBottom"), num("radiusTop"), num("height"), SEGMENTS, axis(),
+                                    True, True)
+    if type_name == "Capsule":
+        return _prims.capsule_mesh(num("radius"), num("height"), SEGMENTS, RINGS // 2, axis())
+    if type_name == "Capsule_1":
+        # usd-core 26.x closes the cone with tangent spheres (not hemispheres): see tessellate
+        pts, counts, idx, nrm = _tess.tapered_capsule(num("radiusBottom"), num("radiusTop"), num("height"),
+                                                      SEGMENTS, RINGS // 2)
+        m = np.eye(4)
+        m[:3, :3] = _tess.axis_frame(axis())
+        return _prims.MeshData(pts, counts, idx, nrm, "vertex").transformed(m)
+    raise ValueError(f"{type_name} is not an implicit gprim")
+
+
+# --------------------------------------------------------------------------- public
+
+
+def extract_scene(stage, *, time=None, purposes=DEFAULT_PURPOSES, camera_path: str | None = None,
+                  warnings: list | None = None) -> DrawList:
+    """
+    Tessellate everything drawable on `stage` at `time` into a DrawList.
+
+    Parameters
+    ----------
+    stage : Usd.Stage
+    time : float or Usd.TimeCode or None
+      Time code; None is the default time.
+    purposes : sequence of str
+      Purposes drawn, from ``default``, ``render``, ``proxy``, ``guide``.
+    camera_path : str, optional
+      A camera the caller will render through; checked here (InputError if it is not a
+      camera) so that a bad path fails before any tessellation.
+    warnings : list, optional
+      Receives one message per skipped or partly drawn prim (they are also logged to
+      the ``hierusd.extract`` logger).
+
+    Returns
+    -------
+    DrawList
+      One batch per distinct geometry: scenegraph-instance and PointInstancer copies
+      share a batch through its ``(k, 4, 4)`` instance stack. ``bounds`` is the
+      BBoxCache world bound of the drawn purposes, ``up_axis`` the stage's.
+    """
+    from pxr import UsdGeom
+
+    t = _timecode(time)
+    purposes = _check_purposes(purposes)
+    if camera_path is not None:
+        camera_from_usd(stage, camera_path, time)
+    warnings = [] if warnings is None else warnings
+    ex = _Extractor(stage, t, purposes, warnings)
+    parts: list = []
+    ex.walk_children(ex.pseudo, ex.pseudo, ex.pseudo, None, parts)
+    if ex.pi_targets:
+        targets = tuple(ex.pi_targets)
+        parts = [p for p in parts
+                 if not (p.direct and any(p.path == x or p.path.startswith(x + "/") for x in targets))]
+    batches, paths = _batches(parts)
+    up = "Z" if UsdGeom.GetStageUpAxis(stage) == UsdGeom.Tokens.z else "Y"
+    return DrawList(batches=batches, prim_paths=paths, bounds=_world_bound(stage, t, purposes), up_axis=up)
+
+
+def _batches(parts):
+    groups: dict = {}
+    for p in parts:
+        if p.geom.opacity is not None or p.geom.opacity_const is not None:
+            groups.setdefault((id(p.geom), None), []).append(p)
+            continue
+        ops = np.where(np.isnan(p.opacity), 1.0, p.opacity)
+        for v in np.unique(ops):
+            sel = ops == v
+            part = p if sel.all() else _Part(p.geom, p.mats[sel], p.colors[sel], p.opacity[sel], p.path)
+            groups.setdefault((id(p.geom), float(v)), []).append(part)
+    batches, paths = [], []
+    for (_gid, outside_opacity), ps in groups.items():
+        g = ps[0].geom
+        mats = np.concatenate([p.mats for p in ps]) if len(ps) > 1 else ps[0].mats
+        kw = {}
+        if g.colors is not None:
+            kw["colors"] = g.colors
+        elif g.color is not None:
+            kw["color"] = g.color
+        else:
+            cols = np.concatenate([p.colors for p in ps]) if len(ps) > 1 else ps[0].colors
+            unresolved = np.isnan(cols[:, 0])
+            if not unresolved.all():
+                cols = cols.copy()
+                cols[unresolved] = MeshBatch.color
+                if np.all(cols == cols[0]):
+                    kw["color"] = tuple(float(x) for x in cols[0])
+                else:
+                    kw["instance_colors"] = cols
+        if g.opacity is not None:
+            kw["opacity"] = g.opacity
+        else:
+            v = g.opacity_const if g.opacity_const is not None else outside_opacity
+            if v is not None and v != 1.0:
+                kw["opacity"] = np.full(len(g.points), v, dtype=np.float32)
+        batches.append(MeshBatch(points=g.points, triangles=g.triangles, instances=mats, normals=g.normals,
+                                 double_sided=g.double_sided, prim_id=len(paths), name=ps[0].path, **kw))
+        paths.append(ps[0].path)
+    return batches, paths
+
+
+def _world_bound(stage, t, purposes):
+    from pxr import UsdGeom
+
+    cache = UsdGeom.BBoxCache(t, [getattr(UsdGeom.Tokens, "default_" if p == "default" else p) for p in purposes],
+                              useExtentsHint=False)
+    rng = cache.ComputeWorldBound(stage.GetPseudoRoot()).ComputeAlignedRange()
+    if rng.IsEmpty():
+        return None
+    b = np.array([list(rng.GetMin()), list(rng.GetMax())], dtype=np.float64)
+    return b if np.all(np.isfinite(b)) else None
+
+
+def camera_from_usd(stage, path: str, time=None) -> Camera:
+    """
+    The ``UsdGeom.Camera`` at `path` as a Camera value.
+
+    Parameters
+    ----------
+    stage : Usd.Stage
+    path : str
+      Absolute prim path of a Camera prim.
+    time : float or Usd.TimeCode or None
+
+    Raises
+    ------
+    InputError
+      `path` is not a prim path, names no prim, or names a prim that is not a Camera;
+      the message lists the stage's cameras.
+    """
+    from pxr import Gf, Sdf, Usd, UsdGeom
+
+    t = _timecode(time)
+    source = _source(stage)
+    prim = None
+    if isinstance(path, str) and Sdf.Path.IsValidPathString(path) and Sdf.Path(path).IsAbsolutePath() \
+            and Sdf.Path(path).IsPrimPath():
+        prim = stage.GetPrimAtPath(path)
+    if not prim or not prim.IsA(UsdGeom.Camera):
+        cams = [str(p.GetPath()) for p in stage.Traverse(Usd.TraverseInstanceProxies()) if p.IsA(UsdGeom.Camera)]
+        known = f" (cameras: {', '.join(cams[:8])}{', ...' if len(cams) > 8 else ''})" if cams else \
+            " (the stage has no cameras)"
+        what = "no camera" if not prim else f"a {prim.GetTypeName() or 'typeless prim'}, not a Camera"
+        raise InputError(source, str(path) if str(path).startswith("/") else f"<{path}>",
+                         f"{what} at this path{known}")
+    gc = UsdGeom.Camera(prim).GetCamera(t)
+    to_world = from_gf(UsdGeom.XformCache(t).GetLocalToWorldTransform(prim))
+    rng = gc.clippingRange
+    try:
+        return Camera(to_world=to_world,
+                      projection="orthographic" if gc.projection == Gf.Camera.Orthographic else "perspective",
+                      focal_length=float(gc.focalLength), horizontal_aperture=float(gc.horizontalAperture),
+                      vertical_aperture=float(gc.verticalAperture),
+                      horizontal_aperture_offset=float(gc.horizontalApertureOffset),
+                      vertical_aperture_offset=float(gc.verticalApertureOffset),
+                      near=float(rng.min), far=float(rng.max))
+    except ValueError as exc:
+        raise InputError(source, str(prim.GetPath()), f"unusable camera: {exc}") from None
