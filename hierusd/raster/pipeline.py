@@ -21,6 +21,8 @@ from .vertex import instance_matrices, transform_vertices
 TILE = 32
 #: Triangles (instances x triangles) transformed and binned at once; bounds the working memory.
 CHUNK_TRIANGLES = 1 << 20
+#: Instances per chunk at most (their matrices are expanded to P V M, V M, normal matrix).
+CHUNK_INSTANCES = 1 << 16
 #: Blocks of the binning passes (fixed, so bins do not depend on the thread count).
 BIN_BLOCKS = 64
 MAX_SIZE = 16384
@@ -108,7 +110,7 @@ def render(drawlist: DrawList, camera: Camera, width: int, height: int, *, aa: i
         opacity = batch.opacity if batch.opacity is not None else _E1
         icol = batch.instance_colors if batch.instance_colors is not None else _E3
         color = np.asarray(batch.color, dtype=np.float64)
-        per = max(1, CHUNK_TRIANGLES // m)
+        per = max(1, min(CHUNK_INSTANCES, CHUNK_TRIANGLES // m))
         for i0 in range(0, k, per):
             inst = batch.instances[i0:i0 + per]
             kc = len(inst)
