@@ -92,6 +92,7 @@ _API = {
     "TurntableResult": "turntable",
     "Thresholds": "turntable",
     "frame_names": "turntable",
+    "write_difference": "turntable",
     "write_image": "imageio",
     "read_image": "imageio",
     "compare_images": "imageio",

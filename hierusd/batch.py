@@ -187,8 +187,11 @@ def run_unit(unit: dict) -> dict:
     return res
 
 
-def _worker_main(conn, threads: int | None) -> None:
+def _worker_main(conn, threads: int | None, environ: dict) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent decides; Ctrl-C must not spray tracebacks
+    # a fork-server child inherits the server's environment, which may be older than the parent's
+    os.environ.clear()
+    os.environ.update(environ)
     if threads:
         os.environ["NUMBA_NUM_THREADS"] = str(threads)
     while True:
@@ -218,7 +221,8 @@ class _WorkerPool:
 
     def _spawn(self):
         parent, child = self.ctx.Pipe()
-        proc = self.ctx.Process(target=_worker_main, args=(child, self.threads), daemon=True)
+        proc = self.ctx.Process(target=_worker_main, args=(child, self.threads, dict(os.environ)),
+                                daemon=True)
         proc.start()
         child.close()
         return [proc, parent]

@@ -562,18 +562,53 @@ def check_golden(plan: TurntablePlan, options: TurntableOptions, indices: Sequen
                                   f"no golden image {gpath} (run with --update-golden to approve this frame)"))
             continue
         diff_path = path.with_name(_diff_name(path.name))
-        res = _imageio.compare_images(path, gpath, fail=th.fail, failpercent=th.failpercent,
-                                      hardfail=th.hardfail, warn=th.warn, warnpercent=th.warnpercent)
-        status = "pass" if res.passed and not getattr(res, "warned", False) else ("warn" if res.passed else "fail")
+        kw = dict(fail=th.fail, failpercent=th.failpercent,
+                  hardfail=math.inf if th.hardfail is None else th.hardfail, warn=th.warn, warnpercent=th.warnpercent)
+        res = _imageio.compare_images(path, gpath, **kw)
         diff = None
-        if not res.passed:
-            _imageio.write_diff_image(path, gpath, diff_path)
+        if not res.passed and res.npixels and not res.reason.startswith("size/channels differ"):
+            write_difference(path, gpath, diff_path)  # |frame - golden| beside the frame
             diff = str(diff_path)
         elif diff_path.exists():
-            diff_path.unlink()
+            diff_path.unlink()  # a stale difference image from an earlier failure
+        status = {"PASS": "pass", "WARNING": "warn"}.get(res.status, "fail")
         out.append(FrameCheck(n, str(path), str(gpath), status, _describe(res), diff,
-                              _num(getattr(res, "max_error", None)), _num(getattr(res, "fail_percent", None))))
+                              _num(res.maxerror), 100.0 * res.nfail / max(1, res.npixels)))
     return out
+
+
+def write_difference(a: PathLike, b: PathLike, out: PathLike, scale: float = 1.0) -> Path:
+    """
+    Write a viewable difference image ``|a - b| * scale`` of two same-sized images.
+
+    Colour channels carry their own differences; an alpha difference is folded into
+    them (per pixel maximum) and the result is opaque RGB, so a difference that only
+    exists in alpha still shows, and an 8-bit viewer never hides colour behind a
+    zero alpha. 8-bit outputs hold ``round(255 * d)``; .exr holds the float values.
+
+    Parameters
+    ----------
+    a, b : path
+      Images of the same size and channel count (stored values, as compared).
+    out : path
+      ``.png`` or ``.exr`` (written atomically).
+    scale : float
+      Multiplier, like ``idiff -scale``.
+    """
+    from . import imageio as _imageio
+
+    A, B = _imageio.read_image(a), _imageio.read_image(b)
+    if A.shape != B.shape:
+        raise ValueError(f"{a} and {b} differ in size: {A.shape} vs {B.shape}")
+    d = np.abs(A.astype(np.float64) - B.astype(np.float64)) * float(scale)
+    nc = d.shape[2]
+    colour = d[..., :3] if nc >= 3 else np.repeat(d[..., :1], 3, axis=2)
+    if nc in (2, 4):
+        colour = np.maximum(colour, d[..., -1:])
+    out = Path(out)
+    if out.suffix.lower() == ".exr":
+        return _imageio.write_image(out, colour.astype(np.float32))
+    return _imageio.write_image(out, np.floor(np.clip(colour, 0, 1) * 255 + 0.5).astype(np.uint8))
 
 
 def _num(v):
@@ -581,15 +616,10 @@ def _num(v):
 
 
 def _describe(res) -> str:
-    msg = getattr(res, "message", None)
-    if msg:
-        return str(msg)
-    parts = []
-    for attr in ("mean_error", "max_error", "fail_percent"):
-        v = getattr(res, attr, None)
-        if v is not None:
-            parts.append(f"{attr.replace('_', ' ')} {float(v):.6g}")
-    return ", ".join(parts)
+    if res.reason:
+        return res.reason
+    return (f"{res.status}: max error {res.maxerror:.4g} at ({res.maxx}, {res.maxy}), mean {res.meanerror:.3g}, "
+            f"{res.nfail} failed / {res.nwarn} warned of {res.npixels} pixels")
 
 
 def _diff_name(frame_file: str) -> str:
@@ -628,7 +658,7 @@ def write_camera_layer(path: PathLike, stage_path: PathLike, cameras: Sequence, 
     """
     from pxr import Sdf, Usd, UsdGeom, Vt
 
-    from .stageio import save_stage
+    from ._fs import atomic_path
     from .usdmath import to_gf
 
     path = Path(path)
@@ -662,7 +692,9 @@ def write_camera_layer(path: PathLike, stage_path: PathLike, cameras: Sequence, 
     from pxr import Gf
 
     put(cam.GetClippingRangeAttr(), lambda c: (c.near, c.far), lambda v: Gf.Vec2f(*v))
-    root = stage.GetRootLayer()
+    # a copy that no stage composes, so the relative sublayer is only resolved by readers of the file
+    root = Sdf.Layer.CreateAnonymous(".usda")
+    root.TransferContent(stage.GetRootLayer())
     root.subLayerPaths.append(Path(rel).as_posix())
     if default_prim:
         root.defaultPrim = default_prim
@@ -677,7 +709,20 @@ def write_camera_layer(path: PathLike, stage_path: PathLike, cameras: Sequence, 
     }}
     root.comment = ("hierusd turntable camera: frame N is this layer's camera at time code "
                     "cameraTimes[N - first frame]; the asset is sublayered unchanged")
-    return save_stage(stage, path)
+    with atomic_path(path) as tmp:
+        if not root.Export(str(tmp)):
+            raise OSError(f"cannot write {path}")
+    return path
+
+
+def _load_frame(path: Path) -> np.ndarray:
+    """A frame file back as written: 8-bit files as their encoded uint8 values, float files as linear."""
+    from . import imageio as _imageio
+
+    a = _imageio.read_image(path)
+    if path.suffix.lower() in (".png",):
+        return np.floor(a * 255.0 + 0.5).astype(np.uint8)
+    return a
 
 
 def finish_turntable(stage_path: PathLike, plan: TurntablePlan, options: TurntableOptions,
@@ -712,7 +757,7 @@ def finish_turntable(stage_path: PathLike, plan: TurntablePlan, options: Turntab
         meters_per_unit=float(UsdGeom.GetStageMetersPerUnit(stage)), frame_numbers=plan.frame_numbers,
         asset_times=times, default_prim=default_prim))
     if options.gif or options.webp or options.sheet:
-        images = [_imageio.read_image(plan.frame_path(i)) for i in range(options.frames)]
+        images = [_load_frame(plan.frame_path(i)) for i in range(options.frames)]
         if options.gif:
             p = out_dir / f"{plan.name}.gif"
             _imageio.write_animation(p, images, options.fps)

@@ -58,3 +58,144 @@ def test_shards_partition_the_set():
         # deterministic whatever the input order
         assert shards == [select_shard(names, (k, n)) for k in range(1, n + 1)]
     assert parse_shard("2/3") == (2, 3)
+
+
+# ------------------------------------------------------------------------------ end to end
+
+from test_turntable import make_stage  # noqa: E402
+
+SMALL = ("--frames", "4", "--size", "64x64")
+
+
+@pytest.fixture
+def assets(tmp_path):
+    d = tmp_path / "assets"
+    d.mkdir()
+    make_stage(d / "apple.usda", "Y")
+    make_stage(d / "bolt.usda", "Z", offset=(-1.0, 0.5, 2.0))
+    make_stage(d / "crate.usda", "Y", animated=True)
+    return d
+
+
+def _bytes(folder: Path) -> dict:
+    return {p.relative_to(folder).as_posix(): p.read_bytes() for p in sorted(folder.rglob("*")) if p.is_file()}
+
+
+def _frames(folder: Path) -> dict:
+    return {k: v for k, v in _bytes(folder).items() if k.endswith(".png")}
+
+
+def test_same_turntable_twice_and_jobs_1_vs_2_identical_bytes(cli, assets, tmp_path):
+    runs = {}
+    for tag, jobs in (("first", "1"), ("again", "1"), ("two_jobs", "2")):
+        code, out, err = cli("turntable", str(assets / "*.usda"), "-o", tmp_path / tag, *SMALL, "--jobs", jobs,
+                             "--gif", "--sheet")
+        assert code == 0, err
+        runs[tag] = _bytes(tmp_path / tag)
+    names = sorted(runs["first"])
+    assert len([n for n in names if n.endswith(".png") and ".sheet" not in n]) == 12
+    for tag in ("again", "two_jobs"):
+        assert sorted(runs[tag]) == names
+        for n in names:
+            if n.endswith(".json"):  # the records name their own output folder
+                continue
+            assert runs[tag][n] == runs["first"][n], f"{tag}: {n} differs"
+    # frames of different views differ (the orbit really turns)
+    f = runs["first"]
+    assert len({f[f"apple/apple.000{i}.png"] for i in range(1, 5)}) == 4
+
+
+def test_shards_union_is_the_full_set_without_overlap(cli, assets, tmp_path):
+    make_stage(assets / "drum.usda", "Y", offset=(0.0, 0.0, 0.0))
+    make_stage(assets / "easel.usda", "Z")
+    seen = []
+    for k in (1, 2, 3):
+        code, out, err = cli("turntable", str(assets / "*.usda"), "-o", tmp_path / "out", "--frames", "2",
+                             "--size", "32x32", "--shard", f"{k}/3", "--json")
+        assert code == 0, err
+        doc = json.loads(out)
+        assert doc["shard"] == f"{k}/3"
+        mine = [a["name"] for a in doc["assets"]]
+        assert doc["summary"]["skipped_by_shard"] == 5 - len(mine)
+        seen.append(mine)
+    flat = [n for s in seen for n in s]
+    assert sorted(flat) == ["apple", "bolt", "crate", "drum", "easel"] and len(set(flat)) == len(flat)
+    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == sorted(flat)
+
+
+def test_broken_stage_fails_alone(cli, assets, tmp_path):
+    (assets / "broken.usda").write_text('#usda 1.0\ndef Xform "W" {\n  bad bad\n')
+    junit = tmp_path / "report.xml"
+    code, out, err = cli("turntable", str(assets / "*.usda"), str(assets / "missing.usda"), "-o", tmp_path / "o",
+                         *SMALL, "--jobs", "2", "--junit", junit, "--json")
+    assert code == 2  # bad input, the good inputs finished first
+    doc = json.loads(out)
+    status = {a["name"]: (a["status"], a["error_kind"]) for a in doc["assets"]}
+    assert status == {"apple": ("ok", None), "bolt": ("ok", None), "crate": ("ok", None),
+                      "broken": ("failed", "input"), "missing": ("failed", "input")}
+    assert doc["summary"] == {"assets": 5, "ok": 3, "failed": 2, "frames": 20, "rendered": 12, "kept": 0,
+                              "golden_checks": 0, "golden_failed": 0, "skipped_by_shard": 0}
+    assert f"hierusd turntable: error: {assets / 'missing.usda'}: no such file\n" in err
+    assert f"hierusd turntable: error: {assets / 'broken.usda'}: cannot open as USD" in err
+    assert "Traceback" not in err
+    for n in ("apple", "bolt", "crate"):
+        assert len(list((tmp_path / "o" / n).glob(f"{n}.*.png"))) == 4
+    assert not list((tmp_path / "o").glob("broken/*.png"))
+    suite = ET.parse(junit).getroot().find("testsuite")
+    assert (suite.get("tests"), suite.get("failures"), suite.get("errors")) == ("5", "2", "0")
+    failed = {c.get("classname") for c in suite.iter("testcase") if c.find("failure") is not None}
+    assert failed == {"hierusd.turntable.broken", "hierusd.turntable.missing"}
+
+
+def test_crashing_worker_fails_only_its_asset(cli, assets, tmp_path, monkeypatch):
+    monkeypatch.setenv("HIERUSD_FAULT", "crash:bolt")  # the worker SIGKILLs itself on bolt
+    code, out, err = cli("turntable", str(assets / "*.usda"), "-o", tmp_path / "o", *SMALL, "--jobs", "2",
+                         "--json")
+    assert code == 1
+    doc = json.loads(out)
+    by = {a["name"]: a for a in doc["assets"]}
+    assert by["bolt"]["status"] == "failed" and by["bolt"]["error_kind"] == "crash"
+    assert by["bolt"]["error"].startswith("the worker process died (signal 9)")
+    assert by["apple"]["status"] == by["crate"]["status"] == "ok"
+    assert by["apple"]["rendered"] == by["crate"]["rendered"] == 4
+
+
+def test_resume_renders_only_what_is_missing(cli, assets, tmp_path):
+    out = tmp_path / "o"
+    args = ("turntable", str(assets / "*.usda"), "-o", out, *SMALL, "--json")
+    code, so, se = cli(*args)
+    assert code == 0, se
+    full = _frames(out)
+    for victim in ("apple/apple.0002.png", "bolt/bolt.0004.png", "bolt/bolt.0001.png"):
+        (out / victim).unlink()
+    code, so, se = cli(*args, "--resume", "--jobs", "2")
+    doc = json.loads(so)
+    assert code == 0 and doc["summary"]["rendered"] == 3 and doc["summary"]["kept"] == 9
+    assert _frames(out) == full  # the re-rendered frames are the same bytes
+    code, so, se = cli(*args, "--resume")
+    assert json.loads(so)["summary"]["rendered"] == 0
+    # an edited layer, or a changed option, invalidates only what it changes
+    make_stage(assets / "apple.usda", "Y", offset=(0.0, 2.0, 0.0))
+    doc = json.loads(cli(*args, "--resume")[1])
+    assert {a["name"]: a["rendered"] for a in doc["assets"]} == {"apple": 4, "bolt": 0, "crate": 0}
+    doc = json.loads(cli(*args, "--resume", "--elevation", "30")[1])
+    assert doc["summary"]["rendered"] == 12
+    # without --resume everything renders again
+    assert json.loads(cli(*args)[1])["summary"]["rendered"] == 12
+
+
+def test_killed_run_resumes_with_only_the_missing_frames(assets, tmp_path):
+    out = tmp_path / "o"
+    cmd = [sys.executable, "-m", "hierusd.cli.main", "turntable", str(assets / "apple.usda"), "-o", str(out),
+           "--frames", "8", "--size", "48x48"]
+    env = dict(os.environ, HIERUSD_FAULT="exit-after:3", CI="1")
+    r = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=120)
+    assert r.returncode == -9, r.stderr  # killed midway, like a CI runner losing its machine
+    assert sorted(p.name for p in (out / "apple").glob("*.png")) == [f"apple.000{i}.png" for i in (1, 2, 3)]
+    assert not list((out / "apple").glob(".*"))  # no half-written temporary files
+    env.pop("HIERUSD_FAULT")
+    r = subprocess.run(cmd + ["--resume", "--json"], env=env, capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    doc = json.loads(r.stdout)
+    assert (doc["assets"][0]["rendered"], doc["assets"][0]["kept"]) == (5, 3)
+    assert "turntable 1/1 ok apple: 8 frames (5 rendered, 3 kept)\n" in r.stderr

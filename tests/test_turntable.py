@@ -59,3 +59,91 @@ def test_cli_rejects_bad_pattern_before_rendering(cli, tmp_path):
     code, so, se = cli("turntable", "-o", out)
     assert code == 2 and "no stages given" in se
     assert not out.exists()
+
+
+# ------------------------------------------------------------------------------ stages for the tests
+
+
+def make_stage(path, up_axis="Y", *, animated=False, offset=(3.0, 1.0, -2.0)):
+    """A small asset: a red cube and a blue sphere away from the origin (so centring matters)."""
+    from pxr import Gf, UsdGeom
+
+    from hierusd.stageio import new_stage, save_stage
+
+    stage = new_stage(up_axis=up_axis)
+    cube = UsdGeom.Cube.Define(stage, "/World/Box")
+    cube.AddTranslateOp().Set(Gf.Vec3d(*offset))
+    cube.GetDisplayColorAttr().Set([(0.8, 0.1, 0.1)])
+    ball = UsdGeom.Sphere.Define(stage, "/World/Ball")
+    ball.GetRadiusAttr().Set(0.6)
+    op = ball.AddTranslateOp()
+    up = (0.0, 1.6, 0.0) if up_axis == "Y" else (0.0, 0.0, 1.6)
+    if animated:
+        stage.SetStartTimeCode(1)
+        stage.SetEndTimeCode(9)
+        op.Set(Gf.Vec3d(*np.add(offset, up)), 1)
+        op.Set(Gf.Vec3d(*np.add(offset, np.multiply(up, 3))), 9)
+    else:
+        op.Set(Gf.Vec3d(*np.add(offset, up)))
+    ball.GetDisplayColorAttr().Set([(0.1, 0.2, 0.9)])
+    mark = UsdGeom.Cube.Define(stage, "/World/Marker")  # off-axis, so every view differs
+    mark.AddTranslateOp().Set(Gf.Vec3d(offset[0] + 1.4, offset[1], offset[2] + 0.5))
+    mark.AddScaleOp().Set(Gf.Vec3f(0.4, 0.4, 0.4))
+    mark.GetDisplayColorAttr().Set([(0.1, 0.8, 0.2)])
+    save_stage(stage, path)
+    return Path(path)
+
+
+@pytest.mark.parametrize("up_axis", ["Y", "Z"])
+def test_camera_overlay_frames_the_bound_on_every_frame(tmp_path, up_axis):
+    from pxr import Gf, Usd, UsdGeom
+
+    from hierusd.stageio import open_stage
+    from hierusd.turntable import CAMERA_PRIM, orbit, world_bound, write_camera_layer
+    from hierusd.usdmath import from_gf
+
+    asset = make_stage(tmp_path / "asset.usda", up_axis)
+    before = asset.read_bytes()
+    opts = TurntableOptions(frames=8, elevation=25, size=(96, 64))
+    stage = open_stage(asset)
+    bounds = world_bound(stage, [None], str(asset))
+    rng = UsdGeom.BBoxCache(Usd.TimeCode.Default(), ["default", "render"]).ComputeWorldBound(
+        stage.GetPseudoRoot()).ComputeAlignedRange()
+    np.testing.assert_allclose(bounds, [rng.GetMin(), rng.GetMax()], atol=1e-12)
+    cams = orbit(bounds, up_axis, opts)
+    out = tmp_path / "tt" / "asset.turntable.usda"
+    write_camera_layer(out, asset, cams, [1.0 * n for n in range(1, 9)], up_axis=up_axis, meters_per_unit=1.0,
+                       frame_numbers=range(1, 9), asset_times=[None] * 8, default_prim="World")
+    assert asset.read_bytes() == before  # the asset is never modified
+
+    over = Usd.Stage.Open(str(out))
+    assert over.GetPrimAtPath("/World/Box").IsValid()  # the asset composes under the overlay
+    assert UsdGeom.GetStageUpAxis(over) == up_axis
+    assert over.GetRootLayer().subLayerPaths[0] == "../asset.usda"
+    gcam = UsdGeom.Camera(over.GetPrimAtPath(CAMERA_PRIM))
+    centre = (bounds[0] + bounds[1]) / 2
+    corners = [Gf.Vec3d(x, y, z) for x in bounds[:, 0] for y in bounds[:, 1] for z in bounds[:, 2]]
+    up = np.eye(3)[1 if up_axis == "Y" else 2]
+    dists = []
+    for i, cam in enumerate(cams):
+        t = float(i + 1)
+        m = from_gf(UsdGeom.XformCache(t).GetLocalToWorldTransform(gcam.GetPrim()))
+        np.testing.assert_allclose(m, cam.to_world, atol=1e-9)  # USD composes exactly our camera
+        gf = gcam.GetCamera(t)
+        fr = gf.frustum
+        assert all(fr.Intersects(c) for c in corners), f"frame {i + 1}: bound not fully in view"
+        near, far = gf.clippingRange.min, gf.clippingRange.max
+        # looks at the bound centre, orbits the up axis at a fixed height and distance
+        fwd = -m[:3, 2]
+        to_c = centre - m[:3, 3]
+        assert np.allclose(np.cross(fwd, to_c / np.linalg.norm(to_c)), 0, atol=1e-9)
+        assert np.isclose(np.dot(m[:3, 3] - centre, up) / np.linalg.norm(to_c), math.sin(math.radians(25)))
+        assert np.dot(m[:3, 1], up) > 0  # the camera's up points up the stage's up axis
+        dists.append(np.linalg.norm(to_c))
+        assert near < np.linalg.norm(to_c) - np.linalg.norm(bounds[1] - centre) and far > dists[-1]
+    assert np.allclose(dists, dists[0])
+    # azimuth advances by 360/8 about the up axis
+    p0, p1 = cams[0].to_world[:3, 3] - centre, cams[1].to_world[:3, 3] - centre
+    flat0, flat1 = p0 - np.dot(p0, up) * up, p1 - np.dot(p1, up) * up
+    cosang = np.dot(flat0, flat1) / np.linalg.norm(flat0) / np.linalg.norm(flat1)
+    assert np.isclose(cosang, math.cos(math.radians(45)))
