@@ -766,29 +766,43 @@ def capsule_mesh(radius: float = 0.5, height: float = 1.0, sides: int = 32, ring
     Parameters
     ----------
     radius : float
-      Radius of the shaft and the bottom hemisphere, > 0.
+      Radius of the shaft's bottom end, > 0.
     height : float
       Shaft length, >= 0.
     sides : int
       Divisions around the axis, >= 3.
     rings : int
-      Latitude divisions of each hemisphere, >= 1.
+      Latitude divisions of each end cap, >= 1.
     radius_top : float, optional
-      Radius of the top hemisphere (USD Capsule_1); the shaft is then a frustum joining the
-      two equators (normals are faceVarying at the seams).
+      Radius of the shaft's top end (USD Capsule_1, default `radius`). With unequal radii the
+      shaft is a cone closed by two spheres tangent to it, of radius ``r / cos(t)``,
+      ``t = atan((radius - radius_top) / height)`` (smooth everywhere: vertex normals).
     """
     rb = _check_pos("radius", radius)
     rt = rb if radius_top is None else _check_pos("radius_top", radius_top)
     h = _check_nonneg("height", height)
     sides = _check_count("sides", sides, 3)
     rings = _check_count("rings", rings, 1)
-    cb, sb = _cos_sin(np.arange(-rings, 1), 4 * rings)  # -90..0 degrees
-    ct, st = _cos_sin(np.arange(0, rings + 1), 4 * rings)  # 0..90 degrees
-    profiles = [(rb * cb, -h / 2 + rb * sb, cb, sb)]
+    if h == 0 and rb != rt:
+        raise ValueError("height 0 needs radius_top equal to radius")
+    t = math.atan2(rb - rt, h) if h > 0 else 0.0
+    Rb, Rt = rb / math.cos(t), rt / math.cos(t)
+    zb, zt = -h / 2 - Rb * math.sin(t), h / 2 - Rt * math.sin(t)  # sphere centres
+
+    def arc(lo, hi, R, zc):
+        lat = np.linspace(lo, hi, rings + 1)
+        if lo < 0 < hi:  # a ring on the equator, so the radial extent is exact
+            lat = np.unique(np.append(lat, 0.0))
+        c, s = np.cos(lat), np.sin(lat)
+        c[np.isclose(lat, -np.pi / 2) | np.isclose(lat, np.pi / 2)] = 0.0
+        s[np.isclose(lat, -np.pi / 2)], s[np.isclose(lat, np.pi / 2)] = -1.0, 1.0
+        s[lat == 0], c[lat == 0] = 0.0, 1.0
+        return (R * c, zc + R * s, c, s)
+
+    profiles = [arc(-np.pi / 2, t, Rb, zb)]
     if h > 0:
-        slope = math.hypot(h, rb - rt)
-        profiles.append((np.array([rb, rt]), np.array([-h / 2, h / 2]), h / slope, (rb - rt) / slope))
-    profiles.append((rt * ct, h / 2 + rt * st, ct, st))
+        profiles.append((np.array([rb, rt]), np.array([-h / 2, h / 2]), math.cos(t), math.sin(t)))
+    profiles.append(arc(t, np.pi / 2, Rt, zt))
     return _rotated(_build(_revolve(profiles, sides)), _axis(axis))
 
 

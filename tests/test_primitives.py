@@ -57,6 +57,7 @@ CLOSED = {
     "cylinder_mesh_y": (P.cylinder_mesh(R, 0.0, H, 20, axis="Y"), ngon_area(R, 20) * H / 3, None),
     "capsule": (P.capsule_mesh(0.5, 1.0, 64, 16), None, (math.pi * 0.25 + 4 / 3 * math.pi * 0.125, 0.01)),
     "capsule_1": (P.capsule_mesh(0.5, 1.0, 64, 16, radius_top=0.3), None, None),
+    "capsule_1_x": (P.capsule_mesh(0.3, 2.0, 32, 8, axis="X", radius_top=0.6), None, None),
     "cube_mesh": (P.cube_mesh(3.0), 27.0, None),
 }
 
@@ -116,6 +117,22 @@ def test_torus_normals_point_away_from_the_ring():
     d = m.points - ring
     assert np.allclose(np.linalg.norm(d, axis=1), 0.5)
     assert np.allclose(m.normals, d / 0.5, atol=1e-12)
+
+
+def test_capsule_1_is_closed_by_tangent_spheres():
+    rb, rt, h = 0.5, 0.3, 1.0
+    m = P.capsule_mesh(rb, h, 32, 8, radius_top=rt)
+    assert m.normals_interpolation == "vertex"  # tangent: smooth everywhere
+    t = math.atan2(rb - rt, h)
+    Rb, Rt = rb / math.cos(t), rt / math.cos(t)
+    zb, zt = -h / 2 - Rb * math.sin(t), h / 2 - Rt * math.sin(t)
+    assert m.extent[0, 2] == pytest.approx(zb - Rb) and m.extent[1, 2] == pytest.approx(zt + Rt)
+    assert m.extent[1, 0] == pytest.approx(Rb)
+    # every point lies on the bottom sphere, the cone, or the top sphere
+    p = m.points
+    on_b = np.isclose(np.linalg.norm(p - [0, 0, zb], axis=1), Rb)
+    on_t = np.isclose(np.linalg.norm(p - [0, 0, zt], axis=1), Rt)
+    assert np.all(on_b | on_t)
 
 
 def test_cone_side_normal_is_the_slant_normal():

@@ -319,3 +319,32 @@ def test_symbol_spec_fills_defaults():
     # a hand-made spec is validated when it is authored
     with pytest.raises(ValueError, match="unknown parameter 'radius'"):
         define_symbol(new_stage("Y"), "/World/X", SymbolSpec("box", {"radius": 1}))
+
+
+# ---------------------------------------------------------------- generic builders vs USD's own extents
+@pytest.mark.parametrize("axis", ["X", "Y", "Z"])
+def test_generic_builders_match_usd_gprim_extents(axis):
+    from hierusd import primitives as P
+
+    stage = Usd.Stage.CreateInMemory()
+
+    def usd_extent(typ, **attrs):
+        prim = stage.DefinePrim(f"/G{len(list(stage.Traverse()))}", typ)
+        for k, v in attrs.items():
+            prim.GetAttribute(k).Set(v)
+        return np.array(UsdGeom.Boundable.ComputeExtentFromPlugins(UsdGeom.Boundable(prim), Usd.TimeCode.Default()))
+
+    checks = [
+        (P.cylinder_mesh(0.7, 0.7, 3.0, 32, axis=axis), usd_extent("Cylinder", radius=0.7, height=3.0, axis=axis)),
+        (P.cylinder_mesh(0.7, 0.0, 3.0, 32, axis=axis), usd_extent("Cone", radius=0.7, height=3.0, axis=axis)),
+        (P.cylinder_mesh(0.7, 0.2, 3.0, 32, axis=axis),
+         usd_extent("Cylinder_1", radiusBottom=0.7, radiusTop=0.2, height=3.0, axis=axis)),
+        (P.capsule_mesh(0.4, 1.5, 32, 8, axis=axis), usd_extent("Capsule", radius=0.4, height=1.5, axis=axis)),
+        (P.capsule_mesh(0.5, 1.0, 32, 8, axis=axis, radius_top=0.3),
+         usd_extent("Capsule_1", radiusBottom=0.5, radiusTop=0.3, height=1.0, axis=axis)),
+        (P.plane_mesh(2.0, 5.0, axis), usd_extent("Plane", width=2.0, length=5.0, axis=axis)),
+        (P.uv_sphere(1.2, 32), usd_extent("Sphere", radius=1.2)),
+        (P.cube_mesh(3.0), usd_extent("Cube", size=3.0)),
+    ]
+    for mesh, want in checks:
+        assert np.allclose(mesh.extent, want, atol=1e-6), (mesh.extent, want)
