@@ -331,12 +331,27 @@ class PoserSession:
                 "size": list(self.size),
                 "dirty": self.dirty,
                 "keyframes": sorted(self.keyframes),
+                "fit_zoom": self.fit_zoom(),
                 "save_targets": targets,
                 "dofs": [{"name": d.name, "prim": d.prim, "op": d.op, "type": d.kind, "unit": d.unit,
                           "lower": _json_num(d.lower), "upper": _json_num(d.upper), "default": d.default,
                           "step": d.step, "driven_by": d.driven_by, "value": pose.get(d.name, d.default)}
                          for d in self.dofs],
             }
+
+    def fit_zoom(self) -> float:
+        """The `zoom` at which the current pose fills the view (the camera target stays put)."""
+        from pxr import Usd, UsdGeom
+
+        with self.lock:
+            cache = UsdGeom.BBoxCache(Usd.TimeCode.Default(), [UsdGeom.Tokens.default_, UsdGeom.Tokens.render])
+            r = cache.ComputeWorldBound(self.stage.GetPseudoRoot()).ComputeAlignedRange()
+        if r.IsEmpty():
+            return 1.0
+        lo, hi = np.array(r.GetMin()), np.array(r.GetMax())
+        corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+        d = float(np.max(np.linalg.norm(corners - self.center, axis=1)))
+        return float(np.clip(self.radius / max(d, 1e-9), 1.0, 20.0))
 
     def _rel(self, p: Path) -> str:
         return p.relative_to(self.folder).as_posix()
