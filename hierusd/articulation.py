@@ -361,6 +361,7 @@ def author_physics_joints(stage) -> list[str]:
     body1 the DOF's prim; localPos0/localRot0 are the joint frame in the parent
     (the ops before the DOF's op) and localPos1/localRot1 the same frame in the child
     (the inverse of the ops after it). Limits are in degrees (revolute) or stage units.
+    Both bodies get ``PhysicsRigidBodyAPI`` (a joint needs at least one rigid body).
     Nodes with two DOFs (the head) get no joint (a spherical/D6 joint would be needed).
 
     Returns
@@ -400,6 +401,8 @@ def author_physics_joints(stage) -> list[str]:
         j.CreateAxisAttr(d.axis)
         if not prim.GetParent().IsPseudoRoot():  # a root joint is attached to the world (no body0)
             j.CreateBody0Rel().SetTargets([prim.GetParent().GetPath()])
+            UsdPhysics.RigidBodyAPI.Apply(prim.GetParent())
+        UsdPhysics.RigidBodyAPI.Apply(prim)
         j.CreateBody1Rel().SetTargets([prim.GetPath()])
         for which, m in ((0, pre), (1, post_inv)):
             rot = Gf.Matrix4d(m.T.tolist()).ExtractRotationQuat()

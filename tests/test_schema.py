@@ -1,0 +1,87 @@
+"""The codeless DOF schema: registered at import, and loadable by other USD tools through PXR_PLUGINPATH_NAME."""
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from hierusd.hierarchy import build_model
+from hierusd.schema import schema_folder
+
+MODELS = Path(__file__).resolve().parent.parent / "samples" / "models"
+
+PROBE = r"""
+import json, sys
+from pxr import Usd
+reg = Usd.SchemaRegistry()
+stage = Usd.Stage.Open(sys.argv[1])
+prim = stage.GetPrimAtPath("/Arm/Lower")
+defn = reg.FindAppliedAPIPrimDefinition("HierusdDofAPI")
+gain = prim.GetAttribute("hierusd:dof:phi:gain")
+print(json.dumps({
+    "hierusd_imported": "hierusd" in sys.modules,
+    "known": defn is not None,
+    "multiple": bool(Usd.SchemaRegistry.IsMultipleApplyAPISchema("HierusdDofAPI")),
+    "has_api": bool(defn is not None and prim.HasAPI("HierusdDofAPI", "phi")),
+    "gain_fallback": gain.Get() if gain else None,
+    "upper": prim.GetAttribute("hierusd:dof:phi:upper").Get(),
+}))
+"""
+
+
+def test_registered_on_import():
+    from pxr import Sdf, Usd
+
+    reg = Usd.SchemaRegistry()
+    assert Usd.SchemaRegistry.IsMultipleApplyAPISchema("HierusdDofAPI")
+    defn = reg.FindAppliedAPIPrimDefinition("HierusdDofAPI")
+    names = set(defn.GetPropertyNames())
+    assert names == {f"hierusd:dof:__INSTANCE_NAME__:{k}"
+                     for k in ("op", "type", "axis", "lower", "upper", "default", "drivenBy", "gain")}
+    assert reg.FindAppliedAPIPrimDefinition("HierusdNodeAPI") is not None
+    stage = Usd.Stage.CreateInMemory()
+    prim = stage.DefinePrim("/J", "Xform")
+    assert prim.ApplyAPI("HierusdDofAPI", "knee")
+    # fallbacks come from generatedSchema.usda: unbounded limits, gain 1, revolute
+    assert prim.GetAttribute("hierusd:dof:knee:lower").Get() == float("-inf")
+    assert prim.GetAttribute("hierusd:dof:knee:upper").Get() == float("inf")
+    assert prim.GetAttribute("hierusd:dof:knee:gain").Get() == 1.0
+    assert prim.GetAttribute("hierusd:dof:knee:type").Get() == "revolute"
+    attr = prim.GetAttribute("hierusd:dof:knee:lower")
+    assert attr.GetVariability() == Sdf.VariabilityUniform and attr.GetTypeName() == "double"
+    assert (schema_folder() / "plugInfo.json").exists() and (schema_folder() / "generatedSchema.usda").exists()
+
+
+def _probe(stage_path, env):
+    r = subprocess.run([sys.executable, "-c", PROBE, str(stage_path)], capture_output=True, text=True, env=env,
+                       timeout=120)
+    assert r.returncode == 0, r.stderr
+    return json.loads(r.stdout.strip().splitlines()[-1])
+
+
+@pytest.fixture(scope="module")
+def arm_usda(tmp_path_factory):
+    path = tmp_path_factory.mktemp("schema") / "arm.usda"
+    build_model(MODELS / "robot_arm.json", path)
+    return path
+
+
+def test_other_usd_tools_load_it_through_pxr_pluginpath(arm_usda):
+    env = {k: v for k, v in os.environ.items() if k != "PXR_PLUGINPATH_NAME"}
+    without = _probe(arm_usda, env)
+    assert without["known"] is False and without["hierusd_imported"] is False
+    assert without["gain_fallback"] is None  # unknown schema: no fallback attributes
+    env["PXR_PLUGINPATH_NAME"] = str(schema_folder())
+    got = _probe(arm_usda, env)
+    assert got == {"hierusd_imported": False, "known": True, "multiple": True, "has_api": True,
+                   "gain_fallback": 1.0, "upper": 180.0}
+
+
+def test_plugin_info_has_no_self_alias():
+    info = json.loads((schema_folder() / "plugInfo.json").read_text())
+    types = info["Plugins"][0]["Info"]["Types"]
+    assert types["HierusdDofAPI"]["schemaKind"] == "multipleApplyAPI"
+    assert types["HierusdNodeAPI"]["schemaKind"] == "singleApplyAPI"
+    assert all("alias" not in t for t in types.values())  # FACTS: a self alias makes registration raise
