@@ -516,12 +516,8 @@ def _implicit_mesh(type_name: str, num, axis):
     if type_name == "Capsule":
         return _prims.capsule_mesh(num("radius"), num("height"), SEGMENTS, RINGS // 2, axis())
     if type_name == "Capsule_1":
-        # usd-core 26.x closes the cone with tangent spheres (not hemispheres): see tessellate
-        pts, counts, idx, nrm = _tess.tapered_capsule(num("radiusBottom"), num("radiusTop"), num("height"),
-                                                      SEGMENTS, RINGS // 2)
-        m = np.eye(4)
-        m[:3, :3] = _tess.axis_frame(axis())
-        return _prims.MeshData(pts, counts, idx, nrm, "vertex").transformed(m)
+        return _prims.capsule_mesh(num("radiusBottom"), num("height"), SEGMENTS, RINGS // 2, axis(),
+                                   radius_top=num("radiusTop"))
     raise ValueError(f"{type_name} is not an implicit gprim")
 
 
