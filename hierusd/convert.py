@@ -376,42 +376,52 @@ def stage_to_table(stage_or_path) -> list[dict]:
     def world(prim):
         return from_gf(cache.GetLocalToWorldTransform(prim))
 
-    def local(prim, parent_world):
-        w = world(prim)
-        return w if parent_world is None else np.linalg.solve(parent_world, w)
+    def local(prim, parent_prim):
+        """Transform of `prim` relative to row prim `parent_prim` (None: the world), as a product of
+        local transforms (no matrix inverse, so no loss of precision)."""
+        m, reset = cache.GetLocalTransformation(prim)
+        acc = from_gf(m)
+        p = prim.GetParent()
+        while not reset and p and not p.IsPseudoRoot() and p != parent_prim:
+            m, reset = cache.GetLocalTransformation(p)
+            acc = from_gf(m) @ acc
+            p = p.GetParent()
+        if reset and parent_prim is not None and p != parent_prim:
+            return np.linalg.solve(world(parent_prim), world(prim))
+        return acc
 
-    def visit(prim, parent_name, parent_world, skip=None):
+    def visit(prim, parent_name, parent_prim, skip=None):
         for child in prim.GetChildren():
             if child.GetName() != skip:
-                handle(child, parent_name, parent_world)
+                handle(child, parent_name, parent_prim)
 
-    def handle(child, parent_name, parent_world):
+    def handle(child, parent_name, parent_prim):
         if child.IsAbstract() or not child.IsDefined():
             return
         if child.IsA(UsdGeom.PointInstancer):
-            point_rows(child, parent_name, parent_world)
+            point_rows(child, parent_name, parent_prim)
             return
         data = child.GetCustomDataByKey("hierusd")
         if isinstance(data, dict) and data.get("wrapper"):
             inner = child.GetChild(clones.WRAPPER_CHILD)
             info = clones.symbol_info(inner) if inner else None
             if info is None:
-                visit(child, parent_name, parent_world)
+                visit(child, parent_name, parent_prim)
                 return
             name = unique(child.GetName())
-            rows.append(_row(name, info["symbol"], local(child, parent_world), str(child.GetPath()), source,
+            rows.append(_row(name, info["symbol"], local(child, parent_prim), str(child.GetPath()), source,
                              info["mode"], parent_name, own_color(inner, info)))
-            visit(child, name, world(child), skip=clones.WRAPPER_CHILD)
+            visit(child, name, child, skip=clones.WRAPPER_CHILD)
             return
         info = clones.symbol_info(child)
         if info is not None:
             name = unique(child.GetName())
-            rows.append(_row(name, info["symbol"], local(child, parent_world), str(child.GetPath()), source,
+            rows.append(_row(name, info["symbol"], local(child, parent_prim), str(child.GetPath()), source,
                              info["mode"], parent_name, own_color(child, info)))
             return
-        visit(child, parent_name, parent_world)
+        visit(child, parent_name, parent_prim)
 
-    def point_rows(pi_prim, parent_name, parent_world):
+    def point_rows(pi_prim, parent_name, parent_prim):
         pi = UsdGeom.PointInstancer(pi_prim)
         targets = pi.GetPrototypesRel().GetTargets()
         infos = []
@@ -423,8 +433,7 @@ def stage_to_table(stage_or_path) -> list[dict]:
         if not xf:
             return
         mats = from_gf_array(xf)
-        w_pi = world(pi_prim)
-        rel = w_pi if parent_world is None else np.linalg.solve(parent_world, w_pi)
+        rel = local(pi_prim, parent_prim)
         idx = np.asarray(pi.GetProtoIndicesAttr().Get())
         base = pi_prim.GetName()
         for i, m in enumerate(mats):
@@ -456,7 +465,7 @@ def stage_symbols(stage_or_path) -> dict[str, dict]:
     out: dict[str, dict] = {}
     if not root:
         return out
-    for p in root.GetChildren():
+    for p in root.GetAllChildren():  # symbols are abstract (class) prims
         data = p.GetCustomDataByKey("hierusd")
         if not isinstance(data, dict) or "kind" not in data:
             continue
