@@ -192,15 +192,26 @@ def _grid_soup(P: np.ndarray, N: np.ndarray, flip: bool = False):
     return P[ci, cj].reshape(-1, 3), N[ci, cj].reshape(-1, 3), np.full(len(i), 4, np.int64)
 
 
-def _weld_keys(pts: np.ndarray, tol: float, shift: float) -> np.ndarray:
+def _weld_keys(pts: np.ndarray, tol: float, shift: float):
+    """Group points whose coordinates round to the same cell; groups numbered by first appearance."""
     keys = np.rint(pts / tol + shift).astype(np.int64)
-    _, first, inv = np.unique(keys, axis=0, return_index=True, return_inverse=True)
-    inv = inv.reshape(-1)
-    # renumber in order of first appearance (deterministic, creation order)
-    order = np.argsort(first, kind="stable")
-    rank = np.empty_like(order)
-    rank[order] = np.arange(len(order))
-    return rank[inv], first[order]
+    order = np.lexsort((keys[:, 2], keys[:, 1], keys[:, 0]))  # stable: ties keep input order
+    sk = keys[order]
+    new = np.ones(len(sk), bool)
+    if len(sk) > 1:
+        new[1:] = np.any(sk[1:] != sk[:-1], axis=1)
+    group_sorted = np.cumsum(new) - 1
+    first = order[new]  # smallest input index of each group
+    rank = np.empty(len(first), np.int64)
+    rank[np.argsort(first, kind="stable")] = np.arange(len(first))
+    ids = np.empty(len(keys), np.int64)
+    ids[order] = rank[group_sorted]
+    return ids, np.sort(first)
+
+
+def _sum_rows(index: np.ndarray, values: np.ndarray, n: int) -> np.ndarray:
+    """out[i] = sum of values[index == i] (a fast np.add.at for (m, 3) values)."""
+    return np.stack([np.bincount(index, weights=values[:, k], minlength=n) for k in range(3)], axis=1)
 
 
 def _build(pieces, *, smooth_tol: float = 1e-6) -> MeshData:
@@ -228,8 +239,7 @@ def _build(pieces, *, smooth_tol: float = 1e-6) -> MeshData:
     nxt = starts + (k + 1) % n
     dup = ids == ids[nxt]
     if dup.any():
-        cn = cn.copy()
-        np.add.at(cn, nxt[dup], cn[dup])
+        cn = cn + _sum_rows(nxt[dup], cn[dup], len(cn))
         # a chain of 3 equal corners: fold again (rare; polygon is dropped anyway)
         face = np.repeat(np.arange(len(counts)), counts)
         keep = ~dup
@@ -247,8 +257,7 @@ def _build(pieces, *, smooth_tol: float = 1e-6) -> MeshData:
         remap = np.cumsum(used) - 1
         points, ids = points[used], remap[ids]
     # vertex or faceVarying?
-    acc = np.zeros((len(points), 3))
-    np.add.at(acc, ids, cn)
+    acc = _sum_rows(ids, cn, len(points))
     la = np.linalg.norm(acc, axis=1, keepdims=True)
     vn = acc / np.where(la > 0, la, 1.0)
     if len(ids) and np.abs(vn[ids] - cn).max() <= smooth_tol:
