@@ -95,7 +95,7 @@ def _tf_input(exc, source, where) -> InputError:
     msg = lines[-1] if lines else "USD error"
     if " : " in msg:
         msg = msg.split(" : ", 1)[1]
-    return InputError(source, where, msg.strip("'"))
+    return InputError(source, where, msg.strip("'").replace(" Returning identity matrix.", ""))
 
 
 def _tf_guard(fn, source, where):
@@ -609,6 +609,9 @@ class Explanation:
                 lines.append("  no xformOps: local = identity")
             for op in st.local.ops:
                 val = "no value (identity)" if op.value is None else _value_text(op.value)
+                if op.inverse and op.op_type in ("scaleX", "scaleY", "scaleZ") \
+                        and xformops.axis_scale_inverse_negates():
+                    val += "  (this USD inverts single-axis scale ops by negation, not 1/x; shown as USD computes it)"
                 lines.append(f"  {op.name} = {val}")
                 lines.append(f"      {mt(op.matrix)}")
             lines.append(f"  local  {mt(st.local.matrix)}")

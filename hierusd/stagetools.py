@@ -214,7 +214,8 @@ class FlattenReport:
     instances : int
       Instances on the written stage (0 with `deinstance`).
     made_unique : int
-      Instances turned into independent copies.
+      Instances turned into independent copies (nested ones counted once per copy; instances inside
+      abstract ``class`` prims are switched off too but not counted).
     """
 
     path: Path
@@ -238,11 +239,12 @@ def _deinstanced(stage):
                      if p.IsInstance()]
         if not instances:
             break
+        made += sum(1 for p in instances if not p.IsAbstract())  # those in class prims are switched off too
+        instances = [p.GetPath() for p in instances]
         with Sdf.ChangeBlock():
-            for p in instances:
-                spec = Sdf.CreatePrimInLayer(session, p.GetPath())
+            for path in instances:
+                spec = Sdf.CreatePrimInLayer(session, path)
                 spec.SetInfo("instanceable", False)
-        made += len(instances)
     return work, made
 
 

@@ -159,6 +159,10 @@ def op_matrix(op_type: str, value, inverse: bool = False) -> Matrix:
     if op_type.startswith("scale"):
         if op_type == "scale":
             s = np.asarray(value, dtype=np.float64)
+        elif inverse and axis_scale_inverse_negates():  # what this USD computes (see below)
+            s = np.ones(3)
+            s[_AXIS[op_type[-1]]] = -float(value)
+            return X.scale(s)
         else:
             s = np.ones(3)
             s[_AXIS[op_type[-1]]] = float(value)
@@ -173,6 +177,33 @@ def op_matrix(op_type: str, value, inverse: bool = False) -> Matrix:
     else:
         raise ValueError(f"unknown xformOp type {op_type!r}")
     return m.T.copy() if inverse else m  # rotations: inverse = transpose
+
+
+_AXIS_SCALE_NEGATES = None
+
+
+def axis_scale_inverse_negates() -> bool:
+    """
+    Whether this USD inverts ``!invert!xformOp:scaleX/Y/Z`` by negating the value instead of taking 1/x.
+
+    usd-core 26.11 does (``!invert!xformOp:scaleX = 2`` gives scale (-2, 1, 1); ``scale`` and
+    ``translateX`` invert correctly). We follow whatever the installed USD computes, probed once,
+    because every USD consumer of the stage sees that; ``explain`` says so next to such an op.
+    """
+    global _AXIS_SCALE_NEGATES
+    if _AXIS_SCALE_NEGATES is None:
+        from pxr import Sdf, Usd, UsdGeom, Vt
+
+        stage = Usd.Stage.CreateInMemory()
+        prim = UsdGeom.Xform.Define(stage, "/Probe").GetPrim()
+        if not hasattr(UsdGeom.XformOp, "TypeScaleX"):
+            _AXIS_SCALE_NEGATES = False
+            return False
+        prim.CreateAttribute("xformOp:scaleX", Sdf.ValueTypeNames.Double).Set(2.0)
+        UsdGeom.Xformable(prim).GetXformOpOrderAttr().Set(Vt.TokenArray(["!invert!xformOp:scaleX"]))
+        m = UsdGeom.XformCache().GetLocalTransformation(prim)[0]
+        _AXIS_SCALE_NEGATES = abs(m[0][0] + 2.0) < 1e-12
+    return _AXIS_SCALE_NEGATES
 
 
 def parse_op_name(token: str):
