@@ -112,8 +112,10 @@ class TurntableOptions:
       Supersampling factor per axis passed to the rasteriser.
     background : (4,) float or None
       Linear RGBA background (None: the rasteriser's default).
-    gif, webp, sheet : bool
-      Also write ``NAME.gif`` / ``NAME.webp`` and the labelled contact sheet ``NAME.sheet.png``.
+    gif, sheet : bool
+      Also write the animated ``NAME.gif`` and the labelled contact sheet ``NAME.sheet.png``.
+    webp : bool
+      Refused (InputError): the OpenImageIO wheel cannot write animated WebP.
     fps : float
       Frames per second of the GIF/WebP.
     sheet_columns : int or None
@@ -179,6 +181,9 @@ class TurntableOptions:
             raise InputError(None, None, "--update-golden needs --golden DIR")
         if isinstance(self.thresholds, dict):
             object.__setattr__(self, "thresholds", Thresholds(**self.thresholds))
+        if self.webp:
+            raise InputError(None, "--webp", "animated WebP cannot be written: the OpenImageIO wheel's WebP writer "
+                                             "has no multi-image support; use --gif")
         if self.sheet_columns is not None and self.sheet_columns < 1:
             raise InputError(None, None, f"--sheet-columns must be >= 1, got {self.sheet_columns}")
         # validates the pattern against the frame count before anything renders
@@ -730,13 +735,13 @@ def finish_turntable(stage_path: PathLike, plan: TurntablePlan, options: Turntab
     """
     Assemble the per-asset outputs once every frame is on disk.
 
-    Writes the GIF/WebP and contact sheet when asked (from the frame files), the camera
+    Writes the GIF and contact sheet when asked (from the frame files), the camera
     overlay ``NAME.turntable.usda`` and the record ``NAME.turntable.json``.
 
     Returns
     -------
     outputs : dict
-      Plain values: paths written (``gif``, ``webp``, ``sheet``, ``camera``, ``record``).
+      Plain values: paths written (``gif``, ``sheet``, ``camera``, ``record``).
     """
     from pxr import UsdGeom
 
@@ -756,16 +761,12 @@ def finish_turntable(stage_path: PathLike, plan: TurntablePlan, options: Turntab
         plan.camera_path, stage_path, cameras, sample_times, up_axis=up_axis,
         meters_per_unit=float(UsdGeom.GetStageMetersPerUnit(stage)), frame_numbers=plan.frame_numbers,
         asset_times=times, default_prim=default_prim))
-    if options.gif or options.webp or options.sheet:
+    if options.gif or options.sheet:
         images = [_load_frame(plan.frame_path(i)) for i in range(options.frames)]
         if options.gif:
             p = out_dir / f"{plan.name}.gif"
             _imageio.write_animation(p, images, options.fps)
             outputs["gif"] = str(p)
-        if options.webp:
-            p = out_dir / f"{plan.name}.webp"
-            _imageio.write_animation(p, images, options.fps)
-            outputs["webp"] = str(p)
         if options.sheet:
             p = out_dir / f"{plan.name}.sheet.png"
             cols = options.sheet_columns or max(1, math.ceil(math.sqrt(options.frames)))
@@ -813,7 +814,7 @@ class TurntableResult:
     rendered, kept : int
       Frames rendered now / reused by ``resume``.
     outputs : dict
-      Paths of ``camera``, ``record`` and (when asked) ``gif``, ``webp``, ``sheet``.
+      Paths of ``camera``, ``record`` and (when asked) ``gif``, ``sheet``.
     checks : tuple of FrameCheck
       Golden comparisons (empty without ``golden``).
     seconds : float

@@ -1,4 +1,5 @@
 """Turntables: frame names, orbit framing against USD, the camera overlay, outputs, determinism."""
+import json
 import math
 from pathlib import Path
 
@@ -147,3 +148,91 @@ def test_camera_overlay_frames_the_bound_on_every_frame(tmp_path, up_axis):
     flat0, flat1 = p0 - np.dot(p0, up) * up, p1 - np.dot(p1, up) * up
     cosang = np.dot(flat0, flat1) / np.linalg.norm(flat0) / np.linalg.norm(flat1)
     assert np.isclose(cosang, math.cos(math.radians(45)))
+
+
+# ------------------------------------------------------------------------------ outputs
+
+
+def test_turntable_outputs_gif_sheet_record(tmp_path):
+    from hierusd import read_image
+    from hierusd.imageio import read_metadata
+    from hierusd.turntable import render_turntable
+
+    asset = make_stage(tmp_path / "toy.usda", "Y")
+    res = render_turntable(asset, tmp_path / "tt", frames=4, size=(64, 48), gif=True, sheet=True)
+    assert res.rendered == 4 and res.kept == 0 and res.passed
+    assert [Path(p).name for p in res.frames] == [f"toy.000{i}.png" for i in range(1, 5)]
+    frames = [read_image(p) for p in res.frames]
+    assert all(f.shape == (48, 64, 4) for f in frames)
+    assert read_metadata(res.frames[2])["hierusd:frame"] == "3"
+    assert read_metadata(res.frames[2])["hierusd:turntable_key"] == res.key
+    # every view shows the asset (something other than the background) and views differ
+    bg = frames[0][0, 0]
+    for f in frames:
+        fg = np.any(np.abs(f - bg) > 0.02, axis=2)
+        assert 0.05 < fg.mean() < 0.9
+        assert not fg[0].any() and not fg[-1].any() and not fg[:, 0].any() and not fg[:, -1].any()  # in view
+    assert not np.array_equal(frames[0], frames[1])
+    # the GIF holds the 4 frames in order, the sheet a labelled 2 x 2 grid
+    import OpenImageIO as oiio
+
+    gif = oiio.ImageInput.open(res.outputs["gif"])
+    n = 0
+    while gif.seek_subimage(n, 0):
+        assert (gif.spec().width, gif.spec().height) == (64, 48)
+        n += 1
+    gif.close()
+    assert n == 4
+    sheet = read_image(res.outputs["sheet"])
+    assert sheet.shape == (2 * 48 + 3 * 4, 2 * 64 + 3 * 4, 4)
+    record = json.loads(Path(res.outputs["record"]).read_text())
+    assert record["frames"] == list(res.frames) and record["key"] == res.key
+    assert record["camera"]["times"] == [1.0, 2.0, 3.0, 4.0]
+
+
+def test_golden_update_pass_fail(cli, tmp_path):
+    import xml.etree.ElementTree as ET
+
+    from hierusd import read_image, write_image
+
+    assets = tmp_path / "assets"
+    assets.mkdir()
+    make_stage(assets / "toy.usda", "Y")
+    make_stage(assets / "pot.usda", "Z")
+    golden = tmp_path / "golden"
+    base = ("turntable", str(assets / "*.usda"), "-o", tmp_path / "out", "--frames", "4", "--size", "48x48")
+    code, out, err = cli(*base, "--golden", golden)
+    assert code == 2 and err == f"hierusd turntable: error: {golden}: golden folder does not exist " \
+                                 f"(create it with --update-golden)\n"
+    code, out, err = cli(*base, "--golden", golden, "--update-golden")
+    assert code == 0, err
+    assert sorted(p.relative_to(golden).as_posix() for p in golden.rglob("*.png")) == \
+        [f"{n}/{n}.000{i}.png" for n in ("pot", "toy") for i in range(1, 5)]
+    code, out, err = cli(*base, "--golden", golden, "--json")
+    doc = json.loads(out)
+    assert code == 0 and doc["summary"]["golden_checks"] == 8 and doc["summary"]["golden_failed"] == 0
+    # spoil one golden: paint a block that covers 1.7 % of the pixels
+    g = golden / "toy" / "toy.0003.png"
+    img = np.round(read_image(g) * 255).astype(np.uint8)
+    img[10:16, 10:16, :3] = 255
+    write_image(g, img)
+    junit = tmp_path / "r.xml"
+    code, out, err = cli(*base, "--golden", golden, "--junit", junit, "--json")
+    assert code == 1
+    doc = json.loads(out)
+    toy = [a for a in doc["assets"] if a["name"] == "toy"][0]
+    assert toy["status"] == "golden-failed"
+    bad = [c for c in toy["golden"] if c["status"] == "fail"]
+    assert [c["frame"] for c in bad] == [3] and bad[0]["fail_percent"] == pytest.approx(100 * 36 / 48 ** 2)
+    diff = Path(bad[0]["diff"])
+    assert diff.name == "toy.0003.diff.png"
+    d = read_image(diff)
+    assert d[12, 12].max() > 0.3 and d[30:, 30:].max() == 0  # the block, nothing else
+    assert f"hierusd turntable: error: {tmp_path / 'out' / 'toy' / 'toy.0003.png'}: 36 of 2304 pixels differ" in err
+    cases = ET.parse(junit).getroot().find("testsuite")
+    assert cases.get("tests") == "10" and cases.get("failures") == "1"
+    failed = [c.get("name") for c in cases.iter("testcase") if c.find("failure") is not None]
+    assert failed == ["golden frame 3"]
+    # looser thresholds accept it; the stale diff image goes away
+    code, out, err = cli(*base, "--golden", golden, "--failpercent", "2", "--hardfail", "1")
+    assert code == 0 and not diff.exists()
