@@ -67,7 +67,7 @@ def run(args, console) -> int:
     for t, name, v in args.keys:
         keys.setdefault(name, []).append((t, v))
     written = animate(stage, keys, fps=args.fps, start=args.start, end=args.end, clamp=args.clamp,
-                      on_clamp=console.warn)
+                      on_warning=console.warn)
     target = args.stage if args.in_place else args.output
     save_stage(stage, target)
     rng = (stage.GetStartTimeCode(), stage.GetEndTimeCode(), stage.GetTimeCodesPerSecond())

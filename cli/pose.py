@@ -62,7 +62,7 @@ def run(args, console) -> int:
     for name, v in args.sets:
         values[name] = v
     if values:
-        set_pose(stage, values, time=args.time, clamp=args.clamp, on_clamp=console.warn)
+        set_pose(stage, values, time=args.time, clamp=args.clamp, on_warning=console.warn)
     pose = read_pose(stage, args.time)
     target = args.stage if args.in_place else args.output
     if target:

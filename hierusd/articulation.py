@@ -86,10 +86,8 @@ def stage_dofs(stage) -> dict[str, DofInfo]:
     InputError
       A DOF name used on two prims, or a DOF whose op is not in the prim's xformOpOrder.
     """
-    from pxr import Usd
-
     out: dict[str, DofInfo] = {}
-    for prim in Usd.PrimRange.Stage(stage, Usd.TraverseInstanceProxies(Usd.PrimAllPrimsPredicate)):
+    for prim in stage.Traverse():  # editable prims only: not inside prototypes, not under classes
         for entry in prim.GetAppliedSchemas():
             if not entry.startswith(DOF_API + ":"):
                 continue
@@ -147,7 +145,7 @@ def _write(stage, d: DofInfo, value: float, t) -> None:
 
 
 def _check_values(stage, dofs: dict[str, DofInfo], values: Mapping[str, float], clamp: bool,
-                  on_clamp: Callable[[str], None] | None, what: str = "") -> dict[str, float]:
+                  on_warning: Callable[[str], None] | None, what: str = "") -> dict[str, float]:
     src = _source(stage)
     out: dict[str, float] = {}
     for name, v in values.items():
@@ -169,14 +167,14 @@ def _check_values(stage, dofs: dict[str, DofInfo], values: Mapping[str, float], 
                                                    f"{d.limits_text()}")
             c = min(max(v, d.lower), d.upper)
             msg = f"DOF {name!r} = {v:g}{what} clamped to {c:g} (limits {d.limits_text()})"
-            (on_clamp or (lambda s: warnings.warn(s, stacklevel=4)))(msg)
+            (on_warning or (lambda s: warnings.warn(s, stacklevel=4)))(msg)
             v = c
         out[name] = v
     return out
 
 
 def set_pose(stage, values: Mapping[str, float], *, time: float | None = None, clamp: bool = False,
-             on_clamp: Callable[[str], None] | None = None) -> dict[str, float]:
+             on_warning: Callable[[str], None] | None = None) -> dict[str, float]:
     """
     Set DOF values (a pose) on `stage`; driven DOFs follow their drivers.
 
@@ -190,9 +188,11 @@ def set_pose(stage, values: Mapping[str, float], *, time: float | None = None, c
     time : float, optional
       Time code to author; None writes the default (unanimated) value.
     clamp : bool
-      Clamp out-of-limit values (reported through `on_clamp`) instead of raising.
-    on_clamp : callable, optional
-      Receives one message per clamped value (default: ``warnings.warn``).
+      Clamp out-of-limit values (reported through `on_warning`) instead of raising.
+    on_warning : callable, optional
+      Receives one message per clamped value, and one per animated DOF set without
+      `time` (its time samples, not the default written here, decide what renders at a
+      time code). Default: ``warnings.warn``.
 
     Returns
     -------
@@ -206,12 +206,20 @@ def set_pose(stage, values: Mapping[str, float], *, time: float | None = None, c
       ``arm.usda:</Arm/Lower>: DOF 'phi' = 200 is outside its limits [-180, 180]``.
     """
     dofs = stage_dofs(stage)
-    vals = _check_values(stage, dofs, values, clamp, on_clamp)
+    vals = _check_values(stage, dofs, values, clamp, on_warning)
     t = _time(time)
     written = dict(vals)
     for d in dofs.values():
         if d.driven_by in vals:
             written[d.name] = d.gain * vals[d.driven_by]
+    if time is None:
+        warn = on_warning or (lambda s: warnings.warn(s, stacklevel=2))
+        for name in written:
+            d = dofs[name]
+            n = stage.GetPrimAtPath(d.prim_path).GetAttribute(d.op).GetNumTimeSamples()
+            if n:
+                warn(f"DOF {name!r} is animated ({n} time samples): the default value set here only shows "
+                     "where no time is asked for; give a time to change a frame")
     for name, v in written.items():
         _write(stage, dofs[name], v, t)
     return written
@@ -232,7 +240,7 @@ def read_pose(stage, time: float | None = None) -> dict[str, float]:
 
 def animate(stage, keys: Mapping[str, Sequence[tuple[float, float]]], *, fps: float | None = None,
             start: float | None = None, end: float | None = None, clamp: bool = False,
-            on_clamp: Callable[[str], None] | None = None) -> dict[str, list[tuple[float, float]]]:
+            on_warning: Callable[[str], None] | None = None) -> dict[str, list[tuple[float, float]]]:
     """
     Write time samples for DOFs (and their driven DOFs) and the stage's time metadata.
 
@@ -250,7 +258,7 @@ def animate(stage, keys: Mapping[str, Sequence[tuple[float, float]]], *, fps: fl
       Time codes per second (default: the stage's, 24 if unauthored).
     start, end : float, optional
       Stage time range (default: the sample range).
-    clamp, on_clamp :
+    clamp, on_warning :
       As in :func:`set_pose`.
 
     Returns
@@ -270,7 +278,7 @@ def animate(stage, keys: Mapping[str, Sequence[tuple[float, float]]], *, fps: fl
             t = float(t)
             if not math.isfinite(t):
                 raise InputError(src, None, f"DOF {name!r}: time must be finite, got {t}")
-            out.append((t, _check_values(stage, dofs, {name: v}, clamp, on_clamp, f" at time {t:g}")[name]))
+            out.append((t, _check_values(stage, dofs, {name: v}, clamp, on_warning, f" at time {t:g}")[name]))
         times = [t for t, _ in out]
         if len(set(times)) != len(times):
             raise InputError(src, None, f"DOF {name!r} has two keys at the same time")

@@ -5,7 +5,9 @@ Each model node becomes a ``UsdGeom.Xform`` whose xformOps are exactly the
 node's incremental matrix (xformOpOrder = the notes' code order = the column
 product). DOFs are recorded with the codeless ``HierusdDofAPI`` schema on the
 node that owns the op. A node's geometry is a child prim ``Geom``; a box is the
-notes' unit cube, ``Cube(size=1)`` with ``[translate(0, h/2, 0), scale(l, h, w)]``.
+notes' unit cube, ``Cube(size=1)`` with ``[translate(0, h/2, 0), scale(w, h, l)]``
+(width along x, as in ``hierusd.symbols``); other symbols go through
+``hierusd.symbols.define_symbol``.
 Shared parts are authored once as ``class`` prims under ``/Symbols`` and
 instanced (``instanceable`` internal references), or copied with
 ``instancing=False``.
@@ -71,7 +73,8 @@ def build_model(model: Model | Node | Mapping | PathLike, output: PathLike | Non
     output : path, optional
       Written atomically (format from the extension); nothing is written on error.
     up_axis : {"Y", "Z"}, optional
-      Overrides the model's upAxis.
+      Overrides the model's upAxis: boxes and symbols then stand along it; node ops are
+      authored as written.
     instancing : bool
       True: shared parts are one class prim each, referenced by ``instanceable`` prims.
       False: every use is an independent copy (the "all copies" stage).
@@ -91,11 +94,6 @@ def build_model(model: Model | Node | Mapping | PathLike, output: PathLike | Non
     up = (up_axis or m.up_axis).upper()
     if up not in ("Y", "Z"):
         raise ValueError(f"up_axis must be Y or Z, got {up_axis!r}")
-    for pname, proot in m.parts.items():
-        if proot.ops or proot.dofs or proot.array:
-            raise InputError(m.source, proot.where or f"part {pname!r}",
-                             f"part {pname!r}: its root node {proot.name!r} cannot have ops, DOFs or an array; "
-                             "place each use with the instancing node")
     stage = new_stage(up_axis=up, meters_per_unit=m.meters_per_unit, default_prim=None)
     b = _Builder(stage, m, up, instancing)
     if instancing and m.parts:
@@ -206,33 +204,42 @@ class _Builder:
     def author_geometry(self, node: Node, g: Geometry, path: str) -> None:
         from pxr import Gf, UsdGeom
 
+        from .symbols import define_symbol, symbol_spec
+
         where = g.where or f"node {node.name!r}"
-        if g.symbol == "box":
-            p = {"length": 1.0, "width": 1.0, "height": 1.0, **g.params}
+        params = dict(g.params)
+        if g.source is not None:
+            params["file"] = g.source
+        if g.prim is not None:
+            params["prim_path"] = g.prim
+        try:
+            spec = symbol_spec(g.symbol, params, source=self.model.source, where=where, color=g.color)
+        except InputError as exc:
+            raise InputError(self.model.source, exc.where if exc.where not in (None, "") else where,
+                             exc.message) from None
+        p = spec.params
+        if spec.kind == "box" and not g.ops and all(p.get(k, 1) == 1 for k in
+                                                    ("length_segments", "width_segments", "height_segments")):
+            # the notes' unit cube: Cube(size=1) with [translate(0, h/2, 0), scale(w, h, l)];
+            # width along x, length along the horizontal axis that is not x (as hierusd.symbols)
             cube = UsdGeom.Cube.Define(self.stage, path)
             cube.CreateSizeAttr(1.0)
             cube.CreateExtentAttr([Gf.Vec3f(-0.5, -0.5, -0.5), Gf.Vec3f(0.5, 0.5, 0.5)])
-            h = float(p["height"])
+            w, ln, h = float(p["width"]), float(p["length"]), float(p["height"])
             if self.up == "Y":
-                off, dims = (0.0, h / 2, 0.0), (p["length"], h, p["width"])
+                off, dims = (0.0, h / 2, 0.0), (w, h, ln)
             else:
-                off, dims = (0.0, 0.0, h / 2), (p["length"], p["width"], h)
+                off, dims = (0.0, 0.0, h / 2), (w, ln, h)
             cube.AddTranslateOp().Set(Gf.Vec3d(*off))
-            cube.AddScaleOp().Set(Gf.Vec3f(*map(float, dims)))
-            if g.color is not None:
-                cube.CreateDisplayColorAttr([Gf.Vec3f(*g.color)])
+            cube.AddScaleOp().Set(Gf.Vec3f(*dims))
+            if spec.color is not None:
+                cube.CreateDisplayColorAttr([Gf.Vec3f(*spec.color)])
             return
-        from .symbols import SymbolSpec, define_symbol
-
-        spec = SymbolSpec(kind=g.symbol, params=dict(g.params), source=g.source, prim_path=g.prim, color=g.color)
         try:
             root = define_symbol(self.stage, path, spec, up_axis=self.up)
-        except NotImplementedError as exc:
-            raise InputError(self.model.source, where, f"symbol {g.symbol!r} is not available: {exc}") from None
-        except (ValueError, KeyError, TypeError) as exc:
-            if isinstance(exc, InputError):
-                raise InputError(self.model.source, where, exc.message) from None
-            raise InputError(self.model.source, where, f"symbol {g.symbol!r}: {exc}") from None
+        except InputError as exc:
+            raise InputError(exc.source or self.model.source, exc.where if exc.source else where,
+                             exc.message) from None
         if g.ops:
             xf = UsdGeom.Xformable(root)
             theirs = list(xf.GetXformOpOrderAttr().Get() or [])

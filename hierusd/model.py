@@ -224,17 +224,19 @@ class Geometry:
     What a node draws: a symbol (see hierusd.symbols) placed in the node's frame.
 
     A ``box`` is authored as in the notes, a unit Cube (size 1) with
-    ``[translate(0, h/2, 0), scale(l, h, w)]``: its origin is the centre of its base.
+    ``[translate(0, h/2, 0), scale(width, height, length)]`` (width along x): its origin is
+    the centre of its base. Parameters are checked by ``hierusd.symbols.symbol_spec`` when
+    the model is built.
 
     Attributes
     ----------
     symbol : str
       Primitive name, ``mesh`` or ``usd``.
     params : mapping
-      Primitive parameters (box: length, width, height).
+      Primitive parameters (box: width, height, length; see hierusd.primitives).
     color : (3,) float or None
     ops : tuple of Op
-      Extra placement of the geometry inside the node (not for boxes).
+      Extra placement of the geometry inside the node (applied to the symbol root).
     source, prim : str or None
       For mesh/usd symbols.
     """
@@ -252,17 +254,8 @@ class Geometry:
         object.__setattr__(self, "params", dict(self.params))
         if self.color is not None:
             object.__setattr__(self, "color", tuple(float(c) for c in self.color))
-        if self.symbol == "box":
-            for k in self.params:
-                if k not in ("length", "width", "height"):
-                    raise InputError(None, _w(self.where, "geometry"), f"box has no parameter {k!r} "
-                                                                     "(length, width, height)")
-            for k, v in self.params.items():
-                if isinstance(v, bool) or not isinstance(v, (int, float)) or not v > 0:
-                    raise InputError(None, _w(self.where, "geometry"), f"box {k} must be > 0, got {v!r}")
-            if self.ops:
-                raise InputError(None, _w(self.where, "geometry"),
-                                 "a box is placed by its node; put the ops on the node")
+        if not isinstance(self.symbol, str) or not self.symbol:
+            raise InputError(None, _w(self.where, "geometry"), f"symbol must be a name, got {self.symbol!r}")
 
 
 @dataclass(frozen=True)
@@ -503,6 +496,10 @@ def _validate(model: Model) -> None:
                                                   f"travel axis {src.axis} or the up axis {model.up_axis}")
     # parts: no DOFs inside, no part instancing itself (directly or not)
     for pname, proot in model.parts.items():
+        if proot.ops or proot.array is not None or proot.instance is not None:
+            raise _err(model, proot.where, f"part {pname!r}",
+                       f"part {pname!r}: its root node {proot.name!r} cannot have ops, an array or an instance; "
+                       "place each use with the instancing node")
         for node, _ in proot.walk():
             if node.dofs:
                 raise _err(model, node.dofs[0].where, f"part {pname!r}",

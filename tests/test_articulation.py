@@ -60,7 +60,7 @@ def test_limits_error_and_clamp(arm_file):
     assert exc.value.where == "</Arm/Lower>"
     assert read_pose(stage)["theta"] == 0  # nothing written
     msgs = []
-    assert set_pose(stage, {"phi": 200}, clamp=True, on_clamp=msgs.append) == {"phi": 180.0}
+    assert set_pose(stage, {"phi": 200}, clamp=True, on_warning=msgs.append) == {"phi": 180.0}
     assert msgs == ["DOF 'phi' = 200 clamped to 180 (limits [-180, 180])"]
     with pytest.raises(InputError, match=r"unknown DOF 'thet' \(known: phi, psi, theta\)"):
         set_pose(stage, {"thet": 1})
@@ -183,8 +183,12 @@ def test_car_wheels_spin_from_travel():
     # driven DOFs cannot be set directly; setting the driver moves them
     with pytest.raises(InputError, match=r"DOF 'spinFL' is driven by 'drive' \(gain -143.239\); set 'drive' instead"):
         set_pose(stage, {"spinFL": 10})
-    written = set_pose(stage, {"drive": 2 * math.pi * radius})  # one revolution
+    msgs = []
+    written = set_pose(stage, {"drive": 2 * math.pi * radius}, on_warning=msgs.append)  # one revolution
     assert written["spinRR"] == pytest.approx(-360.0, abs=1e-9)
+    assert msgs[0] == ("DOF 'drive' is animated (2 time samples): the default value set here only shows where "
+                       "no time is asked for; give a time to change a frame")
+    assert len(msgs) == 5  # drive and the four wheels
 
 
 def test_cli_animate_car_keys_drive_the_wheels(tmp_path, cli):

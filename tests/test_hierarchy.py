@@ -274,6 +274,12 @@ def test_bad_unknown_part(tmp_path, cli):
     assert err == "hierusd build: error: bad.json:#/nodes/3: node 'W' instances unknown part 'wheel' (parts: none)\n"
 
 
+def test_bad_symbol_parameter(tmp_path, cli):
+    err = _bad(tmp_path, cli, lambda d: d["nodes"][1]["geometry"]["params"].update(radius=2))
+    assert err.startswith("hierusd build: error: bad.json:#/nodes/1/geometry: ")
+    assert "radius" in err
+
+
 def test_bad_json_syntax(tmp_path, cli):
     src = tmp_path / "bad.json"
     src.write_text('{"nodes": [\n  {"name": "a",}\n]}')
