@@ -136,6 +136,7 @@ class PoserSession:
         self.dirty = False
         self.keyframes: set[float] = set(self._authored_keyframes())
         self._frame_cache: tuple | None = None
+        self._noted: set[str] = set()
         self._scene = _SceneCache(self.stage)
         self.center, self.radius = self._reach()
 
@@ -265,16 +266,27 @@ class PoserSession:
             out[name] = v
         return out
 
-    def set_pose(self, values: Any, time: float | None = None) -> dict[str, float]:
-        """Set DOFs (all or nothing); return the whole current pose."""
+    def set_pose(self, values: Any, time: float | None = None, warnings: list | None = None) -> dict[str, float]:
+        """
+        Set DOFs (all or nothing); return the whole current pose.
+
+        `warnings` receives the library's notes, e.g. that an animated DOF's default was set.
+        """
         from . import articulation
 
         values = self.check_values(values)
+        notes: list[str] = []
         with self.lock:
             try:
-                articulation.set_pose(self.stage, values, time=time)
+                articulation.set_pose(self.stage, values, time=time, on_warning=notes.append)
             except InputError as exc:  # the library's own checks: report, nothing kept
                 raise RequestError(400, exc.message) from None
+            for msg in notes:  # each note once per session, not on every slider step
+                key = msg.split(":", 1)[0]
+                if key not in self._noted:
+                    self._noted.add(key)
+                    if warnings is not None:
+                        warnings.append(msg)
             self.version += 1
             self.dirty = True
             self._scene.invalidate()
@@ -292,7 +304,7 @@ class PoserSession:
         with self.lock:
             pose = self.free_pose()
             try:
-                articulation.set_pose(self.stage, pose, time=t)
+                articulation.set_pose(self.stage, pose, time=t, on_warning=lambda _msg: None)
             except InputError as exc:
                 raise RequestError(400, exc.message) from None
             self.keyframes.add(t)
@@ -389,7 +401,8 @@ class PoserSession:
         base = articulation.read_pose(self.stage)
         for pose in poses:
             if pose:
-                articulation.set_pose(probe, {**{k: base[k] for k in pose if k in base}, **pose}, clamp=True)
+                articulation.set_pose(probe, {**{k: base[k] for k in pose if k in base}, **pose}, clamp=True,
+                                      on_warning=lambda _msg: None)
             cache.Clear()
             r = cache.ComputeWorldBound(probe.GetPseudoRoot()).ComputeAlignedRange()
             if r.IsEmpty():
@@ -652,8 +665,9 @@ class PoserHandler(BaseHTTPRequestHandler):
         self._send(200, png, "image/png", {"X-Render-Ms": f"{ms:.1f}"})
 
     def _pose(self):
-        pose = self.server.session.set_pose(self._body())
-        self._json(200, {"pose": pose})
+        notes: list[str] = []
+        pose = self.server.session.set_pose(self._body(), warnings=notes)
+        self._json(200, {"pose": pose, "warnings": notes})
 
     def _save(self):
         body = self._body()

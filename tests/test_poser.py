@@ -222,6 +222,20 @@ def test_frame_is_png_of_the_asked_size_and_follows_the_pose(running):
     assert png_size(d) == (640, 480)
 
 
+def test_frames_are_the_png_write_image_writes(running, tmp_path):
+    """encode_png (in memory) gives the same bytes as write_image's file, so frames equal `hierusd render` PNGs."""
+    from hierusd import imageio, raster
+    from hierusd.extract import extract_scene
+
+    server, c, arm = running
+    s = server.session
+    frame = raster.render(extract_scene(s.stage), s.camera(30.0, 20.0, 96, 64), 96, 64)
+    imageio.write_image(tmp_path / "f.png", frame)
+    assert imageio.encode_png(frame) == (tmp_path / "f.png").read_bytes()
+    _, _, body = c.request("GET", "/api/frame?az=30&el=20&w=96&h=64")
+    assert body == (tmp_path / "f.png").read_bytes()
+
+
 # --------------------------------------------------------------------------- posing
 def test_pose_sets_the_stage_and_matches_fk_and_xformcache(running):
     server, c, arm = running
@@ -435,6 +449,11 @@ def test_keyframes_become_time_samples_and_a_time_range(running):
         else:
             status, e = c.post("/api/keyframe", body)
         assert status == 400 and message in e["error"]
+    # posing the default of a now animated DOF says so once
+    status, d = c.post("/api/pose", {"theta": 10})
+    assert status == 200 and len(d["warnings"]) == 1 and "DOF 'theta' is animated" in d["warnings"][0]
+    assert c.post("/api/pose", {"theta": 11})[1]["warnings"] == []
+    c.post("/api/pose", {"theta": 90})
     assert c.post("/api/save", {})[0] == 200
     stage = Usd.Stage.Open(str(arm.parent / "robot_arm.pose.usda"))
     attr = stage.GetPrimAtPath("/Arm").GetAttribute("xformOp:rotateY")
