@@ -404,3 +404,45 @@ def test_load_mesh_errors(tmp_path):
     with pytest.raises(InputError) as exc:
         P.load_mesh_file(tmp_path / "x.docx")
     assert "not a mesh file" in str(exc.value)
+
+
+# ---------------------------------------------------------------- property: any valid parameters
+from hypothesis import given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+_len = st.floats(0.01, 100.0)
+_seg = st.integers(1, 12)
+_PARAM_STRATEGIES = {
+    "box": st.fixed_dictionaries({"length": _len, "width": _len, "height": _len, "length_segments": _seg,
+                                  "width_segments": _seg, "height_segments": _seg}),
+    "sphere": st.fixed_dictionaries({"radius": _len, "segments": st.integers(4, 40)}),
+    "geosphere": st.fixed_dictionaries({"radius": _len, "segments": st.integers(1, 6),
+                                        "base": st.sampled_from(["tetra", "octa", "icosa"])}),
+    "cylinder": st.fixed_dictionaries({"radius": _len, "height": _len, "sides": st.integers(3, 40),
+                                       "height_segments": _seg, "cap_segments": _seg}),
+    "cone": st.fixed_dictionaries({"radius1": _len, "radius2": st.floats(0.0, 100.0), "height": _len,
+                                   "sides": st.integers(3, 40), "height_segments": _seg, "cap_segments": _seg}),
+    "tube": st.tuples(_len, st.floats(0.05, 0.95), _len, st.integers(3, 40), _seg, _seg).map(
+        lambda t: {"radius1": t[0], "radius2": t[0] * t[1], "height": t[2], "sides": t[3],
+                   "height_segments": t[4], "cap_segments": t[5]}),
+    "torus": st.tuples(_len, st.floats(0.05, 0.95), st.integers(3, 40), st.integers(3, 24)).map(
+        lambda t: {"radius1": t[0], "radius2": t[0] * t[1], "segments": t[2], "sides": t[3]}),
+}
+
+
+@settings(max_examples=15, deadline=None)
+@given(data=st.data())
+def test_any_valid_parameters_give_a_closed_outward_mesh(data):
+    name = data.draw(st.sampled_from(sorted(_PARAM_STRATEGIES)))
+    params = data.draw(_PARAM_STRATEGIES[name])
+    up = data.draw(st.sampled_from(["Y", "Z"]))
+    mesh = build_primitive(name, params, up_axis=up)
+    t = to_trimesh(mesh)
+    assert t.is_watertight and t.is_winding_consistent and t.volume > 0, (name, params)
+    tris, corners, fn = face_normals(mesh)
+    assert np.einsum("tj,tkj->tk", fn, corner_normals(mesh, tris, corners)).min() > 0, (name, params)
+    k = 1 if up == "Y" else 2
+    if name in ("sphere", "geosphere", "torus"):
+        assert mesh.extent[0, k] == pytest.approx(-mesh.extent[1, k])  # centred
+    else:
+        assert mesh.extent[0, k] == 0.0  # base on the ground
