@@ -236,3 +236,70 @@ def test_golden_update_pass_fail(cli, tmp_path):
     # looser thresholds accept it; the stale diff image goes away
     code, out, err = cli(*base, "--golden", golden, "--failpercent", "2", "--hardfail", "1")
     assert code == 0 and not diff.exists()
+
+
+def test_animate_plays_the_time_range_while_turning(tmp_path):
+    from pxr import Gf, Usd, UsdGeom
+
+    from hierusd import read_image
+    from hierusd.turntable import CAMERA_PRIM, render_turntable
+
+    asset = make_stage(tmp_path / "hop.usda", "Y", animated=True)  # the ball rises over time codes 1..9
+    res = render_turntable(asset, tmp_path / "tt", frames=5, size=(64, 64), animate=True)
+    over = Usd.Stage.Open(res.outputs["camera"])
+    data = over.GetRootLayer().customLayerData["hierusd"]
+    assert list(data["cameraTimes"]) == [1.0, 3.0, 5.0, 7.0, 9.0]
+    assert list(data["assetTimes"]) == ["1.0", "3.0", "5.0", "7.0", "9.0"]
+    cam = UsdGeom.Camera(over.GetPrimAtPath(CAMERA_PRIM))
+    rows = []
+    for i, t in enumerate(data["cameraTimes"]):
+        # at its own time, everything of the asset is inside that frame's frustum
+        rng = UsdGeom.BBoxCache(Usd.TimeCode(t), ["default", "render"]).ComputeWorldBound(
+            over.GetPrimAtPath("/World")).ComputeAlignedRange()
+        lo, hi = rng.GetMin(), rng.GetMax()
+        fr = cam.GetCamera(Usd.TimeCode(t)).frustum
+        assert all(fr.Intersects(Gf.Vec3d(x, y, z)) for x in (lo[0], hi[0]) for y in (lo[1], hi[1])
+                   for z in (lo[2], hi[2]))
+        img = read_image(res.frames[i])
+        blue = (img[..., 2] > img[..., 0] + 0.2) & (img[..., 2] > img[..., 1] + 0.2)
+        assert blue.sum() > 5
+        rows.append(np.nonzero(blue)[0].mean())
+    assert all(a > b for a, b in zip(rows, rows[1:])), rows  # the ball climbs in the picture
+    with pytest.raises(InputError, match="--animate needs a stage with a time range"):
+        render_turntable(make_stage(tmp_path / "still.usda"), tmp_path / "tt2", frames=2, size=(16, 16),
+                         animate=True)
+
+
+def test_exr_frames_and_time(tmp_path):
+    from hierusd import read_image
+    from hierusd.imageio import read_metadata
+    from hierusd.turntable import render_turntable
+
+    asset = make_stage(tmp_path / "hop.usda", "Z", animated=True)
+    a = render_turntable(asset, tmp_path / "a", frames=2, size=(32, 32), fmt="exr", time=1)
+    b = render_turntable(asset, tmp_path / "b", frames=2, size=(32, 32), fmt="exr", time=9)
+    assert [Path(p).name for p in a.frames] == ["hop.0001.exr", "hop.0002.exr"]
+    fa, fb = read_image(a.frames[0]), read_image(b.frames[0])
+    assert fa.dtype == np.float32 and fa.shape == (32, 32, 4)
+    assert not np.array_equal(fa, fb)  # --time picks the pose
+    assert a.key != b.key and read_metadata(a.frames[1])["hierusd:turntable_key"] == a.key
+    again = render_turntable(asset, tmp_path / "a", frames=2, size=(32, 32), fmt="exr", time=1, resume=True)
+    assert (again.rendered, again.kept) == (0, 2)
+
+
+def test_samples_match_committed_goldens(cli, tmp_path):
+    """The batch path CI uses, on the samples, against tests/golden/turntable (make_goldens.py)."""
+    import importlib.util
+    import xml.etree.ElementTree as ET
+
+    here = Path(__file__).resolve().parent / "golden" / "turntable"
+    spec = importlib.util.spec_from_file_location("make_goldens", here / "make_goldens.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    stages = mod.sample_stages(tmp_path / "built")
+    junit = tmp_path / "report.xml"
+    code, out, err = cli("turntable", *stages, "-o", tmp_path / "out", *mod.OPTIONS, "--golden", here,
+                         "--jobs", "2", "--junit", junit, "--sheet")
+    assert code == 0, err
+    suite = ET.parse(junit).getroot().find("testsuite")
+    assert (suite.get("tests"), suite.get("failures"), suite.get("errors")) == ("10", "0", "0")
