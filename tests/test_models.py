@@ -109,3 +109,14 @@ def test_build_samples_script(tmp_path):
     assert sorted(paths) == sorted(SAMPLES + ["hotel_copies"])
     assert all(p.exists() for p in paths.values())
     assert paths["hotel_copies"].stat().st_size > 10 * paths["hotel"].stat().st_size
+
+
+def test_posed_and_animated_outputs_still_validate(tmp_path, cli):
+    from pxr import Usd
+
+    src = tmp_path / "hum.usda"
+    build_model(MODELS / "humanoid.json", src)
+    assert cli("pose", src, "--set", "head1=30", "--set", "head2=-20", "-o", tmp_path / "p.usda")[0] == 0
+    assert cli("animate", src, "--key", "0:torso=-90", "--key", "24:torso=90", "-o", tmp_path / "a.usda")[0] == 0
+    for name in ("p.usda", "a.usda"):
+        assert _validate(Usd.Stage.Open(str(tmp_path / name))) == []
