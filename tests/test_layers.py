@@ -19,6 +19,12 @@ LAYERS = {
 }
 LAYER_OF = {m: k for k, mods in LAYERS.items() for m in mods}
 THIRD_PARTY = {"pxr": 3, "numba": 2, "OpenImageIO": 2, "trimesh": 1}
+# value modules any same-layer module may use
+SHARED_SAME_LAYER = {"drawlist", "camera", "xforms"}
+# same-layer imports with a reason (STYLE.md: "independent unless there is a reason")
+SAME_LAYER_REASONS = {
+    ("tables", "arrays"),  # a JSON table carries array definitions, expanded while reading
+}
 # modules allowed to import these (besides their layer rule)
 ONLY_IN = {"numba": {"raster"}, "OpenImageIO": {"imageio"}}
 
@@ -73,7 +79,7 @@ def test_layering(path):
             assert other in LAYER_OF, f"{path.name} imports unknown module hierusd.{other}"
             assert LAYER_OF[other] <= mine, f"{path.name} (L{mine}) imports hierusd.{other} (L{LAYER_OF[other]})"
             if LAYER_OF[other] == mine and mine in (1, 2):
-                assert other in ("drawlist", "camera", "xforms"), \
+                assert other in SHARED_SAME_LAYER or (me, other) in SAME_LAYER_REASONS, \
                     f"{path.name} imports same-layer hierusd.{other}"
         elif top in THIRD_PARTY:
             assert mine >= THIRD_PARTY[top], f"{path.name} (L{mine}) imports {top}"
