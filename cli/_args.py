@@ -80,3 +80,66 @@ def add_frames_args(parser: argparse.ArgumentParser, frames: int = 36, elevation
                         ".png or .exr (default: {name}.####.png, or .exr with --format exr)")
     g.add_argument("--start-frame", type=int, default=1, metavar="N",
                    help="number of the first frame (default: 1)")
+
+
+def size_value(text: str, flag: str = "--size") -> tuple[int, int]:
+    """``"1280x720"`` -> (1280, 720) for a subcommand's ``run``; bad text is an InputError (exit 2, one line)."""
+    from hierusd import InputError
+
+    try:
+        return parse_size(text)
+    except argparse.ArgumentTypeError as exc:
+        raise InputError(None, flag, str(exc)) from None
+
+
+def time_value(text: str | None, flag: str = "--time"):
+    """``--time`` text -> float or None (default time); bad text is an InputError."""
+    from hierusd import InputError
+
+    if text is None:
+        return None
+    try:
+        return parse_time(text)
+    except argparse.ArgumentTypeError as exc:
+        raise InputError(None, flag, str(exc)) from None
+
+
+def background_value(text: str | None, flag: str = "--background"):
+    """``R,G,B[,A]`` (linear, 0..1) or ``transparent`` -> tuple or None; bad text is an InputError."""
+    from hierusd import InputError
+
+    if text is None:
+        return None
+    t = text.strip().lower()
+    if t == "transparent":
+        return (0.0, 0.0, 0.0, 0.0)
+    try:
+        vals = tuple(float(x) for x in t.split(","))
+    except ValueError:
+        vals = ()
+    if len(vals) not in (3, 4) or not all(v == v and 0.0 <= v <= 1.0 for v in vals):
+        raise InputError(None, flag, f"background must be R,G,B or R,G,B,A with values in 0..1, "
+                                     f"or 'transparent', got {text!r}")
+    return vals
+
+
+def add_camera_args(parser: argparse.ArgumentParser, size: tuple[int, int] = (512, 512), *,
+                    orbit: bool = True) -> None:
+    """
+    ``--size``, ``--camera``, ``--fov`` (and ``--azimuth``, ``--elevation`` with `orbit`):
+    how a stage is looked at. ``--size`` stays text until ``size_value`` checks it in ``run``,
+    so a bad size is one ``error:`` line with exit code 2.
+    """
+    g = parser.add_argument_group("camera")
+    g.add_argument("--size", default=f"{size[0]}x{size[1]}", metavar="WxH",
+                   help=f"image size in pixels, 1..16384 per side (default: {size[0]}x{size[1]})")
+    g.add_argument("--camera", default=None, metavar="PATH",
+                   help="prim path of a UsdGeom.Camera on the stage (default: an automatic camera "
+                        "framing the stage's world bound, around its up axis)")
+    g.add_argument("--fov", type=finite_float, default=40.0, metavar="DEG",
+                   help="vertical field of view of the automatic camera, in degrees (default: 40)")
+    if orbit:
+        g.add_argument("--azimuth", type=finite_float, default=30.0, metavar="DEG",
+                       help="automatic camera: degrees around the up axis from the front (default: 30)")
+        g.add_argument("--elevation", type=finite_float, default=20.0, metavar="DEG",
+                       help="automatic camera: degrees above the horizon, -90..90 (default: 20)")

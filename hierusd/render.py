@@ -1,0 +1,177 @@
+"""
+One stage to one image: open -> extract -> camera -> rasterise -> write. L4.
+
+``render_stage`` is what ``hierusd render`` calls. Every user mistake (bad size, unknown
+camera, unknown AOV, wrong output extension, unreadable stage) is an InputError raised
+before anything is rendered, and the image is written atomically, so a failed render
+never leaves a file behind.
+"""
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Sequence
+
+from hierusd import __version__
+from ._types import PathLike
+from .errors import InputError
+
+MAX_SIZE = 16384
+AOV_NAMES = ("depth", "normal", "id")
+FLOAT_FORMATS = (".exr", ".tif", ".tiff")
+BYTE_FORMATS = (".png", ".jpg", ".jpeg", ".webp", ".gif")
+DEFAULT_VIEW = {"azimuth": 30.0, "elevation": 20.0, "fov": 40.0}
+
+
+def check_render_args(output, size, aa, aovs, background) -> tuple[int, int]:
+    """
+    Validate the options of `render_stage`; InputError on the first bad one.
+
+    Returns
+    -------
+    (width, height) : tuple of int
+    """
+    try:
+        w, h = (int(size[0]), int(size[1]))
+        ok = (w, h) == (size[0], size[1])
+    except (TypeError, ValueError, IndexError):
+        ok, w, h = False, 0, 0
+    if not ok:
+        raise InputError(None, None, f"size must be (width, height) in pixels, got {size!r}")
+    if w < 1 or h < 1:
+        raise InputError(None, None, f"size must be at least 1x1, got {w}x{h}")
+    if w > MAX_SIZE or h > MAX_SIZE:
+        raise InputError(None, None, f"size must be at most {MAX_SIZE} per side, got {w}x{h}")
+    if int(aa) != aa or not 1 <= aa <= 16:
+        raise InputError(None, None, f"aa must be a whole number in 1..16, got {aa!r}")
+    for a in aovs:
+        if a not in AOV_NAMES:
+            raise InputError(None, None, f"unknown AOV {a!r} (known: {', '.join(AOV_NAMES)})")
+    if background is not None:
+        bg = list(background)
+        if len(bg) not in (3, 4) or not all(isinstance(x, (int, float)) and math.isfinite(x) for x in bg):
+            raise InputError(None, None, f"background must be 3 or 4 finite numbers, got {background!r}")
+    if output is not None:
+        ext = Path(output).suffix.lower()
+        if ext not in FLOAT_FORMATS + BYTE_FORMATS:
+            raise InputError(output, None, f"unsupported image format {ext or '(none)'!r}; use one of "
+                                           f"{', '.join(FLOAT_FORMATS + BYTE_FORMATS)}")
+        if aovs and ext not in FLOAT_FORMATS:
+            raise InputError(output, None, f"AOVs ({', '.join(aovs)}) need a float format: .exr or .tif")
+        if Path(output).is_dir():
+            raise InputError(output, None, "is a folder; give an image file name")
+    return w, h
+
+
+def stage_camera(stage, drawlist, camera: str | None, time, width: int, height: int, *,
+                 azimuth: float = 30.0, elevation: float = 20.0, fov: float = 40.0):
+    """
+    The camera to render `drawlist` through: the stage's Camera prim at `camera`, else an
+    automatic perspective camera framing the BBoxCache world bound (clipping range from
+    that bound), looking from `azimuth` / `elevation` around the stage's up axis.
+
+    Returns
+    -------
+    camera : hierusd.camera.Camera
+    description : str
+      The prim path, or ``"auto (azimuth A, elevation E, fov F)"`` for the metadata.
+    """
+    from .camera import frame_bounds
+    from .extract import camera_from_usd
+
+    if camera is not None:
+        return camera_from_usd(stage, camera, time), str(camera)
+    for name, v in (("azimuth", azimuth), ("elevation", elevation), ("fov", fov)):
+        if not math.isfinite(v):
+            raise InputError(None, None, f"{name} must be finite, got {v!r}")
+    if not 0 < fov < 180:
+        raise InputError(None, None, f"fov must be in (0, 180) degrees, got {fov:g}")
+    if not -90 <= elevation <= 90:
+        raise InputError(None, None, f"elevation must be in -90..90 degrees, got {elevation:g}")
+    bounds = drawlist.bounds if drawlist.bounds is not None else drawlist.computed_bounds()
+    if bounds is None:
+        bounds = [[-1.0, -1.0, -1.0], [1.0, 1.0, 1.0]]
+    cam = frame_bounds(bounds, drawlist.up_axis, azimuth, elevation, fov_deg=fov, aspect=width / height)
+    return cam, f"auto (azimuth {azimuth:g}, elevation {elevation:g}, fov {fov:g})"
+
+
+def render_stage(stage_or_path, output: PathLike | None = None, *, size: tuple[int, int] = (512, 512),
+                 camera: str | None = None, time: float | None = None, aa: int = 1, aovs: Sequence[str] = (),
+                 background: Sequence[float] | None = None, purposes: Sequence[str] = ("default", "render"),
+                 wireframe: bool = False, shading: str = "smooth", azimuth: float = 30.0,
+                 elevation: float = 20.0, fov: float = 40.0, lights=None, warnings: list | None = None):
+    """
+    Render a stage to a Frame, and to `output` when given.
+
+    Parameters
+    ----------
+    stage_or_path : Usd.Stage or path
+      The stage, or a USD file to open.
+    output : path, optional
+      ``.png``/``.jpg``/``.webp``/``.gif`` (8-bit sRGB) or ``.exr``/``.tif`` (float linear,
+      with the AOVs as named channels). Written atomically, with the metadata
+      ``hierusd:stage``, ``hierusd:camera``, ``hierusd:time``.
+    size : (int, int)
+      Width and height in pixels, 1..16384 each.
+    camera : str, optional
+      Prim path of a UsdGeom.Camera; default an automatic camera framing the world bound.
+    time : float, optional
+      Time code; default the stage's default time.
+    aa : int
+      Supersampling factor per axis, 1..16 (1 = off).
+    aovs : sequence of {"depth", "normal", "id"}
+      Extra channels to write (float formats only); the Frame always has depth and ids.
+    background : (3,) or (4,) float, optional
+      Linear RGB(A); alpha 0 is a transparent background. Default: the rasteriser's slate.
+    purposes : sequence of str
+      Purposes drawn (default ``default`` and ``render``).
+    wireframe : bool
+      Overlay the triangle edges.
+    shading : {"smooth", "flat"}
+    azimuth, elevation, fov : float
+      The automatic camera's view, in degrees (ignored with `camera`).
+    lights : hierusd.raster.Lights, optional
+    warnings : list, optional
+      Receives a message per prim that was skipped or partly drawn.
+
+    Returns
+    -------
+    frame : hierusd.raster.Frame
+
+    Raises
+    ------
+    InputError
+      A bad option, an unreadable stage, an unknown camera; nothing is written.
+    """
+    from . import extract as _extract
+    from . import imageio as _imageio
+    from .raster import render as _render
+    from .stageio import open_stage
+
+    aovs = tuple(aovs)
+    width, height = check_render_args(output, size, aa, aovs, background)
+    if shading not in ("smooth", "flat"):
+        raise InputError(None, None, f"shading must be smooth or flat, got {shading!r}")
+    t = _extract._timecode(time)  # InputError on a bad time
+    if isinstance(stage_or_path, (str, Path)):
+        stage_name = str(stage_or_path)
+        stage = open_stage(stage_or_path)
+    else:
+        stage = stage_or_path
+        layer = stage.GetRootLayer()
+        stage_name = layer.identifier if layer.anonymous else (layer.realPath or layer.identifier)
+    if camera is not None:
+        _extract.camera_from_usd(stage, camera, time)  # fail before tessellating
+    warnings = [] if warnings is None else warnings
+    drawlist = _extract.extract_scene(stage, time=time, purposes=purposes, warnings=warnings)
+    cam, cam_desc = stage_camera(stage, drawlist, camera, time, width, height,
+                                 azimuth=azimuth, elevation=elevation, fov=fov)
+    kw = {} if background is None else {"background": tuple(float(x) for x in background)}
+    frame = _render(drawlist, cam, width, height, aa=int(aa), lights=lights, aovs=aovs, wireframe=wireframe,
+                    shading=shading, **kw)
+    if output is not None:
+        meta = {"hierusd:stage": stage_name, "hierusd:camera": cam_desc,
+                "hierusd:time": "default" if t.IsDefault() else f"{t.GetValue():g}",
+                "Software": f"hierusd {__version__}"}
+        _imageio.write_image(output, frame, aovs=aovs, metadata=meta)
+    return frame
