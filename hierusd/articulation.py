@@ -130,18 +130,19 @@ def _read(stage, d: DofInfo, t) -> float:
 
 
 def _write(stage, d: DofInfo, value: float, t) -> None:
-    from pxr import Gf
+    from pxr import Gf, Usd
 
     attr = stage.GetPrimAtPath(d.prim_path).GetAttribute(d.op)
     if d.type == "revolute":
         attr.Set(float(value), t)
         return
-    from pxr import Usd
-
-    base = attr.Get(Usd.TimeCode.Default()) or attr.Get(t)
+    # prismatic: only the axis component moves; the others keep the op's rest (default) value
+    base = attr.Get(Usd.TimeCode.Default())
+    if base is None:
+        base = attr.Get(t)
     vec = [0.0, 0.0, 0.0] if base is None else [float(x) for x in base]
     vec[_AXES[d.axis]] = float(value)
-    attr.Set(type(base)(*vec) if base is not None else Gf.Vec3d(*vec), t)
+    attr.Set((Gf.Vec3d if base is None else type(base))(*vec), t)
 
 
 def _check_values(stage, dofs: dict[str, DofInfo], values: Mapping[str, float], clamp: bool,

@@ -99,7 +99,7 @@ def build_model(model: Model | Node | Mapping | PathLike, output: PathLike | Non
     if instancing and m.parts:
         for pname in _part_order(m):
             b.author_part_class(pname)
-    root = b.author(m.root, "/" + m.root.name, top=True)
+    root = b.author(m.root, "/" + m.root.name)
     stage.SetDefaultPrim(root)
     Usd.ModelAPI(root).SetKind(m.kind)
     if physics if physics is not None else m.physics:
@@ -156,7 +156,7 @@ class _Builder:
         self.author_contents(self.model.parts[pname], prim)
 
     # nodes -------------------------------------------------------------
-    def author(self, node: Node, path: str, top: bool = False):
+    def author(self, node: Node, path: str):
         """Author `node` (all array clones) at `path`; return the (first) prim."""
         if node.array is None:
             return self._author_one(node, path, None)

@@ -327,14 +327,19 @@ class Node:
         if self.instance is not None and (self.geometry is not None or self.children):
             raise InputError(None, where, f"node {self.name!r} instances part {self.instance!r}, so it can have "
                                           "neither geometry nor children (they belong in the part)")
-        names = [c.name for c in self.children]
+        names = [f"{c.name}_{i}" for c in self.children if c.array is not None for i in range(c.array[0])]
+        names += [c.name for c in self.children if c.array is None]
         for c in self.children:
+            if names.count(c.name if c.array is None else f"{c.name}_0") > 1:
+                raise InputError(None, _w(c.where, where), f"node {self.name!r} has two children named "
+                                                           f"{c.name if c.array is None else c.name + '_0'!r}")
+
             if c.name == GEOM_CHILD and self.geometry is not None:
                 raise InputError(None, _w(c.where, where), f"child name {GEOM_CHILD!r} is reserved for the node's "
                                                            "geometry")
-            if names.count(c.name) > 1:
-                raise InputError(None, _w(c.where, where), f"node {self.name!r} has two children named {c.name!r}")
         if self.array is not None:
+            if any(o.base_key == "translate:array" for o in self.ops):
+                raise InputError(None, where, f"node {self.name!r}: op 'translate:array' is reserved for arrays")
             count, step = self.array
             if isinstance(count, bool) or not isinstance(count, int) or count < 1:
                 raise InputError(None, where, f"array count must be an integer >= 1, got {count!r}")
@@ -461,6 +466,10 @@ def _err(model: Model, where: str | None, fallback: str, message: str) -> InputE
 
 
 def _validate(model: Model) -> None:
+    if model.root.array is not None:
+        raise _err(model, model.root.where, f"node {model.root.name!r}", "the root node cannot be an array")
+    if model.parts and model.root.name == "Symbols":
+        raise _err(model, model.root.where, "node 'Symbols'", "the root name 'Symbols' is reserved for shared parts")
     dofs: dict[str, tuple[Node, DOF]] = {}
     for node, _ in model.root.walk():
         for d in node.dofs:
