@@ -80,6 +80,7 @@ _API = {
     "author_physics_joints": "articulation",
     # rendering
     "extract_scene": "extract",
+    "camera_from_usd": "extract",
     "render_stage": "render",
     "render_turntable": "turntable",
     "batch_turntables": "batch",

@@ -154,19 +154,3 @@ def total_area(points, triangles) -> float:
     """Sum of the triangle areas."""
     return float(face_normals(points, triangles)[1].sum())
 
-
-def axis_frame(axis: str) -> np.ndarray:
-    """
-    The (3, 3) rotation taking a +Z-aligned primitive onto `axis` ("X", "Y" or "Z").
-
-    The columns are the images of x, y, z. Right-handed (determinant +1), so winding is kept.
-    """
-    axis = axis.upper()
-    if axis == "Z":
-        return np.eye(3)
-    if axis == "X":  # z -> x, x -> y, y -> z
-        return np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
-    if axis == "Y":  # z -> y, x -> z, y -> x
-        return np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [1.0, 0.0, 0.0]])
-    raise ValueError(f"axis must be X, Y or Z, got {axis!r}")
-
