@@ -301,6 +301,17 @@ def test_api_errors_without_a_file():
         DOF("d", "scale")
     with pytest.raises(InputError, match=r"has two children named 'a'"):
         Node("n", children=[Node("a"), Node("a")])
+    with pytest.raises(InputError, match=r"parts instance each other in a cycle: a -> b -> a"):
+        Model(root=Node("r", instance="a"), parts={"a": Node("a", children=[Node("x", instance="b")]),
+                                                   "b": Node("b", children=[Node("y", instance="a")])})
+    with pytest.raises(InputError, match=r"instances part 'a', so it can have neither geometry nor children"):
+        Node("n", instance="a", children=[Node("c")])
+    with pytest.raises(InputError, match=r"a shared part is the same in every instance"):
+        Model(root=Node("r", instance="a"), parts={"a": Node("a", children=[
+            Node("x", ops=[Op("rotateX")], dofs=[DOF("x", "rotateX")])])})
+    with pytest.raises(InputError, match=r"arrayed node 'a' contains DOFs"):
+        Model(root=Node("r", children=[Node("a", ops=[Op("rotateX")], dofs=[DOF("x", "rotateX")],
+                                            array=(3, (1, 0, 0)))]))
     with pytest.raises(InputError, match=r"is driven by unknown DOF 'nope'"):
         Model(root=Node("n", ops=[Op("rotateX")], dofs=[DOF("x", "rotateX", driven_by="nope")]))
 
