@@ -54,7 +54,7 @@ def run(args, console) -> int:
             raise hierusd.InputError(None, "--explain", "takes one prim; give no other PRIM and no --instances")
         exp = hierusd.explain_transform(stage, args.explain, time=time)
         if args.json:
-            console.print(json.dumps(exp.to_dict(), indent=1))
+            console.print(json.dumps(exp.to_dict()))
         else:
             console.write(exp.to_text())
         return 0

@@ -351,7 +351,7 @@ def usd_number(x: float) -> str:
 
 def usd_matrix_text(rows) -> str:
     """A row-form 4x4 (nested sequence) as USD prints a ``GfMatrix4d``: ``( (1, 0, 0, 0), ... )``."""
-    return "( " + ", ".join("(" + ", ".join(usd_number(v) for v in r) + ")" for r in rows) + " )"
+    return "( " + ", ".join("(" + ", ".join(usd_number(v + 0.0) for v in r) + ")" for r in rows) + " )"
 
 
 def _time_text(time) -> str:
@@ -433,6 +433,8 @@ class InstancerTransforms:
     proto_indices : (n,) int
     ids : (n,) int or None
       Authored ``ids``, if any.
+    invisible : (n,) bool
+      Instances hidden by ``invisibleIds`` (matched against `ids`, or the index without ids).
     matrices : (n, 4, 4) float
       Read-only, column form: instancer world @ per-instance transform
       (``ComputeInstanceTransformsAtTime``, prototype root xform included).
@@ -442,33 +444,63 @@ class InstancerTransforms:
     prototypes: tuple
     proto_indices: np.ndarray
     ids: np.ndarray | None
+    invisible: np.ndarray
     matrices: Matrices = field(repr=False)
 
 
-def _instancers(stage, roots, time, source):
+def _instancer_prims(roots):
     from pxr import Usd, UsdGeom
 
-    tc = _time_code(time, source)
-    cache = UsdGeom.XformCache(tc)
     for root in roots:
         for prim in Usd.PrimRange(root, _predicate(True)):
-            if not prim.IsA(UsdGeom.PointInstancer):
-                continue
-            pi = UsdGeom.PointInstancer(prim)
-            where = str(prim.GetPath())
-            rel = _tf_guard(lambda: pi.ComputeInstanceTransformsAtTime(tc, tc), source, where)
-            rel = np.array(rel, dtype=np.float64).reshape(-1, 4, 4)
-            W = np.array(cache.GetLocalToWorldTransform(prim), dtype=np.float64)
-            world_rows = rel @ W  # row form: instance * instancer world
-            idx = np.array(pi.GetProtoIndicesAttr().Get(tc) or [], dtype=np.int64)
-            ids = pi.GetIdsAttr().Get(tc)
-            ids = None if ids is None or len(ids) == 0 else _ro(np.array(ids, dtype=np.int64))
-            protos = tuple(str(t) for t in pi.GetPrototypesRel().GetForwardedTargets())
-            if len(idx) != len(world_rows):
-                raise InputError(source, where, f"protoIndices has {len(idx)} entries but "
-                                                f"{len(world_rows)} instances could be computed (check positions)")
-            yield InstancerTransforms(where, protos, _ro(idx), ids,
-                                      _ro(np.ascontiguousarray(world_rows.transpose(0, 2, 1))))
+            if prim.IsA(UsdGeom.PointInstancer):
+                yield prim
+
+
+def _check_instancers(roots, time, source) -> None:
+    """Fail before any output when an instancer has nothing to compute from at `time`."""
+    from pxr import UsdGeom
+
+    tc = _time_code(time, source)
+    for prim in _instancer_prims(roots):
+        pi = UsdGeom.PointInstancer(prim)
+        pos_attr = pi.GetPositionsAttr()
+        where = str(prim.GetPath())
+        if pos_attr.Get(tc) is None:
+            hint = " (it has only time samples: pass --time)" if pos_attr.GetNumTimeSamples() else ""
+            raise InputError(source, where, f"positions has no value at time {_time_text(time)}{hint}")
+        n_idx = len(pi.GetProtoIndicesAttr().Get(tc) or [])
+        if n_idx != len(pos_attr.Get(tc)):
+            raise InputError(source, where, f"protoIndices has {n_idx} entries but positions has "
+                                            f"{len(pos_attr.Get(tc))}")
+
+
+def _instancers(stage, roots, time, source):
+    from pxr import UsdGeom
+
+    _check_instancers(roots, time, source)
+    tc = _time_code(time, source)
+    cache = UsdGeom.XformCache(tc)
+    for prim in _instancer_prims(roots):
+        pi = UsdGeom.PointInstancer(prim)
+        where = str(prim.GetPath())
+        rel = _tf_guard(lambda: pi.ComputeInstanceTransformsAtTime(
+            tc, tc, UsdGeom.PointInstancer.IncludeProtoXform, UsdGeom.PointInstancer.IgnoreMask), source, where)
+        rel = np.array(rel, dtype=np.float64).reshape(-1, 4, 4)
+        W = np.array(cache.GetLocalToWorldTransform(prim), dtype=np.float64)
+        world_rows = rel @ W  # row form: instance * instancer world
+        idx = np.array(pi.GetProtoIndicesAttr().Get(tc) or [], dtype=np.int64)
+        ids = pi.GetIdsAttr().Get(tc)
+        ids = None if ids is None or len(ids) == 0 else _ro(np.array(ids, dtype=np.int64))
+        protos = tuple(str(t) for t in pi.GetPrototypesRel().GetForwardedTargets())
+        hidden = pi.GetInvisibleIdsAttr().Get(tc)
+        keys = ids if ids is not None else np.arange(len(idx))
+        invisible = np.isin(keys, np.array(hidden or [], dtype=np.int64))
+        if len(idx) != len(world_rows):
+            raise InputError(source, where, f"protoIndices has {len(idx)} entries but "
+                                            f"{len(world_rows)} instances could be computed (check positions)")
+        yield InstancerTransforms(where, protos, _ro(idx), ids, _ro(invisible),
+                                  _ro(np.ascontiguousarray(world_rows.transpose(0, 2, 1))))
 
 
 def instance_transforms(stage, path: str | None = None, *, time: float | None = None
@@ -496,6 +528,7 @@ def instance_transforms(stage, path: str | None = None, *, time: float | None = 
 
 
 def _write_instances(stage, out, roots, time, as_json, source) -> int:
+    _check_instancers(roots, time, source)
     count = 0
     if as_json:
         enc = json.JSONEncoder(check_circular=False, ensure_ascii=False)
@@ -508,7 +541,8 @@ def _write_instances(stage, out, roots, time, as_json, source) -> int:
                 item = {"instancer": it.path, "index": k,
                         "prototype": it.prototypes[it.proto_indices[k]]
                         if 0 <= it.proto_indices[k] < len(it.prototypes) else None,
-                        "id": None if it.ids is None else int(it.ids[k]), "matrix": rows[k]}
+                        "id": None if it.ids is None else int(it.ids[k]),
+                        "visible": not bool(it.invisible[k]), "matrix": rows[k]}
                 out.write(sep + enc.encode(item))
                 sep = ",\n"
             count += len(rows)
@@ -522,7 +556,8 @@ def _write_instances(stage, out, roots, time, as_json, source) -> int:
                 pid = int(it.proto_indices[k])
                 proto = it.prototypes[pid] if 0 <= pid < len(it.prototypes) else f"<bad index {pid}>"
                 label = f"{it.path}[{k}]"
-                out.write(f"{label:<39} {usd_matrix_text(rows[k])}  {proto}\n")
+                hidden = "  (invisible)" if it.invisible[k] else ""
+                out.write(f"{label:<39} {usd_matrix_text(rows[k])}  {proto}{hidden}\n")
             count += len(rows)
     return count
 
@@ -594,7 +629,7 @@ class Explanation:
     def to_text(self) -> str:
         """A readable account, matrices printed as USD prints them."""
         def mt(m):
-            return usd_matrix_text(np.asarray(m).T.tolist())
+            return usd_matrix_text((np.asarray(m).T + 0.0).tolist())  # + 0.0: no "-0" from exact rotations
 
         lines = [f"# how <{self.path}> gets its world transform at time {_time_text(self.time)}",
                  f"# matrices in {USD_LAYOUT_NOTE}; ops are listed in xformOpOrder order",
@@ -632,8 +667,8 @@ def _jsonable(v):
 
 
 def _value_text(v) -> str:
-    if isinstance(v, float):
-        return usd_number(v)
+    if isinstance(v, (float, np.floating)):
+        return usd_number(float(v) + 0.0)  # + 0.0: no "-0" in explanations
     return "(" + ", ".join(_value_text(x) for x in v) + ")"
 
 

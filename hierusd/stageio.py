@@ -85,6 +85,9 @@ def _tf_message(exc) -> str:
         if ln.lower().startswith(("error in", "coding error")):
             continue
         return ln[:400]
+    for ln in lines:  # every line is "Error in 'fn' at line N in file F : 'message'": keep the first message
+        if " : " in ln:
+            return ln.split(" : ", 1)[1].strip("'")[:400]
     return text[:400]
 
 
