@@ -37,6 +37,7 @@ def run(args, console) -> int:
     stage = build_model(model, args.output, up_axis=args.up_axis, instancing=not args.no_instancing,
                         physics=True if args.physics else None, animate=not args.no_animation)
     nodes = sum(1 for _ in model.root.walk())
+    protos = len(stage.GetPrototypes())
     console.info(f"wrote {args.output}: {nodes} nodes, {len(model.dofs())} DOFs, "
-                 f"{len(stage.GetPrototypes())} prototypes")
+                 f"{protos} prototype{'' if protos == 1 else 's'}")
     return 0

@@ -6,7 +6,7 @@ import json
 
 from hierusd import check_usd_output, load_pose, open_stage, read_pose, save_pose, save_stage, set_pose
 
-from ._args import add_json_arg, add_time_arg
+from ._args import add_json_arg, parse_time
 
 EPILOG = """\
 Values are degrees (revolute DOFs) or stage units (prismatic DOFs). Without -o or --in-place
@@ -47,7 +47,9 @@ def register(sub):
     out = p.add_mutually_exclusive_group()
     out.add_argument("-o", "--output", metavar="OUT.usda", help="write the posed stage here")
     out.add_argument("--in-place", action="store_true", help="overwrite STAGE")
-    add_time_arg(p)
+    p.add_argument("--time", type=parse_time, default=None, metavar="T",
+                   help="author the values as time samples at time code T, and read the pose there "
+                        "(default: the default, unanimated values)")
     p.add_argument("--clamp", action="store_true", help="clamp values to their limits with a warning "
                                                         "(default: out-of-limit values are an error)")
     add_json_arg(p)

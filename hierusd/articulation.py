@@ -215,7 +215,7 @@ def set_pose(stage, values: Mapping[str, float], *, time: float | None = None, c
             written[d.name] = d.gain * vals[d.driven_by]
     if time is None:
         warn = on_warning or (lambda s: warnings.warn(s, stacklevel=2))
-        for name in written:
+        for name in vals:  # the driven ones follow their driver: one message is enough
             d = dofs[name]
             n = stage.GetPrimAtPath(d.prim_path).GetAttribute(d.op).GetNumTimeSamples()
             if n:

@@ -188,7 +188,7 @@ def test_car_wheels_spin_from_travel():
     assert written["spinRR"] == pytest.approx(-360.0, abs=1e-9)
     assert msgs[0] == ("DOF 'drive' is animated (2 time samples): the default value set here only shows where "
                        "no time is asked for; give a time to change a frame")
-    assert len(msgs) == 5  # drive and the four wheels
+    assert len(msgs) == 1  # not repeated for the four driven wheels
 
 
 def test_cli_animate_car_keys_drive_the_wheels(tmp_path, cli):
