@@ -180,6 +180,8 @@ class _Builder:
             _author_dof(prim, node, d, self.model)
         if node.kind:
             Usd.ModelAPI(prim).SetKind(node.kind)
+        if node.color is not None:
+            _author_color(prim, node.color)
         if node.instance is not None:
             if self.instancing:
                 prim.GetReferences().AddInternalReference(f"{SYMBOLS_ROOT}/{node.instance}")
@@ -246,6 +248,15 @@ class _Builder:
             _author_ops(xf, list(g.ops), node)
             mine = list(xf.GetXformOpOrderAttr().Get() or [])
             xf.GetXformOpOrderAttr().Set([t for t in mine if t not in theirs] + theirs)
+
+
+def _author_color(prim, color) -> None:
+    """A constant displayColor primvar on an Xform: inherited by the gprims below it."""
+    from pxr import Gf, Sdf, UsdGeom
+
+    pv = UsdGeom.PrimvarsAPI(prim).CreatePrimvar("displayColor", Sdf.ValueTypeNames.Color3fArray,
+                                                 UsdGeom.Tokens.constant)
+    pv.Set([Gf.Vec3f(*color)])
 
 
 def _op_type(typ: str):

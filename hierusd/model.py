@@ -282,6 +282,9 @@ class Node:
       clone i prefixed by ``translate(i * step)`` and named ``NAME_i``.
     kind : str or None
       USD kind of the prim.
+    color : (3,) float or None
+      Inherited ``primvars:displayColor`` for the subtree (the notes' pushed attribute):
+      geometry without its own color shows the nearest ancestor's.
     """
 
     name: str
@@ -292,9 +295,16 @@ class Node:
     instance: str | None = None
     array: tuple[int, tuple[float, float, float]] | None = None
     kind: str | None = None
+    color: tuple[float, float, float] | None = None
     where: str | None = field(default=None, compare=False, repr=False)
 
     def __post_init__(self):
+        if self.color is not None:
+            c = np.asarray(self.color, dtype=np.float64)
+            if c.shape != (3,) or not np.all(np.isfinite(c)) or np.any(c < 0):
+                raise InputError(None, _w(self.where, f"node {self.name!r}"),
+                                 f"color must be three finite numbers >= 0, got {self.color!r}")
+            object.__setattr__(self, "color", tuple(float(x) for x in c))
         for k in ("ops", "dofs", "children"):
             object.__setattr__(self, k, tuple(getattr(self, k)))
         where = _w(self.where, f"node {self.name!r}")
@@ -685,6 +695,6 @@ def _tree(items: list[dict], base: list, source: str | None, what: str) -> Node:
         return Node(name=it["name"], geometry=geom, ops=ops, dofs=dofs,
                     children=tuple(make(k) for k in kids[it["name"]]), instance=it.get("instance"),
                     array=None if arr is None else (arr["count"], tuple(arr["step"])), kind=it.get("kind"),
-                    where=_ptr(here))
+                    color=it.get("color"), where=_ptr(here))
 
     return make(index[roots[0]])

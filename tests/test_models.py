@@ -120,3 +120,17 @@ def test_posed_and_animated_outputs_still_validate(tmp_path, cli):
     assert cli("animate", src, "--key", "0:torso=-90", "--key", "24:torso=90", "-o", tmp_path / "a.usda")[0] == 0
     for name in ("p.usda", "a.usda"):
         assert _validate(Usd.Stage.Open(str(tmp_path / name))) == []
+
+
+def test_node_color_is_inherited_like_a_pushed_attribute():
+    from pxr import UsdGeom
+
+    hotel = build_model(MODELS / "hotel.json")
+    back = hotel.GetPrimAtPath("/Hotel/Floor_4/Room_11/Chair_1/Back/Geom")
+    assert back.IsInstanceProxy()
+    assert not UsdGeom.PrimvarsAPI(back).GetPrimvar("displayColor").HasAuthoredValue()
+    pv = UsdGeom.PrimvarsAPI(back).FindPrimvarWithInheritance("displayColor")
+    assert pv.GetAttr().GetPrim().GetName() == "Chair_1"
+    assert tuple(pv.Get()[0]) == pytest.approx((0.4, 0.25, 0.1))
+    bed = UsdGeom.PrimvarsAPI(hotel.GetPrimAtPath("/Hotel/Floor_4/Room_11/Bed/Geom"))
+    assert tuple(bed.FindPrimvarWithInheritance("displayColor").Get()[0]) == pytest.approx((0.9, 0.9, 1.0))
