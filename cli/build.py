@@ -31,12 +31,18 @@ def register(sub):
     return p
 
 
+def _count(node) -> int:
+    """Nodes of the tree once arrays are expanded (parts' insides not counted)."""
+    n = node.array[0] if node.array is not None else 1
+    return n * (1 + sum(_count(c) for c in node.children))
+
+
 def run(args, console) -> int:
     check_usd_output(args.output)
     model = load_model(args.model)
     stage = build_model(model, args.output, up_axis=args.up_axis, instancing=not args.no_instancing,
                         physics=True if args.physics else None, animate=not args.no_animation)
-    nodes = sum(1 for _ in model.root.walk())
+    nodes = _count(model.root)
     protos = len(stage.GetPrototypes())
     console.info(f"wrote {args.output}: {nodes} nodes, {len(model.dofs())} DOFs, "
                  f"{protos} prototype{'' if protos == 1 else 's'}")
