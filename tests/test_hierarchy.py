@@ -322,3 +322,13 @@ def test_load_model_returns_values():
         "torso", "head", "leftUpperArm", "leftLowerArm", "rightUpperArm", "rightLowerArm",
         "leftUpperLeg", "leftLowerLeg", "rightUpperLeg", "rightLowerLeg"]
     assert len(m.dofs()) == 11
+
+
+def test_z_up_boxes_stand_on_z():
+    from pxr import UsdGeom
+
+    stage = build_model(MODELS / "robot_arm.json", up_axis="Z")
+    assert UsdGeom.GetStageUpAxis(stage) == "Z"
+    cube = stage.GetPrimAtPath("/Arm/Lower/Geom")
+    assert tuple(cube.GetAttribute("xformOp:translate").Get()) == (0, 0, 2.5)
+    assert tuple(cube.GetAttribute("xformOp:scale").Get()) == (0.5, 0.5, 5)
