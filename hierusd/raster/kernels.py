@@ -3,6 +3,7 @@ Tile binning and the per-tile rasteriser. L2: numba kernels over plain arrays.
 
 A chunk (one batch, a range of its instances) is drawn in three passes:
 
+0. `triangle_setup` (parallel over triangles): near test, cull, pixel bounding box, once;
 1. `bin_count`  (parallel over fixed blocks of triangles): how many pieces land in each tile;
 2. `bin_write`  (same blocks): the piece ids, per tile in submission order
    (tile-major, then block, then triangle: identical for any thread count);
@@ -21,22 +22,69 @@ import numpy as np
 from numba import njit, prange
 
 from .shading import lambert
-from .vertex import PB0, PQ, PX, PY, PZQ, cull_bbox, edge_setup, signed_area, triangle_piece
+from .vertex import CD, PB0, PQ, PX, PY, PZQ, SX, SY, cull6, cull_bbox, edge_setup, signed_area, triangle_piece
+
+
+#: `triangle_setup` codes in ``bb[f, 0]``: culled, and crossing the near plane (pieces computed later)
+CULLED = -1
+CLIPPED = -2
 
 
 @njit(cache=True)
-def _item(vb, tris, m, n, f, piece, near, far, width, height, flips, double_sided, poly, out):
+def _item(vs, vc, tris, m, n, f, piece, near, far, width, height, flips, double_sided, poly, out):
     i = f // m
     t = f - i * m
     base = i * n
-    if not triangle_piece(vb, base + tris[t, 0], base + tris[t, 1], base + tris[t, 2], piece,
+    if not triangle_piece(vs, vc, base + tris[t, 0], base + tris[t, 1], base + tris[t, 2], piece,
                           near, far, width, height, poly, out):
         return False, False, 0, -1, 0, -1
     return cull_bbox(out, flips[i] != 0, double_sided, width, height)
 
 
 @njit(parallel=True, cache=True)
-def bin_count(vb, tris, n, nitems, near, far, width, height, flips, double_sided, tile, ntx, counts):
+def triangle_setup(vs, tris, n, nitems, near, far, width, height, flips, double_sided, bb):
+    """
+    Clip test, cull and pixel bounding box of every triangle of a chunk, once.
+
+    Parameters
+    ----------
+    bb : (nitems, 4) int32
+      Filled with ``px0, px1, py0, py1``; ``px0`` is `CULLED` for triangles that draw
+      nothing and `CLIPPED` for those crossing the near plane.
+    """
+    m = tris.shape[0]
+    for f in prange(nitems):
+        i = f // m
+        t = f - i * m
+        base = i * n
+        a = base + tris[t, 0]
+        b = base + tris[t, 1]
+        c = base + tris[t, 2]
+        da = np.float64(vs[a, CD])
+        db = np.float64(vs[b, CD])
+        dc = np.float64(vs[c, CD])
+        if da >= near and db >= near and dc >= near:
+            if da > far and db > far and dc > far:
+                bb[f, 0] = CULLED
+                continue
+            ok, back, x0, x1, y0, y1 = cull6(np.float64(vs[a, SX]), np.float64(vs[a, SY]), np.float64(vs[b, SX]),
+                                             np.float64(vs[b, SY]), np.float64(vs[c, SX]), np.float64(vs[c, SY]),
+                                             flips[i] != 0, double_sided, width, height)
+            if ok:
+                bb[f, 0] = x0
+                bb[f, 1] = x1
+                bb[f, 2] = y0
+                bb[f, 3] = y1
+            else:
+                bb[f, 0] = CULLED
+        elif da >= near or db >= near or dc >= near:
+            bb[f, 0] = CLIPPED
+        else:
+            bb[f, 0] = CULLED
+
+
+@njit(parallel=True, cache=True)
+def bin_count(bb, vs, vc, tris, n, near, far, width, height, flips, double_sided, tile, ntx, counts):
     """
     Count pieces per (block, tile).
 
@@ -46,6 +94,7 @@ def bin_count(vb, tris, n, nitems, near, far, width, height, flips, double_sided
       Zeroed on entry; block b covers items ``[b * nitems // nblocks, (b + 1) * nitems // nblocks)``.
     """
     m = tris.shape[0]
+    nitems = bb.shape[0]
     nblocks = counts.shape[0]
     for blk in prange(nblocks):
         poly = np.empty((4, 7))
@@ -53,8 +102,16 @@ def bin_count(vb, tris, n, nitems, near, far, width, height, flips, double_sided
         f0 = blk * nitems // nblocks
         f1 = (blk + 1) * nitems // nblocks
         for f in range(f0, f1):
+            code = bb[f, 0]
+            if code == CULLED:
+                continue
+            if code >= 0:
+                for ty in range(bb[f, 2] // tile, bb[f, 3] // tile + 1):
+                    for tx in range(code // tile, bb[f, 1] // tile + 1):
+                        counts[blk, ty * ntx + tx] += 1
+                continue
             for piece in range(2):
-                ok, back, x0, x1, y0, y1 = _item(vb, tris, m, n, f, piece, near, far, width, height,
+                ok, back, x0, x1, y0, y1 = _item(vs, vc, tris, m, n, f, piece, near, far, width, height,
                                                  flips, double_sided, poly, out)
                 if not ok:
                     continue
@@ -64,11 +121,12 @@ def bin_count(vb, tris, n, nitems, near, far, width, height, flips, double_sided
 
 
 @njit(parallel=True, cache=True)
-def bin_write(vb, tris, n, nitems, near, far, width, height, flips, double_sided, tile, ntx, pos, items):
+def bin_write(bb, vs, vc, tris, n, near, far, width, height, flips, double_sided, tile, ntx, pos, items):
     """
-    Write piece ids into `items` at the per-(block, tile) cursors `pos` (advanced in place).
+    Write piece ids (``2 * f + piece``) into `items` at the per-(block, tile) cursors `pos` (advanced in place).
     """
     m = tris.shape[0]
+    nitems = bb.shape[0]
     nblocks = pos.shape[0]
     for blk in prange(nblocks):
         poly = np.empty((4, 7))
@@ -76,8 +134,18 @@ def bin_write(vb, tris, n, nitems, near, far, width, height, flips, double_sided
         f0 = blk * nitems // nblocks
         f1 = (blk + 1) * nitems // nblocks
         for f in range(f0, f1):
+            code = bb[f, 0]
+            if code == CULLED:
+                continue
+            if code >= 0:
+                for ty in range(bb[f, 2] // tile, bb[f, 3] // tile + 1):
+                    for tx in range(code // tile, bb[f, 1] // tile + 1):
+                        t = ty * ntx + tx
+                        items[pos[blk, t]] = 2 * f
+                        pos[blk, t] += 1
+                continue
             for piece in range(2):
-                ok, back, x0, x1, y0, y1 = _item(vb, tris, m, n, f, piece, near, far, width, height,
+                ok, back, x0, x1, y0, y1 = _item(vs, vc, tris, m, n, f, piece, near, far, width, height,
                                                  flips, double_sided, poly, out)
                 if not ok:
                     continue
@@ -98,7 +166,7 @@ def _is_orig_edge(out, i, j):
 
 @njit(parallel=True, cache=True)
 def raster_tiles(tile_start, items, ntx, tile, width, height,
-                 vb, points, tris, normals, colors, opacity, inst_colors, color,
+                 vs, vc, points, tris, normals, colors, opacity, inst_colors, color,
                  nmat, flips, double_sided, left_handed, smooth, inst_base, prim_id,
                  near, far, light_dirs, light_int, ambient, background,
                  wire, wire_width, wire_color,
@@ -110,7 +178,7 @@ def raster_tiles(tile_start, items, ntx, tile, width, height,
     ----------
     tile_start : (ntiles + 1,) int64
       ``items[tile_start[t]:tile_start[t + 1]]`` are tile t's piece ids, in order.
-    vb : (k * n, 6) float64
+    vs, vc : (k * n, 4), (k * n, 2) float64
       Transformed vertices of the chunk.
     points, normals, colors, opacity :
       Object-space batch attributes; empty (0, ...) arrays mean absent.
@@ -156,7 +224,7 @@ def raster_tiles(tile_start, items, ntx, tile, width, height,
             item = items[it]
             f = item >> 1
             piece = item & 1
-            ok, back, x0, x1, y0, y1 = _item(vb, tris, m, n, f, piece, near, far, width, height,
+            ok, back, x0, x1, y0, y1 = _item(vs, vc, tris, m, n, f, piece, near, far, width, height,
                                              flips, double_sided, poly, out)
             if not ok:
                 continue

@@ -13,7 +13,7 @@ import numpy as np
 from ..camera import Camera, projection_matrix
 from ..drawlist import DrawList
 from .framebuffer import DEFAULT_BACKGROUND, Frame, allocate, finish
-from .kernels import bin_count, bin_write, raster_tiles
+from .kernels import bin_count, bin_write, raster_tiles, triangle_setup
 from .shading import Lights
 from .vertex import instance_matrices, transform_vertices
 
@@ -116,12 +116,16 @@ def render(drawlist: DrawList, camera: Camera, width: int, height: int, *, aa: i
             kc = len(inst)
             pvm, vm, nmat, mirrored = instance_matrices(inst, view, proj)
             flips = (mirrored ^ np.int8(bool(batch.left_handed))).astype(np.int8)
-            vb = np.empty((kc * n, 6))
-            transform_vertices(batch.points, pvm, vm, near, W, H, vb)
+            vs = np.empty((kc * n, 4), np.float32)
+            vc = np.empty((kc * n, 2))
+            transform_vertices(batch.points, pvm, vm, near, W, H, vs, vc)
             nitems = kc * m
+            ds = bool(batch.double_sided)
+            bb = np.empty((nitems, 4), np.int32)
+            triangle_setup(vs, batch.triangles, n, nitems, near, far, W, H, flips, ds, bb)
             nblocks = int(min(BIN_BLOCKS, max(1, nitems // 2048)))
             counts = np.zeros((nblocks, ntiles), np.int64)
-            args = (vb, batch.triangles, n, nitems, near, far, W, H, flips, bool(batch.double_sided), TILE, ntx)
+            args = (bb, vs, vc, batch.triangles, n, near, far, W, H, flips, ds, TILE, ntx)
             bin_count(*args, counts)
             per_tile = counts.sum(axis=0)
             tile_start = np.zeros(ntiles + 1, np.int64)
@@ -134,7 +138,7 @@ def render(drawlist: DrawList, camera: Camera, width: int, height: int, *, aa: i
             items = np.empty(total, np.int32 if 2 * nitems < 2**31 else np.int64)
             bin_write(*args, np.ascontiguousarray(pos), items)
             raster_tiles(tile_start, items, ntx, TILE, W, H,
-                         vb, batch.points, batch.triangles, normals, colors, opacity, icol, color,
+                         vs, vc, batch.points, batch.triangles, normals, colors, opacity, icol, color,
                          nmat, flips, bool(batch.double_sided), bool(batch.left_handed), shading == "smooth",
                          i0, int(batch.prim_id), near, far, ldirs, lint, float(lights.ambient), bg,
                          bool(wireframe), float(wire_width) * aa, wire_color,

@@ -19,8 +19,9 @@ import math
 import numpy as np
 from numba import njit, prange
 
-# column layout of the per-vertex buffer
-CX, CY, CW, CD, SX, SY = range(6)
+# column layout of the per-vertex buffers: vs (N, 4) = sx, sy, d, w; vc (N, 2) = clip x, y
+SX, SY, CD, CW = range(4)
+CX, CY = range(2)
 # column layout of a piece (3 rows, one per vertex)
 PX, PY, PQ, PZQ, PB0, PB1, PB2 = range(7)
 
@@ -58,7 +59,7 @@ def instance_matrices(instances: np.ndarray, view: np.ndarray, proj: np.ndarray)
 
 
 @njit(parallel=True, cache=True)
-def transform_vertices(points, pvm, vm, near, width, height, out):
+def transform_vertices(points, pvm, vm, near, width, height, vs, vc):
     """
     Transform all points of all instances of a chunk.
 
@@ -69,8 +70,11 @@ def transform_vertices(points, pvm, vm, near, width, height, out):
     near : float
     width, height : int
       Raster size in (super)samples.
-    out : (k * n, 6) float64
-      Filled with ``cx, cy, w, d, sx, sy``; ``sx, sy`` only where ``d >= near``.
+    vs : (k * n, 4) float64
+      Filled with ``sx, sy, d, w``: screen position in pixels (only where ``d >= near``,
+      else NaN), view depth, clip w.
+    vc : (k * n, 2) float64
+      Clip x, y (for near-plane clipping).
     """
     n = points.shape[0]
     k = pvm.shape[0]
@@ -84,35 +88,39 @@ def transform_vertices(points, pvm, vm, near, width, height, out):
         cy = pvm[i, 1, 0] * x + pvm[i, 1, 1] * y + pvm[i, 1, 2] * z + pvm[i, 1, 3]
         cw = pvm[i, 3, 0] * x + pvm[i, 3, 1] * y + pvm[i, 3, 2] * z + pvm[i, 3, 3]
         d = -(vm[i, 2, 0] * x + vm[i, 2, 1] * y + vm[i, 2, 2] * z + vm[i, 2, 3])
-        out[idx, CX] = cx
-        out[idx, CY] = cy
-        out[idx, CW] = cw
-        out[idx, CD] = d
-        if d >= near and cw > 0.0:
-            out[idx, SX] = (cx / cw + 1.0) * 0.5 * width
-            out[idx, SY] = (1.0 - cy / cw) * 0.5 * height
+        vc[idx, CX] = cx
+        vc[idx, CY] = cy
+        vs[idx, CD] = d
+        vs[idx, CW] = cw
+        # decide on the stored (possibly float32) values, as every later stage sees them
+        if vs[idx, CD] >= near and vs[idx, CW] > 0.0:
+            vs[idx, SX] = (cx / cw + 1.0) * 0.5 * width
+            vs[idx, SY] = (1.0 - cy / cw) * 0.5 * height
         else:
-            out[idx, SX] = np.nan
-            out[idx, SY] = np.nan
+            vs[idx, SX] = np.nan
+            vs[idx, SY] = np.nan
 
 
 @njit(cache=True)
-def _emit(poly, j, vb, a, b0, b1, b2):
-    poly[j, 0] = vb[a, CX]
-    poly[j, 1] = vb[a, CY]
-    poly[j, 2] = vb[a, CW]
-    poly[j, 3] = vb[a, CD]
-    poly[j, 4] = b0
-    poly[j, 5] = b1
-    poly[j, 6] = b2
+def _emit(poly, j, vs, vc, a, c):
+    poly[j, 0] = vc[a, CX]
+    poly[j, 1] = vc[a, CY]
+    poly[j, 2] = vs[a, CW]
+    poly[j, 3] = vs[a, CD]
+    poly[j, 4] = 0.0
+    poly[j, 5] = 0.0
+    poly[j, 6] = 0.0
+    poly[j, 4 + c] = 1.0
 
 
 @njit(cache=True)
-def _emit_cut(poly, j, vb, a, b, ia, ib, near):
+def _emit_cut(poly, j, vs, vc, a, b, ia, ib, near):
     # point on edge a->b where d == near; ia, ib are the corner numbers (0..2)
-    t = (near - vb[a, CD]) / (vb[b, CD] - vb[a, CD])
-    for c in range(4):
-        poly[j, c] = vb[a, c] + t * (vb[b, c] - vb[a, c])
+    da = np.float64(vs[a, CD])
+    t = (near - da) / (np.float64(vs[b, CD]) - da)
+    poly[j, 0] = vc[a, CX] + t * (vc[b, CX] - vc[a, CX])
+    poly[j, 1] = vc[a, CY] + t * (vc[b, CY] - vc[a, CY])
+    poly[j, 2] = np.float64(vs[a, CW]) + t * (np.float64(vs[b, CW]) - np.float64(vs[a, CW]))
     poly[j, 3] = near
     poly[j, 4] = 0.0
     poly[j, 5] = 0.0
@@ -134,9 +142,22 @@ def _project(poly, j, out, r, width, height):
 
 
 @njit(cache=True)
-def triangle_piece(vb, va, vbb, vc, piece, near, far, width, height, poly, out):
+def _load(out, r, vs, v):
+    cw = np.float64(vs[v, CW])
+    out[r, PX] = vs[v, SX]
+    out[r, PY] = vs[v, SY]
+    out[r, PQ] = 1.0 / cw
+    out[r, PZQ] = np.float64(vs[v, CD]) / cw
+    out[r, PB0] = 0.0
+    out[r, PB1] = 0.0
+    out[r, PB2] = 0.0
+    out[r, PB0 + r] = 1.0
+
+
+@njit(cache=True)
+def triangle_piece(vs, vc, va, vb, vcc, piece, near, far, width, height, poly, out):
     """
-    Piece `piece` (0 or 1) of the triangle with vertex rows `va, vbb, vc` of `vb`.
+    Piece `piece` (0 or 1) of the triangle with vertex rows `va, vb, vcc`.
 
     A triangle wholly in front of the near plane is piece 0; one crossing it becomes a
     triangle or a quad (two pieces, fanned from the first polygon corner). Orientation
@@ -144,7 +165,7 @@ def triangle_piece(vb, va, vbb, vc, piece, near, far, width, height, poly, out):
 
     Parameters
     ----------
-    vb : (N, 6) float64
+    vs, vc : (N, 4), (N, 2) float64
       Output of `transform_vertices`.
     poly : (4, 7) float64
       Scratch.
@@ -157,9 +178,9 @@ def triangle_piece(vb, va, vbb, vc, piece, near, far, width, height, poly, out):
       False when the piece does not exist (behind the near plane, beyond the far plane,
       or a triangle that needs fewer pieces).
     """
-    da = vb[va, CD]
-    db = vb[vbb, CD]
-    dc = vb[vc, CD]
+    da = np.float64(vs[va, CD])
+    db = np.float64(vs[vb, CD])
+    dc = np.float64(vs[vcc, CD])
     if da > far and db > far and dc > far:
         return False
     ina = da >= near
@@ -168,34 +189,25 @@ def triangle_piece(vb, va, vbb, vc, piece, near, far, width, height, poly, out):
     if ina and inb and inc:
         if piece != 0:
             return False
-        r = 0
-        for v in (va, vbb, vc):
-            cw = vb[v, CW]
-            out[r, PX] = vb[v, SX]
-            out[r, PY] = vb[v, SY]
-            out[r, PQ] = 1.0 / cw
-            out[r, PZQ] = vb[v, CD] / cw
-            out[r, PB0] = 0.0
-            out[r, PB1] = 0.0
-            out[r, PB2] = 0.0
-            out[r, PB0 + r] = 1.0
-            r += 1
+        _load(out, 0, vs, va)
+        _load(out, 1, vs, vb)
+        _load(out, 2, vs, vcc)
         return True
     if not (ina or inb or inc):
         return False
     # Sutherland-Hodgman against d >= near
     j = 0
-    ids = (va, vbb, vc)
+    ids = (va, vb, vcc)
     ins = (ina, inb, inc)
     for e in range(3):
         f = (e + 1) % 3
         a = ids[e]
         b = ids[f]
         if ins[e]:
-            _emit(poly, j, vb, a, 1.0 if e == 0 else 0.0, 1.0 if e == 1 else 0.0, 1.0 if e == 2 else 0.0)
+            _emit(poly, j, vs, vc, a, e)
             j += 1
         if ins[e] != ins[f]:
-            _emit_cut(poly, j, vb, a, b, e, f, near)
+            _emit_cut(poly, j, vs, vc, a, b, e, f, near)
             j += 1
     if piece == 0:
         _project(poly, 0, out, 0, width, height)
@@ -218,14 +230,14 @@ def signed_area(out):
 
 
 @njit(cache=True)
-def cull_bbox(out, flip, double_sided, width, height):
+def cull6(x0, y0, x1, y1, x2, y2, flip, double_sided, width, height):
     """
-    Cull a piece and find the pixels whose centres its bounding box contains.
+    Cull a screen triangle and find the pixels whose centres its bounding box contains.
 
     Parameters
     ----------
-    out : (3, 7) float64
-      A piece from `triangle_piece`.
+    x0, y0, x1, y1, x2, y2 : float
+      Screen corners in pixels (y down).
     flip : bool
       Clockwise front faces (``left_handed`` XOR a mirroring instance matrix).
     double_sided : bool
@@ -235,33 +247,36 @@ def cull_bbox(out, flip, double_sided, width, height):
     -------
     ok, back : bool
       Drawn at all; is a back face.
-    x0, x1, y0, y1 : int
+    px0, px1, py0, py1 : int
       Inclusive pixel range, clipped to the screen.
     """
-    area = signed_area(out)
+    area = (x1 - x0) * (y2 - y0) - (x2 - x0) * (y1 - y0)
     if not (area == area) or area == 0.0:
         return False, False, 0, -1, 0, -1
     # screen y points down, so a counter-clockwise (front) triangle has negative area here
     back = (area > 0.0) != flip
     if back and not double_sided:
         return False, back, 0, -1, 0, -1
-    xmin = min(out[0, PX], min(out[1, PX], out[2, PX]))
-    xmax = max(out[0, PX], max(out[1, PX], out[2, PX]))
-    ymin = min(out[0, PY], min(out[1, PY], out[2, PY]))
-    ymax = max(out[0, PY], max(out[1, PY], out[2, PY]))
+    xmin = min(x0, min(x1, x2))
+    xmax = max(x0, max(x1, x2))
+    ymin = min(y0, min(y1, y2))
+    ymax = max(y0, max(y1, y2))
     if not (xmax >= 0.0 and ymax >= 0.0 and xmin <= width and ymin <= height):
         return False, back, 0, -1, 0, -1
-    x0 = int(math.ceil(max(xmin, -1.0) - 0.5))
-    x1 = int(math.floor(min(xmax, width + 1.0) - 0.5))
-    y0 = int(math.ceil(max(ymin, -1.0) - 0.5))
-    y1 = int(math.floor(min(ymax, height + 1.0) - 0.5))
-    x0 = max(x0, 0)
-    y0 = max(y0, 0)
-    x1 = min(x1, width - 1)
-    y1 = min(y1, height - 1)
-    if x1 < x0 or y1 < y0:
+    px0 = max(int(math.ceil(max(xmin, -1.0) - 0.5)), 0)
+    px1 = min(int(math.floor(min(xmax, width + 1.0) - 0.5)), width - 1)
+    py0 = max(int(math.ceil(max(ymin, -1.0) - 0.5)), 0)
+    py1 = min(int(math.floor(min(ymax, height + 1.0) - 0.5)), height - 1)
+    if px1 < px0 or py1 < py0:
         return False, back, 0, -1, 0, -1
-    return True, back, x0, x1, y0, y1
+    return True, back, px0, px1, py0, py1
+
+
+@njit(cache=True)
+def cull_bbox(out, flip, double_sided, width, height):
+    """`cull6` on a piece from `triangle_piece`."""
+    return cull6(out[0, PX], out[0, PY], out[1, PX], out[1, PY], out[2, PX], out[2, PY],
+                 flip, double_sided, width, height)
 
 
 @njit(cache=True)

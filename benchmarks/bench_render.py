@@ -1,0 +1,265 @@
+"""
+Render benchmark: hierusd's rasteriser vs Mesa llvmpipe (moderngl, headless EGL).
+
+    .venv/bin/python benchmarks/bench_render.py [--quick] [--json out.json]
+
+Same meshes (trimesh icospheres, a 2k-triangle torus x 1000 instances), same camera,
+same resolution, same shading (Lambert headlight + key light, smooth normals), readback
+included (peer: float RGBA + depth from the framebuffer; hierusd: the Frame's float
+RGBA + depth + ids). Each (workload, size, renderer) runs in its own process so peak
+memory (ru_maxrss above the process's baseline after the meshes are loaded) is its own.
+
+Peer set-up: apt-get install -y libegl1 libegl-mesa0 libgl1-mesa-dri; pip install moderngl
+(the ``bench`` extra).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+WORKLOADS = {
+    "ico-20k": ("ico", 5, 1),
+    "ico-320k": ("ico", 7, 1),
+    "ico-1.3M": ("ico", 8, 1),
+    "torus-2k x1000": ("torus", 0, 1000),
+}
+SIZES = [(512, 512), (1920, 1080)]
+
+
+def make_mesh(kind: str, level: int, cache: Path):
+    import numpy as np
+    import trimesh
+    f = cache / f"{kind}{level}.npz"
+    if f.exists():
+        d = np.load(f)
+        return d["v"], d["f"], d["n"]
+    if kind == "ico":
+        m = trimesh.creation.icosphere(level)
+        n = m.vertices / np.linalg.norm(m.vertices, axis=1, keepdims=True)
+    else:
+        m = trimesh.creation.torus(major_radius=1.0, minor_radius=0.35, major_sections=32, minor_sections=32)
+        # analytic torus normals (no scipy needed)
+        v = m.vertices
+        ring = v.copy()
+        ring[:, 2] = 0
+        ring /= np.linalg.norm(ring, axis=1, keepdims=True)
+        n = v - ring * 1.0
+        n /= np.linalg.norm(n, axis=1, keepdims=True)
+    v, fa, n = m.vertices.astype("f4"), m.faces.astype("i4"), n.astype("f4")
+    np.savez(f, v=v, f=fa, n=n)
+    return v, fa, n
+
+
+def instances(count: int):
+    import numpy as np
+    from hierusd.xforms import rotate_x, rotate_y, scale, translate
+    if count == 1:
+        return np.eye(4)[None]
+    rng = np.random.default_rng(5)
+    side = int(np.ceil(count ** (1 / 3)))
+    mats = []
+    for i in range(count):
+        x, y, z = i % side, (i // side) % side, i // (side * side)
+        p = (np.array([x, y, z]) - (side - 1) / 2) * 2.6
+        mats.append(translate(p) @ rotate_y(rng.uniform(0, 360)) @ rotate_x(rng.uniform(0, 360)) @ scale(0.9))
+    return np.array(mats)
+
+
+def camera_for(inst, size):
+    import numpy as np
+    from hierusd.camera import frame_bounds
+    r = 1.0 if len(inst) == 1 else np.abs(inst[:, :3, 3]).max() + 1.4
+    return frame_bounds(np.array([[-r] * 3, [r] * 3]), "Y", 30, 20, aspect=size[0] / size[1])
+
+
+def rss_mb():
+    import resource
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
+def run_hierusd(v, f, n, inst, size, reps):
+    import numpy as np
+    from hierusd.drawlist import DrawList, MeshBatch
+    from hierusd.raster import render
+    dl = DrawList([MeshBatch(points=v, triangles=f, normals=n, instances=inst, color=(0.7, 0.5, 0.3))])
+    cam = camera_for(inst, size)
+    base = rss_mb()
+    times = []
+    for i in range(reps + 1):
+        t = time.perf_counter()
+        fr = render(dl, cam, size[0], size[1])
+        _ = (np.asarray(fr.rgba).sum(), np.asarray(fr.depth)[0, 0])  # "readback": the arrays are ours
+        times.append(time.perf_counter() - t)
+    cov = float((fr.prim_id >= 0).mean())
+    return times, rss_mb() - base, cov
+
+
+VS = """
+#version 330
+uniform mat4 VP;
+in vec3 in_pos; in vec3 in_nrm; in mat4 in_model;
+out vec3 v_n;
+void main() {
+    mat4 M = in_model;
+    v_n = transpose(inverse(mat3(M))) * in_nrm;
+    gl_Position = VP * M * vec4(in_pos, 1.0);
+}
+"""
+FS = """
+#version 330
+uniform vec3 L0; uniform vec3 L1; uniform vec3 I; uniform vec3 albedo;
+in vec3 v_n; out vec4 color;
+void main() {
+    vec3 n = normalize(v_n);
+    float s = I.z + I.x * max(dot(n, L0), 0.0) + I.y * max(dot(n, L1), 0.0);
+    color = vec4(albedo * s, 1.0);
+}
+"""
+
+
+def run_llvmpipe(v, f, n, inst, size, reps):
+    import moderngl
+    import numpy as np
+    from hierusd.camera import projection_matrix
+    from hierusd.raster import Lights
+    cam = camera_for(inst, size)
+    base = rss_mb()
+    times = []
+    t0 = time.perf_counter()
+    ctx = moderngl.create_standalone_context(backend="egl")
+    renderer = ctx.info["GL_RENDERER"]
+    prog = ctx.program(vertex_shader=VS, fragment_shader=FS)
+    VP = projection_matrix(cam, size[0] / size[1]) @ cam.view
+    prog["VP"].write(VP.T.astype("f4").tobytes())  # GLSL is column-major: column form transposed = rows
+    dirs, ints = Lights().world(cam.to_world)
+    prog["L0"].value = tuple(dirs[0])
+    prog["L1"].value = tuple(dirs[1])
+    prog["I"].value = (float(ints[0]), float(ints[1]), Lights().ambient)
+    prog["albedo"].value = (0.7, 0.5, 0.3)
+    vbo = ctx.buffer(np.hstack([v, n]).astype("f4").tobytes())
+    ibo = ctx.buffer(f.astype("i4").tobytes())
+    mbo = ctx.buffer(np.ascontiguousarray(np.transpose(inst, (0, 2, 1))).astype("f4").tobytes())
+    vao = ctx.vertex_array(prog, [(vbo, "3f 3f", "in_pos", "in_nrm"), (mbo, "16f/i", "in_model")],
+                           index_buffer=ibo, index_element_size=4)
+    fbo = ctx.framebuffer(color_attachments=[ctx.renderbuffer(size, components=4, dtype="f4")],
+                          depth_attachment=ctx.depth_renderbuffer(size))
+    fbo.use()
+    ctx.enable(moderngl.DEPTH_TEST | moderngl.CULL_FACE)
+    setup = time.perf_counter() - t0
+    for i in range(reps + 1):
+        t = time.perf_counter()
+        fbo.clear(0.05, 0.055, 0.065, 1.0, depth=1.0)
+        vao.render(moderngl.TRIANGLES, instances=len(inst))
+        rgba = np.frombuffer(fbo.read(components=4, dtype="f4"), dtype="f4")
+        depth = np.frombuffer(fbo.read(components=1, attachment=-1, dtype="f4"), dtype="f4")
+        times.append(time.perf_counter() - t)
+    times[0] += setup
+    cov = float((depth.reshape(size[1], size[0]) < 1.0).mean())
+    return times, rss_mb() - base, cov, renderer
+
+
+def child(args):
+    import numpy as np
+    kind, level, count = WORKLOADS[args.workload]
+    cache = Path(args.cache)
+    v, f, n = make_mesh(kind, level, cache)
+    inst = instances(count)
+    size = tuple(args.size)
+    if args.renderer == "hierusd":
+        times, mem, cov = run_hierusd(v, f, n, inst, size, args.reps)
+        extra = {}
+    else:
+        times, mem, cov, renderer = run_llvmpipe(v, f, n, inst, size, args.reps)
+        extra = {"renderer": renderer}
+    print(json.dumps(dict(first_ms=times[0] * 1e3, median_ms=statistics.median(times[1:]) * 1e3,
+                          peak_mb=mem, coverage=cov, triangles=int(len(f) * len(inst)), **extra)))
+
+
+def start_to_png(cache_dir: str | None) -> float:
+    code = ("import sys, numpy as np, trimesh\n"
+            "from hierusd.camera import frame_bounds\n"
+            "from hierusd.drawlist import DrawList, MeshBatch\n"
+            "from hierusd.raster import render\n"
+            "from hierusd.imageio import write_image\n"
+            "s = trimesh.creation.icosphere(3)\n"
+            "dl = DrawList([MeshBatch(points=s.vertices, triangles=s.faces, instances=np.eye(4))])\n"
+            "write_image(sys.argv[1], render(dl, frame_bounds(dl.computed_bounds()), 512, 512))\n")
+    env = dict(os.environ)
+    if cache_dir:
+        env["NUMBA_CACHE_DIR"] = cache_dir
+    with tempfile.TemporaryDirectory() as d:
+        t = time.perf_counter()
+        subprocess.run([sys.executable, "-c", code, os.path.join(d, "x.png")], check=True, env=env)
+        return time.perf_counter() - t
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--quick", action="store_true", help="fewer repetitions, 512x512 only")
+    ap.add_argument("--json", help="also write the results here")
+    ap.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
+    ap.add_argument("--workload", help=argparse.SUPPRESS)
+    ap.add_argument("--renderer", help=argparse.SUPPRESS)
+    ap.add_argument("--size", type=int, nargs=2, help=argparse.SUPPRESS)
+    ap.add_argument("--reps", type=int, default=5, help=argparse.SUPPRESS)
+    ap.add_argument("--cache", help=argparse.SUPPRESS)
+    args = ap.parse_args(argv)
+    if args.child:
+        return child(args)
+    cache = Path(tempfile.gettempdir()) / "hierusd-bench-meshes"
+    cache.mkdir(exist_ok=True)
+    sizes = SIZES[:1] if args.quick else SIZES
+    reps = 3 if args.quick else 7
+    load0 = os.getloadavg()
+    rows, results = [], []
+    print(f"# cores: {os.cpu_count()}, load average at start: {load0[0]:.2f} {load0[1]:.2f} {load0[2]:.2f}")
+    for wl in WORKLOADS:
+        for size in sizes:
+            res = {}
+            for r in ("hierusd", "llvmpipe"):
+                cmd = [sys.executable, __file__, "--child", "--workload", wl, "--renderer", r,
+                       "--size", str(size[0]), str(size[1]), "--reps", str(reps), "--cache", str(cache)]
+                p = subprocess.run(cmd, capture_output=True, text=True)
+                if p.returncode != 0:
+                    res[r] = {"error": (p.stderr.strip().splitlines() or ["?"])[-1]}
+                else:
+                    res[r] = json.loads(p.stdout.strip().splitlines()[-1])
+            results.append({"workload": wl, "size": f"{size[0]}x{size[1]}", **res})
+            h, l = res["hierusd"], res["llvmpipe"]
+            if "error" in h or "error" in l:
+                rows.append((wl, f"{size[0]}x{size[1]}", h.get("error", ""), l.get("error", "")))
+                continue
+            rows.append((wl, f"{size[0]}x{size[1]}", f"{h['triangles']:,}",
+                         f"{h['median_ms']:.1f}", f"{l['median_ms']:.1f}", f"{l['median_ms'] / h['median_ms']:.2f}x",
+                         f"{h['first_ms']:.0f}", f"{l['first_ms']:.0f}", f"{h['peak_mb']:.0f}", f"{l['peak_mb']:.0f}",
+                         f"{h['coverage']:.3f}/{l['coverage']:.3f}"))
+    peer = next((r["llvmpipe"].get("renderer") for r in results if "renderer" in r["llvmpipe"]), "unavailable")
+    print(f"# peer: {peer}")
+    head = ("workload", "size", "triangles", "hierusd ms", "llvmpipe ms", "speed-up", "hierusd 1st ms",
+            "llvmpipe 1st ms", "hierusd MB", "llvmpipe MB", "coverage h/l")
+    print("| " + " | ".join(head) + " |")
+    print("|" + "---|" * len(head))
+    for r in rows:
+        print("| " + " | ".join(r) + " |")
+    warm = [start_to_png(None) for _ in range(3)]
+    with tempfile.TemporaryDirectory() as d:
+        cold = start_to_png(d)
+    load1 = os.getloadavg()
+    print(f"\nprocess start -> written 512x512 PNG (icosphere 1280 tris): warm JIT cache "
+          f"{statistics.median(warm):.2f} s (median of 3), cold (empty NUMBA_CACHE_DIR, compiling) {cold:.2f} s")
+    print(f"# load average at end: {load1[0]:.2f} {load1[1]:.2f} {load1[2]:.2f}")
+    if args.json:
+        Path(args.json).write_text(json.dumps({"results": results, "start_to_png_warm_s": warm,
+                                               "start_to_png_cold_s": cold, "load": [load0, load1]}, indent=1))
+
+
+if __name__ == "__main__":
+    sys.exit(main())
