@@ -1,0 +1,138 @@
+"""Camera conventions against USD (Gf.Camera / UsdGeom.Camera), framing and orbits."""
+import math
+
+import numpy as np
+import pytest
+from pxr import Gf, Usd, UsdGeom
+
+from hierusd.camera import Camera, frame_bounds, look_at, orbit_cameras, orbit_direction, projection_matrix, window
+from hierusd.xforms import rotate_x, rotate_y, translate
+
+
+def gf_camera(cam: Camera) -> Gf.Camera:
+    g = Gf.Camera()
+    g.transform = Gf.Matrix4d(cam.to_world.T.tolist())
+    g.projection = Gf.Camera.Perspective if cam.projection == "perspective" else Gf.Camera.Orthographic
+    g.focalLength = cam.focal_length
+    g.horizontalAperture = cam.horizontal_aperture
+    g.verticalAperture = cam.vertical_aperture
+    g.horizontalApertureOffset = cam.horizontal_aperture_offset
+    g.verticalApertureOffset = cam.vertical_aperture_offset
+    g.clippingRange = Gf.Range1f(cam.near, cam.far)
+    return g
+
+
+@pytest.mark.parametrize("proj", ["perspective", "orthographic"])
+@pytest.mark.parametrize("offs", [(0.0, 0.0), (3.5, -1.25)])
+def test_projection_matches_gf_frustum(proj, offs):
+    cam = Camera(translate((1, 2, 3)) @ rotate_y(25), projection=proj, focal_length=35.0,
+                 horizontal_aperture=36.0, vertical_aperture=24.0, horizontal_aperture_offset=offs[0],
+                 vertical_aperture_offset=offs[1], near=0.5, far=250.0)
+    want = np.array(gf_camera(cam).frustum.ComputeProjectionMatrix()).T
+    assert np.allclose(projection_matrix(cam), want, rtol=1e-6, atol=1e-9)
+    view = np.array(gf_camera(cam).frustum.ComputeViewMatrix()).T
+    assert np.allclose(cam.view, view, atol=1e-9)
+
+
+def test_fov_formula_and_usd_fallbacks():
+    stage = Usd.Stage.CreateInMemory()
+    g = UsdGeom.Camera.Define(stage, "/C").GetCamera(Usd.TimeCode.Default())
+    cam = Camera(np.eye(4))
+    assert (cam.focal_length, cam.horizontal_aperture, cam.vertical_aperture) == \
+        (g.focalLength, pytest.approx(g.horizontalAperture), pytest.approx(g.verticalAperture))
+    assert (cam.near, cam.far) == (g.clippingRange.min, g.clippingRange.max)
+    assert cam.horizontal_fov == pytest.approx(g.GetFieldOfView(Gf.Camera.FOVHorizontal), rel=1e-6)
+    assert cam.vertical_fov == pytest.approx(g.GetFieldOfView(Gf.Camera.FOVVertical), rel=1e-6)
+    assert cam.horizontal_fov == pytest.approx(math.degrees(2 * math.atan(20.955 / (2 * 50))))
+
+
+def test_window_conform_policies():
+    cam = Camera(np.eye(4), horizontal_aperture=20.0, vertical_aperture=10.0, vertical_aperture_offset=2.0)
+    base = window(cam)
+    assert np.allclose(base, [[-0.2, -0.06], [0.2, 0.14]])  # (±ap/2 + offset) / focal
+    v = window(cam, 1.0, "vertical")  # usdrecord: keep vertical, widen/narrow horizontal, about the centre
+    assert np.allclose(v[:, 1], base[:, 1]) and np.isclose(v[1, 0] - v[0, 0], 0.2) and np.isclose(v.mean(0)[0], 0)
+    h = window(cam, 1.0, "horizontal")
+    assert np.allclose(h[:, 0], base[:, 0]) and np.isclose(h[1, 1] - h[0, 1], 0.4)
+    assert np.allclose(window(cam, 1.0, "fit"), h) and np.allclose(window(cam, 1.0, "crop"), v)
+    assert np.allclose(window(cam, 1.0, "none"), base)
+    with pytest.raises(ValueError):
+        window(cam, 1.0, "stretch")
+
+
+def test_look_at_conventions():
+    m = look_at((0, 0, 5), (0, 0, 0))
+    assert np.allclose(m, translate((0, 0, 5)))  # USD cameras look down -Z with +Y up
+    m = look_at((3, 4, 5), (1, 0, -1), up=(0, 0, 1))
+    view = np.linalg.inv(m)
+    p = view @ np.array([1, 0, -1, 1.0])
+    assert np.allclose(p[:2], 0, atol=1e-12) and p[2] < 0
+    assert m[2, 1] > 0  # camera +Y leans to world +Z
+    with pytest.raises(ValueError):
+        look_at((0, 0, 0), (0, 0, 0))
+    with pytest.raises(ValueError):
+        look_at((0, 5, 0), (0, 0, 0), up=(0, 1, 0))
+
+
+def test_orbit_direction_front_views():
+    assert np.allclose(orbit_direction("Y", 0, 0), (0, 0, 1))
+    assert np.allclose(orbit_direction("Z", 0, 0), (0, -1, 0))  # Z-up: the Y-up frame turned by rotateX 90
+    assert np.allclose(orbit_direction("Z", 0, 0), (rotate_x(90) @ np.r_[orbit_direction("Y", 0, 0), 0])[:3])
+    assert np.allclose(orbit_direction("Z", 0, 90), (0, 0, 1))
+    assert np.allclose(orbit_direction("Y", 90, 0), (1, 0, 0))
+
+
+def _ndc(cam, pts, aspect):
+    P = projection_matrix(cam, aspect)
+    h = (P @ cam.view @ np.c_[pts, np.ones(len(pts))].T).T
+    depth = -(cam.view @ np.c_[pts, np.ones(len(pts))].T)[2]
+    return h[:, :2] / h[:, 3:], depth
+
+
+@pytest.mark.parametrize("up", ["Y", "Z"])
+@pytest.mark.parametrize("az,el,aspect", [(0, 0, 1.0), (30, 20, 16 / 9), (200, -35, 0.5), (45, 90, 1.0), (10, -90, 2.0)])
+def test_frame_bounds_keeps_the_bound_in_view(up, az, el, aspect):
+    b = np.array([[-1.0, 2.0, -0.5], [3.0, 2.5, 4.0]])
+    cam = frame_bounds(b, up, az, el, fov_deg=40, aspect=aspect)
+    corners = np.array([[x, y, z] for x in b[:, 0] for y in b[:, 1] for z in b[:, 2]])
+    ndc, depth = _ndc(cam, corners, aspect)
+    assert np.all(np.abs(ndc) <= 1.0)
+    assert np.all((depth >= cam.near) & (depth <= cam.far))
+    assert cam.vertical_fov == pytest.approx(40)
+    centre = _ndc(cam, b.mean(0)[None], aspect)[0]
+    assert np.allclose(centre, 0, atol=1e-9)
+    if abs(el) < 90:  # the stage's up axis points up in the image
+        upv = np.eye(3)[1 if up == "Y" else 2]
+        assert cam.to_world[:3, 1] @ upv > 0
+
+
+def test_frame_bounds_rejects_bad_input():
+    for b in (np.zeros((3, 3)), [[0, 0, 0], [np.nan, 1, 1]], [[1, 1, 1], [0, 0, 0]]):
+        with pytest.raises(ValueError):
+            frame_bounds(b)
+    cam = frame_bounds([[0, 0, 0], [0, 0, 0]])  # a point still gets a valid camera
+    assert 0 < cam.near < cam.far
+
+
+def test_orbit_cameras_turn_about_the_up_axis():
+    b = np.array([[-1, -1, 0], [1, 1, 2.0]])
+    cams = orbit_cameras(b, "Z", frames=8, elevation=15)
+    assert len(cams) == 8
+    c = b.mean(0)
+    heights = [cam.position[2] - c[2] for cam in cams]
+    assert np.allclose(heights, heights[0]) and heights[0] > 0
+    az = [math.degrees(math.atan2(cam.position[0] - c[0], -(cam.position[1] - c[1]))) % 360 for cam in cams]
+    assert np.allclose(np.diff(az + [360.0]), 45.0)
+    with pytest.raises(ValueError):
+        orbit_cameras(b, "Z", frames=0)
+    with pytest.raises(ValueError):
+        orbit_cameras(b, "X", frames=2)
+
+
+def test_camera_validation():
+    with pytest.raises(ValueError):
+        Camera(np.eye(3))
+    with pytest.raises(ValueError):
+        Camera(np.eye(4), near=0)
+    with pytest.raises(ValueError):
+        Camera(np.eye(4), projection="fisheye")
