@@ -416,8 +416,24 @@ def orbit(bounds: np.ndarray, up_axis: str, options: TurntableOptions) -> list:
     from . import camera as _camera
 
     w, h = options.size
-    return list(_camera.orbit_cameras(bounds, up_axis, options.frames, options.elevation,
-                                      fov_deg=options.fov, aspect=w / h))
+    cams = _camera.orbit_cameras(bounds, up_axis, options.frames, options.elevation, fov_deg=options.fov,
+                                 aspect=w / h)
+    return [_as_authored(c) for c in cams]
+
+
+def _as_authored(c):
+    """
+    The camera exactly as the overlay layer stores it: UsdGeom.Camera's lens and clipping
+    attributes are 32-bit floats (the transform is a double matrix), so rounding them here
+    makes ``hierusd render NAME.turntable.usda --camera ... --time N`` reproduce frame N bit for bit.
+    """
+    from dataclasses import replace
+
+    f32 = lambda v: float(np.float32(v))  # noqa: E731
+    return replace(c, focal_length=f32(c.focal_length), horizontal_aperture=f32(c.horizontal_aperture),
+                   vertical_aperture=f32(c.vertical_aperture),
+                   horizontal_aperture_offset=f32(c.horizontal_aperture_offset),
+                   vertical_aperture_offset=f32(c.vertical_aperture_offset), near=f32(c.near), far=f32(c.far))
 
 
 # ---------------------------------------------------------------------------------------------

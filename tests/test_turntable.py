@@ -303,3 +303,19 @@ def test_samples_match_committed_goldens(cli, tmp_path):
     assert code == 0, err
     suite = ET.parse(junit).getroot().find("testsuite")
     assert (suite.get("tests"), suite.get("failures"), suite.get("errors")) == ("10", "0", "0")
+
+
+@pytest.mark.parametrize("up_axis", ["Y", "Z"])
+def test_camera_layer_reproduces_every_frame_with_hierusd_render(cli, tmp_path, up_axis):
+    """The overlay is the real camera: `hierusd render NAME.turntable.usda --camera ... --time N` = frame N."""
+    from hierusd import read_image
+    from hierusd.turntable import CAMERA_PRIM, render_turntable
+
+    asset = make_stage(tmp_path / "toy.usda", up_axis)
+    res = render_turntable(asset, tmp_path / "tt", frames=3, size=(80, 60))
+    for i, frame in enumerate(res.frames, 1):
+        out = tmp_path / f"r{i}.png"
+        code, so, se = cli("render", res.outputs["camera"], "--camera", CAMERA_PRIM, "--time", i, "--size", "80x60",
+                           "-o", out)
+        assert code == 0, se
+        assert np.array_equal(read_image(out), read_image(frame)), f"frame {i}"

@@ -1,0 +1,147 @@
+"""
+Turntable throughput: ``hierusd turntable`` against one process per frame.
+
+    .venv/bin/python benchmarks/bench_turntable.py [--frames 36] [--size 512x512] [--json out.json]
+
+For the humanoid and the hotel sample (built from samples/models/), renders a
+turntable of N frames and reports frames/s (wall time of the whole command, process
+start included) for:
+
+- ``peer``: N separate ``hierusd render NAME.turntable.usda --camera /HierusdTurntable/Camera
+  --time i`` processes, one per frame, run one after the other with default threads: what a
+  user looping a single-frame renderer does (the camera layer makes the views identical);
+- ``jobs 1, 1 thread``: ``hierusd turntable --jobs 1`` with ``NUMBA_NUM_THREADS=1``;
+- ``jobs 2, 1 thread each``: ``--jobs 2 --threads 1`` (the 1 -> 2 jobs scaling);
+- ``jobs 1, default threads``: ``--jobs 1`` with the rasteriser's own thread count.
+
+The peer's frames are checked to be pixel-identical to the turntable's. The load
+average is printed with every row: the machine is shared, so read numbers with it.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+BIN = Path(sys.executable).parent / "hierusd"
+CAMERA = "/HierusdTurntable/Camera"
+
+
+def _run(cmd, env=None) -> float:
+    t0 = time.perf_counter()
+    r = subprocess.run(cmd, env=env, capture_output=True, text=True)
+    dt = time.perf_counter() - t0
+    if r.returncode != 0:
+        raise SystemExit(f"failed ({r.returncode}): {' '.join(map(str, cmd))}\n{r.stderr}")
+    return dt
+
+
+def _env(**kw) -> dict:
+    env = dict(os.environ)
+    env.pop("NUMBA_NUM_THREADS", None)
+    env.update({k: str(v) for k, v in kw.items()})
+    return env
+
+
+def _load() -> str:
+    return "%.1f" % os.getloadavg()[0]
+
+
+def bench_asset(stage: Path, work: Path, frames: int, size: str, repeat: int) -> list[dict]:
+    name = stage.stem
+    rows = []
+    common = [str(BIN), "turntable", str(stage), "--frames", str(frames), "--size", size, "-q"]
+    configs = [
+        ("jobs 1, 1 thread", ["--jobs", "1"], _env(NUMBA_NUM_THREADS=1)),
+        ("jobs 2, 1 thread each", ["--jobs", "2", "--threads", "1"], _env()),
+        ("jobs 1, default threads", ["--jobs", "1"], _env()),
+    ]
+    # warm the numba cache so that no configuration pays for compiling
+    _run(common + ["-o", str(work / "warm"), "--frames", "1"], _env())
+    ours = {}
+    for label, extra, env in configs:
+        best = None
+        for k in range(repeat):
+            out = work / f"{label.replace(' ', '_').replace(',', '')}_{k}"
+            load = _load()
+            dt = _run(common + ["-o", str(out)] + extra, env)
+            if best is None or dt < best[0]:
+                best = (dt, load, out)
+        ours[label] = best[2] / name
+        rows.append({"asset": name, "config": label, "seconds": best[0], "fps": frames / best[0], "load": best[1]})
+    # the peer: one process per frame through the camera layer the turntable wrote
+    layer = ours["jobs 1, 1 thread"] / f"{name}.turntable.usda"
+    peer_dir = work / "peer"
+    peer_dir.mkdir(exist_ok=True)
+    load = _load()
+    t0 = time.perf_counter()
+    for i in range(1, frames + 1):
+        _run([str(BIN), "render", str(layer), "--camera", CAMERA, "--time", str(i), "--size", size,
+              "-o", str(peer_dir / f"{name}.{i:04d}.png"), "-q"], _env())
+    dt = time.perf_counter() - t0
+    rows.insert(0, {"asset": name, "config": "peer: 1 process per frame", "seconds": dt, "fps": frames / dt,
+                    "load": load})
+    _check_same(peer_dir, ours, name, frames)
+    return rows
+
+
+def _check_same(peer_dir: Path, ours: dict, name: str, frames: int) -> None:
+    from hierusd import read_image
+
+    import numpy as np
+
+    for i in range(1, frames + 1):
+        ref = read_image(peer_dir / f"{name}.{i:04d}.png")
+        for label, folder in ours.items():
+            mine = read_image(folder / f"{name}.{i:04d}.png")
+            if not np.array_equal(ref, mine):
+                raise SystemExit(f"{name} frame {i}: '{label}' differs from the per-frame render")
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--frames", type=int, default=36)
+    ap.add_argument("--size", default="512x512")
+    ap.add_argument("--repeat", type=int, default=1, help="best of N for the turntable rows (default: 1)")
+    ap.add_argument("--assets", default="humanoid,hotel")
+    ap.add_argument("--json", default=None, help="also write the rows there")
+    args = ap.parse_args(argv)
+    sys.path.insert(0, str(ROOT / "samples"))
+    from build_samples import build_samples
+
+    work = Path(tempfile.mkdtemp(prefix="bench_turntable."))
+    try:
+        stages = build_samples(work / "stages", args.assets.split(","), copies=False)
+        rows = []
+        for name in args.assets.split(","):
+            rows += bench_asset(stages[name], work / name, args.frames, args.size, args.repeat)
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
+    print(f"turntable of {args.frames} frames at {args.size}, {os.cpu_count()} cores "
+          f"(wall time of the whole command, process start included)\n")
+    print("| asset | configuration | seconds | frames/s | vs peer | load avg at start |")
+    print("|---|---|---:|---:|---:|---:|")
+    for r in rows:
+        peer = next(p for p in rows if p["asset"] == r["asset"] and p["config"].startswith("peer"))
+        r["vs_peer"] = r["fps"] / peer["fps"]
+        print(f"| {r['asset']} | {r['config']} | {r['seconds']:.2f} | {r['fps']:.1f} | {r['vs_peer']:.1f}x "
+              f"| {r['load']} |")
+    print()
+    for name in args.assets.split(","):
+        by = {r["config"]: r for r in rows if r["asset"] == name}
+        s = by["jobs 2, 1 thread each"]["fps"] / by["jobs 1, 1 thread"]["fps"]
+        print(f"{name}: 1 -> 2 jobs speed-up {s:.2f}x; jobs 2 vs peer {by['jobs 2, 1 thread each']['vs_peer']:.1f}x")
+    if args.json:
+        Path(args.json).write_text(json.dumps(rows, indent=1) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
