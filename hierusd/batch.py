@@ -479,6 +479,7 @@ def _default_threads(jobs: int) -> int:
 def batch_turntables(stages: Sequence[PathLike], out_dir: PathLike, *, options: TurntableOptions | None = None,
                      jobs: int = 1, shard: tuple[int, int] | None = None, resume: bool = False,
                      threads: int | None = None, progress: Callable[[AssetReport, int, int], None] | None = None,
+                     scheduler=None, collect: bool = False, retries: int = 1,
                      **option_kwargs) -> BatchReport:
     """
     Render the turntables of many stages, each into ``out_dir/NAME/``.
@@ -503,6 +504,13 @@ def batch_turntables(stages: Sequence[PathLike], out_dir: PathLike, *, options: 
       Rasteriser threads per worker process (default: cores // jobs).
     progress : callable, optional
       ``progress(asset_report, done, total)`` after each asset.
+    scheduler : str or distributed.Client, optional
+      ``tcp://HOST:PORT`` of a Dask scheduler: the same units run on that cluster
+      (:func:`hierusd.distributed.run_units`); `jobs` then defaults to the cluster's threads.
+    collect : bool
+      With `scheduler`: workers return the encoded frames and this process writes them.
+    retries : int
+      With `scheduler`: Dask ``retries=`` of a unit that fails with an internal error.
 
     Returns
     -------
@@ -528,6 +536,12 @@ def batch_turntables(stages: Sequence[PathLike], out_dir: PathLike, *, options: 
             raise InputError(s, None, f"asset name {n!r} is also the name of {by_name[n]}; outputs would collide "
                                       f"in {Path(out_dir) / n} (rename one, or render them in separate runs)")
         by_name[n] = s
+    if collect and scheduler is None:
+        raise InputError(None, "--collect", "--collect needs --scheduler (it brings frames back from Dask workers)")
+    if scheduler is not None and jobs == 1:
+        from .distributed import cluster_slots
+
+        jobs = cluster_slots(scheduler)  # frame chunks planned for the cluster's slots, as for a local pool
     chosen = set(select_shard(list(by_name), shard))
     skipped = sorted(by_name[n] for n in by_name if n not in chosen)
     names = sorted(chosen)
@@ -595,7 +609,11 @@ def batch_turntables(stages: Sequence[PathLike], out_dir: PathLike, *, options: 
         asset_done(rep)
         return []
 
-    if jobs == 1:
+    if scheduler is not None:
+        from .distributed import run_units
+
+        run_units(units, on_done, scheduler=scheduler, collect=collect, retries=retries, threads=threads)
+    elif jobs == 1:
         queue = deque(units)
         while queue:
             u = queue.popleft()
