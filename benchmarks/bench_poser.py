@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import statistics
 import sys
 import tempfile
@@ -52,6 +53,7 @@ def bench_model(name: str, model: Path, updates: int, size: tuple[int, int]) -> 
     from hierusd import build_model, make_poser
     from hierusd import imageio, raster
     from hierusd.extract import extract_scene
+    from hierusd.poser import encode8
 
     w, h = size
     with tempfile.TemporaryDirectory() as tmp:
@@ -75,7 +77,7 @@ def bench_model(name: str, model: Path, updates: int, size: tuple[int, int]) -> 
             s.frame(30.0 + i * 0.01, 20.0, w, h)  # a new view key: never the cached frame
             lib.append((time.perf_counter() - t) * 1e3)
         # library, stage by stage
-        parts = {"set_pose": [], "extract": [], "raster": [], "png": []}
+        parts = {"set_pose": [], "extract": [], "raster": [], "srgb": [], "png": []}
         for p in poses:
             t = time.perf_counter()
             s.set_pose(p)
@@ -84,9 +86,12 @@ def bench_model(name: str, model: Path, updates: int, size: tuple[int, int]) -> 
             t2 = time.perf_counter()
             frame = raster.render(dl, cam, w, h)
             t3 = time.perf_counter()
-            imageio.encode_png(frame)
+            pixels = encode8(frame.rgba)
             t4 = time.perf_counter()
-            for k, a, b in (("set_pose", t, t1), ("extract", t1, t2), ("raster", t2, t3), ("png", t3, t4)):
+            imageio.encode_png(pixels)
+            t5 = time.perf_counter()
+            for k, a, b in (("set_pose", t, t1), ("extract", t1, t2), ("raster", t2, t3), ("srgb", t3, t4),
+                            ("png", t4, t5)):
                 parts[k].append((b - a) * 1e3)
         tris = dl.triangle_count
         # HTTP
@@ -125,14 +130,17 @@ def main() -> int:
         print(json.dumps(rows, indent=2))
         return 0
     w, h = args.size
-    print(f"hierusd poser, ms per update at {w}x{h} ({args.updates} updates, median / p90; target <= 100 ms)\n")
-    print("| model | DOFs | triangles | library update | HTTP update | set_pose | extract | raster | PNG | server start |")
-    print("|---|---|---|---|---|---|---|---|---|---|")
+    load = os.getloadavg()[0]
+    print(f"hierusd poser, ms per update at {w}x{h} ({args.updates} updates, median / p90; target <= 100 ms; "
+          f"{os.cpu_count()} cores, load average {load:.1f} at the end)\n")
+    print("| model | DOFs | triangles | library update | HTTP update | set_pose | extract | raster | sRGB | PNG "
+          "| server start |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         p = r["parts"]
         print(f"| {r['model']} | {r['dofs']} | {r['triangles']} | {r['library']['median']:.1f} / {r['library']['p90']:.1f}"
               f" | {r['http']['median']:.1f} / {r['http']['p90']:.1f} | {p['set_pose']:.1f} | {p['extract']:.1f}"
-              f" | {p['raster']:.1f} | {p['png']:.1f} | {r['start_ms']:.0f} |")
+              f" | {p['raster']:.1f} | {p['srgb']:.1f} | {p['png']:.1f} | {r['start_ms']:.0f} |")
     worst = max(r["http"]["p90"] for r in rows)
     print(f"\nworst p90 over HTTP: {worst:.1f} ms -> {'meets' if worst <= 100 else 'MISSES'} the 100 ms target")
     return 0

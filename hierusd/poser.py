@@ -455,7 +455,73 @@ class PoserSession:
 
         drawlist = self._scene.get()
         frame = raster.render(drawlist, self.camera(az, el, w, h, zoom), w, h)
-        return imageio.encode_png(frame)
+        return imageio.encode_png(encode8(frame.rgba))
+
+
+# ---------------------------------------------------------------------------------------
+# 8-bit sRGB, exactly as imageio.srgb_encode, by table: the largest per-frame cost otherwise
+# ---------------------------------------------------------------------------------------
+_SHIFT = 13  # float32 bit patterns of [0, 1] in buckets of 2**13: at most one output step per bucket
+_ONE_BITS = int(np.float32(1.0).view(np.int32))
+_TABLES: tuple | None = None
+
+
+def _srgb_tables() -> tuple[np.ndarray, np.ndarray]:
+    """
+    Per bucket of float32 bit patterns: the encoded value at its start, and the first pattern
+    inside it that encodes one higher (found by bisection against ``imageio.srgb_encode``).
+    """
+    global _TABLES
+    if _TABLES is None:
+        from .imageio import srgb_encode
+
+        def enc(bits):
+            return srgb_encode(np.asarray(bits, np.int64).astype(np.int32).view(np.float32)).astype(np.int16)
+
+        starts = np.arange((_ONE_BITS >> _SHIFT) + 1, dtype=np.int64) << _SHIFT
+        ends = np.minimum(starts + (1 << _SHIFT) - 1, _ONE_BITS)
+        base, top = enc(np.minimum(starts, _ONE_BITS)), enc(ends)
+        if np.any(top - base > 1):  # never: the steepest bucket moves less than one step
+            raise AssertionError("sRGB table: a bucket spans two output steps")
+        lo, hi = starts.copy(), ends + 1
+        for _ in range(_SHIFT + 1):  # invariant: enc(lo) == base, enc(hi) > base (or hi past the end)
+            mid = (lo + hi) // 2
+            up = enc(np.minimum(mid, _ONE_BITS)) > base
+            hi, lo = np.where(up, mid, hi), np.where(up, lo, mid)
+        thr = np.where(top > base, hi, np.iinfo(np.int32).max).astype(np.int32)
+        _TABLES = (base.astype(np.uint8), thr)
+    return _TABLES
+
+
+def encode8(rgba) -> np.ndarray:
+    """
+    Linear float RGBA -> 8-bit: colour sRGB-encoded, alpha quantised, equal to what
+    ``imageio.write_image`` writes, about 3x faster (two table look-ups per value).
+
+    Parameters
+    ----------
+    rgba : (h, w, 4) float32
+
+    Returns
+    -------
+    pixels : (h, w, 4) uint8
+    """
+    a = np.ascontiguousarray(rgba, dtype=np.float32)
+    if a.ndim != 3 or a.shape[2] != 4:
+        raise ValueError(f"rgba must be (h, w, 4), got {a.shape}")
+    base, thr = _srgb_tables()
+    out = np.empty(a.shape, np.uint8)
+    c = np.ascontiguousarray(a[..., :3])
+    bits = np.clip(c.view(np.int32), 0, _ONE_BITS)  # negatives and -0.0 -> 0, above 1 and +inf -> 1
+    idx = bits >> _SHIFT
+    col = base[idx]
+    col += bits >= thr[idx]
+    nan = np.isnan(c)
+    if nan.any():
+        col[nan] = 0
+    out[..., :3] = col
+    out[..., 3] = np.floor(np.clip(np.nan_to_num(a[..., 3]), 0, 1) * 255.0 + 0.5).astype(np.uint8)
+    return out
 
 
 class _SceneCache:

@@ -236,6 +236,24 @@ def test_frames_are_the_png_write_image_writes(running, tmp_path):
     assert body == (tmp_path / "f.png").read_bytes()
 
 
+def test_table_srgb_encoding_equals_imageio():
+    from hierusd import imageio
+    from hierusd.poser import _srgb_tables, encode8
+
+    base, thr = _srgb_tables()
+    steps = thr[thr < np.iinfo(np.int32).max].astype(np.int64)
+    assert len(steps) == 255  # one boundary per output step 1..255
+    bits = np.concatenate([np.arange(0, int(np.float32(1).view(np.int32)) + 1, 4099), steps - 1, steps, steps + 1])
+    xs = bits.astype(np.int32).view(np.float32)
+    xs = np.concatenate([np.array([np.nan, -np.nan, -1, 2, np.inf, -np.inf, -0.0, 1e-45, 0.0031308], np.float32), xs])
+    n = len(xs) // 3 * 3
+    rgba = np.concatenate([xs[:n].reshape(-1, 1, 3), np.ones((n // 3, 1, 1), np.float32)], axis=2)
+    rgba[:, :, 3] = np.linspace(-0.5, 1.5, n // 3, dtype=np.float32)[:, None]
+    got = encode8(rgba)
+    np.testing.assert_array_equal(got[..., :3], imageio.srgb_encode(rgba[..., :3]))
+    np.testing.assert_array_equal(got, imageio._encode8(rgba))
+
+
 # --------------------------------------------------------------------------- posing
 def test_pose_sets_the_stage_and_matches_fk_and_xformcache(running):
     server, c, arm = running
