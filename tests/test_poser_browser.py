@@ -152,6 +152,17 @@ def test_slider_keyboard_orbit_and_save_in_a_real_browser(poser, tmp_path):
         b.mouse("mousePressed", *btn)
         b.mouse("mouseReleased", *btn, buttons=0)
         assert b.wait_for("document.getElementById('status').textContent") == "saved robot_arm.pose.usda"
+        # 5. Keyframe at time: the typed time gets time samples of the current pose
+        b.eval("document.getElementById('time').value = '12'")
+        btn = b.eval("(() => { const r = document.getElementById('key').getBoundingClientRect();"
+                     " return [r.left + r.width / 2, r.top + r.height / 2]; })()")
+        b.mouse("mousePressed", *btn)
+        b.mouse("mouseReleased", *btn, buttons=0)
+        b.wait_for("document.getElementById('status').textContent.startsWith('keyframe')")
+        assert b.eval("document.getElementById('status').textContent") == "keyframe at 12"
+        assert session.keyframes == {12.0}
+        psi_attr = session.stage.GetPrimAtPath("/Arm/Lower/Upper").GetAttribute("xformOp:rotateZ")
+        assert psi_attr.GetTimeSamples() == [12.0] and psi_attr.Get(12.0) == 19.0
         exceptions = [e for e in b.events if e.get("method") == "Runtime.exceptionThrown"]
         assert not exceptions, exceptions
         b.screenshot(tmp_path / "poser.png")
@@ -160,6 +171,7 @@ def test_slider_keyboard_orbit_and_save_in_a_real_browser(poser, tmp_path):
     phi = saved.GetPrimAtPath("/Arm/Lower").GetAttribute("xformOp:rotateZ").Get()
     psi = saved.GetPrimAtPath("/Arm/Lower/Upper").GetAttribute("xformOp:rotateZ").Get()
     assert (phi, psi) == (phi_page, 19.0)
+    assert saved.GetPrimAtPath("/Arm/Lower").GetAttribute("xformOp:rotateZ").GetTimeSamples() == []  # saved before
     world = from_gf(UsdGeom.XformCache(Usd.TimeCode.Default()).GetLocalToWorldTransform(
         saved.GetPrimAtPath("/Arm/Lower/Upper")))
     np.testing.assert_allclose(world, fk_upper(0.0, phi_page, 19.0), atol=1e-9)
