@@ -634,6 +634,9 @@ class PoserHandler(BaseHTTPRequestHandler):
             log(f"{self.address_string()} {format % args}")
 
     def _send(self, status: int, body: bytes, ctype: str, extra: dict | None = None) -> None:
+        if status >= 400:  # the request body may be unread: never reuse this connection
+            self.close_connection = True
+            extra = {**(extra or {}), "Connection": "close"}
         self.send_response(status)
         self.send_header("Content-Type", ctype)
         self.send_header("Content-Length", str(len(body)))
@@ -686,8 +689,6 @@ class PoserHandler(BaseHTTPRequestHandler):
                 raise RequestError(404, f"no such page: {path[:200]}")
             handler()
         except RequestError as exc:
-            if exc.status == 405:
-                self.close_connection = True
             self._error(exc.status, exc.message)
         except InputError as exc:
             self._error(400, str(exc))
@@ -804,6 +805,9 @@ def make_poser(stage_path: PathLike, *, port: int = 8000, edit: str = "layer",
     """
     if not 0 <= int(port) <= 65535:
         raise InputError(None, None, f"--port must be in 0..65535, got {port}")
+    if not (1 <= size[0] <= MAX_SIDE and 1 <= size[1] <= MAX_SIDE):
+        raise InputError(None, None, f"--size must be at most {MAX_SIDE}x{MAX_SIDE} for the poser, "
+                                     f"got {size[0]}x{size[1]}")
     session = PoserSession(stage_path, edit=edit, size=size)
     try:
         return PoserServer(session, port=port, log=log)

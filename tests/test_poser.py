@@ -322,6 +322,25 @@ def test_request_framing_errors(running):
     assert not server.session.dirty
 
 
+def test_an_error_closes_the_connection_so_an_unread_body_cannot_leak_into_the_next_request(running):
+    server, c, arm = running
+    conn = http.client.HTTPConnection("127.0.0.1", server.server_address[1], timeout=30)
+    conn.request("POST", "/api/pose", body=b'{"theta": 5}', headers={"Content-Type": "text/plain"})
+    r = conn.getresponse()
+    assert r.status == 415 and r.getheader("Connection") == "close"
+    r.read()
+    conn.close()
+    conn = http.client.HTTPConnection("127.0.0.1", server.server_address[1], timeout=30)
+    conn.request("GET", "/api/dofs")  # keep-alive works for good requests
+    r = conn.getresponse()
+    assert r.status == 200 and r.getheader("Connection") != "close"
+    r.read()
+    conn.request("GET", "/api/dofs")
+    assert conn.getresponse().status == 200
+    conn.close()
+    assert server.session.read_pose()["theta"] == 0.0
+
+
 def test_foreign_host_header_is_refused(running):
     """DNS rebinding: a page on evil.example resolving to 127.0.0.1 gets nothing."""
     server, c, arm = running
@@ -548,6 +567,8 @@ def test_cli_errors(cli, tmp_path, arm):
     assert code == 2 and "has no DOFs to pose" in err
     code, out, err = cli("poser", arm, "--size", "0x10")
     assert code == 2 and "size must be at least 1x1" in err
+    code, out, err = cli("poser", arm, "--size", "5000x100", "--port", "0")
+    assert code == 2 and "--size must be at most 4096x4096 for the poser, got 5000x100" in err
     code, out, err = cli("poser", arm, "--port", "70000")
     assert code == 2 and "--port must be in 0..65535" in err
     with socket.socket() as s:
