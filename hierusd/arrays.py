@@ -263,32 +263,116 @@ def quaternions_from_matrices(r) -> np.ndarray:
     return q
 
 
+def quaternion_matrices(q) -> np.ndarray:
+    """
+    Rotation matrices of unit quaternions (w, x, y, z).
+
+    Parameters
+    ----------
+    q : (n, 4) float
+      Real part first; normalised here.
+
+    Returns
+    -------
+    r : (n, 3, 3) float
+      Column form.
+    """
+    q = np.asanyarray(q, dtype=np.float64).reshape(-1, 4)
+    q = q / np.linalg.norm(q, axis=1, keepdims=True)
+    w, x, y, z = q.T
+    xx, yy, zz = x * x, y * y, z * z
+    xy, xz, yz, wx, wy, wz = x * y, x * z, y * z, w * x, w * y, w * z
+    r = np.stack([1 - 2 * (yy + zz), 2 * (xy - wz), 2 * (xz + wy),
+                  2 * (xy + wz), 1 - 2 * (xx + zz), 2 * (yz - wx),
+                  2 * (xz - wy), 2 * (yz + wx), 1 - 2 * (xx + yy)], axis=-1)
+    return r.reshape(-1, 3, 3)
+
+
+def _is_zero(v) -> bool:
+    return isinstance(v, float) and v == 0.0
+
+
+def _dot(*pairs):
+    """sum of sign * a * b over (sign, a, b), skipping terms with a scalar zero factor."""
+    acc = 0.0
+    for sign, a, b in pairs:
+        if _is_zero(a) or _is_zero(b):
+            continue
+        t = a * b
+        acc = (acc + t if sign > 0 else acc - t) if not _is_zero(acc) else (t if sign > 0 else -t)
+    return acc
+
+
+def _qmul4(a, b):
+    """Hamilton products a ⊗ b of quaternions held as 4 components (w, x, y, z): (n,) arrays or floats."""
+    aw, ax, ay, az = a
+    bw, bx, by, bz = b
+    return (_dot((1, aw, bw), (-1, ax, bx), (-1, ay, by), (-1, az, bz)),
+            _dot((1, aw, bx), (1, ax, bw), (1, ay, bz), (-1, az, by)),
+            _dot((1, aw, by), (-1, ax, bz), (1, ay, bw), (1, az, bx)),
+            _dot((1, aw, bz), (1, ax, by), (-1, ay, bx), (1, az, bw)))
+
+
+def _euler_q4_cs(cx, sx, cy, sy, cz, sz):
+    """rotateXYZ quaternion (w, x, y, z) from cos/sin of the half angles."""
+    cycz, sysz, cysz, sycz = cy * cz, sy * sz, cy * sz, sy * cz
+    return (cx * cycz + sx * sysz, sx * cycz - cx * sysz, cx * sycz + sx * cysz, cx * cysz - sx * sycz)
+
+
+def _euler_q4(ax, ay, az):
+    """rotateXYZ half-angle formula on (n,) arrays (or scalars) of degrees -> 4 components (w, x, y, z)."""
+    hx, hy, hz = np.radians(ax) * 0.5, np.radians(ay) * 0.5, np.radians(az) * 0.5
+    return _euler_q4_cs(np.cos(hx), np.sin(hx), np.cos(hy), np.sin(hy), np.cos(hz), np.sin(hz))
+
+
+def euler_xyz_quaternions(angles) -> np.ndarray:
+    """
+    Quaternions (w, x, y, z) of ``rotateXYZ`` angles: ``q = qz ⊗ qy ⊗ qx``.
+
+    Parameters
+    ----------
+    angles : (n, 3) float
+      Degrees about x, y, z.
+
+    Returns
+    -------
+    q : (n, 4) float
+    """
+    a = np.ascontiguousarray(np.asanyarray(angles, dtype=np.float64).reshape(-1, 3).T)
+    return np.stack(_euler_q4(a[0], a[1], a[2]), axis=-1)
+
+
 @dataclass(frozen=True)
 class ArrayParts:
     """
-    The clones of an array as T·R·S parts: ``M_i = T(positions[i]) @ rotations[i] @ S(scales[i])``.
+    The clones of an array as T·R·S parts: ``M_i = T(positions[i]) @ R(orientations[i]) @ S(scales[i])``.
 
     Attributes
     ----------
     positions : (n, 3) float
-    rotations : (n, 3, 3) float
-      Proper rotations, column form.
+    orientations : (n, 4) float
+      Unit quaternions (w, x, y, z), real part first as in Gf, ``w >= 0``.
     scales : (n, 3) float
     """
 
     positions: np.ndarray
-    rotations: np.ndarray
+    orientations: np.ndarray
     scales: np.ndarray
 
     def __post_init__(self):
         n = len(self.positions)
-        if self.positions.shape != (n, 3) or self.rotations.shape != (n, 3, 3) or self.scales.shape != (n, 3):
-            raise ValueError("ArrayParts: positions (n,3), rotations (n,3,3), scales (n,3) must agree")
-        for a in (self.positions, self.rotations, self.scales):
+        if self.positions.shape != (n, 3) or self.orientations.shape != (n, 4) or self.scales.shape != (n, 3):
+            raise ValueError("ArrayParts: positions (n,3), orientations (n,4), scales (n,3) must agree")
+        for a in (self.positions, self.orientations, self.scales):
             a.flags.writeable = False
 
     def __len__(self) -> int:
         return len(self.positions)
+
+    @property
+    def rotations(self) -> np.ndarray:
+        """(n, 3, 3) rotation matrices, column form."""
+        return quaternion_matrices(self.orientations)
 
     def matrices(self) -> Matrices:
         """The (n, 4, 4) read-only column-form placement matrices."""
@@ -304,8 +388,8 @@ class ArrayParts:
         return euler_xyz_from_matrices(self.rotations)
 
     def quaternions(self) -> np.ndarray:
-        """(n, 4) unit quaternions (w, x, y, z) of each clone's rotation."""
-        return quaternions_from_matrices(self.rotations)
+        """(n, 4) unit quaternions (w, x, y, z) of each clone's rotation (same as `orientations`)."""
+        return self.orientations
 
 
 def _check_count(count) -> int:
@@ -314,25 +398,84 @@ def _check_count(count) -> int:
     return int(count)
 
 
-def _increments(n: int, rotate, scale, totals: bool, base_u, base_s):
+_CHUNK = 1 << 15
+
+
+class _Steps:
+    """cos/sin of ``i * step`` degrees for a chunk of indices ``i0 .. i0+m-1``, by angle addition.
+
+    The table for ``j * step`` (j < chunk) is computed once, exact at multiples of 90;
+    each chunk then costs two products and a sum per element, and the first chunk
+    (i0 = 0) is the table itself, so small arrays stay exact.
+    """
+
+    def __init__(self, step: float, size: int):
+        self.step = step
+        self.c, self.s = _cos_sin(np.arange(size, dtype=np.float64) * step)
+
+    def at(self, i0: int, m: int):
+        if i0 == 0:
+            return self.c[:m], self.s[:m]
+        c0, s0 = _cos_sin(np.array([i0 * self.step]))
+        c0, s0 = float(c0[0]), float(s0[0])
+        cl, sl = self.c[:m], self.s[:m]
+        return c0 * cl - s0 * sl, s0 * cl + c0 * sl
+
+
+def _generate(n: int, position, *, rotate, scale, totals: bool, u, s, sweep: tuple | None = None) -> ArrayParts:
+    """
+    Shared core of linear and radial arrays, in chunks that stay in cache.
+
+    position(i0, m, j) -> (m, 3) positions of clones i0..i0+m-1 (j = arange(m) as float).
+    sweep = (axis (3,), step degrees) turns clone i by ``i * step`` about axis (radial ``orient``).
+    """
     rot = _vec3(rotate, "rotate")
     sc = _vec3(scale, "scale")
     if np.any(sc <= 0):
         raise ValueError(f"scale factors must be > 0, got {sc.tolist()}")
-    bu = _vec3(base_u, "u")
-    bs = _vec3(base_s, "s")
+    bu = _vec3(u, "u")
+    bs = _vec3(s, "s")
     if np.any(bs == 0):
         raise ValueError(f"s must not be zero, got {bs.tolist()}")
-    i = np.arange(n, dtype=np.float64)
     if totals:
         k = max(n - 1, 1)
         rot = rot / k
         sc = sc ** (1.0 / k)
-    steps = i[:, None] * rot[None, :]
-    r_inc = euler_xyz_matrices(steps) if np.any(rot) else np.broadcast_to(np.eye(3), (n, 3, 3))
-    r_base = euler_xyz_matrices(bu[None, :])[0]
-    scales = bs[None, :] * sc[None, :] ** i[:, None]
-    return r_inc @ r_base, scales
+    size = min(n, _CHUNK)
+    q_base = tuple(float(x) for x in _euler_q4(bu[0], bu[1], bu[2]))
+    identity_base = q_base == (1.0, 0.0, 0.0, 0.0)
+    inc = [_Steps(0.5 * float(r), size) if r else None for r in rot]  # half angles
+    sw = _Steps(0.5 * sweep[1], size) if sweep is not None else None
+    sw_axis = tuple(float(a) for a in sweep[0]) if sweep is not None else None
+    grow = None if np.all(sc == 1.0) else sc[None, :] ** np.arange(size, dtype=np.float64)[:, None]
+    pos = np.empty((n, 3))
+    quat = np.empty((n, 4))
+    scales = np.empty((n, 3))
+    jf = np.arange(size, dtype=np.float64)
+    for i0 in range(0, n, size):
+        m = min(size, n - i0)
+        pos[i0:i0 + m] = position(i0, m, jf[:m])
+        q = q_base
+        if any(t is not None for t in inc):
+            cs = [t.at(i0, m) if t is not None else (1.0, 0.0) for t in inc]
+            q = _euler_q4_cs(cs[0][0], cs[0][1], cs[1][0], cs[1][1], cs[2][0], cs[2][1])
+            if not identity_base:
+                q = _qmul4(q, q_base)
+        if sw is not None:
+            ch, sh = sw.at(i0, m)
+            q = _qmul4((ch,) + tuple(sh * a if a else 0.0 for a in sw_axis), q)
+        w, x, y, z = (np.broadcast_to(np.asarray(c, dtype=np.float64), (m,)) for c in q)
+        k = np.where(w < 0, -1.0, 1.0) / np.sqrt(w * w + x * x + y * y + z * z)  # unit, w >= 0
+        out = quat[i0:i0 + m]
+        out[:, 0] = w * k
+        out[:, 1] = x * k
+        out[:, 2] = y * k
+        out[:, 3] = z * k
+        if grow is None:
+            scales[i0:i0 + m] = bs
+        else:
+            scales[i0:i0 + m] = (bs * sc ** i0)[None, :] * grow[:m]
+    return ArrayParts(pos, quat, scales)
 
 
 def linear_parts(count: int, axis="X", distance: float = 1.0, *, totals: bool = False, origin=(0.0, 0.0, 0.0),
@@ -353,10 +496,11 @@ def linear_parts(count: int, axis="X", distance: float = 1.0, *, totals: bool = 
     org = _vec3(origin, "origin")
     if totals:
         dist = dist / max(n - 1, 1)
-    i = np.arange(n, dtype=np.float64)
-    pos = org[None, :] + (i * dist)[:, None] * ax[None, :]
-    rots, scales = _increments(n, rotate, scale, totals, u, s)
-    return ArrayParts(np.ascontiguousarray(pos), np.ascontiguousarray(rots), np.ascontiguousarray(scales))
+
+    def position(i0, m, j):
+        return org[None, :] + ((i0 + j) * dist)[:, None] * ax[None, :]
+
+    return _generate(n, position, rotate=rotate, scale=scale, totals=totals, u=u, s=s)
 
 
 def linear_array(count: int, axis="X", distance: float = 1.0, *, totals: bool = False, origin=(0.0, 0.0, 0.0),
@@ -414,14 +558,17 @@ def radial_parts(count: int, axis="Y", radius: float = 1.0, *, angle: float = 36
         raise ValueError(f"radius and angle must be finite, got {radius!r}, {angle!r}")
     full = ang != 0 and (ang / 360.0) == round(ang / 360.0)
     step = ang / n if full else ang / max(n - 1, 1)
-    theta = np.arange(n, dtype=np.float64) * step
-    sweep = axis_angle_matrices(ax, theta)
     e = reference_direction(ax) * rad
-    pos = _vec3(center, "center")[None, :] + sweep @ e
-    rots, scales = _increments(n, rotate, scale, totals, u, s)
-    if orient:
-        rots = sweep @ rots
-    return ArrayParts(np.ascontiguousarray(pos), np.ascontiguousarray(rots), np.ascontiguousarray(scales))
+    f = np.cross(ax, e)  # rotate(axis, t) @ e = cos t e + sin t (axis x e), as e is normal to axis
+    cen = _vec3(center, "center")
+    steps = _Steps(step, min(n, _CHUNK))
+
+    def position(i0, m, j):
+        c, sn = steps.at(i0, m)
+        return cen[None, :] + c[:, None] * e[None, :] + sn[:, None] * f[None, :]
+
+    return _generate(n, position, rotate=rotate, scale=scale, totals=totals, u=u, s=s,
+                     sweep=(ax, step) if orient else None)
 
 
 def radial_array(count: int, axis="Y", radius: float = 1.0, *, angle: float = 360.0, center=(0.0, 0.0, 0.0),

@@ -179,3 +179,62 @@ def symbol_info(prim) -> dict | None:
     if key is None:
         key = target.name
     return {"symbol": str(key), "mode": mode, "symbol_path": str(target) if target else None}
+
+
+class CloneWriter:
+    """
+    Fast authoring of many clones into one layer (use inside ``Sdf.ChangeBlock``).
+
+    An instance or reference clone is one ``Sdf.CopySpec`` of a per-symbol template
+    prim (Xform, the internal reference, ``instanceable``, the three double xformOps
+    and ``xformOpOrder``) kept in a scratch layer, followed by setting the three op
+    values: fewer Python-to-C++ calls than building each spec field by field, and
+    exactly the same specs as :func:`author_clone` writes. Copies go through
+    :func:`author_clone` (``Sdf.CopySpec`` of the symbol itself).
+
+    Parameters
+    ----------
+    layer : Sdf.Layer
+      The layer receiving the clones; the symbols must already be in it.
+    """
+
+    def __init__(self, layer):
+        k = _Sdf.load()
+        self.layer = layer
+        self._k = k
+        self._scratch = k.Sdf.Layer.CreateAnonymous(".usda")
+        self._templates: dict = {}
+        self._get_attr = layer.GetAttributeAtPath
+        self._copy = k.Sdf.CopySpec
+
+    def _template(self, symbol_path: str, mode: str):
+        key = (symbol_path, mode)
+        t = self._templates.get(key)
+        if t is None:
+            k = self._k
+            root = k.PrimSpec(self._scratch, f"T{len(self._templates)}", k.DEF, "Xform")
+            spec = author_clone(root, "clone", symbol_path, mode)
+            t = self._templates[key] = spec.path
+        return t
+
+    def clone(self, parent, name: str, symbol_path: str, mode: str, d, u, s, color=None):
+        """
+        Author one clone as child `name` of prim spec `parent`; same arguments as :func:`author_clone`.
+
+        Returns
+        -------
+        path : Sdf.Path
+        """
+        if mode == "copy":
+            return author_clone(parent, name, symbol_path, mode, d, u, s, color).path
+        k = self._k
+        path = parent.path.AppendChild(name)
+        if not self._copy(self._scratch, self._template(symbol_path, mode), self.layer, path):
+            raise RuntimeError(f"Sdf.CopySpec failed for {path}")
+        ga, V = self._get_attr, k.Vec3d
+        ga(path.AppendProperty("xformOp:translate")).default = V(d[0], d[1], d[2])
+        ga(path.AppendProperty("xformOp:rotateXYZ")).default = V(u[0], u[1], u[2])
+        ga(path.AppendProperty("xformOp:scale")).default = V(s[0], s[1], s[2])
+        if color is not None:
+            author_color(self.layer.GetPrimAtPath(path), color)
+        return path

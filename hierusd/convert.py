@@ -131,7 +131,7 @@ def _author_pointinstancer(parent, name: str, symbol_path: str, parts, color) ->
     a.default = Vt.IntArray.FromNumpy(np.zeros(n, dtype=np.int32))
     a = Sdf.AttributeSpec(pi, "positions", tn.Point3fArray)
     a.default = Vt.Vec3fArray.FromNumpy(np.ascontiguousarray(parts.positions, dtype=np.float32))
-    q = parts.quaternions()  # (w, x, y, z); Gf.Quatf memory is (x, y, z, w)
+    q = parts.orientations  # (w, x, y, z); Gf.Quatf memory is (x, y, z, w)
     a = Sdf.AttributeSpec(pi, "orientationsf", tn.QuatfArray)
     a.default = Vt.QuatfArray.FromNumpy(np.ascontiguousarray(q[:, [1, 2, 3, 0]], dtype=np.float32))
     a = Sdf.AttributeSpec(pi, "scales", tn.Float3Array)
@@ -141,7 +141,7 @@ def _author_pointinstancer(parent, name: str, symbol_path: str, parts, color) ->
     del k
 
 
-def _author_array(parent, a, symbol_path: str, mode: str) -> int:
+def _author_array(parent, a, symbol_path: str, mode: str, clone) -> int:
     parts = a.parts()
     as_ = a.as_ or mode
     if as_ == "pointinstancer":
@@ -151,9 +151,8 @@ def _author_array(parent, a, symbol_path: str, mode: str) -> int:
     pos = parts.positions.tolist()
     eul = parts.euler_xyz().tolist()
     sc = parts.scales.tolist()
-    author = clones.author_clone
     for i in range(len(parts)):
-        author(group, f"{a.name}_{i}", symbol_path, as_, pos[i], eul[i], sc[i], a.color)
+        clone(group, f"{a.name}_{i}", symbol_path, as_, pos[i], eul[i], sc[i], a.color)
     return 1 + len(parts)
 
 
@@ -206,6 +205,7 @@ def convert_table(table: PathLike | Mapping | Table, output: PathLike, *, symbol
     if mode not in MODES:
         raise InputError(None, None, f"--mode must be one of {', '.join(MODES)}, got {mode!r}")
     tbl = table if isinstance(table, Table) else read_table(table, symbols=symbols)
+    t_read = time.perf_counter()
     check_clone_count(tbl, force)
     parents = tbl.children()
     for r in tbl.rows:
@@ -219,6 +219,7 @@ def convert_table(table: PathLike | Mapping | Table, output: PathLike, *, symbol
     layer = Sdf.Layer.CreateAnonymous(out.suffix if out.suffix.lower() != ".usdz" else ".usdc")
     layer.TransferContent(stage.GetRootLayer())
     del stage
+    t_syms = time.perf_counter()
 
     counts = {"instance": 0, "reference": 0, "copy": 0}
     prims = 0
@@ -228,6 +229,7 @@ def convert_table(table: PathLike | Mapping | Table, output: PathLike, *, symbol
         world = layer.GetPrimAtPath(Sdf.Path("/World"))
         specs = {}
         author = clones.author_clone
+        clone = clones.CloneWriter(layer).clone
         for r in tbl.rows:
             parent = specs[r.parent] if r.parent else world
             m = r.mode or mode
@@ -238,7 +240,7 @@ def convert_table(table: PathLike | Mapping | Table, output: PathLike, *, symbol
                 specs[r.name] = g
                 prims += 2
             else:
-                author(parent, r.name, sp, m, r.d, r.u, r.s, r.color)
+                clone(parent, r.name, sp, m, r.d, r.u, r.s, r.color)
                 prims += 1
             counts[m] += 1
             if m == "instance":
@@ -246,7 +248,7 @@ def convert_table(table: PathLike | Mapping | Table, output: PathLike, *, symbol
         for a in tbl.arrays:
             parent = specs[a.parent] if a.parent else world
             m = a.as_ or mode
-            prims += _author_array(parent, a, sym_paths[a.symbol], mode)
+            prims += _author_array(parent, a, sym_paths[a.symbol], mode, clone)
             if m == "pointinstancer":
                 n_pi += 1
                 n_pts += a.count
@@ -255,7 +257,9 @@ def convert_table(table: PathLike | Mapping | Table, output: PathLike, *, symbol
                 counts[m] += a.count
                 if m == "instance":
                     proto_syms.add(a.symbol)
+    t_author = time.perf_counter()
     save_stage(_LayerStage(layer), out)
+    t_end = time.perf_counter()
     return {
         "output": str(out),
         "rows": len(tbl.rows),
@@ -270,7 +274,9 @@ def convert_table(table: PathLike | Mapping | Table, output: PathLike, *, symbol
         "symbols": len(sym_paths),
         "up_axis": up,
         "meters_per_unit": float(meters_per_unit),
-        "seconds": round(time.perf_counter() - t0, 6),
+        "seconds": round(t_end - t0, 6),
+        "timings": {"read": round(t_read - t0, 6), "symbols": round(t_syms - t_read, 6),
+                    "author": round(t_author - t_syms, 6), "save": round(t_end - t_author, 6)},
     }
 
 

@@ -58,6 +58,7 @@ _KEY_RE = re.compile(r"^[A-Za-z0-9_][A-Za-z0-9_.-]*$")
 _INT_RE = re.compile(r"^[+-]?\d+$")
 
 Color = tuple[float, float, float]
+_NO_OPT: dict = {}
 
 
 # --------------------------------------------------------------------------- values
@@ -401,10 +402,13 @@ def _csv_records(text: str, source: str):
     """Yield (line, header or None, cells); first yield is the header."""
     reader = csv.reader(io.StringIO(text), skipinitialspace=True)
     try:
-        for cells in reader:
-            if not cells or all(not c.strip() for c in cells) or cells[0].lstrip().startswith("#"):
+        for cells in reader:  # cells keep trailing blanks: float() ignores them, text fields are stripped later
+            if not cells:
                 continue
-            yield reader.line_num, [c.strip() for c in cells]
+            c0 = cells[0].strip()
+            if not c0 and not any(c.strip() for c in cells) or c0.startswith("#"):
+                continue
+            yield reader.line_num, cells
     except csv.Error as exc:
         raise InputError(source, reader.line_num, f"bad CSV: {exc}") from None
 
@@ -471,7 +475,7 @@ def read_symbols(path: PathLike) -> dict[str, SymbolDef]:
         hline, header = next(records)
     except StopIteration:
         raise InputError(file, None, "empty symbols table (needs a header: symbol, kind, ...)") from None
-    header = [h.lower() for h in header]
+    header = [h.strip().lower() for h in header]
     missing = [c for c in ("symbol", "kind") if c not in header]
     if missing:
         raise InputError(file, hline, f"header: missing column{'s' if len(missing) > 1 else ''} {', '.join(missing)}")
@@ -483,7 +487,7 @@ def read_symbols(path: PathLike) -> dict[str, SymbolDef]:
     for line, cells in records:
         if len(cells) != len(header):
             raise InputError(file, line, f"row has {len(cells)} fields, the header has {len(header)}")
-        rec = dict(zip(header, cells))
+        rec = dict(zip(header, (c.strip() for c in cells)))
         key = _key(rec.pop("symbol"))
         if not _KEY_RE.match(key):
             raise InputError(file, line, f"symbol: {key!r} is not a valid key (letters, digits, _ . -)")
@@ -511,7 +515,7 @@ def _raw_rows_from_csv(text: str, file: str):
         hline, header = next(records)
     except StopIteration:
         raise InputError(file, None, f"empty table (needs a header: {', '.join(CSV_REQUIRED)})") from None
-    header = [h.lower() for h in header]
+    header = [h.strip().lower() for h in header]
     missing = [c for c in CSV_REQUIRED if c not in header]
     if missing:
         raise InputError(file, hline, f"header: missing column{'s' if len(missing) > 1 else ''} {', '.join(missing)}")
@@ -532,13 +536,14 @@ def _raw_rows_from_csv(text: str, file: str):
             raise InputError(file, line, f"row has {len(cells)} fields, the header has {nh}")
         try:
             v = [float(cells[i]) for i in idx]
-            ok = all(math.isfinite(x) for x in v)
+            t = sum(v)
+            ok = t - t == 0  # nan or inf anywhere makes this nan (an overflowing sum takes the slow path)
         except ValueError:
             ok = False
         if not ok:  # slow path: name the first bad field
             v = [_number(cells[i], file, line, c) for i, c in zip(idx, NUMERIC)]
-        opt = {c: (cells[i] or None) for c, i in iopt.items()}
-        out.append((line, cells[isym], v, opt))
+        opt = {c: (cells[i].strip() or None) for c, i in iopt.items()} if iopt else _NO_OPT
+        out.append((line, cells[isym].strip(), v, opt))
     return out
 
 
@@ -683,11 +688,16 @@ def read_table(table: PathLike | Mapping, *, symbols: PathLike | Mapping[str, Sy
             explicit[name] = f"arrays[{k}]"
     taken = set(explicit)
     rows: list[Row] = []
+    resolved: dict = {}
     for n, (where, ref, v, opt) in enumerate(raw, 1):
-        key = _resolve(ref, syms, file, where, sym_label)
-        for c, x in zip(NUMERIC[:3], v[:3]):
-            if x == 0:
-                raise InputError(file, where, f"{c}: scale must not be zero")
+        key = resolved.get(ref) if isinstance(ref, str) else None
+        if key is None:
+            key = _resolve(ref, syms, file, where, sym_label)
+            if isinstance(ref, str):
+                resolved[ref] = key
+        if v[0] == 0 or v[1] == 0 or v[2] == 0:
+            c = NUMERIC[[v[0], v[1], v[2]].index(0)]
+            raise InputError(file, where, f"{c}: scale must not be zero")
         mode = opt.get("mode")
         if mode is not None:
             mode = mode.strip().lower()
@@ -716,7 +726,7 @@ def read_table(table: PathLike | Mapping, *, symbols: PathLike | Mapping[str, Sy
             if r.parent in array_names:
                 raise InputError(file, r.where, f"parent: {r.parent!r} is an array, not a row")
             raise InputError(file, r.where, f"parent: no row is named {r.parent!r}")
-    ordered = _order_by_parent(rows, file)
+    ordered = _order_by_parent(rows, file) if any(r.parent for r in rows) else tuple(rows)
     arrays = []
     for k, a in enumerate(arrays_raw):
         where = f"arrays[{k}]"

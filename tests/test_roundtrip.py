@@ -67,6 +67,11 @@ def tables(draw):
 @settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(doc=tables())
 def test_round_trip_reproduces_world_transforms(tmp_path, doc):
+    import tempfile
+    from pathlib import Path
+
+    # a fresh folder per example: USD's layer registry would hand back a still-loaded layer of the same path
+    tmp_path = Path(tempfile.mkdtemp(dir=tmp_path))
     a, b, c = tmp_path / "a.usda", tmp_path / "b.usdc", tmp_path / "c.usda"
     convert_table(doc, a)
     rows = stage_to_table(a)
