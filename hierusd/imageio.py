@@ -115,6 +115,9 @@ def _write_array(path: Path, tmp: Path, pixels: np.ndarray, names, metadata, qua
     if "Z" in names:
         spec.z_channel = list(names).index("Z")
     spec.attribute("oiio:ColorSpace", "sRGB" if fmt == oiio.UINT8 else "lin_rec709")
+    if path.suffix.lower() != ".exr":
+        # the pixels carry straight alpha: tell OpenImageIO not to un-premultiply them
+        spec.attribute("oiio:UnassociatedAlpha", 1)
     if path.suffix.lower() == ".exr":
         spec.attribute("compression", "zip")
     if quality is not None:
@@ -142,7 +145,8 @@ def write_image(path: PathLike, frame_or_rgba, *, aovs: Sequence[str] = (),
     ----------
     path : path
       ``.png``/``.jpg``/``.jpeg``/``.gif``/``.webp``: 8-bit sRGB colour (JPEG drops alpha).
-      ``.exr``/``.tif``/``.tiff``: float32 linear colour plus AOV channels.
+      ``.exr``/``.tif``/``.tiff``: float32 linear colour plus AOV channels. EXR colour is
+      premultiplied by alpha (the OpenEXR convention); all other formats keep straight alpha.
     frame_or_rgba : Frame or (h, w[, c]) array
       Float arrays are linear; uint8 arrays are written as already encoded.
     aovs : sequence of {"depth", "normal", "id"}
@@ -174,6 +178,8 @@ def write_image(path: PathLike, frame_or_rgba, *, aovs: Sequence[str] = (),
     else:
         planes, extra = _aov_planes(frame_or_rgba, aovs)
         base = img.astype(np.float32) / 255.0 if img.dtype == np.uint8 else img
+        if ext == ".exr" and base.shape[2] in (2, 4):  # OpenEXR stores premultiplied colour
+            base = np.concatenate([base[..., :-1] * base[..., -1:], base[..., -1:]], axis=-1)
         pixels = np.concatenate([base] + planes, axis=-1) if planes else base
         names += extra
     with atomic_path(path) as tmp:
@@ -211,9 +217,17 @@ def encode_png(frame_or_rgba) -> bytes:
         tmp.unlink(missing_ok=True)
 
 
+def _read_config():
+    # keep straight (unassociated) alpha as stored: OpenImageIO premultiplies PNG/GIF on read otherwise
+    oiio = _oiio()
+    cfg = oiio.ImageSpec()
+    cfg.attribute("oiio:UnassociatedAlpha", 1)
+    return cfg
+
+
 def _input(path: PathLike):
     oiio = _oiio()
-    inp = oiio.ImageInput.open(str(path))
+    inp = oiio.ImageInput.open(str(path), _read_config())
     if inp is None:
         raise ValueError(f"{path}: cannot read image ({oiio.geterror()})")
     return inp
@@ -224,7 +238,7 @@ def read_image(path: PathLike) -> np.ndarray:
     The stored pixel values of the first subimage, as float32 (h, w, c).
 
     8-bit files come back as encoded values scaled to [0, 1] (not linearised; use
-    `srgb_decode` for that), float files as stored.
+    `srgb_decode` for that), float files as stored; alpha stays straight, as stored.
     """
     inp = _input(path)
     try:
@@ -298,7 +312,7 @@ def _buf(x):
     if isinstance(x, oiio.ImageBuf):
         return x
     if isinstance(x, (str, Path)):
-        b = oiio.ImageBuf(str(x))
+        b = oiio.ImageBuf(str(x), 0, 0, _read_config())
         if not b.read(force=True):
             raise ValueError(f"{x}: cannot read image ({b.geterror()})")
         return b
@@ -316,10 +330,12 @@ def compare_images(a, b, *, fail: float = 1e-6, failpercent: float = 0.0, hardfa
     Compare two images the way ``idiff`` does.
 
     A pixel fails when any channel differs by more than `fail` (warns above `warn`).
-    The comparison is a FAILURE when more than ``max(allowfailures, failpercent% of
-    the pixels)`` pixels fail or the largest error exceeds `hardfail`; a WARNING on the
-    same rules with the warn thresholds; else PASS. Different sizes or channel counts
-    fail at once, as in idiff.
+    The comparison is a FAILURE when more than `allowfailures` pixels fail and either
+    more than `failpercent` % of the pixels fail or the largest error exceeds
+    `hardfail`; a WARNING on the same rules with the warn thresholds; else PASS. As in
+    idiff 3.x, `warn` is raised to at least `fail`. Different sizes or channel counts
+    fail at once.
+    These rules were checked against the ``idiff`` executable (tests/test_imageio.py).
 
     Parameters
     ----------
@@ -340,14 +356,17 @@ def compare_images(a, b, *, fail: float = 1e-6, failpercent: float = 0.0, hardfa
         return CompareResult(math.inf, math.inf, 0.0, math.inf, 0, 0, npix, npix, npix, "FAILURE", False,
                              f"size/channels differ: {sa.width}x{sa.height}x{sa.nchannels} vs "
                              f"{sb.width}x{sb.height}x{sb.nchannels}")
+    # idiff 3.x: the warn threshold is at least the fail threshold, and up to
+    # `allowfailures` failing (or warning) pixels are always accepted
+    warn = max(warn, fail)
     cr = oiio.ImageBufAlgo.compare(A, B, fail, warn)  # cr.error only says "some pixel failed"
-    allowed_fail = max(allowfailures, failpercent / 100.0 * npix)
-    allowed_warn = max(allowfailures, warnpercent / 100.0 * npix)
-    if cr.nfail > allowed_fail or cr.maxerror > hardfail:
+    pct_fail = failpercent / 100.0 * npix
+    pct_warn = warnpercent / 100.0 * npix
+    if cr.nfail > allowfailures and (cr.nfail > pct_fail or cr.maxerror > hardfail):
         status = "FAILURE"
-        reason = (f"{cr.nfail} of {npix} pixels differ by more than {fail} (allowed {allowed_fail:g})"
-                  if cr.nfail > allowed_fail else f"max error {cr.maxerror:g} > hardfail {hardfail:g}")
-    elif cr.nwarn > allowed_warn or cr.maxerror > hardwarn:
+        reason = (f"{cr.nfail} of {npix} pixels differ by more than {fail} (allowed {max(pct_fail, allowfailures):g})"
+                  if cr.nfail > pct_fail else f"max error {cr.maxerror:g} > hardfail {hardfail:g}")
+    elif cr.nwarn > allowfailures and (cr.nwarn > pct_warn or cr.maxerror > hardwarn):
         status, reason = "WARNING", ""
     else:
         status, reason = "PASS", ""
