@@ -164,15 +164,18 @@ def symbol_info(prim) -> dict | None:
     data = prim.GetCustomDataByKey("hierusd")
     key = data.get("symbol") if isinstance(data, dict) else None
     target = None
+    internal = False
     refs = prim.GetMetadata("references")
     if refs is not None:
         for item in list(refs.prependedItems) + list(refs.appendedItems) + list(refs.explicitItems):
-            if not item.assetPath and item.primPath.HasPrefix(Sdf.Path(SYMBOLS_ROOT)):
-                target = item.primPath
-                break
+            if not item.assetPath:
+                internal = True  # e.g. </Flattened_Prototype_1> after Stage.Flatten (usdz)
+                if item.primPath.HasPrefix(Sdf.Path(SYMBOLS_ROOT)):
+                    target = item.primPath
+                    break
     if key is None and target is None:
         return None
-    if target is not None:
+    if target is not None or internal:
         mode = "instance" if prim.IsInstanceable() else "reference"
     else:
         mode = "copy"

@@ -243,3 +243,30 @@ def test_api_errors_for_options(tmp_path, samples):
         convert_table(samples / "tables" / "primitives.csv", tmp_path / "x.usda", mode="clone")
     assert str(exc.value) == "--mode must be one of copy, instance, reference, got 'clone'"
     assert not (tmp_path / "x.usda").exists()
+
+
+def test_usd_file_symbol_array_under_a_row_and_usdz(tmp_path, samples):
+    """A USD-file symbol (referenced), an array parented to a row, and a flattened .usdz output."""
+    from pxr import Usd, UsdGeom
+
+    from hierusd import stage_to_table
+
+    convert_table(samples / "tables" / "primitives.csv", tmp_path / "part.usda")
+    (tmp_path / "syms.csv").write_text("symbol,kind,source,prim\n1,usd,part.usda,/World\n2,sphere,,\n")
+    doc = {"instances": [{"symbol": 1, "name": "a"}, {"symbol": 2, "name": "hub", "dy": 1}],
+           "arrays": [{"symbol": 2, "type": "radial", "count": 4, "radius": 2, "parent": "hub", "name": "spokes",
+                       "as": "reference"}]}
+    (tmp_path / "t.json").write_text(json.dumps(doc))
+    for ext in ("usda", "usdz"):
+        out = tmp_path / f"r.{ext}"
+        rep = convert_table(tmp_path / "t.json", out, symbols=tmp_path / "syms.csv")
+        assert (rep["instances"], rep["references"]) == (2, 4)
+        stage = _validate(out)
+        cache = UsdGeom.XformCache(Usd.TimeCode.Default())
+        spoke = stage.GetPrimAtPath("/World/hub/spokes/spokes_1")
+        np.testing.assert_allclose(cache.GetLocalToWorldTransform(spoke).ExtractTranslation(), (0, 1, -2), atol=1e-12)
+        rows = {r["name"]: r for r in stage_to_table(out)}
+        assert rows["spokes_1"]["parent"] == "hub" and rows["a"]["symbol"] == "1"
+        # usdz is flattened: the references become copies; instances stay instances
+        assert rows["spokes_1"]["mode"] == ("reference" if ext == "usda" else "copy")
+        assert rows["a"]["mode"] == "instance"
