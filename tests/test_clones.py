@@ -53,7 +53,10 @@ CLONES = ["/World/inst_a", "/World/inst_b", "/World/ref_a", "/World/copy_a"]
 
 
 def test_structure(stage):
-    from pxr import Sdf
+    from pxr import Sdf, UsdValidation
+
+    ctx = UsdValidation.ValidationContext(UsdValidation.ValidationRegistry().GetOrLoadAllValidators())
+    assert [e.GetMessage() for e in ctx.Validate(stage)] == []
 
     sym = stage.GetPrimAtPath("/Symbols/ball")
     assert sym.GetSpecifier() == Sdf.SpecifierClass and sym.IsAbstract()

@@ -28,6 +28,13 @@ def _worlds(path):
     return out
 
 
+def _assert_valid(path):
+    from pxr import Usd, UsdValidation
+
+    ctx = UsdValidation.ValidationContext(UsdValidation.ValidationRegistry().GetOrLoadAllValidators())
+    assert [e.GetMessage() for e in ctx.Validate(Usd.Stage.Open(str(path)))] == []
+
+
 finite = dict(allow_nan=False, allow_infinity=False)
 scale = st.one_of(st.floats(0.2, 3, **finite), st.floats(-3, -0.2, **finite))
 angle = st.floats(-400, 400, **finite)
@@ -74,6 +81,7 @@ def test_round_trip_reproduces_world_transforms(tmp_path, doc):
     tmp_path = Path(tempfile.mkdtemp(dir=tmp_path))
     a, b, c = tmp_path / "a.usda", tmp_path / "b.usdc", tmp_path / "c.usda"
     convert_table(doc, a)
+    _assert_valid(a)
     rows = stage_to_table(a)
     assert len(rows) == len(doc["instances"]) + sum(x["count"] for x in doc["arrays"])
     # via the JSON document (symbols included) and via CSV text with the symbols given again
@@ -132,6 +140,7 @@ def test_pointinstancer_points_become_rows(samples, tmp_path):
     assert len(belt) == 2000
     b = tmp_path / "back.usda"
     convert_table(json.loads(format_table(rows, "json", symbols=stage_symbols(a))), b)
+    _assert_valid(b)
     stage = Usd.Stage.Open(str(a))
     pi = UsdGeom.PointInstancer(stage.GetPrimAtPath("/World/belt"))
     want = from_gf_array(pi.ComputeInstanceTransformsAtTime(Usd.TimeCode.Default(), Usd.TimeCode.Default()))
