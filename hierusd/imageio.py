@@ -312,7 +312,8 @@ def _buf(x):
     if isinstance(x, oiio.ImageBuf):
         return x
     if isinstance(x, (str, Path)):
-        b = oiio.ImageBuf(str(x), 0, 0, _read_config())
+        # read as idiff reads (OpenImageIO's defaults: PNG colour comes back premultiplied)
+        b = oiio.ImageBuf(str(x))
         if not b.read(force=True):
             raise ValueError(f"{x}: cannot read image ({b.geterror()})")
         return b
@@ -340,7 +341,8 @@ def compare_images(a, b, *, fail: float = 1e-6, failpercent: float = 0.0, hardfa
     Parameters
     ----------
     a, b : path, array, Frame or ImageBuf
-      Paths are compared on their stored values (8-bit files as value / 255).
+      Paths are read as idiff reads them (OpenImageIO defaults: 8-bit values / 255,
+      PNG colour premultiplied by its alpha); arrays are compared as given.
     diff : path, optional
       Write ``|a - b| * diff_scale`` there (atomic), like ``idiff -o -abs -scale``.
 
