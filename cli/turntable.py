@@ -25,6 +25,7 @@ examples:
   hierusd turntable samples/*.usda -o out/tt --frames 36 --gif --sheet
   hierusd turntable --manifest assets.txt -o out/tt --jobs 2 --shard 1/3 --resume --junit report.xml
   hierusd turntable chair.usda -o out/tt --golden goldens --update-golden
+  hierusd turntable assets/*.usda -o /shared/tt --scheduler tcp://farm:8786 --resume
 """
 
 
@@ -81,6 +82,16 @@ def register(sub):
     g.add_argument("--resume", action="store_true",
                    help="keep frames whose inputs (stage layers, options, hierusd version) are unchanged")
     g.add_argument("--junit", metavar="FILE", help="write a JUnit XML report (one case per asset and frame check)")
+    g = p.add_argument_group("Dask cluster (pip install hierusd[dask])")
+    g.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT",
+                   help="run the units on this Dask scheduler's workers, which read the stages and write the "
+                        "outputs at the same absolute paths (default: $HIERUSD_SCHEDULER, else local)")
+    g.add_argument("--collect", action="store_true",
+                   help="with --scheduler, for workers without the output folder: they return the encoded frames "
+                        "and this process writes them")
+    g.add_argument("--retries", type=int, default=1, metavar="N",
+                   help="with --scheduler, tries again of a unit that failed with an internal error "
+                        "(Dask retries=; default: 1)")
     add_json_arg(g)
     return p
 
@@ -102,7 +113,17 @@ def run(args, console) -> int:
         thresholds=Thresholds(fail=args.fail, failpercent=args.failpercent, hardfail=args.hardfail,
                               warn=args.warn, warnpercent=args.warnpercent))
 
+    import time
+
+    start = time.monotonic()
+    bar = console.interactive and console.verbosity >= 0
+
+    def frame_progress(done, total):
+        console.step(done, total, "turntable", start)
+
     def progress(rep, done, total):
+        if bar:
+            return
         if rep.status == "ok":
             status = f"ok {rep.name}: {rep.frames} frames ({rep.rendered} rendered, {rep.kept} kept)"
         elif rep.status == "golden-failed":
@@ -111,8 +132,13 @@ def run(args, console) -> int:
             status = f"FAILED {rep.name}: {rep.error}"
         console.step(done, total, "turntable", status=status)
 
+    scheduler = args.scheduler or os.environ.get("HIERUSD_SCHEDULER") or None
     report = batch_turntables(stages, args.out, options=options, jobs=args.jobs, shard=shard,
-                              resume=args.resume, threads=args.threads, progress=progress)
+                              resume=args.resume, threads=args.threads, progress=progress,
+                              scheduler=scheduler, collect=args.collect, retries=args.retries,
+                              frame_progress=frame_progress if bar else None)
+    if bar:
+        console.err.write("\n")
     for a in report.assets:
         if a.error_kind == "internal" and a.traceback:
             console.err.write(a.traceback)

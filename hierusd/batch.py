@@ -140,7 +140,7 @@ def _fault(stage: str, frames_done: int = 0) -> None:
         os.kill(os.getpid(), signal.SIGKILL)
 
 
-def run_unit(unit: dict) -> dict:
+def run_unit(unit: dict, on_frame: Callable[[int, str], None] | None = None) -> dict:
     """
     Run one unit of batch work; never raises.
 
@@ -150,6 +150,8 @@ def run_unit(unit: dict) -> dict:
       Plain values: ``kind`` (``"frames"`` or ``"finish"``), ``asset``, ``stage``, ``out_dir``,
       ``options`` (:meth:`TurntableOptions.to_dict`), ``indices`` (frames), ``resume``,
       and for ``finish`` the frame units' results (``results``).
+    on_frame : callable, optional
+      ``on_frame(index, status)`` after each frame (in-process use; not sent to workers).
 
     Returns
     -------
@@ -164,14 +166,17 @@ def run_unit(unit: dict) -> dict:
         _fault(unit["stage"])
         if unit["kind"] == "frames":
             done = [0]
+            user_cb = on_frame
 
-            def on_frame(i, status):
+            def frame_cb(i, status):
                 if status == "rendered":
                     done[0] += 1
                     _fault("", done[0])
+                if user_cb:
+                    user_cb(i, status)
 
             res = render_frames(unit["stage"], plan, options, unit["indices"], resume=unit.get("resume", False),
-                                on_frame=on_frame if os.environ.get("HIERUSD_FAULT") else None)
+                                on_frame=frame_cb if (on_frame or os.environ.get("HIERUSD_FAULT")) else None)
         elif unit["kind"] == "finish":
             res = {"outputs": finish_turntable(unit["stage"], plan, options, unit.get("results", []))}
         else:
@@ -479,6 +484,7 @@ def _default_threads(jobs: int) -> int:
 def batch_turntables(stages: Sequence[PathLike], out_dir: PathLike, *, options: TurntableOptions | None = None,
                      jobs: int = 1, shard: tuple[int, int] | None = None, resume: bool = False,
                      threads: int | None = None, progress: Callable[[AssetReport, int, int], None] | None = None,
+                     frame_progress: Callable[[int, int], None] | None = None,
                      scheduler=None, collect: bool = False, retries: int = 1,
                      **option_kwargs) -> BatchReport:
     """
@@ -504,6 +510,9 @@ def batch_turntables(stages: Sequence[PathLike], out_dir: PathLike, *, options: 
       Rasteriser threads per worker process (default: cores // jobs).
     progress : callable, optional
       ``progress(asset_report, done, total)`` after each asset.
+    frame_progress : callable, optional
+      ``frame_progress(frames_done, frames_total)`` as frames finish (per frame with
+      ``jobs=1``, per unit of work otherwise).
     scheduler : str or distributed.Client, optional
       ``tcp://HOST:PORT`` of a Dask scheduler: the same units run on that cluster
       (:func:`hierusd.distributed.run_units`); `jobs` then defaults to the cluster's threads.
@@ -580,11 +589,21 @@ def batch_turntables(stages: Sequence[PathLike], out_dir: PathLike, *, options: 
         rep.error_kind = result.get("kind", "internal")
         rep.traceback = result.get("traceback", "")
 
+    frames_total = options.frames * len(names)
+    frames_done = [0]
+
+    def frame_tick(n: int):
+        frames_done[0] += n
+        if frame_progress:
+            frame_progress(frames_done[0], frames_total)
+
     def on_done(unit: dict, result: dict) -> list:
         rep = reports[unit["asset"]]
         rep.seconds += float(result.get("unit_seconds", 0.0))
         if unit["kind"] == "frames":
             remaining[rep.name] -= 1
+            if not unit.get("_ticked"):
+                frame_tick(len(unit["indices"]))
             if result.get("ok"):
                 results[rep.name].append(result)
                 rep.rendered += len(result["rendered"])
@@ -617,7 +636,12 @@ def batch_turntables(stages: Sequence[PathLike], out_dir: PathLike, *, options: 
         queue = deque(units)
         while queue:
             u = queue.popleft()
-            queue.extend(on_done(u, run_unit(u)))
+            if u["kind"] == "frames" and frame_progress:
+                u["_ticked"] = True  # in this process the frames report one by one
+                res = run_unit(u, on_frame=lambda i, status: frame_tick(1))
+            else:
+                res = run_unit(u)
+            queue.extend(on_done(u, res))
     else:
         _WorkerPool(jobs, threads or _default_threads(jobs)).run(units, on_done)
     return BatchReport(assets=[reports[n] for n in names], skipped=skipped, jobs=jobs, shard=shard,

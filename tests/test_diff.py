@@ -62,9 +62,7 @@ def test_diff_agrees_with_idiff(cli, pairs, which, opts, tmp_path):
     doc = json.loads(out)
     r = subprocess.run([IDIFF, "-q"] + [o if not o.startswith("--") else o[1:] for o in opts] + [str(a), str(b)],
                        capture_output=True, text=True)
-    # pass/fail agrees with idiff exactly; PASS vs WARNING may not (idiff 3.2 only warns when some pixel
-    # fails but the failures are allowed by -failpercent; compare_images warns on warn counts alone)
-    assert (doc["status"] == "FAILURE") == (IDIFF_STATUS[r.returncode] == "FAILURE"), (r.stdout, r.stderr)
+    assert doc["status"] == IDIFF_STATUS[r.returncode], (r.stdout, r.stderr)
     assert code == (1 if doc["status"] == "FAILURE" else 0)
     assert (tmp_path / "d.png").exists() == (doc["status"] == "FAILURE" and which != "other_size")
 
@@ -80,8 +78,7 @@ def test_diff_image_is_the_absolute_difference(cli, pairs, tmp_path):
     want = np.abs(np.round(read_image(pairs["base"]) * 255).astype(int)
                   - np.round(read_image(pairs["one_pixel"]) * 255).astype(int))
     assert img.shape == (40, 50, 3)  # opaque RGB, whatever the inputs' alpha
-    # OpenImageIO reads 8-bit RGBA premultiplied: the colour difference of the changed pixel
-    # is its premultiplied difference, and every other pixel is exactly 0
+    # alpha differences are folded into the colour; every other pixel is exactly 0
     assert np.array_equal(img, np.maximum(want[..., :3], want[..., 3:]))
     assert np.count_nonzero(img.sum(axis=2)) == 1 and img[3, 4, 0] > 0
 
