@@ -124,6 +124,7 @@ class _Extractor:
         self.proto_parts: dict = {}
         self.pi_targets: set = set()
         self.geoms: dict = {}
+        self.implicit_cache: dict = {}
         self._pred = Usd.PrimDefaultPredicate
         self._invisible = UsdGeom.Tokens.invisible
 
@@ -418,13 +419,27 @@ class _Extractor:
             v = a.Get(t) if a else None
             return str(v) if v in ("X", "Y", "Z") else "Z"
 
-        try:
-            m = _implicit_mesh(type_name, num, axis)
-        except ValueError as exc:
-            raise _Skip(f"cannot tessellate the {type_name}: {exc}") from None
-        nrm = None if m.normals is None else (m.normals_interpolation, np.asarray(m.normals, dtype=np.float64))
-        return self.polygons(prim, stop, m.points, m.face_vertex_counts, m.face_vertex_indices, None, False, nrm,
-                             True, bool(UsdGeom.Gprim(prim).GetDoubleSidedAttr().Get(t)), implicit=True)
+        values = {n: (axis() if n == "axis" else num(n)) for n in IMPLICIT_PARAMS[type_name]}
+        key = (type_name,) + tuple(values.values())
+        double_sided = bool(UsdGeom.Gprim(prim).GetDoubleSidedAttr().Get(t))
+        shared = self.implicit_cache.get(key)
+        if shared is None:
+            try:
+                m = _implicit_mesh(type_name, values)
+            except ValueError as exc:
+                raise _Skip(f"cannot tessellate the {type_name}: {exc}") from None
+            nrm = None if m.normals is None else (m.normals_interpolation,
+                                                  np.asarray(m.normals, dtype=np.float64))
+            g = self.polygons(prim, stop, m.points, m.face_vertex_counts, m.face_vertex_indices, None, False, nrm,
+                              True, double_sided, implicit=True)
+            self.implicit_cache[key] = g
+            return g
+        # same parameters as an earlier gprim: share its arrays, resolve this prim's own colours
+        color, opac = self.shading(prim, stop, {"constant": 1})
+        return _Geom(points=shared.points, triangles=shared.triangles, normals=shared.normals, colors=None,
+                     opacity=None, color=None if color is None else tuple(float(x) for x in color[1][0]),
+                     opacity_const=None if opac is None else float(opac[1][0]), double_sided=double_sided,
+                     path=str(prim.GetPath()))
 
     def polygons(self, prim, stop, p, counts, idx, holes, left, nrm, smooth, double_sided, implicit) -> _Geom:
         """Triangulate a polygon mesh and lay out its colours, opacity and normals for one batch."""
@@ -497,27 +512,37 @@ class _Skip(Exception):
 # --------------------------------------------------------------------------- implicit surfaces
 
 
-def _implicit_mesh(type_name: str, num, axis):
+IMPLICIT_PARAMS = {
+    "Cube": ("size",),
+    "Sphere": ("radius",),
+    "Plane": ("width", "length", "axis"),
+    "Cylinder": ("radius", "height", "axis"),
+    "Cone": ("radius", "height", "axis"),
+    "Cylinder_1": ("radiusBottom", "radiusTop", "height", "axis"),
+    "Capsule": ("radius", "height", "axis"),
+    "Capsule_1": ("radiusBottom", "radiusTop", "height", "axis"),
+}
+
+
+def _implicit_mesh(type_name: str, v: dict):
     """The ``primitives.MeshData`` of an implicit gprim per its schema (FACTS.md 3.7)."""
     if type_name == "Cube":
-        return _prims.cube_mesh(num("size"))
+        return _prims.cube_mesh(v["size"])
     if type_name == "Sphere":
-        return _prims.uv_sphere(num("radius"), SEGMENTS, RINGS)
+        return _prims.uv_sphere(v["radius"], SEGMENTS, RINGS)
     if type_name == "Plane":
-        return _prims.plane_mesh(num("width"), num("length"), axis())
+        return _prims.plane_mesh(v["width"], v["length"], v["axis"])
     if type_name == "Cylinder":
-        r = num("radius")
-        return _prims.cylinder_mesh(r, r, num("height"), SEGMENTS, axis(), True, True)
+        return _prims.cylinder_mesh(v["radius"], v["radius"], v["height"], SEGMENTS, v["axis"], True, True)
     if type_name == "Cone":
-        return _prims.cylinder_mesh(num("radius"), 0.0, num("height"), SEGMENTS, axis(), True, True)
+        return _prims.cylinder_mesh(v["radius"], 0.0, v["height"], SEGMENTS, v["axis"], True, True)
     if type_name == "Cylinder_1":
-        return _prims.cylinder_mesh(num("radiusBottom"), num("radiusTop"), num("height"), SEGMENTS, axis(),
-                                    True, True)
+        return _prims.cylinder_mesh(v["radiusBottom"], v["radiusTop"], v["height"], SEGMENTS, v["axis"], True, True)
     if type_name == "Capsule":
-        return _prims.capsule_mesh(num("radius"), num("height"), SEGMENTS, RINGS // 2, axis())
+        return _prims.capsule_mesh(v["radius"], v["height"], SEGMENTS, RINGS // 2, v["axis"])
     if type_name == "Capsule_1":
-        return _prims.capsule_mesh(num("radiusBottom"), num("height"), SEGMENTS, RINGS // 2, axis(),
-                                   radius_top=num("radiusTop"))
+        return _prims.capsule_mesh(v["radiusBottom"], v["height"], SEGMENTS, RINGS // 2, v["axis"],
+                                   radius_top=v["radiusTop"])
     raise ValueError(f"{type_name} is not an implicit gprim")
 
 

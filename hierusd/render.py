@@ -164,6 +164,8 @@ def render_stage(stage_or_path, output: PathLike | None = None, *, size: tuple[i
         _extract.camera_from_usd(stage, camera, time)  # fail before tessellating
     warnings = [] if warnings is None else warnings
     drawlist = _extract.extract_scene(stage, time=time, purposes=purposes, warnings=warnings)
+    if not drawlist.batches:
+        warnings.append(f"{stage_name}: nothing to draw (purposes: {', '.join(purposes)})")
     cam, cam_desc = stage_camera(stage, drawlist, camera, time, width, height,
                                  azimuth=azimuth, elevation=elevation, fov=fov)
     kw = {} if background is None else {"background": tuple(float(x) for x in background)}

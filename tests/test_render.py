@@ -75,9 +75,9 @@ def _generated_mesh_stage(tmp_path):
     from pxr import UsdGeom
 
     UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.y)
-    ico = trimesh.creation.icosphere(4)
+    ico = trimesh.creation.icosphere(3)
     v = ico.vertices * (1 + 0.25 * np.sin(5 * ico.vertices[:, [0]]) * np.cos(4 * ico.vertices[:, [1]]))
-    tor = trimesh.creation.torus(1.6, 0.35, 48, 24)
+    tor = trimesh.creation.torus(1.6, 0.35, 32, 16)
     for name, verts, faces, t in (("Blob", v, ico.faces, (0, 0, 0)), ("Torus", tor.vertices, tor.faces, (0, 0, 0))):
         m = UsdGeom.Mesh.Define(stage, f"/World/{name}")
         m.CreatePointsAttr(verts.tolist())
@@ -111,6 +111,9 @@ def test_coverage_and_depth_match_a_trimesh_ray_cast(stages, tmp_path, name, cam
     agree = float(np.mean(cov == hit))
     assert hit.sum() > 0.03 * w * h, "the oracle sees almost nothing: a bad test"
     assert agree >= 0.995, f"coverage agrees on {agree:.4%} of pixels"
+    # stricter: of the pixels either one covers, at most 0.5% are covered by only one
+    union = cov | hit
+    assert np.mean(cov[union] == hit[union]) >= 0.995
     both = cov & hit
     rel = np.abs(frame.depth[both] - depth[both]) / depth[both]
     # at silhouettes a pixel centre can hit different surfaces in the two; everywhere else depth agrees
@@ -120,6 +123,24 @@ def test_coverage_and_depth_match_a_trimesh_ray_cast(stages, tmp_path, name, cam
     assert np.mean(same[both]) >= 0.995
     assert np.all(np.abs(frame.depth[same] - depth[same]) <= 1e-3 * depth[same] + 1e-6) or \
         np.mean(np.abs(frame.depth[same] - depth[same]) <= 1e-3 * depth[same]) >= 0.999
+
+
+def test_the_ray_cast_oracle_catches_a_small_error(tmp_path):
+    """Negative control: the same comparison fails for a camera moved by 1% of the view."""
+    stage = _generated_mesh_stage(tmp_path)
+    w, h = 96, 80
+    dl = extract_scene(stage)
+    cam, _ = stage_camera(stage, dl, None, None, w, h)
+    moved = np.array(cam.to_world)
+    moved[:3, 3] += moved[:3, 0] * 0.01 * np.linalg.norm(cam.to_world[:3, 3])
+    from hierusd.camera import Camera
+
+    frame = render(dl, Camera(moved, near=cam.near, far=cam.far, focal_length=cam.focal_length,
+                              horizontal_aperture=cam.horizontal_aperture,
+                              vertical_aperture=cam.vertical_aperture), w, h)
+    hit, _, _ = _ray_cast(dl, cam, w, h)
+    union = frame.coverage | hit
+    assert np.mean(frame.coverage[union] == hit[union]) < 0.995
 
 
 # ----------------------------------------------------------------------------- colours
