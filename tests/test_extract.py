@@ -474,3 +474,77 @@ def test_bad_time_is_an_input_error(time, message):
     with pytest.raises(InputError) as e:
         extract_scene(_stage('def Cube "C" {}\n'), time=time)
     assert str(e.value) == message
+
+
+def test_point_instancer_inside_an_instance_with_instanced_prototypes():
+    """Instance -> PointInstancer -> instanceable prototype: transforms compose as USD computes them."""
+    stage = _stage('''class Xform "Tree" {
+    def Cone "Crown" {
+        double3 xformOp:translate = (0, 0, 1)
+        uniform token[] xformOpOrder = ["xformOp:translate"]
+    }
+}
+class Xform "Forest" {
+    def PointInstancer "PI" {
+        rel prototypes = [</Forest/PI/Protos/T>]
+        int[] protoIndices = [0, 0, 0]
+        point3f[] positions = [(0, 0, 0), (5, 0, 0), (10, 0, 0)]
+        quath[] orientations = [(1, 0, 0, 0), (0.7071, 0, 0, 0.7071), (0, 1, 0, 0)]
+        def Scope "Protos" {
+            def Xform "T" (
+                instanceable = true
+                references = </Tree>
+            ) {
+                float3 xformOp:scale = (2, 2, 2)
+                uniform token[] xformOpOrder = ["xformOp:scale"]
+            }
+        }
+    }
+}
+def Xform "A" (
+    instanceable = true
+    references = </Forest>
+) {
+    double3 xformOp:translate = (0, 100, 0)
+    uniform token[] xformOpOrder = ["xformOp:translate"]
+}
+def Xform "B" (
+    instanceable = true
+    references = </Forest>
+) {
+    double3 xformOp:translate = (0, 200, 0)
+    float xformOp:rotateX = 90
+    uniform token[] xformOpOrder = ["xformOp:translate", "xformOp:rotateX"]
+}
+''')
+    (b,) = extract_scene(stage).batches
+    t = Usd.TimeCode.Default()
+    xc = UsdGeom.XformCache()
+    want = []
+    for inst in ("/A", "/B"):
+        pi = UsdGeom.PointInstancer(stage.GetPrimAtPath(inst + "/PI"))
+        world = from_gf(xc.GetLocalToWorldTransform(pi.GetPrim()))
+        crown, proto = stage.GetPrimAtPath(inst + "/PI/Protos/T/Crown"), stage.GetPrimAtPath(inst + "/PI/Protos/T")
+        local = from_gf(xc.ComputeRelativeTransform(crown, proto)[0])
+        want.append(world @ from_gf_array(pi.ComputeInstanceTransformsAtTime(t, t)) @ local)
+    assert np.allclose(b.instances, np.concatenate(want), atol=1e-9)
+
+
+def test_visibility_matches_compute_visibility_on_a_random_tree():
+    rng = np.random.default_rng(11)
+    stage = Usd.Stage.CreateInMemory()
+    paths = ["/R"]
+    UsdGeom.Xform.Define(stage, "/R")
+    for i in range(120):
+        parent = paths[rng.integers(len(paths))]
+        path = f"{parent}/N{i}"
+        prim = (UsdGeom.Sphere if rng.random() < 0.5 else UsdGeom.Xform).Define(stage, path)
+        if rng.random() < 0.15:
+            prim.CreateVisibilityAttr(UsdGeom.Tokens.invisible)
+        elif rng.random() < 0.2:
+            prim.CreateVisibilityAttr(UsdGeom.Tokens.inherited)
+        paths.append(path)
+    drawn = {b.name for b in extract_scene(stage).batches}
+    want = {str(p.GetPath()) for p in stage.Traverse() if p.IsA(UsdGeom.Sphere)
+            and UsdGeom.Imageable(p).ComputeVisibility() == UsdGeom.Tokens.inherited}
+    assert drawn == want and 0 < len(want) < sum(p.IsA(UsdGeom.Sphere) for p in stage.Traverse())
