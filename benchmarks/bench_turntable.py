@@ -67,15 +67,20 @@ def bench_asset(stage: Path, work: Path, frames: int, size: str, repeat: int) ->
     _run(common + ["-o", str(work / "warm"), "--frames", "1"], _env())
     ours = {}
     for label, extra, env in configs:
-        best = None
+        best = one = None
         for k in range(repeat):
             out = work / f"{label.replace(' ', '_').replace(',', '')}_{k}"
             load = _load()
             dt = _run(common + ["-o", str(out)] + extra, env)
             if best is None or dt < best[0]:
                 best = (dt, load, out)
+            # the same command for one frame: its time is the fixed cost (process start, imports, workers)
+            d1 = _run(common + ["-o", str(out) + "_one"] + extra + ["--frames", "1"], env)
+            one = d1 if one is None else min(one, d1)
         ours[label] = best[2] / name
-        rows.append({"asset": name, "config": label, "seconds": best[0], "fps": frames / best[0], "load": best[1]})
+        marginal = (frames - 1) / (best[0] - one) if best[0] > one else float("nan")
+        rows.append({"asset": name, "config": label, "seconds": best[0], "fps": frames / best[0], "load": best[1],
+                     "one_frame_seconds": one, "marginal_fps": marginal})
     # the peer: one process per frame through the camera layer the turntable wrote
     layer = ours["jobs 1, 1 thread"] / f"{name}.turntable.usda"
     peer_dir = work / "peer"
@@ -87,7 +92,7 @@ def bench_asset(stage: Path, work: Path, frames: int, size: str, repeat: int) ->
               "-o", str(peer_dir / f"{name}.{i:04d}.png"), "-q"], _env())
     dt = time.perf_counter() - t0
     rows.insert(0, {"asset": name, "config": "peer: 1 process per frame", "seconds": dt, "fps": frames / dt,
-                    "load": load})
+                    "load": load, "one_frame_seconds": dt / frames, "marginal_fps": frames / dt})
     _check_same(peer_dir, ours, name, frames)
     return rows
 
@@ -126,18 +131,22 @@ def main(argv=None) -> int:
         shutil.rmtree(work, ignore_errors=True)
     print(f"turntable of {args.frames} frames at {args.size}, {os.cpu_count()} cores "
           f"(wall time of the whole command, process start included)\n")
-    print("| asset | configuration | seconds | frames/s | vs peer | load avg at start |")
-    print("|---|---|---:|---:|---:|---:|")
+    print("| asset | configuration | seconds | frames/s | vs peer | 1-frame run s | marginal frames/s "
+          "| load avg at start |")
+    print("|---|---|---:|---:|---:|---:|---:|---:|")
     for r in rows:
         peer = next(p for p in rows if p["asset"] == r["asset"] and p["config"].startswith("peer"))
         r["vs_peer"] = r["fps"] / peer["fps"]
         print(f"| {r['asset']} | {r['config']} | {r['seconds']:.2f} | {r['fps']:.1f} | {r['vs_peer']:.1f}x "
-              f"| {r['load']} |")
-    print()
+              f"| {r['one_frame_seconds']:.2f} | {r['marginal_fps']:.1f} | {r['load']} |")
+    print("\n(marginal frames/s = (frames - 1) / (seconds - seconds of the same command for 1 frame): "
+          "throughput once processes are up)\n")
     for name in args.assets.split(","):
         by = {r["config"]: r for r in rows if r["asset"] == name}
-        s = by["jobs 2, 1 thread each"]["fps"] / by["jobs 1, 1 thread"]["fps"]
-        print(f"{name}: 1 -> 2 jobs speed-up {s:.2f}x; jobs 2 vs peer {by['jobs 2, 1 thread each']['vs_peer']:.1f}x")
+        j1, j2 = by["jobs 1, 1 thread"], by["jobs 2, 1 thread each"]
+        print(f"{name}: 1 -> 2 jobs speed-up {j2['fps'] / j1['fps']:.2f}x wall, "
+              f"{j2['marginal_fps'] / j1['marginal_fps']:.2f}x marginal; jobs 2 vs peer {j2['vs_peer']:.1f}x, "
+              f"jobs 1 vs peer {j1['vs_peer']:.1f}x")
     if args.json:
         Path(args.json).write_text(json.dumps(rows, indent=1) + "\n")
     return 0
