@@ -96,7 +96,7 @@ def _source(stage) -> str | None:
     layer = stage.GetRootLayer()
     if layer.anonymous:
         return None
-    return layer.realPath or layer.identifier
+    return layer.identifier  # the path as the user gave it
 
 
 def _check_purposes(purposes) -> tuple:

@@ -159,7 +159,7 @@ def render_stage(stage_or_path, output: PathLike | None = None, *, size: tuple[i
     else:
         stage = stage_or_path
         layer = stage.GetRootLayer()
-        stage_name = layer.identifier if layer.anonymous else (layer.realPath or layer.identifier)
+        stage_name = layer.identifier
     if camera is not None:
         _extract.camera_from_usd(stage, camera, time)  # fail before tessellating
     warnings = [] if warnings is None else warnings
