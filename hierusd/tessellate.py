@@ -141,8 +141,9 @@ def smooth_normals(points, triangles) -> np.ndarray:
     acc = np.zeros((len(p), 3))
     if t.size:
         c = np.cross(p[t[:, 1]] - p[t[:, 0]], p[t[:, 2]] - p[t[:, 0]])  # |c| = 2 area
-        for k in range(3):
-            np.add.at(acc, t[:, k], c)
+        flat = t.reshape(-1)  # each corner gets its triangle's area-weighted normal
+        for a in range(3):
+            acc[:, a] = np.bincount(flat, weights=np.repeat(c[:, a], 3), minlength=len(p))
     length = np.linalg.norm(acc, axis=1)
     out = np.tile(np.array([0.0, 0.0, 1.0]), (len(p), 1))
     ok = length > 0

@@ -337,3 +337,40 @@ def test_cli_bad_stage_and_output(cli, stages, tmp_path):
     code, _, err = cli("render", garbage, "-o", tmp_path / "y.png")
     assert code == 2 and err.startswith(f"hierusd render: error: {garbage}: cannot open as USD")
     assert sorted(os.listdir(tmp_path)) == ["garbage.usda"]
+
+
+def test_auto_camera_respects_up_axis_and_frames_the_bbox(stages):
+    for name, up in (("instancing.usda", [0, 0, 1]), ("gprims.usda", [0, 1, 0])):
+        stage = Usd.Stage.Open(str(stages / name))
+        dl = extract_scene(stage)
+        cam, desc = stage_camera(stage, dl, None, None, 64, 64)
+        assert desc == "auto (azimuth 30, elevation 20, fov 40)"
+        assert np.dot(cam.to_world[:3, 1], up) > 0.9  # camera +Y is the stage's up
+        # every corner of the BBoxCache bound is in front of the camera, inside the clipping range
+        corners = np.array([[x, y, z, 1] for x in dl.bounds[:, 0] for y in dl.bounds[:, 1] for z in dl.bounds[:, 2]])
+        depth = -(corners @ cam.view.T)[:, 2]
+        assert np.all(depth > cam.near) and np.all(depth < cam.far)
+        clip = corners @ (projection_matrix(cam, 1.0) @ cam.view).T
+        assert np.all(np.abs(clip[:, :2] / clip[:, 3:]) <= 1)
+
+
+@pytest.mark.parametrize("kw, message", [
+    ({"size": (0, 10)}, "size must be at least 1x1, got 0x10"),
+    ({"size": (10, 16385)}, "size must be at most 16384 per side, got 10x16385"),
+    ({"size": (10.5, 10)}, "size must be (width, height) in pixels, got (10.5, 10)"),
+    ({"aa": 0}, "aa must be a whole number in 1..16, got 0"),
+    ({"aovs": ("alpha",)}, "unknown AOV 'alpha' (known: depth, normal, id)"),
+    ({"time": float("nan")}, "time must be finite, got nan"),
+    ({"camera": "/Nope"}, "</Nope>: no camera at this path (the stage has no cameras)"),
+    ({"purposes": ("default", "preview")}, "unknown purpose 'preview' (known: default, render, proxy, guide)"),
+])
+def test_render_stage_rejects_bad_options(kw, message, tmp_path):
+    stage = Usd.Stage.CreateInMemory()
+    stage.DefinePrim("/C", "Cube")
+    out = tmp_path / "x.png"
+    with pytest.raises(Exception) as e:
+        render_stage(stage, out, **kw)
+    from hierusd.errors import InputError
+
+    assert isinstance(e.value, InputError) and str(e.value) == message
+    assert not out.exists()
