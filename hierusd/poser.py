@@ -511,12 +511,12 @@ def encode8(rgba) -> np.ndarray:
         raise ValueError(f"rgba must be (h, w, 4), got {a.shape}")
     base, thr = _srgb_tables()
     out = np.empty(a.shape, np.uint8)
-    c = np.ascontiguousarray(a[..., :3])
-    bits = np.clip(c.view(np.int32), 0, _ONE_BITS)  # negatives and -0.0 -> 0, above 1 and +inf -> 1
-    idx = bits >> _SHIFT
+    # negatives and -0.0 -> 0, above 1 and +inf -> 1 (bit patterns of floats >= 0 sort as the floats)
+    bits = np.clip(a.view(np.int32)[..., :3], 0, _ONE_BITS)
+    idx = np.right_shift(bits, _SHIFT)
     col = base[idx]
     col += bits >= thr[idx]
-    nan = np.isnan(c)
+    nan = np.isnan(a[..., :3])
     if nan.any():
         col[nan] = 0
     out[..., :3] = col
