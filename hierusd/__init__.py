@@ -93,7 +93,7 @@ _API = {
     "TurntableResult": "turntable",
     "Thresholds": "turntable",
     "frame_names": "turntable",
-    "write_difference": "turntable",
+    "write_difference": "golden",
     "write_image": "imageio",
     "read_image": "imageio",
     "compare_images": "imageio",

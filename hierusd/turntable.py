@@ -33,52 +33,18 @@ from hierusd import __version__
 from ._fs import write_text_atomic
 from ._types import PathLike
 from .errors import InputError
+from .golden import FrameCheck, Thresholds, compare_frames, write_difference  # noqa: F401  (public here too)
+from .overlay import (CAMERA_PRIM, animation_times, layers_digest, stage_metrics, world_bound,  # noqa: F401
+                      write_camera_layer)
 
 FRAME_EXTENSIONS = (".png", ".exr")
 DEFAULT_PATTERN = "{name}.####.{ext}"
 KEY_ATTRIBUTE = "hierusd:turntable_key"
 RECORD_SUFFIX = ".turntable.json"
 CAMERA_SUFFIX = ".turntable.usda"
-CAMERA_PRIM = "/HierusdTurntable/Camera"
 
 # ---------------------------------------------------------------------------------------------
 # options
-
-
-@dataclass(frozen=True)
-class Thresholds:
-    """
-    Golden-image tolerances, with idiff's meaning (see :func:`hierusd.imageio.compare_images`).
-
-    Attributes
-    ----------
-    fail : float
-      A pixel fails when a channel differs by more than this (0..1 for 8-bit images).
-    failpercent : float
-      The image passes while at most this percentage of pixels fail.
-    hardfail : float or None
-      Any single pixel differing by more than this fails the image (None: no limit).
-    warn : float
-      A pixel warns when a channel differs by more than this.
-    warnpercent : float
-      Warnings are reported once more than this percentage of pixels warn.
-    """
-
-    fail: float = 0.02
-    failpercent: float = 0.1
-    hardfail: float | None = 0.5
-    warn: float = 0.01
-    warnpercent: float = 0.0
-
-    def __post_init__(self):
-        for name in ("fail", "failpercent", "warn", "warnpercent"):
-            v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
-                raise InputError(None, None, f"threshold {name} must be a finite number >= 0, got {v!r}")
-        if self.hardfail is not None and not (math.isfinite(self.hardfail) and self.hardfail >= 0):
-            raise InputError(None, None, f"threshold hardfail must be a finite number >= 0, got {self.hardfail!r}")
-        if self.failpercent > 100 or self.warnpercent > 100:
-            raise InputError(None, None, "threshold percentages must be between 0 and 100")
 
 
 @dataclass(frozen=True)
@@ -333,82 +299,33 @@ def plan_turntable(stage_path: PathLike, out_dir: PathLike, options: TurntableOp
 
 
 # ---------------------------------------------------------------------------------------------
-# the resume key
+# the resume key and the frame times
 
 
 def stage_key(stage, options: TurntableOptions) -> str:
     """
     A hash of everything a frame's pixels depend on.
 
-    The content of every layer the stage uses (its files' bytes; anonymous layers by their
-    text), the options that change pixels, and the hierusd version. Equal keys mean an
-    existing frame can be reused by ``--resume``.
+    The content of every layer the stage uses (:func:`hierusd.overlay.layers_digest`), the
+    options that change pixels, and the hierusd version. Equal keys mean an existing frame
+    can be reused by ``--resume``.
     """
     h = hashlib.sha256()
     h.update(f"hierusd {__version__}\n".encode())
     h.update(json.dumps(options.render_dict(), sort_keys=True).encode())
-    entries = []
-    for layer in stage.GetUsedLayers():
-        if layer.anonymous:
-            if layer == stage.GetSessionLayer() and layer.empty:
-                continue
-            data = layer.ExportToString().encode()
-            ident = "anon"
-        else:
-            real = layer.realPath
-            try:
-                data = Path(real).read_bytes() if real else layer.ExportToString().encode()
-            except OSError:
-                data = layer.ExportToString().encode()
-            ident = Path(real).name if real else layer.identifier
-        entries.append((ident, hashlib.sha256(data).hexdigest()))
-    for ident, digest in sorted(entries):
-        h.update(f"{ident} {digest}\n".encode())
+    h.update(layers_digest(stage).encode())
     return h.hexdigest()[:32]
+
+
+def frame_times(stage, options: TurntableOptions, where: str) -> list:
+    """The time code each frame shows the asset at (None = default time); see `animation_times`."""
+    if not options.animate:
+        return [options.time] * options.frames
+    return animation_times(stage, options.frames, where)
 
 
 # ---------------------------------------------------------------------------------------------
 # cameras and times
-
-
-def frame_times(stage, options: TurntableOptions, where: str) -> list:
-    """The time code each frame shows the asset at (None = default time)."""
-    n = options.frames
-    if not options.animate:
-        return [options.time] * n
-    start, end = stage.GetStartTimeCode(), stage.GetEndTimeCode()
-    if not stage.HasAuthoredTimeCodeRange() or end <= start:
-        raise InputError(where, None, "--animate needs a stage with a time range (startTimeCode < endTimeCode)")
-    if n == 1:
-        return [float(start)]
-    return [float(start + (end - start) * i / (n - 1)) for i in range(n)]
-
-
-def world_bound(stage, times: Sequence, where: str) -> np.ndarray:
-    """
-    Union of the stage's world bounds over `times`, from ``UsdGeom.BBoxCache`` (default and render purposes).
-
-    Returns
-    -------
-    bounds : (2, 3) float64
-      min and max corners.
-    """
-    from pxr import Usd, UsdGeom
-
-    lo = np.full(3, np.inf)
-    hi = np.full(3, -np.inf)
-    purposes = [UsdGeom.Tokens.default_, UsdGeom.Tokens.render]
-    for t in sorted(set(times), key=lambda v: (v is not None, v or 0.0)):
-        tc = Usd.TimeCode.Default() if t is None else Usd.TimeCode(t)
-        cache = UsdGeom.BBoxCache(tc, purposes, useExtentsHint=False)
-        rng = cache.ComputeWorldBound(stage.GetPseudoRoot()).ComputeAlignedRange()
-        if rng.IsEmpty():
-            continue
-        lo = np.minimum(lo, np.array(rng.GetMin(), dtype=np.float64))
-        hi = np.maximum(hi, np.array(rng.GetMax(), dtype=np.float64))
-    if not np.all(np.isfinite(lo)):
-        raise InputError(where, None, "nothing to render: the stage has no geometry with a bound")
-    return np.stack([lo, hi])
 
 
 def orbit(bounds: np.ndarray, up_axis: str, options: TurntableOptions) -> list:
@@ -438,24 +355,6 @@ def _as_authored(c):
 
 # ---------------------------------------------------------------------------------------------
 # rendering frames
-
-
-@dataclass(frozen=True)
-class FrameCheck:
-    """One frame against its golden image."""
-
-    frame: int
-    path: str
-    golden: str
-    status: str  # "pass", "warn", "fail", "missing", "updated"
-    message: str = ""
-    diff: str | None = None
-    max_error: float | None = None
-    fail_percent: float | None = None
-
-    @property
-    def passed(self) -> bool:
-        return self.status in ("pass", "warn", "updated")
 
 
 # the last extracted scenes of this process: (stage path, key, time) -> DrawList
@@ -514,8 +413,6 @@ def render_frames(stage_path: PathLike, plan: TurntablePlan, options: TurntableO
       Plain values: ``key``, ``rendered`` / ``kept`` (frame indices), ``checks``
       (list of FrameCheck dicts), ``seconds``, ``extract_seconds``, ``up_axis``, ``bounds``.
     """
-    from pxr import UsdGeom
-
     from . import raster as _raster
     from . import imageio as _imageio
     from .stageio import open_stage
@@ -526,7 +423,7 @@ def render_frames(stage_path: PathLike, plan: TurntablePlan, options: TurntableO
     stage = open_stage(stage_path)
     key = stage_key(stage, options)
     times = frame_times(stage, options, stage_path)
-    up_axis = str(UsdGeom.GetStageUpAxis(stage))
+    up_axis = stage_metrics(stage)[0]
     bounds = world_bound(stage, times, stage_path)
     cameras = orbit(bounds, up_axis, options)
     out_dir = Path(plan.out_dir)
@@ -559,181 +456,14 @@ def render_frames(stage_path: PathLike, plan: TurntablePlan, options: TurntableO
             "up_axis": up_axis, "bounds": bounds.tolist()}
 
 
-def check_golden(plan: TurntablePlan, options: TurntableOptions, indices: Sequence[int]) -> list[FrameCheck]:
-    """Compare (or, with ``update_golden``, copy) each frame in `indices` with its golden."""
-    import shutil
-
-    from . import imageio as _imageio
-    from ._fs import atomic_path
-
-    gdir = Path(options.golden)
-    th = options.thresholds
-    out = []
-    for i in indices:
-        path = plan.frame_path(i)
-        gpath = gdir / plan.frame_files[i]
-        n = plan.frame_numbers[i]
-        if options.update_golden:
-            with atomic_path(gpath) as tmp:
-                shutil.copyfile(path, tmp)
-            out.append(FrameCheck(n, str(path), str(gpath), "updated"))
-            continue
-        if not gpath.exists():
-            out.append(FrameCheck(n, str(path), str(gpath), "missing",
-                                  f"no golden image {gpath} (run with --update-golden to approve this frame)"))
-            continue
-        diff_path = path.with_name(_diff_name(path.name))
-        kw = dict(fail=th.fail, failpercent=th.failpercent,
-                  hardfail=math.inf if th.hardfail is None else th.hardfail, warn=th.warn, warnpercent=th.warnpercent)
-        res = _imageio.compare_images(path, gpath, **kw)
-        diff = None
-        if not res.passed and res.npixels and not res.reason.startswith("size/channels differ"):
-            write_difference(path, gpath, diff_path)  # |frame - golden| beside the frame
-            diff = str(diff_path)
-        elif diff_path.exists():
-            diff_path.unlink()  # a stale difference image from an earlier failure
-        status = {"PASS": "pass", "WARNING": "warn"}.get(res.status, "fail")
-        out.append(FrameCheck(n, str(path), str(gpath), status, _describe(res), diff,
-                              _num(res.maxerror), 100.0 * res.nfail / max(1, res.npixels)))
-    return out
-
-
-def write_difference(a: PathLike, b: PathLike, out: PathLike, scale: float = 1.0) -> Path:
-    """
-    Write a viewable difference image ``|a - b| * scale`` of two same-sized images.
-
-    Colour channels carry their own differences; an alpha difference is folded into
-    them (per pixel maximum) and the result is opaque RGB, so a difference that only
-    exists in alpha still shows, and an 8-bit viewer never hides colour behind a
-    zero alpha. 8-bit outputs hold ``round(255 * d)``; .exr holds the float values.
-
-    Parameters
-    ----------
-    a, b : path
-      Images of the same size and channel count (stored values, as compared).
-    out : path
-      ``.png`` or ``.exr`` (written atomically).
-    scale : float
-      Multiplier, like ``idiff -scale``.
-    """
-    from . import imageio as _imageio
-
-    A, B = _imageio.read_image(a), _imageio.read_image(b)
-    if A.shape != B.shape:
-        raise ValueError(f"{a} and {b} differ in size: {A.shape} vs {B.shape}")
-    d = np.abs(A.astype(np.float64) - B.astype(np.float64)) * float(scale)
-    nc = d.shape[2]
-    colour = d[..., :3] if nc >= 3 else np.repeat(d[..., :1], 3, axis=2)
-    if nc in (2, 4):
-        colour = np.maximum(colour, d[..., -1:])
-    out = Path(out)
-    if out.suffix.lower() == ".exr":
-        return _imageio.write_image(out, colour.astype(np.float32))
-    return _imageio.write_image(out, np.floor(np.clip(colour, 0, 1) * 255 + 0.5).astype(np.uint8))
-
-
-def _num(v):
-    return None if v is None else float(v)
-
-
-def _describe(res) -> str:
-    if res.reason:
-        return res.reason
-    return (f"{res.status}: max error {res.maxerror:.4g} at ({res.maxx}, {res.maxy}), mean {res.meanerror:.3g}, "
-            f"{res.nfail} failed / {res.nwarn} warned of {res.npixels} pixels")
-
-
-def _diff_name(frame_file: str) -> str:
-    stem, ext = os.path.splitext(frame_file)
-    return f"{stem}.diff{ext if ext == '.exr' else '.png'}"
-
-
 # ---------------------------------------------------------------------------------------------
 # finishing: animation, contact sheet, camera layer, record
 
 
-def write_camera_layer(path: PathLike, stage_path: PathLike, cameras: Sequence, sample_times: Sequence[float],
-                       *, up_axis: str, meters_per_unit: float, frame_numbers: Sequence[int],
-                       asset_times: Sequence, default_prim: str | None = None) -> Path:
-    """
-    Write the turntable overlay: a layer that sublayers the asset and defines the orbit camera.
-
-    The asset file is only referenced (by a path relative to the overlay), never changed.
-    The camera ``/HierusdTurntable/Camera`` has one ``xformOp:transform`` sample per frame
-    at `sample_times`; lens and clipping follow :class:`hierusd.camera.Camera`.
-
-    Parameters
-    ----------
-    path : path
-      The ``.usda`` to write (atomically).
-    stage_path : path
-      The asset.
-    cameras : sequence of Camera
-    sample_times : sequence of float
-      Time code of each frame's camera sample.
-    up_axis, meters_per_unit : stage metrics copied from the asset.
-    frame_numbers : frame number of each sample (recorded in customLayerData).
-    asset_times : time the asset is shown at in each frame (None: default).
-    default_prim : str, optional
-      The asset's defaultPrim, repeated on the overlay.
-    """
-    from pxr import Sdf, Usd, UsdGeom, Vt
-
-    from ._fs import atomic_path
-    from .usdmath import to_gf
-
-    path = Path(path)
-    rel = os.path.relpath(os.path.abspath(stage_path), os.path.abspath(path.parent))
-    stage = Usd.Stage.CreateInMemory()
-    UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.y if up_axis == "Y" else UsdGeom.Tokens.z)
-    UsdGeom.SetStageMetersPerUnit(stage, float(meters_per_unit))
-    stage.SetStartTimeCode(float(min(sample_times)))
-    stage.SetEndTimeCode(float(max(sample_times)))
-    UsdGeom.Xform.Define(stage, "/HierusdTurntable")
-    cam = UsdGeom.Camera.Define(stage, CAMERA_PRIM)
-    op = cam.AddTransformOp()
-    for c, t in zip(cameras, sample_times):
-        op.Set(to_gf(c.to_world), float(t))
-    first = cameras[0]
-
-    def put(attr, getter, conv=float):
-        values = [getter(c) for c in cameras]
-        if all(v == values[0] for v in values):
-            attr.Set(conv(values[0]))
-        else:
-            for v, t in zip(values, sample_times):
-                attr.Set(conv(v), float(t))
-
-    cam.GetProjectionAttr().Set(first.projection)
-    put(cam.GetFocalLengthAttr(), lambda c: c.focal_length)
-    put(cam.GetHorizontalApertureAttr(), lambda c: c.horizontal_aperture)
-    put(cam.GetVerticalApertureAttr(), lambda c: c.vertical_aperture)
-    put(cam.GetHorizontalApertureOffsetAttr(), lambda c: c.horizontal_aperture_offset)
-    put(cam.GetVerticalApertureOffsetAttr(), lambda c: c.vertical_aperture_offset)
-    from pxr import Gf
-
-    put(cam.GetClippingRangeAttr(), lambda c: (c.near, c.far), lambda v: Gf.Vec2f(*v))
-    # a copy that no stage composes, so the relative sublayer is only resolved by readers of the file
-    root = Sdf.Layer.CreateAnonymous(".usda")
-    root.TransferContent(stage.GetRootLayer())
-    root.subLayerPaths.append(Path(rel).as_posix())
-    if default_prim:
-        root.defaultPrim = default_prim
-    root.customLayerData = {"hierusd": {
-        "kind": "turntable camera",
-        "camera": CAMERA_PRIM,
-        "asset": Path(rel).as_posix(),
-        "frames": Vt.IntArray([int(n) for n in frame_numbers]),
-        "cameraTimes": Vt.DoubleArray([float(t) for t in sample_times]),
-        "assetTimes": Vt.StringArray(["default" if t is None else repr(float(t)) for t in asset_times]),
-        "version": __version__,
-    }}
-    root.comment = ("hierusd turntable camera: frame N is this layer's camera at time code "
-                    "cameraTimes[N - first frame]; the asset is sublayered unchanged")
-    with atomic_path(path) as tmp:
-        if not root.Export(str(tmp)):
-            raise OSError(f"cannot write {path}")
-    return path
+def check_golden(plan: TurntablePlan, options: TurntableOptions, indices: Sequence[int]) -> list[FrameCheck]:
+    """Compare (or, with ``options.update_golden``, copy) the frames `indices` with ``options.golden``."""
+    return compare_frames([(plan.frame_numbers[i], plan.frame_path(i)) for i in indices], options.golden,
+                          options.thresholds, update=options.update_golden)
 
 
 def _load_frame(path: Path) -> np.ndarray:
@@ -759,23 +489,20 @@ def finish_turntable(stage_path: PathLike, plan: TurntablePlan, options: Turntab
     outputs : dict
       Plain values: paths written (``gif``, ``sheet``, ``camera``, ``record``).
     """
-    from pxr import UsdGeom
-
     from . import imageio as _imageio
     from .stageio import open_stage
 
     stage = open_stage(stage_path)
     times = frame_times(stage, options, str(stage_path))
-    up_axis = str(UsdGeom.GetStageUpAxis(stage))
+    up_axis, meters_per_unit, default_prim = stage_metrics(stage)
     bounds = world_bound(stage, times, str(stage_path))
     cameras = orbit(bounds, up_axis, options)
     out_dir = Path(plan.out_dir)
     outputs: dict[str, Any] = {}
     sample_times = times if options.animate else [float(n) for n in plan.frame_numbers]
-    default_prim = stage.GetRootLayer().defaultPrim or None
     outputs["camera"] = str(write_camera_layer(
         plan.camera_path, stage_path, cameras, sample_times, up_axis=up_axis,
-        meters_per_unit=float(UsdGeom.GetStageMetersPerUnit(stage)), frame_numbers=plan.frame_numbers,
+        meters_per_unit=meters_per_unit, frame_numbers=plan.frame_numbers,
         asset_times=times, default_prim=default_prim))
     if options.gif or options.sheet:
         images = [_load_frame(plan.frame_path(i)) for i in range(options.frames)]

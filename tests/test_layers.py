@@ -14,8 +14,8 @@ LAYERS = {
     1: {"xforms", "tables", "arrays", "primitives", "camera", "drawlist", "tessellate", "model"},
     2: {"raster", "imageio"},
     3: {"usdmath", "schema", "stageio", "symbols", "clones", "convert", "hierarchy", "articulation",
-        "traversal", "extract", "inspection", "xformops", "stagetools", "samples_build"},
-    4: {"render", "turntable", "batch", "poser", "distributed"},
+        "traversal", "extract", "inspection", "xformops", "stagetools", "samples_build", "overlay"},
+    4: {"render", "turntable", "batch", "poser", "distributed", "golden"},
 }
 LAYER_OF = {m: k for k, mods in LAYERS.items() for m in mods}
 THIRD_PARTY = {"pxr": 3, "numba": 2, "OpenImageIO": 2, "trimesh": 1}
