@@ -36,6 +36,8 @@ import signal
 import sys
 import tempfile
 import threading
+import time as _time
+from collections import deque
 from pathlib import Path
 from typing import Any, Callable, Iterable
 
@@ -142,6 +144,10 @@ def cluster_slots(scheduler) -> int:
     if not workers:
         raise InputError(None, "--scheduler", f"the Dask scheduler at {client.scheduler.address} has no workers "
                                               f"(start some with: dask worker {client.scheduler.address})")
+    return _slots(workers)
+
+
+def _slots(workers: dict) -> int:
     return max(1, sum(int(w.get("nthreads", 1)) for w in workers.values()))
 
 
@@ -173,24 +179,33 @@ class UnitFailed(Exception):
         return self.args[0]
 
 
-def _fault(asset: str) -> None:
-    """Fault injection for tests (next to :func:`hierusd.batch._fault`):
-    ``HIERUSD_FAULT=crash-once:NAME:MARKER`` SIGKILLs the worker process the first time
-    (cluster-wide, through the marker file) a unit of asset NAME starts."""
+def _fault(asset: str) -> dict | None:
+    """
+    Fault injection for tests, like :func:`hierusd.batch._fault` (``HIERUSD_FAULT``), as a
+    comma-separated list read on the worker when a unit of asset NAME starts:
+
+    - ``crash:NAME`` / ``crash-once:NAME:MARKER``: SIGKILL the worker process (always / the
+      first time cluster-wide: the marker file is created exclusively);
+    - ``error:NAME`` / ``error-once:NAME:MARKER``: the unit fails with an internal error.
+
+    Returns the injected failure's result, or None.
+    """
     spec = os.environ.get("HIERUSD_FAULT", "")
     for part in spec.split(","):
         kind, _, rest = part.partition(":")
-        if kind != "crash-once":
-            continue
         name, _, marker = rest.partition(":")
-        if name != asset or not marker:
+        if kind not in ("crash", "crash-once", "error", "error-once") or name != asset:
             continue
-        try:
-            fd = os.open(marker, os.O_CREAT | os.O_EXCL | os.O_WRONLY)
-        except FileExistsError:
-            continue
-        os.close(fd)
-        os.kill(os.getpid(), signal.SIGKILL)
+        if kind.endswith("-once"):
+            try:
+                os.close(os.open(marker, os.O_CREAT | os.O_EXCL | os.O_WRONLY))
+            except (FileExistsError, FileNotFoundError):
+                continue
+        if kind.startswith("crash"):
+            os.kill(os.getpid(), signal.SIGKILL)
+        return {"ok": False, "kind": "internal", "error": f"RuntimeError: injected fault ({kind})",
+                "traceback": "RuntimeError: injected fault\n"}
+    return None
 
 
 def _set_threads(threads: int | None, host_slots: dict) -> None:
@@ -248,8 +263,10 @@ def remote_unit(unit: dict, *, collect: bool = False, existing: dict | None = No
     from .batch import run_unit
 
     _set_threads(threads, host_slots or {})
-    _fault(unit.get("asset", ""))
-    if not collect:
+    res = _fault(unit.get("asset", ""))
+    if res is not None:
+        pass
+    elif not collect:
         res = run_unit(unit)
     else:
         res = _collect_unit(unit, existing or {}, run_unit)
@@ -349,11 +366,16 @@ def _for_collect(unit: dict) -> dict:
 
 
 def _store(unit: dict, result: dict) -> dict:
-    """Client side of `collect`: write the returned frames atomically, then check goldens here."""
-    from dataclasses import asdict
+    """
+    Client side of `collect`: write the returned frames atomically, then run the golden checks here.
 
+    The checks go through :func:`hierusd.turntable.render_frames` with ``resume``: every
+    frame is now on disk with its key, so nothing renders and the checks are exactly a
+    local batch's. A frame it would render again means this machine's copy of the stage
+    differs from the worker's: that is reported, not papered over.
+    """
     from ._fs import write_bytes_atomic
-    from .turntable import TurntableOptions, check_golden, plan_turntable
+    from .turntable import TurntableOptions, plan_turntable, render_frames
 
     files = result.pop("files", {}) or {}
     if not result.get("ok"):
@@ -363,8 +385,13 @@ def _store(unit: dict, result: dict) -> dict:
         plan = plan_turntable(unit["stage"], unit["out_dir"], options, unit["asset"])
         for i, data in sorted(files.items()):
             write_bytes_atomic(plan.frame_path(int(i)), data)
-        result["checks"] = [asdict(c) for c in check_golden(plan, options, unit["indices"])] \
-            if options.golden else []
+        if options.golden:
+            here = render_frames(unit["stage"], plan, options, unit["indices"], resume=True)
+            if here["rendered"] or here["key"] != result.get("key"):
+                raise InputError(unit["stage"], None, "this machine's copy of the stage (or of a layer it uses) "
+                                                      "differs from the Dask worker's; its frames were rendered "
+                                                      "from the worker's copy")
+            result["checks"] = here["checks"]
     except InputError as exc:
         return dict(result, ok=False, kind="input", error=str(exc), traceback="")
     except Exception as exc:
@@ -435,17 +462,27 @@ def run_units(units: Iterable[dict], on_done: Callable[[dict, dict], list], *, s
     if not workers:
         raise InputError(None, "--scheduler", f"the Dask scheduler at {client.scheduler.address} has no workers "
                                               f"(start some with: dask worker {client.scheduler.address})")
-    host_slots = _host_slots(workers)
+    state = {"host_slots": _host_slots(workers), "limit": _slots(workers), "at": _time.monotonic()}
     futures: dict = {}  # future -> (unit as given, path pairs)
     ac = dd.as_completed([], loop=client.loop, with_results=False)
-    local: list[dict] = []
+    queue = deque(units)
+    local: deque = deque()
+
+    def refresh() -> None:
+        # the cluster may grow or shrink while a batch runs: look again at most once a second
+        if _time.monotonic() - state["at"] < 1.0:
+            return
+        state["at"] = _time.monotonic()
+        try:
+            now = _workers(client)
+        except Exception:  # pragma: no cover - keep the last known size
+            return
+        if now:
+            state["host_slots"], state["limit"] = _host_slots(now), _slots(now)
 
     def submit(unit: dict) -> None:
-        if collect and unit["kind"] == "finish":
-            local.append(unit)  # needs every frame: runs where the frames are, here
-            return
         sent, back = _absolute(unit)
-        kwargs: dict[str, Any] = {"threads": threads, "host_slots": host_slots}
+        kwargs: dict[str, Any] = {"threads": threads, "host_slots": state["host_slots"]}
         if collect:
             sent = _for_collect(sent)
             kwargs["collect"] = True
@@ -454,16 +491,24 @@ def run_units(units: Iterable[dict], on_done: Callable[[dict, dict], list], *, s
         futures[fut] = (unit, back)
         ac.add(fut)
 
-    def done(unit: dict, result: dict) -> None:
-        for follow in on_done(unit, result) or []:
-            submit(follow)
-        while local:
-            u = local.pop(0)
-            done(u, run_unit(u))
+    def top_up() -> None:
+        # one unit per worker thread, as the local pool gives one to each idle worker: the
+        # scheduler then never holds innocent units on a worker that dies (each would count
+        # towards its allowed-failures), and a cancelled batch leaves little work behind
+        while queue or local:
+            while local:  # collect: "finish" needs every frame, so it runs where they are, here
+                u = local.popleft()
+                queue.extend(on_done(u, run_unit(u)) or [])
+            if not queue or len(futures) >= state["limit"]:
+                return
+            u = queue.popleft()
+            if collect and u["kind"] == "finish":
+                local.append(u)
+            else:
+                submit(u)
 
-    for u in units:
-        submit(u)
     try:
+        top_up()
         for fut in ac:
             unit, back = futures.pop(fut)
             try:
@@ -473,10 +518,9 @@ def run_units(units: Iterable[dict], on_done: Callable[[dict, dict], list], *, s
             result = _relocate(result, back)
             if collect and unit["kind"] == "frames":
                 result = _store(unit, result)
-            done(unit, result)
-        while local:  # finish units queued without any future left
-            u = local.pop(0)
-            done(u, run_unit(u))
+            queue.extend(on_done(unit, result) or [])
+            refresh()
+            top_up()
     except BaseException:
         if futures:
             try:
