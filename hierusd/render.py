@@ -9,6 +9,7 @@ never leaves a file behind.
 from __future__ import annotations
 
 import math
+import os
 from pathlib import Path
 from typing import Sequence
 
@@ -44,6 +45,9 @@ def check_render_args(output, size, aa, aovs, background) -> tuple[int, int]:
         raise InputError(None, None, f"size must be at most {MAX_SIZE} per side, got {w}x{h}")
     if int(aa) != aa or not 1 <= aa <= 16:
         raise InputError(None, None, f"aa must be a whole number in 1..16, got {aa!r}")
+    if max(w, h) * aa > 4 * MAX_SIZE:  # the rasteriser's sample-buffer limit
+        raise InputError(None, None, f"{w}x{h} with aa {aa} is too many samples "
+                                     f"(at most {4 * MAX_SIZE} per side after anti-aliasing)")
     for a in aovs:
         if a not in AOV_NAMES:
             raise InputError(None, None, f"unknown AOV {a!r} (known: {', '.join(AOV_NAMES)})")
@@ -52,14 +56,19 @@ def check_render_args(output, size, aa, aovs, background) -> tuple[int, int]:
         if len(bg) not in (3, 4) or not all(isinstance(x, (int, float)) and math.isfinite(x) for x in bg):
             raise InputError(None, None, f"background must be 3 or 4 finite numbers, got {background!r}")
     if output is not None:
+        if Path(output).is_dir():
+            raise InputError(output, None, "is a folder; give an image file name")
         ext = Path(output).suffix.lower()
         if ext not in FLOAT_FORMATS + BYTE_FORMATS:
             raise InputError(output, None, f"unsupported image format {ext or '(none)'!r}; use one of "
                                            f"{', '.join(FLOAT_FORMATS + BYTE_FORMATS)}")
         if aovs and ext not in FLOAT_FORMATS:
             raise InputError(output, None, f"AOVs ({', '.join(aovs)}) need a float format: .exr or .tif")
-        if Path(output).is_dir():
-            raise InputError(output, None, "is a folder; give an image file name")
+        folder = Path(output).absolute().parent
+        while not folder.exists() and folder != folder.parent:
+            folder = folder.parent
+        if not folder.is_dir() or not os.access(folder, os.W_OK):
+            raise InputError(output, None, f"cannot write the image: {folder} is not a writable folder")
     return w, h
 
 
@@ -175,5 +184,8 @@ def render_stage(stage_or_path, output: PathLike | None = None, *, size: tuple[i
         meta = {"hierusd:stage": stage_name, "hierusd:camera": cam_desc,
                 "hierusd:time": "default" if t.IsDefault() else f"{t.GetValue():g}",
                 "Software": f"hierusd {__version__}"}
-        _imageio.write_image(output, frame, aovs=aovs, metadata=meta)
+        try:
+            _imageio.write_image(output, frame, aovs=aovs, metadata=meta)
+        except OSError as exc:
+            raise InputError(output, None, f"cannot write the image: {exc.strerror or exc}") from None
     return frame

@@ -363,6 +363,8 @@ def test_auto_camera_respects_up_axis_and_frames_the_bbox(stages):
     ({"time": float("nan")}, "time must be finite, got nan"),
     ({"camera": "/Nope"}, "</Nope>: no camera at this path (the stage has no cameras)"),
     ({"purposes": ("default", "preview")}, "unknown purpose 'preview' (known: default, render, proxy, guide)"),
+    ({"size": (16384, 8), "aa": 5}, "16384x8 with aa 5 is too many samples (at most 65536 per side after "
+                                    "anti-aliasing)"),
 ])
 def test_render_stage_rejects_bad_options(kw, message, tmp_path):
     stage = Usd.Stage.CreateInMemory()
@@ -374,3 +376,21 @@ def test_render_stage_rejects_bad_options(kw, message, tmp_path):
 
     assert isinstance(e.value, InputError) and str(e.value) == message
     assert not out.exists()
+
+
+def test_render_stage_output_errors(tmp_path):
+    stage = Usd.Stage.CreateInMemory()
+    stage.DefinePrim("/C", "Cube")
+    from hierusd.errors import InputError
+
+    (tmp_path / "file").write_text("x")
+    bad = tmp_path / "file" / "x.png"  # a file where a folder should be
+    with pytest.raises(InputError) as e:
+        render_stage(stage, bad, size=(8, 8))
+    assert str(e.value) == f"{bad}: cannot write the image: {tmp_path / 'file'} is not a writable folder"
+    with pytest.raises(InputError) as e:
+        render_stage(stage, tmp_path, size=(8, 8))
+    assert str(e.value) == f"{tmp_path}: is a folder; give an image file name"
+    out = tmp_path / "new" / "deeper" / "x.png"  # missing folders are created
+    render_stage(stage, out, size=(8, 8))
+    assert out.exists() and sorted(os.listdir(out.parent)) == ["x.png"]
