@@ -548,3 +548,36 @@ def test_visibility_matches_compute_visibility_on_a_random_tree():
     want = {str(p.GetPath()) for p in stage.Traverse() if p.IsA(UsdGeom.Sphere)
             and UsdGeom.Imageable(p).ComputeVisibility() == UsdGeom.Tokens.inherited}
     assert drawn == want and 0 < len(want) < sum(p.IsA(UsdGeom.Sphere) for p in stage.Traverse())
+
+
+def test_instance_root_opacity_splits_the_batch_by_value():
+    stage = _stage('''class Xform "P" {
+    def Cube "Box" {
+    }
+}
+def Xform "A" (
+    instanceable = true
+    references = </P>
+) {
+    float[] primvars:displayOpacity = [0.5]
+    color3f[] primvars:displayColor = [(1, 0, 0)]
+}
+def Xform "B" (
+    instanceable = true
+    references = </P>
+) {
+    color3f[] primvars:displayColor = [(0, 1, 0)]
+}
+def Xform "C" (
+    instanceable = true
+    references = </P>
+) {
+    float[] primvars:displayOpacity = [0.5]
+    color3f[] primvars:displayColor = [(0, 0, 1)]
+}
+''')
+    half, opaque = extract_scene(stage).batches
+    assert len(half.instances) == 2 and np.all(half.opacity == 0.5)
+    assert half.instance_colors.tolist() == [[1, 0, 0], [0, 0, 1]]
+    assert len(opaque.instances) == 1 and opaque.opacity is None and opaque.color == (0.0, 1.0, 0.0)
+    assert np.shares_memory(half.points, opaque.points)  # one tessellation of the prototype
