@@ -49,8 +49,10 @@ Usd.Stage.CreateInMemory()
 if case != "peer":
     from hierusd import convert_table
     convert_table({"instances": [{"symbol": "box"}, {"symbol": "sphere"}]}, os.path.join(os.path.dirname(out), "warm.usdc"))
+c0 = None
 if case == "ours":
     from hierusd import convert_table
+    c0 = time.process_time()
     t0 = time.perf_counter()
     rep = convert_table(src, out, mode="instance")
     dt = time.perf_counter() - t0
@@ -59,6 +61,7 @@ elif case == "peer":
     import csv
     from pxr import Gf, Sdf, Vt
     rows = [(r[0], [float(x) for x in r[1:]]) for r in list(csv.reader(open(src)))[1:]]
+    c0 = time.process_time()
     t0 = time.perf_counter()
     layer = Sdf.Layer.CreateAnonymous(".usdc")
     D3 = Sdf.ValueTypeNames.Double3
@@ -83,11 +86,13 @@ else:
     n = int(src)
     doc = {"arrays": [{"name": "belt", "symbol": "box", "type": "radial", "axis": "Y", "radius": 100,
                        "count": n, "rotate": [1, 2, 3], "as": "pointinstancer"}]}
+    c0 = time.process_time()
     t0 = time.perf_counter()
     rep = convert_table(doc, out)
     dt = time.perf_counter() - t0
     extra = rep["timings"]
-print(json.dumps({"seconds": dt, "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+cpu = time.process_time() - c0
+print(json.dumps({"seconds": dt, "cpu_seconds": cpu, "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
                   "extra": extra}))
 '''
 
@@ -138,17 +143,25 @@ def main(argv=None) -> int:
         same = same_content(tmp / "ours.usdc", tmp / "peer.usdc")
     ratio = res["ours"]["seconds"] / res["peer"]["seconds"]
     pi_rate = args.points / res["pointinstancer"]["seconds"]
+    pi_cpu_rate = args.points / res["pointinstancer"]["cpu_seconds"]
+    cpu_ratio = res["ours"]["cpu_seconds"] / res["peer"]["cpu_seconds"]
+
+    def line(label, r, n):
+        return (f"{label:<34} {r['seconds']:>9.3f} {r['cpu_seconds']:>9.3f} {n / r['seconds']:>12,.0f} "
+                f"{r['peak_rss_mb']:>12.1f}")
+
     lines = [
-        f"{'case':<34} {'seconds':>9} {'rows/s':>12} {'peak RSS MB':>12}  notes",
-        f"{'ours: convert %d rows, instance' % args.rows:<34} {res['ours']['seconds']:>9.3f} "
-        f"{args.rows / res['ours']['seconds']:>12,.0f} {res['ours']['peak_rss_mb']:>12.1f}  {res['ours']['extra']}",
-        f"{'peer: plain Sdf loop, same prims':<34} {res['peer']['seconds']:>9.3f} "
-        f"{args.rows / res['peer']['seconds']:>12,.0f} {res['peer']['peak_rss_mb']:>12.1f}  {res['peer']['extra']}",
-        f"{'ratio ours / peer':<34} {ratio:>9.3f} {'':>12} {'':>12}  target <= 1.25: "
+        f"{'case':<34} {'wall s':>9} {'cpu s':>9} {'rows/s':>12} {'peak RSS MB':>12}",
+        line(f"ours: convert {args.rows} rows, instance", res["ours"], args.rows),
+        line("peer: plain Sdf loop, same prims", res["peer"], args.rows),
+        f"{'ratio ours / peer':<34} {ratio:>9.3f} {cpu_ratio:>9.3f}   target <= 1.25 (wall): "
         f"{'ok' if ratio <= 1.25 else 'MISSED'}; same content: {same}",
-        f"{'pointinstancer: %d clones' % args.points:<34} {res['pointinstancer']['seconds']:>9.3f} "
-        f"{pi_rate:>12,.0f} {res['pointinstancer']['peak_rss_mb']:>12.1f}  target >= 1,000,000 rows/s: "
-        f"{'ok' if pi_rate >= 1e6 else 'MISSED'}; {res['pointinstancer']['extra']}",
+        line(f"pointinstancer: {args.points} clones", res["pointinstancer"], args.points),
+        f"{'':<34} {'':>9} {'':>9}   target >= 1,000,000 rows/s (wall): {'ok' if pi_rate >= 1e6 else 'MISSED'}"
+        f" ({pi_cpu_rate:,.0f} rows per CPU second)",
+        f"ours: {res['ours']['extra']}",
+        f"peer: {res['peer']['extra']}",
+        f"pointinstancer: {res['pointinstancer']['extra']}",
         f"(fastest of {max(1, args.repeat)} run(s) per case; {os.cpu_count()} CPUs; load average "
         f"{os.getloadavg()[0]:.2f})",
     ]

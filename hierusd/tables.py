@@ -509,6 +509,14 @@ def read_symbols(path: PathLike) -> dict[str, SymbolDef]:
 
 
 # --------------------------------------------------------------------------- tables
+def _keep(cells) -> bool:
+    """Slow check for a record whose first cell is blank or indented: a data row, not a blank or comment line."""
+    c0 = cells[0].strip()
+    if c0.startswith("#"):
+        return False
+    return bool(c0) or any(c.strip() for c in cells)
+
+
 def _raw_rows_from_csv(text: str, file: str):
     records = _csv_records(text, file)
     try:
@@ -531,11 +539,21 @@ def _raw_rows_from_csv(text: str, file: str):
     iopt = {c: header.index(c) for c in CSV_OPTIONAL if c in header}
     nh = len(header)
     out = []
+    contiguous = idx == list(range(idx[0], idx[0] + 9))
+    lo, hi = idx[0], idx[0] + 9
+    if '"' not in text:  # no quoting: physical line = record number, read without the generator
+        reader = csv.reader(io.StringIO(text), skipinitialspace=True)
+        rows = enumerate(reader, 1)
+        for line, cells in rows:  # skip through the header
+            if line == hline:
+                break
+        records = ((line, cells) for line, cells in rows
+                   if cells and (cells[0][:1] not in ("#", " ", "") or _keep(cells)))
     for line, cells in records:
         if len(cells) != nh:
             raise InputError(file, line, f"row has {len(cells)} fields, the header has {nh}")
         try:
-            v = [float(cells[i]) for i in idx]
+            v = list(map(float, cells[lo:hi])) if contiguous else [float(cells[i]) for i in idx]
             t = sum(v)
             ok = t - t == 0  # nan or inf anywhere makes this nan (an overflowing sum takes the slow path)
         except ValueError:
@@ -689,6 +707,7 @@ def read_table(table: PathLike | Mapping, *, symbols: PathLike | Mapping[str, Sy
     taken = set(explicit)
     rows: list[Row] = []
     resolved: dict = {}
+    prim_names: dict = {}
     for n, (where, ref, v, opt) in enumerate(raw, 1):
         key = resolved.get(ref) if isinstance(ref, str) else None
         if key is None:
@@ -705,7 +724,10 @@ def read_table(table: PathLike | Mapping, *, symbols: PathLike | Mapping[str, Sy
                 raise InputError(file, where, f"mode: {opt['mode']!r} is not one of {', '.join(MODES)}")
         name = opt.get("name")
         if name is None:
-            base = f"{syms[key].prim_name}_{n}"
+            pn = prim_names.get(key)
+            if pn is None:
+                pn = prim_names[key] = symbol_prim_name(key)
+            base = f"{pn}_{n}"
             name, j = base, 1
             while name in taken:
                 j += 1

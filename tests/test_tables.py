@@ -125,3 +125,14 @@ def test_tables_module_does_not_import_pxr():
            " print('pxr' in sys.modules)"
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert r.stdout.strip() == "False", r.stderr
+
+
+def test_quoted_csv_cells_and_line_numbers(tmp_path):
+    """Quoted cells (a colour with commas) take the csv module's own line numbers."""
+    (tmp_path / "t.csv").write_text(f'{H},color\nbox,1,1,1,0,0,0,0,0,0,"0.1, 0.2, 0.3"\n\n'
+                                    f'box,1,1,1,0,0,0,0,0,0,"#ffffff"\nbox,1,1,1,0,0,0,0,0,x,\n')
+    with pytest.raises(InputError) as exc:
+        read_table(tmp_path / "t.csv")
+    assert str(exc.value) == f"{tmp_path / 't.csv'}:5: dz: 'x' is not a number"
+    (tmp_path / "t.csv").write_text(f'{H},color\nbox,1,1,1,0,0,0,0,0,0,"0.1, 0.2, 0.3"\n')
+    assert read_table(tmp_path / "t.csv").rows[0].color == (0.1, 0.2, 0.3)
