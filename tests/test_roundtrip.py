@@ -170,6 +170,25 @@ def test_shear_is_an_error_naming_the_prim(tmp_path):
     assert str(exc.value).endswith("T·R·S cannot express it; a table row (T·R·S) cannot express this transform")
 
 
+def test_table_cli_errors(cli, tmp_path, samples):
+    from pxr import Gf, Sdf, Usd, UsdGeom
+
+    path = tmp_path / "shear.usda"
+    stage = Usd.Stage.CreateNew(str(path))
+    UsdGeom.Xform.Define(stage, "/World").AddScaleOp().Set(Gf.Vec3f(1, 3, 1))
+    UsdGeom.Xform.Define(stage, "/World/g").AddRotateZOp().Set(30.0)
+    UsdGeom.Xform.Define(stage, "/Symbols/box")
+    stage.GetPrimAtPath("/Symbols").SetSpecifier(Sdf.SpecifierClass)
+    UsdGeom.Xform.Define(stage, "/World/g/thing").GetPrim().GetReferences().AddInternalReference("/Symbols/box")
+    stage.GetRootLayer().Save()
+    code, so, se = cli("table", path, "-o", tmp_path / "t.csv")
+    assert (code, so) == (2, "") and not (tmp_path / "t.csv").exists()
+    assert se.startswith(f"hierusd table: error: {path}:</World/g/thing>: matrix has shear") and se.count("\n") == 1
+    assert cli("table", path, "-o", tmp_path / "t.txt") == \
+        (2, "", f"hierusd table: error: {tmp_path / 't.txt'}: table output must end in .csv or .json\n")
+    assert cli("table", tmp_path / "none.usda") == (2, "", f"hierusd table: error: {tmp_path / 'none.usda'}: no such file\n")
+
+
 def test_foreign_stage_groups_fold_into_rows(tmp_path):
     """Prims between rows (plain Xforms) are folded into the row transforms."""
     from pxr import Gf, Sdf, Usd, UsdGeom
