@@ -114,8 +114,21 @@ def _ro(m):
 
 
 # ----------------------------------------------------------------------------- world transforms
+class _Block:
+    """One prototype's subtree: suffix paths, row-form transforms relative to the prototype root, 'absolute' flags."""
+
+    __slots__ = ("suffixes", "rel", "absolute", "any_abs", "k")
+
+    def __init__(self, suffixes, rel, absolute):
+        self.suffixes = suffixes
+        self.rel = _ro(rel)
+        self.absolute = _ro(absolute)
+        self.any_abs = bool(absolute.any())
+        self.k = len(suffixes)
+
+
 class _ProtoBlocks:
-    """Per prototype: suffix paths, row-form transforms relative to the prototype root, and 'absolute' flags."""
+    """Prototype subtrees, each evaluated once (``XformCache.GetLocalTransformation``) and reused by every instance."""
 
     def __init__(self, cache, predicate, source):
         self.cache = cache
@@ -123,14 +136,13 @@ class _ProtoBlocks:
         self.source = source
         self.memo = {}
 
-    def get(self, proto):
-        key = proto.GetPath()
-        hit = self.memo.get(key)
+    def get(self, proto) -> _Block:
+        hit = self.memo.get(proto)  # Usd.Prim hashes and compares by prim
         if hit is None:
-            hit = self.memo[key] = self._build(proto)
+            hit = self.memo[proto] = self._build(proto)
         return hit
 
-    def _build(self, proto):
+    def _build(self, proto) -> _Block:
         from pxr import Usd
 
         base = str(proto.GetPath())
@@ -150,15 +162,45 @@ class _ProtoBlocks:
             suffixes.append(suffix)
             mats.append(rel)
             absolute.append(ab)
-            if p.IsInstance():
+            if p.IsInstance():  # nested instancing
                 it.PruneChildren()
-                sub_s, sub_m, sub_a = self.get(p.GetPrototype())
-                suffixes.extend(suffix + s for s in sub_s)
-                if len(sub_s):
-                    mats.extend(np.where(sub_a[:, None, None], sub_m, sub_m @ rel))
-                    absolute.extend((sub_a | ab).tolist())
-        m = np.array(mats, dtype=np.float64).reshape(-1, 4, 4)
-        return suffixes, _ro(m), _ro(np.array(absolute, dtype=bool))
+                sub = self.get(p.GetPrototype())
+                suffixes.extend(suffix + x for x in sub.suffixes)
+                if sub.k:
+                    mats.extend(np.where(sub.absolute[:, None, None], sub.rel, sub.rel @ rel))
+                    absolute.extend((sub.absolute | ab).tolist())
+        return _Block(suffixes, np.array(mats, dtype=np.float64).reshape(-1, 4, 4), np.array(absolute, dtype=bool))
+
+
+def _assemble(n, gfs, inst):
+    """
+    The (n, 4, 4) row-form worlds of one block: `gfs` (USD's matrices of the prims that are not
+    instance proxies, in order) interleaved with every instance's proxies, computed in one matmul per
+    prototype: proxy world = (transform relative to the prototype root) * (instance world).
+    """
+    from pxr import Vt
+
+    G = np.array(Vt.Matrix4dArray(gfs), dtype=np.float64).reshape(-1, 4, 4)
+    if not inst:
+        return G
+    out = np.empty((n, 4, 4))
+    plain = np.ones(n, dtype=bool)
+    groups = {}
+    for start, gi, blk in inst:
+        plain[start:start + blk.k] = False
+        g = groups.get(id(blk))
+        if g is None:
+            g = groups[id(blk)] = (blk, [], [])
+        g[1].append(start)
+        g[2].append(gi)
+    out[plain] = G
+    for blk, starts, gis in groups.values():
+        prod = np.matmul(blk.rel[None], G[gis][:, None])  # (instances, k, 4, 4)
+        if blk.any_abs:  # !resetXformStack! inside the prototype: the instance does not apply
+            prod[:, blk.absolute] = blk.rel[blk.absolute]
+        pos = (np.asarray(starts)[:, None] + np.arange(blk.k)).ravel()
+        out[pos] = prod.reshape(-1, 4, 4)
+    return out
 
 
 def _cache_blocks(stage, roots, tc, instance_proxies, source, chunk=CHUNK):
@@ -168,21 +210,15 @@ def _cache_blocks(stage, roots, tc, instance_proxies, source, chunk=CHUNK):
     Paths are built from a stack of names (``str(prim.GetPath())`` costs
     microseconds on deep paths); instance subtrees come from :class:`_ProtoBlocks`.
     """
-    from pxr import Tf, Usd, UsdGeom, Vt
+    from pxr import Tf, Usd, UsdGeom
 
     cache = UsdGeom.XformCache(tc)
     pred = _predicate(instance_proxies)
     protos = _ProtoBlocks(cache, pred, source)
     l2w = cache.GetLocalToWorldTransform
     paths: list[str] = []
-    gfs: list = []          # Gf matrices of ordinary prims, not yet converted
-    segs: list = []         # converted numpy segments, in order
-    count = 0
-
-    def seal():
-        if gfs:
-            segs.append(np.array(Vt.Matrix4dArray(gfs), dtype=np.float64).reshape(-1, 4, 4))
-            gfs.clear()
+    gfs: list = []   # USD's matrices of the prims that are not instance proxies
+    inst: list = []  # (index of the first proxy in paths, index of the instance in gfs, block)
 
     for root in roots:
         it = iter(Usd.PrimRange.PreAndPostVisit(root, pred))
@@ -207,23 +243,18 @@ def _cache_blocks(stage, roots, tc, instance_proxies, source, chunk=CHUNK):
                 raise _tf_input(exc, source, ps) from None
             paths.append(ps)
             gfs.append(world)
-            count += 1
             if instance_proxies and prim.IsInstance():
                 it.PruneChildren()
-                suffixes, rel, ab = protos.get(prim.GetPrototype())
-                if suffixes:
-                    seal()
-                    W = np.array(world, dtype=np.float64)
-                    segs.append(np.where(ab[:, None, None], rel, rel @ W))
-                    paths.extend([ps + x for x in suffixes])
-                    count += len(suffixes)
-            if count >= chunk:
-                seal()
-                yield paths, np.concatenate(segs)
-                paths, segs, count = [], [], 0
-    seal()
+                blk = protos.get(prim.GetPrototype())
+                if blk.k:
+                    inst.append((len(paths), len(gfs) - 1, blk))
+                    paths.extend([ps + x for x in blk.suffixes])
+            if len(paths) >= chunk:
+                yield paths, _assemble(len(paths), gfs, inst)
+                paths, gfs, inst = [], [], []
+                cache.Clear()  # XformCache keeps every prim it saw: forget them, so memory stays flat
     if paths:
-        yield paths, np.concatenate(segs)
+        yield paths, _assemble(len(paths), gfs, inst)
 
 
 def _usd_texts(mats, for_json: bool = False) -> list[str]:
