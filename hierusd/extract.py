@@ -501,8 +501,11 @@ class _Extractor:
             else:
                 kw["opacity"] = gather(*opac)
         pts, tris = (p[idx], tri.corners) if unweld else (p, tri.triangles)
-        return _Geom(points=pts, triangles=tris, normals=normals, double_sided=double_sided,
-                     path=str(prim.GetPath()), **kw)
+        # stored as the batch will hold them (float32 / int32), so batches share these arrays
+        f32 = lambda a: None if a is None else np.ascontiguousarray(a, dtype=np.float32)  # noqa: E731
+        kw["colors"], kw["opacity"] = f32(kw["colors"]), f32(kw["opacity"])
+        return _Geom(points=f32(pts), triangles=np.ascontiguousarray(tris, dtype=np.int32), normals=f32(normals),
+                     double_sided=double_sided, path=str(prim.GetPath()), **kw)
 
 
 class _Skip(Exception):
