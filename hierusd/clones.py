@@ -181,6 +181,8 @@ def symbol_info(prim) -> dict | None:
         mode = "copy"
     if key is None:
         key = target.name
+    if target is None and isinstance(data, dict) and data.get("path"):
+        target = data["path"]  # a copy: the symbol it was copied from, recorded on the symbol
     return {"symbol": str(key), "mode": mode, "symbol_path": str(target) if target else None}
 
 

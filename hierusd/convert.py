@@ -98,7 +98,7 @@ def _define_symbols(stage, symbols: Mapping[str, SymbolDef], up_axis: str) -> di
                                                     f"{str(exc).strip().splitlines()[-1] if str(exc).strip() else type(exc).__name__}") from None
             raise
         prim.SetSpecifier(Sdf.SpecifierClass)
-        info: dict[str, Any] = {"symbol": key, "kind": sd.kind}
+        info: dict[str, Any] = {"symbol": key, "kind": sd.kind, "path": path}
         if sd.params:
             info["params"] = {k: v for k, v in sd.params.items()}
         if sd.source:
