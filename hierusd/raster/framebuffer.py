@@ -55,14 +55,35 @@ class Frame:
 
 
 def allocate(width: int, height: int, background, want_normal: bool):
-    """Buffers at raster (supersampled) size: zbuf, rgba, normal, prim id, instance id."""
-    zbuf = np.full((height, width), np.inf, np.float32)
+    """Buffers at raster (supersampled) size: zbuf, rgba, normal, prim id, instance id (filled in parallel)."""
+    zbuf = np.empty((height, width), np.float32)
     rgba = np.empty((height, width, 4), np.float32)
-    rgba[:] = np.asarray(background, dtype=np.float32)
-    nrm = np.zeros((height, width, 3) if want_normal else (0, 0, 3), np.float32)
-    pid = np.full((height, width), -1, np.int32)
-    iid = np.full((height, width), -1, np.int32)
+    nrm = np.empty((height, width, 3) if want_normal else (0, 0, 3), np.float32)
+    pid = np.empty((height, width), np.int32)
+    iid = np.empty((height, width), np.int32)
+    clear(zbuf, rgba, nrm, pid, iid, np.asarray(background, dtype=np.float32))
     return zbuf, rgba, nrm, pid, iid
+
+
+@njit(parallel=True, cache=True)
+def clear(zbuf, rgba, nrm, pid, iid, bg):
+    """Depth +inf, colour `bg`, normal 0, ids -1 (row-parallel: first touch of big buffers is the cost)."""
+    h = zbuf.shape[0]
+    w = zbuf.shape[1]
+    want_n = nrm.shape[0] > 0
+    for y in prange(h):
+        for x in range(w):
+            zbuf[y, x] = np.inf
+            rgba[y, x, 0] = bg[0]
+            rgba[y, x, 1] = bg[1]
+            rgba[y, x, 2] = bg[2]
+            rgba[y, x, 3] = bg[3]
+            pid[y, x] = -1
+            iid[y, x] = -1
+            if want_n:
+                nrm[y, x, 0] = 0.0
+                nrm[y, x, 1] = 0.0
+                nrm[y, x, 2] = 0.0
 
 
 @njit(parallel=True, cache=True)

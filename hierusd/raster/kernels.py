@@ -3,8 +3,8 @@ Tile binning and the per-tile rasteriser. L2: numba kernels over plain arrays.
 
 A chunk (one batch, a range of its instances) is drawn in three passes:
 
-0. `triangle_setup` (parallel over triangles): near test, cull, pixel bounding box, once;
-1. `bin_count`  (parallel over fixed blocks of triangles): how many pieces land in each tile;
+1. `setup_and_count` (parallel over fixed blocks of triangles): near test, cull and pixel
+   bounding box of each triangle, once, and how many pieces land in each tile;
 2. `bin_write`  (same blocks): the piece ids, per tile in submission order
    (tile-major, then block, then triangle: identical for any thread count);
 3. `raster_tiles` (parallel over tiles): each tile draws its pieces in order with a
@@ -22,7 +22,7 @@ import numpy as np
 from numba import njit, prange
 
 from .shading import lambert
-from .vertex import CD, PB0, PQ, PX, PY, PZQ, SX, SY, cull6, cull_bbox, edge_setup, signed_area, triangle_piece
+from .vertex import CD, CW, PB0, PQ, PX, PY, PZQ, SX, SY, cull6, cull_bbox, edge4, signed_area, triangle_piece
 
 
 #: `triangle_setup` codes in ``bb[f, 0]``: culled, and crossing the near plane (pieces computed later)
@@ -42,82 +42,68 @@ def _item(vs, vc, tris, m, n, f, piece, near, far, width, height, flips, double_
 
 
 @njit(parallel=True, cache=True)
-def triangle_setup(vs, tris, n, nitems, near, far, width, height, flips, double_sided, bb):
+def setup_and_count(vs, vc, tris, n, nitems, near, far, width, height, flips, double_sided, tile, ntx, bb, counts):
     """
-    Clip test, cull and pixel bounding box of every triangle of a chunk, once.
+    Per triangle, once: near test, cull, pixel bounding box; and the pieces per (block, tile).
 
     Parameters
     ----------
     bb : (nitems, 4) int32
       Filled with ``px0, px1, py0, py1``; ``px0`` is `CULLED` for triangles that draw
-      nothing and `CLIPPED` for those crossing the near plane.
-    """
-    m = tris.shape[0]
-    for f in prange(nitems):
-        i = f // m
-        t = f - i * m
-        base = i * n
-        a = base + tris[t, 0]
-        b = base + tris[t, 1]
-        c = base + tris[t, 2]
-        da = np.float64(vs[a, CD])
-        db = np.float64(vs[b, CD])
-        dc = np.float64(vs[c, CD])
-        if da >= near and db >= near and dc >= near:
-            if da > far and db > far and dc > far:
-                bb[f, 0] = CULLED
-                continue
-            ok, back, x0, x1, y0, y1 = cull6(np.float64(vs[a, SX]), np.float64(vs[a, SY]), np.float64(vs[b, SX]),
-                                             np.float64(vs[b, SY]), np.float64(vs[c, SX]), np.float64(vs[c, SY]),
-                                             flips[i] != 0, double_sided, width, height)
-            if ok:
-                bb[f, 0] = x0
-                bb[f, 1] = x1
-                bb[f, 2] = y0
-                bb[f, 3] = y1
-            else:
-                bb[f, 0] = CULLED
-        elif da >= near or db >= near or dc >= near:
-            bb[f, 0] = CLIPPED
-        else:
-            bb[f, 0] = CULLED
-
-
-@njit(parallel=True, cache=True)
-def bin_count(bb, vs, vc, tris, n, near, far, width, height, flips, double_sided, tile, ntx, counts):
-    """
-    Count pieces per (block, tile).
-
-    Parameters
-    ----------
+      nothing and `CLIPPED` for those crossing the near plane (their pieces are
+      recomputed where needed).
     counts : (nblocks, ntiles) int64
-      Zeroed on entry; block b covers items ``[b * nitems // nblocks, (b + 1) * nitems // nblocks)``.
+      Zeroed on entry; block b covers items ``[b * nitems // nblocks, (b + 1) * nitems // nblocks)``
+      (a fixed split, so the bins do not depend on the thread count).
     """
     m = tris.shape[0]
-    nitems = bb.shape[0]
     nblocks = counts.shape[0]
     for blk in prange(nblocks):
         poly = np.empty((4, 7))
         out = np.empty((3, 7))
         f0 = blk * nitems // nblocks
         f1 = (blk + 1) * nitems // nblocks
+        i = f0 // m
+        t = f0 - i * m
+        base = i * n
         for f in range(f0, f1):
-            code = bb[f, 0]
-            if code == CULLED:
-                continue
-            if code >= 0:
-                for ty in range(bb[f, 2] // tile, bb[f, 3] // tile + 1):
-                    for tx in range(code // tile, bb[f, 1] // tile + 1):
-                        counts[blk, ty * ntx + tx] += 1
-                continue
-            for piece in range(2):
-                ok, back, x0, x1, y0, y1 = _item(vs, vc, tris, m, n, f, piece, near, far, width, height,
-                                                 flips, double_sided, poly, out)
-                if not ok:
-                    continue
-                for ty in range(y0 // tile, y1 // tile + 1):
-                    for tx in range(x0 // tile, x1 // tile + 1):
-                        counts[blk, ty * ntx + tx] += 1
+            a = base + tris[t, 0]
+            b = base + tris[t, 1]
+            c = base + tris[t, 2]
+            da = np.float64(vs[a, CD])
+            db = np.float64(vs[b, CD])
+            dc = np.float64(vs[c, CD])
+            if da >= near and db >= near and dc >= near:
+                bb[f, 0] = CULLED
+                if not (da > far and db > far and dc > far):
+                    ok, back, x0, x1, y0, y1 = cull6(np.float64(vs[a, SX]), np.float64(vs[a, SY]),
+                                                     np.float64(vs[b, SX]), np.float64(vs[b, SY]),
+                                                     np.float64(vs[c, SX]), np.float64(vs[c, SY]),
+                                                     flips[i] != 0, double_sided, width, height)
+                    if ok:
+                        bb[f, 0] = x0
+                        bb[f, 1] = x1
+                        bb[f, 2] = y0
+                        bb[f, 3] = y1
+                        for ty in range(y0 // tile, y1 // tile + 1):
+                            for tx in range(x0 // tile, x1 // tile + 1):
+                                counts[blk, ty * ntx + tx] += 1
+            elif da >= near or db >= near or dc >= near:
+                bb[f, 0] = CLIPPED
+                for piece in range(2):
+                    ok, back, x0, x1, y0, y1 = _item(vs, vc, tris, m, n, f, piece, near, far, width, height,
+                                                     flips, double_sided, poly, out)
+                    if ok:
+                        for ty in range(y0 // tile, y1 // tile + 1):
+                            for tx in range(x0 // tile, x1 // tile + 1):
+                                counts[blk, ty * ntx + tx] += 1
+            else:
+                bb[f, 0] = CULLED
+            t += 1
+            if t == m:
+                t = 0
+                i += 1
+                base += n
 
 
 @njit(parallel=True, cache=True)
@@ -165,7 +151,7 @@ def _is_orig_edge(out, i, j):
 
 
 @njit(parallel=True, cache=True)
-def raster_tiles(tile_start, items, ntx, tile, width, height,
+def raster_tiles(tile_start, items, bb, ntx, tile, width, height,
                  vs, vc, points, tris, normals, colors, opacity, inst_colors, color,
                  nmat, flips, double_sided, left_handed, smooth, inst_base, prim_id,
                  near, far, light_dirs, light_int, ambient, background,
@@ -223,35 +209,78 @@ def raster_tiles(tile_start, items, ntx, tile, width, height,
         for it in range(s, e):
             item = items[it]
             f = item >> 1
-            piece = item & 1
-            ok, back, x0, x1, y0, y1 = _item(vs, vc, tris, m, n, f, piece, near, far, width, height,
-                                             flips, double_sided, poly, out)
-            if not ok:
-                continue
-            x0 = max(x0, X0)
-            x1 = min(x1, X1)
-            y0 = max(y0, Y0)
-            y1 = min(y1, Y1)
-            if x1 < x0 or y1 < y0:
-                continue
-            area = signed_area(out)
+            ci = f // m
+            ct = f - ci * m
+            code = bb[f, 0]
+            if code >= 0:
+                # unclipped: straight from the vertex buffer, box from triangle_setup
+                base = ci * n
+                va = base + tris[ct, 0]
+                vb_ = base + tris[ct, 1]
+                vcc = base + tris[ct, 2]
+                x0 = max(code, X0)
+                x1 = min(bb[f, 1], X1)
+                y0 = max(bb[f, 2], Y0)
+                y1 = min(bb[f, 3], Y1)
+                if x1 < x0 or y1 < y0:
+                    continue
+                ax = np.float64(vs[va, SX])
+                ay = np.float64(vs[va, SY])
+                bx = np.float64(vs[vb_, SX])
+                by = np.float64(vs[vb_, SY])
+                cx = np.float64(vs[vcc, SX])
+                cy = np.float64(vs[vcc, SY])
+                wa = np.float64(vs[va, CW])
+                wb = np.float64(vs[vb_, CW])
+                wc = np.float64(vs[vcc, CW])
+                q0 = 1.0 / wa
+                q1 = 1.0 / wb
+                q2 = 1.0 / wc
+                z0 = np.float64(vs[va, CD]) * q0
+                z1 = np.float64(vs[vb_, CD]) * q1
+                z2 = np.float64(vs[vcc, CD]) * q2
+                area = (bx - ax) * (cy - ay) - (cx - ax) * (by - ay)
+                back = (area > 0.0) != (flips[ci] != 0)
+                clipped = False
+            else:
+                ok, back, x0, x1, y0, y1 = _item(vs, vc, tris, m, n, f, item & 1, near, far, width, height,
+                                                 flips, double_sided, poly, out)
+                if not ok:
+                    continue
+                x0 = max(x0, X0)
+                x1 = min(x1, X1)
+                y0 = max(y0, Y0)
+                y1 = min(y1, Y1)
+                if x1 < x0 or y1 < y0:
+                    continue
+                ax = out[0, PX]
+                ay = out[0, PY]
+                bx = out[1, PX]
+                by = out[1, PY]
+                cx = out[2, PX]
+                cy = out[2, PY]
+                q0 = out[0, PQ]
+                q1 = out[1, PQ]
+                q2 = out[2, PQ]
+                z0 = out[0, PZQ]
+                z1 = out[1, PZQ]
+                z2 = out[2, PZQ]
+                area = signed_area(out)
+                clipped = True
             ra = -1.0 / area
-            a0x, a0y, e0x, e0y, s0 = edge_setup(out, 1, 2)
-            a1x, a1y, e1x, e1y, s1 = edge_setup(out, 2, 0)
-            a2x, a2y, e2x, e2y, s2 = edge_setup(out, 0, 1)
-            q0 = out[0, PQ]
-            q1 = out[1, PQ]
-            q2 = out[2, PQ]
-            z0 = out[0, PZQ]
-            z1 = out[1, PZQ]
-            z2 = out[2, PZQ]
+            a0x, a0y, e0x, e0y, s0 = edge4(bx, by, cx, cy)
+            a1x, a1y, e1x, e1y, s1 = edge4(cx, cy, ax, ay)
+            a2x, a2y, e2x, e2y, s2 = edge4(ax, ay, bx, by)
             il0 = 0.0
             il1 = 0.0
             il2 = 0.0
             if wire:
-                il0 = 1.0 / math.sqrt(e0x * e0x + e0y * e0y) if _is_orig_edge(out, 1, 2) else 0.0
-                il1 = 1.0 / math.sqrt(e1x * e1x + e1y * e1y) if _is_orig_edge(out, 2, 0) else 0.0
-                il2 = 1.0 / math.sqrt(e2x * e2x + e2y * e2y) if _is_orig_edge(out, 0, 1) else 0.0
+                if not clipped or _is_orig_edge(out, 1, 2):
+                    il0 = 1.0 / math.sqrt(e0x * e0x + e0y * e0y)
+                if not clipped or _is_orig_edge(out, 2, 0):
+                    il1 = 1.0 / math.sqrt(e1x * e1x + e1y * e1y)
+                if not clipped or _is_orig_edge(out, 0, 1):
+                    il2 = 1.0 / math.sqrt(e2x * e2x + e2y * e2y)
             for py in range(y0, y1 + 1):
                 yc = py + 0.5
                 t0 = (yc - a0y) * e0x
@@ -279,9 +308,13 @@ def raster_tiles(tile_start, items, ntx, tile, width, height,
                         tid[loc] = item
                         p0 = l0 * q0 / iq
                         p1 = l1 * q1 / iq
-                        p2 = l2 * q2 / iq
-                        ob0[loc] = p0 * out[0, PB0] + p1 * out[1, PB0] + p2 * out[2, PB0]
-                        ob1[loc] = p0 * out[0, PB0 + 1] + p1 * out[1, PB0 + 1] + p2 * out[2, PB0 + 1]
+                        if clipped:
+                            p2 = l2 * q2 / iq
+                            ob0[loc] = p0 * out[0, PB0] + p1 * out[1, PB0] + p2 * out[2, PB0]
+                            ob1[loc] = p0 * out[0, PB0 + 1] + p1 * out[1, PB0 + 1] + p2 * out[2, PB0 + 1]
+                        else:
+                            ob0[loc] = p0
+                            ob1[loc] = p1
                         bk[loc] = back
                         if wire:
                             dmin = np.inf

@@ -13,7 +13,7 @@ import numpy as np
 from ..camera import Camera, projection_matrix
 from ..drawlist import DrawList
 from .framebuffer import DEFAULT_BACKGROUND, Frame, allocate, finish
-from .kernels import bin_count, bin_write, raster_tiles, triangle_setup
+from .kernels import bin_write, raster_tiles, setup_and_count
 from .shading import Lights
 from .vertex import instance_matrices, transform_vertices
 
@@ -122,11 +122,10 @@ def render(drawlist: DrawList, camera: Camera, width: int, height: int, *, aa: i
             nitems = kc * m
             ds = bool(batch.double_sided)
             bb = np.empty((nitems, 4), np.int32)
-            triangle_setup(vs, batch.triangles, n, nitems, near, far, W, H, flips, ds, bb)
             nblocks = int(min(BIN_BLOCKS, max(1, nitems // 2048)))
             counts = np.zeros((nblocks, ntiles), np.int64)
+            setup_and_count(vs, vc, batch.triangles, n, nitems, near, far, W, H, flips, ds, TILE, ntx, bb, counts)
             args = (bb, vs, vc, batch.triangles, n, near, far, W, H, flips, ds, TILE, ntx)
-            bin_count(*args, counts)
             per_tile = counts.sum(axis=0)
             tile_start = np.zeros(ntiles + 1, np.int64)
             np.cumsum(per_tile, out=tile_start[1:])
@@ -137,7 +136,7 @@ def render(drawlist: DrawList, camera: Camera, width: int, height: int, *, aa: i
             pos = tile_start[:-1][None, :] + np.cumsum(counts, axis=0) - counts
             items = np.empty(total, np.int32 if 2 * nitems < 2**31 else np.int64)
             bin_write(*args, np.ascontiguousarray(pos), items)
-            raster_tiles(tile_start, items, ntx, TILE, W, H,
+            raster_tiles(tile_start, items, bb, ntx, TILE, W, H,
                          vs, vc, batch.points, batch.triangles, normals, colors, opacity, icol, color,
                          nmat, flips, bool(batch.double_sided), bool(batch.left_handed), shading == "smooth",
                          i0, int(batch.prim_id), near, far, ldirs, lint, float(lights.ambient), bg,

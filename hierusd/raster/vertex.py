@@ -78,27 +78,42 @@ def transform_vertices(points, pvm, vm, near, width, height, vs, vc):
     """
     n = points.shape[0]
     k = pvm.shape[0]
-    for idx in prange(k * n):
-        i = idx // n
-        v = idx - i * n
-        x = np.float64(points[v, 0])
-        y = np.float64(points[v, 1])
-        z = np.float64(points[v, 2])
-        cx = pvm[i, 0, 0] * x + pvm[i, 0, 1] * y + pvm[i, 0, 2] * z + pvm[i, 0, 3]
-        cy = pvm[i, 1, 0] * x + pvm[i, 1, 1] * y + pvm[i, 1, 2] * z + pvm[i, 1, 3]
-        cw = pvm[i, 3, 0] * x + pvm[i, 3, 1] * y + pvm[i, 3, 2] * z + pvm[i, 3, 3]
-        d = -(vm[i, 2, 0] * x + vm[i, 2, 1] * y + vm[i, 2, 2] * z + vm[i, 2, 3])
-        vc[idx, CX] = cx
-        vc[idx, CY] = cy
-        vs[idx, CD] = d
-        vs[idx, CW] = cw
-        # decide on the stored (possibly float32) values, as every later stage sees them
-        if vs[idx, CD] >= near and vs[idx, CW] > 0.0:
-            vs[idx, SX] = (cx / cw + 1.0) * 0.5 * width
-            vs[idx, SY] = (1.0 - cy / cw) * 0.5 * height
-        else:
-            vs[idx, SX] = np.nan
-            vs[idx, SY] = np.nan
+    total = k * n
+    nblocks = min(256, max(1, total // 4096))
+    for blk in prange(nblocks):
+        i0 = blk * total // nblocks
+        i1 = (blk + 1) * total // nblocks
+        i = i0 // n
+        v = i0 - i * n
+        for idx in range(i0, i1):
+            _transform_one(points, pvm, vm, near, width, height, vs, vc, idx, i, v)
+            v += 1
+            if v == n:
+                v = 0
+                i += 1
+
+
+@njit(cache=True)
+def _transform_one(points, pvm, vm, near, width, height, vs, vc, idx, i, v):
+    """Vertex `v` of instance `i` into row `idx` of the vertex buffers."""
+    x = np.float64(points[v, 0])
+    y = np.float64(points[v, 1])
+    z = np.float64(points[v, 2])
+    cx = pvm[i, 0, 0] * x + pvm[i, 0, 1] * y + pvm[i, 0, 2] * z + pvm[i, 0, 3]
+    cy = pvm[i, 1, 0] * x + pvm[i, 1, 1] * y + pvm[i, 1, 2] * z + pvm[i, 1, 3]
+    cw = pvm[i, 3, 0] * x + pvm[i, 3, 1] * y + pvm[i, 3, 2] * z + pvm[i, 3, 3]
+    d = -(vm[i, 2, 0] * x + vm[i, 2, 1] * y + vm[i, 2, 2] * z + vm[i, 2, 3])
+    vc[idx, CX] = cx
+    vc[idx, CY] = cy
+    vs[idx, CD] = d
+    vs[idx, CW] = cw
+    # decide on the stored (possibly float32) values, as every later stage sees them
+    if vs[idx, CD] >= near and vs[idx, CW] > 0.0:
+        vs[idx, SX] = (cx / cw + 1.0) * 0.5 * width
+        vs[idx, SY] = (1.0 - cy / cw) * 0.5 * height
+    else:
+        vs[idx, SX] = np.nan
+        vs[idx, SY] = np.nan
 
 
 @njit(cache=True)
@@ -280,9 +295,9 @@ def cull_bbox(out, flip, double_sided, width, height):
 
 
 @njit(cache=True)
-def edge_setup(out, i, j):
+def edge4(xi, yi, xj, yj):
     """
-    Edge function coefficients of the edge from corner `i` to `j`, in a canonical order.
+    Edge function coefficients of the edge from (xi, yi) to (xj, yj), in a canonical order.
 
     The shared edge of two triangles gives exactly negated values at every point,
     so pixel centres on it are covered by at least one of them (no cracks).
@@ -292,7 +307,6 @@ def edge_setup(out, i, j):
     ax, ay, ex, ey, s : float
       ``e(px, py) = s * ((px - ax) * ey - (py - ay) * ex)``.
     """
-    xi, yi, xj, yj = out[i, PX], out[i, PY], out[j, PX], out[j, PY]
     if xi < xj or (xi == xj and yi < yj):
         return xi, yi, xj - xi, yj - yi, 1.0
     return xj, yj, xi - xj, yi - yj, -1.0
