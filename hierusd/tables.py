@@ -623,6 +623,53 @@ def _order_by_parent(rows: list[Row], file: str) -> tuple[Row, ...]:
     return tuple(out)
 
 
+def _arrays_from_json(arrays_raw: Sequence[Mapping], syms: dict[str, SymbolDef], file: str, sym_label,
+                      row_names: set[str], taken: set[str]) -> list[ArrayDef]:
+    """Validated ArrayDefs of a JSON table's ``arrays`` (already schema-checked)."""
+    arrays = []
+    for k, a in enumerate(arrays_raw):
+        where = f"arrays[{k}]"
+        key = _resolve(a["symbol"], syms, file, where, sym_label)
+        parent = a.get("parent")
+        if parent is not None and parent not in row_names:
+            raise InputError(file, where, f"parent: no row is named {parent!r}")
+        name = a.get("name")
+        if name is None:
+            base = f"{a['type']}_array_{k + 1}"
+            name, j = base, 1
+            while name in taken:
+                j += 1
+                name = f"{base}_{j}"
+            taken.add(name)
+        num = {c: _finite(a.get(c, _DEFAULTS[c]), file, where, c) for c in NUMERIC}
+        for c in ("sx", "sy", "sz"):
+            if num[c] == 0:
+                raise InputError(file, where, f"{c}: scale must not be zero")
+        for c in ("distance", "radius", "angle"):
+            if c in a:
+                _finite(a[c], file, where, c)
+        axis = a.get("axis", "X" if a["type"] == "linear" else "Y")
+        if not isinstance(axis, str):
+            ax = [_finite(x, file, where, "axis") for x in axis]
+            if not any(ax):
+                raise InputError(file, where, "axis: must not be zero")
+            axis = tuple(ax)
+        else:
+            axis = axis.upper()
+        color = a.get("color")
+        arrays.append(ArrayDef(
+            where=where, name=name, symbol=key, type=a["type"], count=int(a["count"]), axis=axis,
+            distance=float(a.get("distance", 1.0)), radius=float(a.get("radius", 1.0)),
+            angle=float(a.get("angle", 360.0)), orient=bool(a.get("orient", True)),
+            totals=bool(a.get("totals", False)),
+            rotate=tuple(_finite(x, file, where, "rotate") for x in a.get("rotate", (0, 0, 0))),
+            scale=tuple(_finite(x, file, where, "scale") for x in a.get("scale", (1, 1, 1))),
+            s=(num["sx"], num["sy"], num["sz"]), u=(num["ux"], num["uy"], num["uz"]),
+            d=(num["dx"], num["dy"], num["dz"]), as_=a.get("as"), parent=parent,
+            color=parse_color(color, file, where) if color not in (None, "") else None))
+    return arrays
+
+
 def read_table(table: PathLike | Mapping, *, symbols: PathLike | Mapping[str, SymbolDef] | None = None,
                source: str | None = None) -> Table:
     """
@@ -749,47 +796,7 @@ def read_table(table: PathLike | Mapping, *, symbols: PathLike | Mapping[str, Sy
                 raise InputError(file, r.where, f"parent: {r.parent!r} is an array, not a row")
             raise InputError(file, r.where, f"parent: no row is named {r.parent!r}")
     ordered = _order_by_parent(rows, file) if any(r.parent for r in rows) else tuple(rows)
-    arrays = []
-    for k, a in enumerate(arrays_raw):
-        where = f"arrays[{k}]"
-        key = _resolve(a["symbol"], syms, file, where, sym_label)
-        parent = a.get("parent")
-        if parent is not None and parent not in row_names:
-            raise InputError(file, where, f"parent: no row is named {parent!r}")
-        name = a.get("name")
-        if name is None:
-            base = f"{a['type']}_array_{k + 1}"
-            name, j = base, 1
-            while name in taken:
-                j += 1
-                name = f"{base}_{j}"
-            taken.add(name)
-        num = {c: _finite(a.get(c, _DEFAULTS[c]), file, where, c) for c in NUMERIC}
-        for c in ("sx", "sy", "sz"):
-            if num[c] == 0:
-                raise InputError(file, where, f"{c}: scale must not be zero")
-        for c in ("distance", "radius", "angle"):
-            if c in a:
-                _finite(a[c], file, where, c)
-        axis = a.get("axis", "X" if a["type"] == "linear" else "Y")
-        if not isinstance(axis, str):
-            ax = [_finite(x, file, where, "axis") for x in axis]
-            if not any(ax):
-                raise InputError(file, where, "axis: must not be zero")
-            axis = tuple(ax)
-        else:
-            axis = axis.upper()
-        color = a.get("color")
-        arrays.append(ArrayDef(
-            where=where, name=name, symbol=key, type=a["type"], count=int(a["count"]), axis=axis,
-            distance=float(a.get("distance", 1.0)), radius=float(a.get("radius", 1.0)),
-            angle=float(a.get("angle", 360.0)), orient=bool(a.get("orient", True)),
-            totals=bool(a.get("totals", False)),
-            rotate=tuple(_finite(x, file, where, "rotate") for x in a.get("rotate", (0, 0, 0))),
-            scale=tuple(_finite(x, file, where, "scale") for x in a.get("scale", (1, 1, 1))),
-            s=(num["sx"], num["sy"], num["sz"]), u=(num["ux"], num["uy"], num["uz"]),
-            d=(num["dx"], num["dy"], num["dz"]), as_=a.get("as"), parent=parent,
-            color=parse_color(color, file, where) if color not in (None, "") else None))
+    arrays = _arrays_from_json(arrays_raw, syms, file, sym_label, row_names, taken)
     return Table(source=file, rows=ordered, symbols=syms, arrays=tuple(arrays))
 
 
