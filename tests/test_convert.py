@@ -270,3 +270,14 @@ def test_usd_file_symbol_array_under_a_row_and_usdz(tmp_path, samples):
         # usdz is flattened: the references become copies; instances stay instances
         assert rows["spokes_1"]["mode"] == ("reference" if ext == "usda" else "copy")
         assert rows["a"]["mode"] == "instance"
+
+
+def test_all_eight_primitives_by_name_validate(tmp_path):
+    from hierusd.tables import PRIMITIVES
+
+    rows = "\n".join(f"{p},1,1,1,0,0,0,{3 * i},0,0" for i, p in enumerate(PRIMITIVES))
+    (tmp_path / "p.csv").write_text(f"{H}\n{rows}\n")
+    rep = convert_table(tmp_path / "p.csv", tmp_path / "p.usda", up_axis="Z")
+    assert rep["symbols"] == 8 and rep["prototypes"] == 8
+    stage = _validate(tmp_path / "p.usda")
+    assert len(stage.GetPrototypes()) == 8
