@@ -118,6 +118,9 @@ class PoserSession:
         self.json_path = self.folder / f"{self.path.stem}.pose.json"
         self.continued = False
         if edit == "stage":
+            if self.path.suffix.lower() == ".usdz":
+                raise InputError(stage_path, None, "a .usdz package cannot be edited in place; "
+                                                   "use --edit layer (the default)")
             self.stage = base
         else:
             root = Sdf.Layer.CreateAnonymous(f"{self.path.stem}.pose.usda")
@@ -199,8 +202,6 @@ class PoserSession:
         relpath : str or None
           Target inside the stage's folder (``layer`` and ``json`` only).
         """
-        from pxr import Sdf
-
         to = self.edit if to is None else to
         if to not in ("layer", "stage", "json"):
             raise RequestError(400, f"'to' must be layer, stage or json, got {to!r}")
@@ -209,25 +210,30 @@ class PoserSession:
                                     f"save to {self.edit} or json")
         with self.lock:
             target = self.resolve_target(relpath, to)
-            if to == "json":
-                from . import articulation
-
-                articulation.save_pose(target, self.free_pose())
-            elif to == "stage":
-                layer = self.stage.GetRootLayer()
-                with atomic_path(target) as tmp:
-                    if not layer.Export(str(tmp)):
-                        raise OSError(f"cannot write {target}")
-                self.dirty = False
-            else:
-                out = Sdf.Layer.CreateAnonymous(target.suffix)
-                out.TransferContent(self.stage.GetRootLayer())
-                out.subLayerPaths = [Path(os.path.relpath(self.path, target.parent)).as_posix()]
-                with atomic_path(target) as tmp:
-                    if not out.Export(str(tmp)):
-                        raise OSError(f"cannot write {target}")
-                self.dirty = False
+            try:
+                self._write(to, target)
+            except PermissionError:
+                raise RequestError(403, f"cannot write {self._rel(target)}: permission denied") from None
             return target
+
+    def _write(self, to: str, target: Path) -> None:
+        from pxr import Sdf
+
+        if to == "json":
+            from . import articulation
+
+            articulation.save_pose(target, self.free_pose())
+            return
+        if to == "stage":
+            layer = self.stage.GetRootLayer()
+        else:  # the edit layer, sublayering the stage by a path relative to where it is written
+            layer = Sdf.Layer.CreateAnonymous(target.suffix)
+            layer.TransferContent(self.stage.GetRootLayer())
+            layer.subLayerPaths = [Path(os.path.relpath(self.path, target.parent)).as_posix()]
+        with atomic_path(target) as tmp:
+            if not layer.Export(str(tmp)):
+                raise OSError(f"cannot write {target}")
+        self.dirty = False
 
     def free_pose(self) -> dict[str, float]:
         """The current values of the DOFs that are not driven by another (what a pose file holds)."""

@@ -534,6 +534,38 @@ def test_edit_stage_saves_in_place(arm):
     assert sorted(p.name for p in arm.parent.iterdir()) == ["robot_arm.usda"]
 
 
+def test_a_refused_write_is_403_and_leaves_nothing(running, monkeypatch):
+    """A folder the user may not write to (simulated: the suite runs as root, which writes anywhere)."""
+    server, c, arm = running
+    real = os.replace
+
+    def refuse(src, dst, *a, **k):
+        if Path(dst).parent == arm.parent:
+            raise PermissionError(13, "Permission denied", str(dst))
+        return real(src, dst, *a, **k)
+
+    monkeypatch.setattr(os, "replace", refuse)
+    for to, name in (("json", "robot_arm.pose.json"), ("layer", "robot_arm.pose.usda")):
+        status, d = c.post("/api/save", {"to": to})
+        assert status == 403 and d["error"] == f"cannot write {name}: permission denied"
+    assert sorted(p.name for p in arm.parent.iterdir()) == ["robot_arm.usda"]
+
+
+def test_usdz_cannot_be_edited_in_place(arm, tmp_path, cli):
+    from pxr import Usd, UsdUtils
+
+    z = tmp_path / "arm.usdz"
+    assert UsdUtils.CreateNewUsdzPackage(str(arm), str(z))
+    code, out, err = cli("poser", z, "--edit", "stage", "--port", "0")
+    assert code == 2 and "a .usdz package cannot be edited in place" in err
+    server = make_poser(z, port=0)  # an edit layer over it is fine
+    try:
+        assert [d.name for d in server.session.dofs] == ["theta", "phi", "psi"]
+    finally:
+        server.server_close()
+    assert Usd.Stage.Open(str(z))
+
+
 def test_driven_dofs_are_shown_but_not_settable(tmp_path):
     path = tmp_path / "cart.usda"
     build_model(CART, path)
