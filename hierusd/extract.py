@@ -17,6 +17,12 @@ Colour resolution (displayColor / displayOpacity), nearest first:
 
 Prims that cannot be drawn (bad topology, non-finite points, zero area, zero size)
 are skipped with a warning naming the prim; extraction never fails on geometry.
+
+Limits, stated: subdivision meshes are drawn as their control cage (with smooth
+normals; ``subdivisionScheme = "none"`` meshes are faceted); n-gons are fan-triangulated
+as Hydra does, so concave n-gons can be wrong; implicit gprims take constant primvars
+only and ignore ``orientation``; BasisCurves, Points, NurbsPatch and other gprims are
+not drawn (one warning each); materials are not read, only displayColor/displayOpacity.
 """
 from __future__ import annotations
 

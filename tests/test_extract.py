@@ -3,15 +3,12 @@ import math
 
 import numpy as np
 import pytest
-from pxr import Gf, Usd, UsdGeom, Vt
+from pxr import Gf, Sdf, Usd, UsdGeom
 
 from hierusd.errors import InputError
 from hierusd.extract import SEGMENTS, camera_from_usd, extract_scene
 from hierusd.tessellate import face_normals, smooth_normals, triangulate
 from hierusd.usdmath import from_gf, from_gf_array
-
-STAGES = None
-
 
 @pytest.fixture
 def stages(samples):
@@ -271,7 +268,8 @@ def test_hundred_instances_are_one_batch_with_hundred_matrices():
         p = x.GetPrim()
         p.GetReferences().AddInternalReference(proto.GetPath())
         p.SetInstanceable(True)
-        UsdGeom.PrimvarsAPI(p).CreatePrimvar("displayColor", Sdf_color3f_array(), UsdGeom.Tokens.constant).Set(
+        UsdGeom.PrimvarsAPI(p).CreatePrimvar("displayColor", Sdf.ValueTypeNames.Color3fArray,
+                                             UsdGeom.Tokens.constant).Set(
             [Gf.Vec3f(i / 100, 0.5, 1 - i / 100)])
     dl = extract_scene(stage)
     assert len(dl.batches) == 2
@@ -288,12 +286,6 @@ def test_hundred_instances_are_one_batch_with_hundred_matrices():
     assert ball.instance_colors is None and ball.color == (0.0, 0.0, 1.0)
     # the prototype was tessellated once: the batches share nothing but one geometry each
     assert box.points.shape == (24, 3)
-
-
-def Sdf_color3f_array():
-    from pxr import Sdf
-
-    return Sdf.ValueTypeNames.Color3fArray
 
 
 def test_sample_instancing_colours_and_nesting(stages):
