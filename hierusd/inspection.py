@@ -12,12 +12,12 @@ the same numbers (the tests hold both against ``UsdGeom.XformCache`` to 1e-9):
 - ``"ops"``: our own op-by-op evaluation (:mod:`hierusd.xformops`) with a
   matrix stack, as the traversal of the notes does.
 
-Flattening and validation live in :mod:`hierusd.stagetools` and are re-exported here.
+Explanations live in :mod:`hierusd.explain`, flattening and validation in
+:mod:`hierusd.stagetools`; both are re-exported here.
 """
 from __future__ import annotations
 
 import json
-import math
 from dataclasses import dataclass, field
 from typing import Iterator
 
@@ -25,92 +25,14 @@ import numpy as np
 
 from . import xformops
 from ._types import Matrices, Matrix
-from .errors import STRICT, InputError
+from .errors import InputError
+from .explain import ChainStep, Explanation, explain_transform  # noqa: F401
+from .stagequery import (USD_LAYOUT_NOTE, _open, _predicate, _ro, _roots, _tf_guard, _tf_input,  # noqa: F401
+                         _time_code, time_text, usd_matrix_text, usd_number)
 from .stagetools import CheckIssue, CheckReport, FlattenReport, check_stage, flatten_stage  # noqa: F401
-from .stageio import open_stage
-from .xforms import decompose_trs, trs
 
 CHUNK = 2048
 """Prims per output block: memory stays flat in the number of prims."""
-
-USD_LAYOUT_NOTE = "USD row-vector form (p' = p * M), translation in the last row"
-
-
-# ----------------------------------------------------------------------------- helpers
-def _open(stage_or_path):
-    """(stage, source name for messages)."""
-    if isinstance(stage_or_path, (str, bytes)) or hasattr(stage_or_path, "__fspath__"):
-        import os
-
-        path = os.fspath(stage_or_path)
-        return open_stage(path), str(path)
-    layer = stage_or_path.GetRootLayer()
-    return stage_or_path, (layer.realPath or layer.identifier)
-
-
-def _time_code(time, source=None):
-    from pxr import Usd
-
-    if time is None:
-        return Usd.TimeCode.Default()
-    try:
-        t = float(time)
-    except (TypeError, ValueError):
-        raise InputError(source, "--time", f"time must be a number, got {time!r}") from None
-    if not math.isfinite(t):
-        raise InputError(source, "--time", f"time must be finite, got {time!r}")
-    return Usd.TimeCode(t)
-
-
-def _predicate(instance_proxies: bool):
-    from pxr import Usd
-
-    if instance_proxies:
-        return Usd.TraverseInstanceProxies(Usd.PrimDefaultPredicate)
-    return Usd.PrimDefaultPredicate
-
-
-def _roots(stage, paths, source):
-    """Prims to start from; every path is checked before anything is produced."""
-    from pxr import Sdf
-
-    if not paths:
-        return [stage.GetPseudoRoot()]
-    prims = []
-    for text in paths:
-        text = str(text)
-        if not Sdf.Path.IsValidPathString(text) or not Sdf.Path(text).IsAbsolutePath() \
-                or not Sdf.Path(text).IsPrimPath() and text != "/":
-            raise InputError(source, None, f"{text!r} is not an absolute prim path (e.g. /World/arm)")
-        prim = stage.GetPrimAtPath(text)
-        if not prim:
-            raise InputError(source, text, "no such prim")
-        prims.append(prim)
-    return prims
-
-
-def _tf_input(exc, source, where) -> InputError:
-    """A USD error about authored data, as an InputError at `where`."""
-    lines = [ln.strip() for ln in str(exc).splitlines() if ln.strip()]
-    msg = lines[-1] if lines else "USD error"
-    if " : " in msg:
-        msg = msg.split(" : ", 1)[1]
-    return InputError(source, where, msg.strip("'").replace(" Returning identity matrix.", ""))
-
-
-def _tf_guard(fn, source, where):
-    """Run `fn`, turning a USD error about authored data into an InputError at `where`."""
-    from pxr import Tf
-
-    try:
-        return fn()
-    except Tf.ErrorException as exc:
-        raise _tf_input(exc, source, where) from None
-
-
-def _ro(m):
-    m.flags.writeable = False
-    return m
 
 
 # ----------------------------------------------------------------------------- world transforms
@@ -344,51 +266,6 @@ def world_transforms(stage, paths=None, *, time: float | None = None, instance_p
             yield p, cols[i]
 
 
-# ----------------------------------------------------------------------------- formatting
-def usd_number(x: float) -> str:
-    """A double the way USD prints it (``TfStringify``): shortest digits, exponent outside [1e-6, 1e15)."""
-    x = float(x)
-    if x == 0.0:
-        return "-0" if math.copysign(1.0, x) < 0 else "0"
-    if not math.isfinite(x):
-        return "nan" if x != x else ("inf" if x > 0 else "-inf")
-    r = repr(x)
-    mant, _, exp = r.partition("e")
-    neg = mant.startswith("-")
-    mant = mant.lstrip("-")
-    ip, _, fp = mant.partition(".")
-    if fp == "0":
-        fp = ""
-    e10 = int(exp) if exp else 0
-    digits = (ip + fp).lstrip("0")
-    # scientific exponent of the leading significant digit
-    if ip.strip("0"):
-        sci = len(ip.lstrip("0")) - 1 + e10
-    else:
-        sci = -(len(fp) - len(fp.lstrip("0")) + 1) + e10
-    digits = digits.rstrip("0") or "0"
-    if -6 <= sci < 15:
-        if sci >= 0:
-            if len(digits) <= sci + 1:
-                s = digits + "0" * (sci + 1 - len(digits))
-            else:
-                s = digits[:sci + 1] + "." + digits[sci + 1:]
-        else:
-            s = "0." + "0" * (-sci - 1) + digits
-    else:
-        s = digits[0] + ("." + digits[1:] if len(digits) > 1 else "") + f"e{sci}"
-    return "-" + s if neg else s
-
-
-def usd_matrix_text(rows) -> str:
-    """A row-form 4x4 (nested sequence) as USD prints a ``GfMatrix4d``: ``( (1, 0, 0, 0), ... )``."""
-    return "( " + ", ".join("(" + ", ".join(usd_number(v + 0.0) for v in r) + ")" for r in rows) + " )"
-
-
-def _time_text(time) -> str:
-    return "default" if time is None else usd_number(float(time))
-
-
 def write_xforms(stage, out, paths=None, *, time: float | None = None, as_json: bool = False,
                  instances: bool = False, instance_proxies: bool = True, source: str | None = None) -> int:
     """
@@ -442,7 +319,7 @@ def write_xforms(stage, out, paths=None, *, time: float | None = None, as_json: 
             count += len(block_paths)
         out.write("\n], \"count\": " + str(count) + "}\n")
     else:
-        out.write(f"# world transforms of {source} at time {_time_text(time)}; matrices in {USD_LAYOUT_NOTE}\n")
+        out.write(f"# world transforms of {source} at time {time_text(time)}; matrices in {USD_LAYOUT_NOTE}\n")
         for block_paths, mats in _cache_blocks(stage, roots, tc, instance_proxies, source):
             out.write("".join([f"{p:<39} ( {m} )\n" for p, m in zip(block_paths, _usd_texts(mats))]))
             count += len(block_paths)
@@ -499,7 +376,7 @@ def _check_instancers(roots, time, source) -> None:
         where = str(prim.GetPath())
         if pos_attr.Get(tc) is None:
             hint = " (it has only time samples: pass --time)" if pos_attr.GetNumTimeSamples() else ""
-            raise InputError(source, where, f"positions has no value at time {_time_text(time)}{hint}")
+            raise InputError(source, where, f"positions has no value at time {time_text(time)}{hint}")
         n_idx = len(pi.GetProtoIndicesAttr().Get(tc) or [])
         if n_idx != len(pos_attr.Get(tc)):
             raise InputError(source, where, f"protoIndices has {n_idx} entries but positions has "
@@ -579,7 +456,7 @@ def _write_instances(stage, out, roots, time, as_json, source) -> int:
             count += len(rows)
         out.write('\n], "count": ' + str(count) + "}\n")
     else:
-        out.write(f"# PointInstancer instance world transforms of {source} at time {_time_text(time)}; "
+        out.write(f"# PointInstancer instance world transforms of {source} at time {time_text(time)}; "
                   f"matrices in {USD_LAYOUT_NOTE}\n")
         for it in _instancers(stage, roots, time, source):
             rows = it.matrices.transpose(0, 2, 1).tolist()
@@ -591,174 +468,3 @@ def _write_instances(stage, out, roots, time, as_json, source) -> int:
                 out.write(f"{label:<39} {usd_matrix_text(rows[k])}  {proto}{hidden}\n")
             count += len(rows)
     return count
-
-
-# ----------------------------------------------------------------------------- explain
-@dataclass(frozen=True)
-class ChainStep:
-    """
-    One prim of the chain from the root to the explained prim.
-
-    Attributes
-    ----------
-    path : str
-    local : xformops.LocalTransform
-      Its ops, each with its matrix, and their product.
-    world : (4, 4) float
-      The running product up to and including this prim, column form.
-    """
-
-    path: str
-    local: xformops.LocalTransform
-    world: Matrix
-
-
-@dataclass(frozen=True)
-class Explanation:
-    """
-    Why a prim lands where it does: the chain root -> prim, op by op.
-
-    Attributes
-    ----------
-    path : str
-    time : float or None
-    chain : tuple of ChainStep
-      From the first prim below the pseudo-root down to `path`.
-    world : (4, 4) float
-      The prim's world matrix, column form (equals ``UsdGeom.XformCache`` to 1e-9).
-    trs : (d, u, s) or None
-      ``world == trs(d, u, s, "XYZ")``: translate, rotateXYZ degrees, scale.
-    trs_note : str
-      Why there is no T·R·S decomposition, when `trs` is None.
-    """
-
-    path: str
-    time: float | None
-    chain: tuple
-    world: Matrix
-    trs: tuple | None
-    trs_note: str = ""
-
-    def to_dict(self) -> dict:
-        """A JSON-ready dict; matrices in USD row form (``"layout": "usd"``)."""
-        def rows(m):
-            return np.asarray(m).T.tolist()
-
-        return {
-            "layout": "usd", "matrix_form": USD_LAYOUT_NOTE, "path": self.path, "time": self.time,
-            "chain": [{
-                "path": st.path, "xformable": st.local.xformable, "resets_xform_stack": st.local.resets,
-                "ops": [{"name": op.name, "type": op.op_type, "inverse": op.inverse,
-                         "value": _jsonable(op.value), "matrix": rows(op.matrix)} for op in st.local.ops],
-                "local": rows(st.local.matrix), "world": rows(st.world)} for st in self.chain],
-            "world": rows(self.world),
-            "trs": None if self.trs is None else {
-                "translate": self.trs[0].tolist(), "rotateXYZ": self.trs[1].tolist(), "scale": self.trs[2].tolist()},
-            "trs_note": self.trs_note,
-        }
-
-    def to_text(self) -> str:
-        """A readable account, matrices printed as USD prints them."""
-        def mt(m):
-            return usd_matrix_text((np.asarray(m).T + 0.0).tolist())  # + 0.0: no "-0" from exact rotations
-
-        lines = [f"# how <{self.path}> gets its world transform at time {_time_text(self.time)}",
-                 f"# matrices in {USD_LAYOUT_NOTE}; ops are listed in xformOpOrder order",
-                 "# (left to right = the column-vector product M = M1 * M2 * ..., the notes' order)"]
-        for st in self.chain:
-            lines.append(st.path)
-            if not st.local.xformable:
-                lines.append("  not Xformable: local = identity")
-            if st.local.resets:
-                lines.append("  !resetXformStack!: the parent's transform is ignored")
-            if st.local.xformable and not st.local.ops:
-                lines.append("  no xformOps: local = identity")
-            for op in st.local.ops:
-                val = "no value (identity)" if op.value is None else _value_text(op.value)
-                if op.inverse and op.op_type in ("scaleX", "scaleY", "scaleZ") \
-                        and xformops.axis_scale_inverse_negates():
-                    val += "  (this USD inverts single-axis scale ops by negation, not 1/x; shown as USD computes it)"
-                lines.append(f"  {op.name} = {val}")
-                lines.append(f"      {mt(op.matrix)}")
-            lines.append(f"  local  {mt(st.local.matrix)}")
-            lines.append(f"  world  {mt(st.world)}")
-        if self.trs is not None:
-            d, u, s = self.trs
-            lines.append("T·R·S of the world matrix: translate " + _value_text(tuple(d)) + ", rotateXYZ "
-                         + _value_text(tuple(u)) + ", scale " + _value_text(tuple(s)))
-        else:
-            lines.append(f"no T·R·S decomposition: {self.trs_note}")
-        return "\n".join(lines) + "\n"
-
-
-def _jsonable(v):
-    if v is None or isinstance(v, float):
-        return v
-    return [_jsonable(x) for x in v] if isinstance(v, (tuple, list)) else v
-
-
-def _value_text(v) -> str:
-    if isinstance(v, (float, np.floating)):
-        return usd_number(float(v) + 0.0)  # + 0.0: no "-0" in explanations
-    return "(" + ", ".join(_value_text(x) for x in v) + ")"
-
-
-def explain_transform(stage, path: str, *, time: float | None = None) -> Explanation:
-    """
-    The chain of transforms from the root to `path`, op by op, by our own evaluation.
-
-    Parameters
-    ----------
-    stage : Usd.Stage or path
-    path : str
-      Prim path (instance proxies allowed).
-    time : float or None
-      Time code; None is the default time.
-
-    Returns
-    -------
-    Explanation
-      Each prim's xformOps in order with each op's matrix, the prim's local
-      matrix and the running product (``!resetXformStack!`` restarts it), and
-      the T·R·S decomposition of the world matrix where one exists.
-
-    Raises
-    ------
-    InputError
-      Unknown prim path, bad time, or ops USD cannot evaluate.
-    """
-    stage, source = _open(stage)
-    tc = _time_code(time, source)
-    (prim,) = _roots(stage, [path], source)
-    t = None if time is None else float(time)
-    prims = []
-    p = prim
-    while p and not p.IsPseudoRoot():
-        prims.append(p)
-        p = p.GetParent()
-    chain = []
-    world = np.eye(4)
-    for p in reversed(prims):
-        lt = xformops.local_transform(p, t, source=source)
-        world = lt.matrix.copy() if lt.resets else world @ lt.matrix
-        chain.append(ChainStep(str(p.GetPath()), lt, _ro(world.copy())))
-    if STRICT:
-        from pxr import UsdGeom
-
-        usd = np.array(UsdGeom.XformCache(tc).GetLocalToWorldTransform(prim)).T
-        err = np.abs(usd - world).max()
-        if not err <= 1e-9 * max(1.0, np.abs(usd).max()):
-            raise AssertionError(f"explain_transform({path}): our op-by-op product differs from "
-                                 f"UsdGeom.XformCache by {err:.3g}")
-    dec, note = None, ""
-    try:
-        d, u, s = decompose_trs(world)
-        back = trs(d, u, s)
-        err = np.abs(back - world).max()
-        if err > 1e-9 * max(1.0, np.abs(world).max()):
-            note = f"T·R·S reproduces the matrix only to {err:.3g}"
-        else:
-            dec = (_ro(d), _ro(u), _ro(s))
-    except ValueError as exc:
-        note = str(exc)
-    return Explanation(str(prim.GetPath()), t, tuple(chain), _ro(world), dec, note)

@@ -9,7 +9,6 @@ independent copy first (a DCC's "make unique").
 """
 from __future__ import annotations
 
-import os
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -18,15 +17,8 @@ import numpy as np
 from ._fs import atomic_path
 from ._types import PathLike
 from .errors import STRICT, HierusdError
-from .stageio import check_usd_output, open_stage
-
-
-def _open(stage_or_path):
-    if isinstance(stage_or_path, (str, bytes)) or hasattr(stage_or_path, "__fspath__"):
-        path = os.fspath(stage_or_path)
-        return open_stage(path), str(path)
-    layer = stage_or_path.GetRootLayer()
-    return stage_or_path, (layer.realPath or layer.identifier)
+from .stageio import check_usd_output
+from .stagequery import _open
 
 
 def _tf_text(exc) -> str:
@@ -276,10 +268,8 @@ def flatten_stage(src, out: PathLike, *, deinstance: bool = False) -> FlattenRep
     from pxr import Sdf, Usd, UsdUtils
 
     out = check_usd_output(out)
-    stage, source = _open(src)
-    made = 0
-    if deinstance:
-        stage, made = _deinstanced(stage)
+    original, source = _open(src)
+    stage, made = _deinstanced(original) if deinstance else (original, 0)
     flat = stage.Flatten()
     with atomic_path(out) as tmp:
         if out.suffix.lower() == ".usdz":
@@ -300,7 +290,7 @@ def flatten_stage(src, out: PathLike, *, deinstance: bool = False) -> FlattenRep
             if result.GetPrototypes() or n_inst:
                 raise HierusdError(f"{out}: de-instancing left {n_inst} instances")
             if STRICT:
-                _assert_same_worlds(stage, result, source)
+                _assert_same_worlds(original, result, source)
         del result
     return FlattenReport(out, prims, n_inst, made)
 

@@ -14,7 +14,7 @@ LAYERS = {
     1: {"xforms", "tables", "arrays", "primitives", "camera", "drawlist", "tessellate", "model"},
     2: {"raster", "imageio"},
     3: {"usdmath", "schema", "stageio", "symbols", "clones", "convert", "hierarchy", "articulation",
-        "traversal", "extract", "inspection", "xformops", "stagetools", "samples_build", "overlay"},
+        "traversal", "extract", "inspection", "xformops", "stagetools", "explain", "stagequery", "samples_build", "overlay"},
     4: {"render", "turntable", "batch", "poser", "distributed", "golden"},
 }
 LAYER_OF = {m: k for k, mods in LAYERS.items() for m in mods}

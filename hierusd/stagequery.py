@@ -1,0 +1,132 @@
+"""
+Shared by the inspection modules: stage arguments, time codes, prim roots, USD errors as InputError,
+and printing numbers and matrices the way USD prints them. L3.
+"""
+from __future__ import annotations
+
+import math
+import os
+
+from .errors import InputError
+from .stageio import open_stage
+
+USD_LAYOUT_NOTE = "USD row-vector form (p' = p * M), translation in the last row"
+"""How matrices are shown to users (``"layout": "usd"`` in JSON)."""
+
+
+def _open(stage_or_path):
+    """(stage, source name for messages)."""
+    if isinstance(stage_or_path, (str, bytes)) or hasattr(stage_or_path, "__fspath__"):
+        path = os.fspath(stage_or_path)
+        return open_stage(path), str(path)
+    layer = stage_or_path.GetRootLayer()
+    return stage_or_path, (layer.realPath or layer.identifier)
+
+
+def _time_code(time, source=None):
+    from pxr import Usd
+
+    if time is None:
+        return Usd.TimeCode.Default()
+    try:
+        t = float(time)
+    except (TypeError, ValueError):
+        raise InputError(source, "--time", f"time must be a number, got {time!r}") from None
+    if not math.isfinite(t):
+        raise InputError(source, "--time", f"time must be finite, got {time!r}")
+    return Usd.TimeCode(t)
+
+
+def _predicate(instance_proxies: bool):
+    from pxr import Usd
+
+    if instance_proxies:
+        return Usd.TraverseInstanceProxies(Usd.PrimDefaultPredicate)
+    return Usd.PrimDefaultPredicate
+
+
+def _roots(stage, paths, source):
+    """Prims to start from; every path is checked before anything is produced."""
+    from pxr import Sdf
+
+    if not paths:
+        return [stage.GetPseudoRoot()]
+    prims = []
+    for text in paths:
+        text = str(text)
+        if not Sdf.Path.IsValidPathString(text) or not Sdf.Path(text).IsAbsolutePath() \
+                or not Sdf.Path(text).IsPrimPath() and text != "/":
+            raise InputError(source, None, f"{text!r} is not an absolute prim path (e.g. /World/arm)")
+        prim = stage.GetPrimAtPath(text)
+        if not prim:
+            raise InputError(source, text, "no such prim")
+        prims.append(prim)
+    return prims
+
+
+def _tf_input(exc, source, where) -> InputError:
+    """A USD error about authored data, as an InputError at `where`."""
+    lines = [ln.strip() for ln in str(exc).splitlines() if ln.strip()]
+    msg = lines[-1] if lines else "USD error"
+    if " : " in msg:
+        msg = msg.split(" : ", 1)[1]
+    return InputError(source, where, msg.strip("'").replace(" Returning identity matrix.", ""))
+
+
+def _tf_guard(fn, source, where):
+    """Run `fn`, turning a USD error about authored data into an InputError at `where`."""
+    from pxr import Tf
+
+    try:
+        return fn()
+    except Tf.ErrorException as exc:
+        raise _tf_input(exc, source, where) from None
+
+
+def _ro(m):
+    m.flags.writeable = False
+    return m
+
+
+def usd_number(x: float) -> str:
+    """A double the way USD prints it (``TfStringify``): shortest digits, exponent outside [1e-6, 1e15)."""
+    x = float(x)
+    if x == 0.0:
+        return "-0" if math.copysign(1.0, x) < 0 else "0"
+    if not math.isfinite(x):
+        return "nan" if x != x else ("inf" if x > 0 else "-inf")
+    r = repr(x)
+    mant, _, exp = r.partition("e")
+    neg = mant.startswith("-")
+    mant = mant.lstrip("-")
+    ip, _, fp = mant.partition(".")
+    if fp == "0":
+        fp = ""
+    e10 = int(exp) if exp else 0
+    digits = (ip + fp).lstrip("0")
+    # scientific exponent of the leading significant digit
+    if ip.strip("0"):
+        sci = len(ip.lstrip("0")) - 1 + e10
+    else:
+        sci = -(len(fp) - len(fp.lstrip("0")) + 1) + e10
+    digits = digits.rstrip("0") or "0"
+    if -6 <= sci < 15:
+        if sci >= 0:
+            if len(digits) <= sci + 1:
+                s = digits + "0" * (sci + 1 - len(digits))
+            else:
+                s = digits[:sci + 1] + "." + digits[sci + 1:]
+        else:
+            s = "0." + "0" * (-sci - 1) + digits
+    else:
+        s = digits[0] + ("." + digits[1:] if len(digits) > 1 else "") + f"e{sci}"
+    return "-" + s if neg else s
+
+
+def usd_matrix_text(rows) -> str:
+    """A row-form 4x4 (nested sequence) as USD prints a ``GfMatrix4d``: ``( (1, 0, 0, 0), ... )``."""
+    return "( " + ", ".join("(" + ", ".join(usd_number(v + 0.0) for v in r) + ")" for r in rows) + " )"
+
+
+def time_text(time) -> str:
+    return "default" if time is None else usd_number(float(time))
