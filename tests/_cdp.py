@@ -78,12 +78,16 @@ class Browser:
         self._stderr = b""
         threading.Thread(target=self._drain, daemon=True).start()
         self.session = None
-        target = self._send("Target.createTarget", {"url": "about:blank"})["targetId"]
-        self.session = self._send("Target.attachToTarget", {"targetId": target, "flatten": True})["sessionId"]
-        self.call("Page.enable")
-        self.call("Runtime.enable")
-        self.call("Emulation.setDeviceMetricsOverride", width=width, height=height, deviceScaleFactor=1,
-                  mobile=False)
+        try:
+            target = self._send("Target.createTarget", {"url": "about:blank"})["targetId"]
+            self.session = self._send("Target.attachToTarget", {"targetId": target, "flatten": True})["sessionId"]
+            self.call("Page.enable")
+            self.call("Runtime.enable")
+            self.call("Emulation.setDeviceMetricsOverride", width=width, height=height, deviceScaleFactor=1,
+                      mobile=False)
+        except BaseException:
+            self.close()  # no browser or profile folder left behind
+            raise
 
     # plumbing -------------------------------------------------------------------------
     def _drain(self):
@@ -212,7 +216,7 @@ class Browser:
             if self.proc.poll() is None:
                 try:
                     self._send("Browser.close")
-                except CDPError:
+                except (CDPError, OSError):
                     pass
                 try:
                     self.proc.wait(10)
