@@ -57,6 +57,9 @@ def register(sub):
                    help="animated WebP: refused with an explanation (the OpenImageIO wheel has no animated WebP "
                         "writer); use --gif")
     g.add_argument("--sheet", action="store_true", help="also write NAME.sheet.png, frame numbers on the tiles")
+    g.add_argument("--sheet-tile", type=positive_int, default=256, metavar="PX",
+                   help="largest side of a contact-sheet tile; bigger frames are scaled down by a whole factor "
+                        "(default: 256)")
     g.add_argument("--fps", type=finite_float, default=12.0, metavar="FPS",
                    help="frames per second of the GIF (default: 12)")
     g = p.add_argument_group("golden images (idiff semantics; differences are on 0..1 channel values)")
@@ -108,7 +111,7 @@ def run(args, console) -> int:
     options = TurntableOptions(
         frames=args.frames, elevation=args.elevation, size=args.size, time=args.time, animate=args.animate,
         pattern=args.pattern, fmt=args.fmt, start_frame=args.start_frame, fov=args.fov, aa=args.aa,
-        gif=args.gif, webp=args.webp, sheet=args.sheet, fps=args.fps, golden=args.golden,
+        gif=args.gif, webp=args.webp, sheet=args.sheet, sheet_tile=args.sheet_tile, fps=args.fps, golden=args.golden,
         update_golden=args.update_golden,
         thresholds=Thresholds(fail=args.fail, failpercent=args.failpercent, hardfail=args.hardfail,
                               warn=args.warn, warnpercent=args.warnpercent))

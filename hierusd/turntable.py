@@ -84,6 +84,9 @@ class TurntableOptions:
       Refused (InputError): the OpenImageIO wheel cannot write animated WebP.
     fps : float
       Frames per second of the GIF/WebP.
+    sheet_tile : int
+      Largest side of a contact-sheet tile in pixels: bigger frames are box-filtered down
+      by a whole factor (in linear light) so a 36-frame sheet stays small (default 256).
     sheet_columns : int or None
       Contact-sheet columns (None: about square).
     golden : str or None
@@ -108,6 +111,7 @@ class TurntableOptions:
     webp: bool = False
     sheet: bool = False
     fps: float = 12.0
+    sheet_tile: int = 256
     sheet_columns: int | None = None
     golden: str | None = None
     update_golden: bool = False
@@ -150,6 +154,8 @@ class TurntableOptions:
         if self.webp:
             raise InputError(None, "--webp", "animated WebP cannot be written: the OpenImageIO wheel's WebP writer "
                                              "has no multi-image support; use --gif")
+        if not isinstance(self.sheet_tile, int) or self.sheet_tile < 8:
+            raise InputError(None, None, f"--sheet-tile must be a whole number >= 8, got {self.sheet_tile!r}")
         if self.sheet_columns is not None and self.sheet_columns < 1:
             raise InputError(None, None, f"--sheet-columns must be >= 1, got {self.sheet_columns}")
         # validates the pattern against the frame count before anything renders
@@ -466,6 +472,22 @@ def check_golden(plan: TurntablePlan, options: TurntableOptions, indices: Sequen
                           options.thresholds, update=options.update_golden)
 
 
+def _thumbnail(a: np.ndarray, tile: int) -> np.ndarray:
+    """Box-filter `a` down by the smallest whole factor that fits `tile` (in linear light; float linear out)."""
+    from . import imageio as _imageio
+
+    h, w = a.shape[:2]
+    k = max(1, math.ceil(max(h, w) / tile))
+    if k == 1:
+        return a
+    lin = _imageio.srgb_decode(a) if a.dtype == np.uint8 else a.astype(np.float64)
+    if a.dtype == np.uint8 and a.shape[2] in (2, 4):  # alpha is linear coverage, not sRGB
+        lin[..., -1] = a[..., -1] / 255.0
+    hh, ww = h // k, w // k
+    lin = lin[:hh * k, :ww * k].reshape(hh, k, ww, k, -1).mean(axis=(1, 3))
+    return lin.astype(np.float32)
+
+
 def _load_frame(path: Path) -> np.ndarray:
     """A frame file back as written: 8-bit files as their encoded uint8 values, float files as linear."""
     from . import imageio as _imageio
@@ -513,7 +535,8 @@ def finish_turntable(stage_path: PathLike, plan: TurntablePlan, options: Turntab
         if options.sheet:
             p = out_dir / f"{plan.name}.sheet.png"
             cols = options.sheet_columns or max(1, math.ceil(math.sqrt(options.frames)))
-            sheet = _imageio.contact_sheet(images, [str(n) for n in plan.frame_numbers], cols)
+            tiles = [_thumbnail(a, options.sheet_tile) for a in images]
+            sheet = _imageio.contact_sheet(tiles, [str(n) for n in plan.frame_numbers], cols)
             _imageio.write_image(p, sheet)
             outputs["sheet"] = str(p)
     keys = {r["key"] for r in frame_results if r.get("key")}
@@ -588,7 +611,8 @@ def render_turntable(stage_path: PathLike, out_dir: PathLike, *, frames: int = 3
                      golden: PathLike | None = None, update_golden: bool = False,
                      fail: float = 0.02, failpercent: float = 0.1, hardfail: float | None = 0.5,
                      warn: float = 0.01, warnpercent: float = 0.0, fps: float = 12.0,
-                     start_frame: int = 1, resume: bool = False, name: str | None = None) -> TurntableResult:
+                     start_frame: int = 1, sheet_tile: int = 256, sheet_columns: int | None = None,
+                     resume: bool = False, name: str | None = None) -> TurntableResult:
     """
     Render a turntable of one stage into `out_dir`.
 
@@ -603,7 +627,8 @@ def render_turntable(stage_path: PathLike, out_dir: PathLike, *, frames: int = 3
     out_dir : path
       Output folder, created if missing.
     frames, elevation, size, time, animate, fmt, pattern, gif, webp, sheet, aa, fov, background,
-    golden, update_golden, fail, failpercent, hardfail, warn, warnpercent, fps, start_frame
+    golden, update_golden, fail, failpercent, hardfail, warn, warnpercent, fps, start_frame, sheet_tile,
+    sheet_columns
       As :class:`TurntableOptions` / :class:`Thresholds`.
     resume : bool
       Keep frames that already exist with the same inputs.
@@ -619,7 +644,7 @@ def render_turntable(stage_path: PathLike, out_dir: PathLike, *, frames: int = 3
         frames=frames, elevation=float(elevation), size=tuple(size), time=time, animate=animate, fmt=fmt,
         pattern=pattern, gif=gif, webp=webp, sheet=sheet, aa=aa, fov=float(fov), background=background,
         golden=None if golden is None else str(golden), update_golden=update_golden, fps=float(fps),
-        start_frame=start_frame,
+        start_frame=start_frame, sheet_tile=sheet_tile, sheet_columns=sheet_columns,
         thresholds=Thresholds(fail=fail, failpercent=failpercent, hardfail=hardfail, warn=warn,
                               warnpercent=warnpercent))
     plan = plan_turntable(stage_path, out_dir, options, name)

@@ -185,6 +185,13 @@ def test_turntable_outputs_gif_sheet_record(tmp_path):
     assert n == 4
     sheet = read_image(res.outputs["sheet"])
     assert sheet.shape == (2 * 48 + 3 * 4, 2 * 64 + 3 * 4, 4)
+    small = render_turntable(asset, tmp_path / "tt2", frames=4, size=(64, 48), sheet=True, sheet_tile=32)
+    tiny = read_image(small.outputs["sheet"])
+    assert tiny.shape == (2 * 24 + 3 * 4, 2 * 32 + 3 * 4, 4)  # tiles scaled down by 2
+    from hierusd.imageio import srgb_decode, srgb_encode
+
+    block = srgb_decode(np.round(frames[1][:2, 20:22, :3] * 255).astype(np.uint8)).mean(axis=(0, 1))
+    assert np.array_equal(np.round(tiny[4, 4 + 32 + 4 + 10, :3] * 255), srgb_encode(block))  # linear box filter
     record = json.loads(Path(res.outputs["record"]).read_text())
     assert record["frames"] == list(res.frames) and record["key"] == res.key
     assert record["camera"]["times"] == [1.0, 2.0, 3.0, 4.0]
