@@ -147,6 +147,9 @@ class TurntableOptions:
             object.__setattr__(self, "background", bg)
         if self.time is not None and not math.isfinite(self.time):
             raise InputError(None, None, f"--time must be finite, got {self.time}")
+        if self.time is not None and self.animate:
+            raise InputError(None, None, "--time and --animate exclude each other (--animate plays the stage's "
+                                         "whole time range)")
         if self.update_golden and not self.golden:
             raise InputError(None, None, "--update-golden needs --golden DIR")
         if isinstance(self.thresholds, dict):

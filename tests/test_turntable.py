@@ -41,6 +41,10 @@ def test_options_validate_before_rendering():
         TurntableOptions(frames=10, pattern="a.#.png")
     with pytest.raises(InputError, match="--elevation must be between -89 and 89"):
         TurntableOptions(elevation=90)
+    with pytest.raises(InputError, match="--time and --animate exclude each other"):
+        TurntableOptions(time=3, animate=True)
+    with pytest.raises(InputError, match="animated WebP cannot be written"):
+        TurntableOptions(webp=True)
     with pytest.raises(InputError, match="--update-golden needs --golden"):
         TurntableOptions(update_golden=True)
     o = TurntableOptions(frames=4, size=(64, 32), fmt="exr")
