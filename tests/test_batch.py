@@ -242,3 +242,22 @@ def test_ci_workflow_commands_run(cli, assets, tmp_path, monkeypatch):
     assert sorted(p.name for p in (tmp_path / "out" / "turntables" / "apple").glob("apple.*")) == \
         ["apple.0001.png", "apple.0002.png", "apple.gif", "apple.sheet.png", "apple.turntable.json",
          "apple.turntable.usda"]
+
+
+def test_run_unit_is_a_plain_picklable_function_that_never_raises(tmp_path):
+    import pickle
+
+    from hierusd.batch import run_unit
+    from hierusd.turntable import TurntableOptions
+
+    make_stage(tmp_path / "cup.usda")
+    unit = {"kind": "frames", "asset": "cup", "stage": str(tmp_path / "cup.usda"), "out_dir": str(tmp_path / "o"),
+            "options": TurntableOptions(frames=2, size=(16, 16)).to_dict(), "indices": [1], "resume": False}
+    assert pickle.loads(pickle.dumps(run_unit)) is run_unit
+    res = pickle.loads(pickle.dumps(run_unit(pickle.loads(pickle.dumps(unit)))))
+    assert res["ok"] and res["rendered"] == [1] and (tmp_path / "o" / "cup.0002.png").exists()
+    assert not (tmp_path / "o" / "cup.0001.png").exists()  # only its own frames
+    bad = run_unit(dict(unit, stage=str(tmp_path / "nope.usda")))
+    assert (bad["ok"], bad["kind"], bad["error"]) == (False, "input", f"{tmp_path / 'nope.usda'}: no such file")
+    bug = run_unit(dict(unit, kind="bogus"))
+    assert (bug["ok"], bug["kind"]) == (False, "internal") and "Traceback" in bug["traceback"]
