@@ -31,6 +31,7 @@ them before a scheduler is used.
 from __future__ import annotations
 
 import os
+import re
 import shutil
 import signal
 import sys
@@ -208,6 +209,13 @@ def _fault(asset: str) -> dict | None:
     return None
 
 
+def worker_version() -> str:
+    """hierusd's version where this runs (the client compares its workers' with its own)."""
+    from hierusd import __version__
+
+    return __version__
+
+
 def _set_threads(threads: int | None, host_slots: dict) -> None:
     """Rasteriser threads of this worker process, like the local pool's cores // jobs.
 
@@ -323,15 +331,12 @@ def _absolute(unit: dict) -> tuple[dict, list[tuple[str, str]]]:
 
 
 def _relocate(obj, back):
-    """Replace absolute path prefixes in result strings with the paths the unit was given."""
+    """Replace the absolute paths a unit was sent with the paths it was given, in result strings
+    (paths and messages alike: ``/abs/a.usda: cannot open as USD`` -> ``a.usda: ...``)."""
     if isinstance(obj, str):
         for a, orig in back:
-            if a == orig:
-                continue
-            if obj == a:
-                return orig
-            if obj.startswith(a + os.sep):
-                return os.path.join(orig, obj[len(a) + 1:])
+            if a != orig and a in obj:
+                obj = re.sub(re.escape(a) + r"(?![\w.\-])", lambda m: orig, obj)
         return obj
     if isinstance(obj, dict):
         return {k: _relocate(v, back) for k, v in obj.items()}
@@ -402,6 +407,24 @@ def _store(unit: dict, result: dict) -> dict:
     return result
 
 
+def _check_versions(client) -> None:
+    """Every worker must import hierusd, and the same version as this client (frames, resume keys)."""
+    from hierusd import __version__
+
+    try:
+        versions = client.run(worker_version, on_error="return")
+    except Exception as exc:  # pragma: no cover - depends on the scheduler
+        raise InputError(None, "--scheduler", f"cannot ask the Dask workers for their hierusd version: {exc}") from None
+    bad = {w: v for w, v in versions.items() if v != __version__}
+    if bad:
+        w, v = sorted(bad.items())[0]
+        what = f"cannot import hierusd ({type(v).__name__}: {v})" if isinstance(v, BaseException) \
+            else f"runs hierusd {v}"
+        raise InputError(None, "--scheduler", f"Dask worker {w} {what}, this client runs hierusd {__version__} "
+                                              f"({len(bad)} of {len(versions)} workers differ; install the same "
+                                              f"hierusd on every worker)")
+
+
 def _failure(exc: BaseException, tries: int) -> dict:
     """A unit result for a task that raised on the cluster (after Dask's retries)."""
     if isinstance(exc, UnitFailed):
@@ -462,6 +485,7 @@ def run_units(units: Iterable[dict], on_done: Callable[[dict, dict], list], *, s
     if not workers:
         raise InputError(None, "--scheduler", f"the Dask scheduler at {client.scheduler.address} has no workers "
                                               f"(start some with: dask worker {client.scheduler.address})")
+    _check_versions(client)
     state = {"host_slots": _host_slots(workers), "limit": _slots(workers), "at": _time.monotonic()}
     futures: dict = {}  # future -> (unit as given, path pairs)
     ac = dd.as_completed([], loop=client.loop, with_results=False)
@@ -532,4 +556,4 @@ def run_units(units: Iterable[dict], on_done: Callable[[dict, dict], list], *, s
         futures.clear()
 
 
-__all__ = ["UnitFailed", "close_clients", "cluster_slots", "get_client", "remote_unit", "run_units"]
+__all__ = ["UnitFailed", "close_clients", "cluster_slots", "get_client", "remote_unit", "run_units", "worker_version"]

@@ -51,7 +51,8 @@ def cluster(tmp_path_factory):
     try:
         with dask.config.set({"distributed.scheduler.allowed-failures": 2}):
             lc = LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
-                              dashboard_address=None, silence_logs=50)
+                              dashboard_address=None, silence_logs=50,
+                              scheduler_kwargs={"dashboard_address": "127.0.0.1:0"})  # no fixed 8787
     finally:
         signal.alarm(0)
         signal.signal(signal.SIGALRM, old_alarm)
@@ -267,15 +268,21 @@ def test_internal_failure_is_retried_per_dask_then_reported(cli, cluster, assets
     assert errors == ["hierusd.turntable.sour"]
 
 
-def test_bad_stage_fails_alone_and_is_not_retried(cli, cluster, assets, tmp_path):
+def test_bad_stage_fails_alone_with_the_local_message(cli, cluster, assets, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # messages name the stage as given, as a local batch does
     (assets / "broken.usda").write_text('#usda 1.0\ndef Xform "W" {\n  bad bad\n')
-    code, so, se = cli("turntable", assets / "*.usda", "-o", tmp_path / "o", *SMALL, "--json",
-                       "--scheduler", cluster.scheduler_address)
-    assert code == 2
-    by = {a["name"]: (a["status"], a["error_kind"]) for a in json.loads(so)["assets"]}
-    assert by == {"apple": ("ok", None), "bolt": ("ok", None), "crate": ("ok", None), "broken": ("failed", "input")}
-    assert f"hierusd turntable: error: {assets / 'broken.usda'}: cannot open as USD" in se
-    assert "Traceback" not in se
+    runs = {}
+    for tag, extra in (("local", ()), ("dask", ("--scheduler", cluster.scheduler_address))):
+        code, so, se = cli("turntable", "assets/*.usda", "-o", tag, *SMALL, "--json", *extra)
+        assert code == 2
+        by = {a["name"]: (a["status"], a["error_kind"], a["error"]) for a in json.loads(so)["assets"]}
+        runs[tag] = (by, [line for line in se.splitlines() if "error:" in line])
+    by, errors = runs["dask"]
+    assert {n: v[:2] for n, v in by.items()} == {"apple": ("ok", None), "bolt": ("ok", None),
+                                                 "crate": ("ok", None), "broken": ("failed", "input")}
+    assert errors[0].startswith("hierusd turntable: error: assets/broken.usda: cannot open as USD")
+    assert runs["dask"] == runs["local"]
+    assert "Traceback" not in "".join(errors)
 
 
 def test_worker_that_always_dies_is_reported_the_rest_finishes(cli, cluster, assets, tmp_path):
