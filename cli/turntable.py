@@ -77,7 +77,8 @@ def register(sub):
                    help="warn once more than P%% of the pixels warn (default: 0)")
     g = p.add_argument_group("batch")
     g.add_argument("-j", "--jobs", type=positive_int, default=1, metavar="N",
-                   help="worker processes (default: 1, in this process)")
+                   help="worker processes; a worker that crashes fails only its asset (default: 1: render in "
+                        "this process, where a crash ends the run)")
     g.add_argument("--threads", type=positive_int, default=None, metavar="N",
                    help="rasteriser threads per worker with --jobs > 1 (default: cores / jobs)")
     g.add_argument("--shard", default=None, metavar="K/N",

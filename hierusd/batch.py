@@ -642,6 +642,9 @@ def batch_turntables(stages: Sequence[PathLike], out_dir: PathLike, *, options: 
             else:
                 res = run_unit(u)
             queue.extend(on_done(u, res))
+        from .turntable import _SCENES
+
+        _SCENES.clear()  # the extracted scenes of this process are not needed after the batch
     else:
         _WorkerPool(jobs, threads or _default_threads(jobs)).run(units, on_done)
     return BatchReport(assets=[reports[n] for n in names], skipped=skipped, jobs=jobs, shard=shard,
