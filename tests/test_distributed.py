@@ -295,3 +295,19 @@ def test_worker_that_always_dies_is_reported_the_rest_finishes(cli, cluster, ass
     assert by["doomed"]["error"].startswith("the Dask worker process died while rendering this asset")
     assert all(by[n]["status"] == "ok" and by[n]["rendered"] == 4 for n in ("apple", "bolt", "crate"))
     assert not list((tmp_path / "o").glob("doomed/*.png"))
+
+
+def test_workers_with_another_hierusd_version_are_refused(cli, cluster, assets, tmp_path, monkeypatch):
+    import hierusd
+
+    monkeypatch.setattr(hierusd, "__version__", "9.9.9")  # this client "upgraded", the workers did not
+    code, out, err = cli("turntable", assets / "apple.usda", "-o", tmp_path / "o", *SMALL,
+                         "--scheduler", cluster.scheduler_address)
+    assert (code, out) == (2, "")
+    assert err.startswith("hierusd turntable: error: --scheduler: Dask worker tcp://127.0.0.1:")
+    import re
+
+    # (the workers a nanny is still restarting after the tests above are not asked)
+    assert re.search(rf" runs hierusd {re.escape(hierusd.batch.__version__)}, this client runs hierusd 9\.9\.9 "
+                     r"\(([12]) of \1 workers differ; install the same hierusd on every worker\)\n$", err), err
+    assert not (tmp_path / "o").exists()
