@@ -13,7 +13,8 @@ EPILOG = """\
 outputs (per asset NAME, in DIR/NAME/):
   NAME.0001.png ...     the frames (--pattern), with the resume key in their metadata
   NAME.turntable.usda   the orbit camera: sublayers the asset, camera /HierusdTurntable/Camera,
-                        frame N at time code N (the asset itself is never modified)
+                        frame N at time code N (with --animate: at the time it shows);
+                        the asset itself is never modified
   NAME.turntable.json   what was rendered, from what, and the golden results
   NAME.gif NAME.sheet.png   with --gif, --sheet (frame numbers on the tiles)
   NAME.0001.diff.png    the difference image of a frame that failed its golden check
@@ -31,7 +32,7 @@ examples:
 
 def register(sub):
     p = sub.add_parser("turntable", help="render orbit turntables of stages (batch, golden checks, CI reports)",
-                       description="Render a camera orbit around each stage's up axis: frames, GIF/WebP, "
+                       description="Render a camera orbit around each stage's up axis: frames, GIF, "
                                    "contact sheet, golden-image checks; many stages in parallel.",
                        epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("stages", nargs="*", metavar="STAGE", help="stage files or glob patterns (quote globs)")

@@ -330,7 +330,7 @@ class AssetReport:
     rendered, kept : int
       Frames rendered in this run / reused by resume.
     outputs : dict
-      Paths of the camera layer, record, GIF, WebP, contact sheet.
+      Paths of the camera layer, record, GIF, contact sheet.
     checks : list of dict
       Golden checks (see :class:`hierusd.turntable.FrameCheck`).
     error, error_kind, traceback : str

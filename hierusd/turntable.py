@@ -6,14 +6,15 @@ The camera orbits the stage's up axis around the centre of its world bound
 clipping range taken from the bound. The asset is never modified: the orbit camera
 is written next to the frames as a small ``NAME.turntable.usda`` overlay that
 sublayers the asset and holds a time-sampled ``UsdGeom.Camera``, so anyone can
-reproduce a view (``frame N`` = time code N of that layer, see its customLayerData).
+reproduce a view: frame N is that layer's camera at time code N (with ``animate``, at the
+asset time the frame shows); its customLayerData lists frames and times.
 
 The work is split in three plain steps so that :mod:`hierusd.batch` (and later a
 cluster) can run them in different processes:
 
-``plan_turntable``  options -> frame names and times (no rendering, validates all)
+``plan_turntable``  options -> frame file names (no rendering; validates the pattern)
 ``render_frames``   stage + some frame indices -> frames on disk (+ golden checks)
-``finish_turntable`` frames on disk -> GIF/WebP, contact sheet, camera layer, record
+``finish_turntable`` frames on disk -> GIF, contact sheet, camera layer, record
 """
 from __future__ import annotations
 
@@ -83,7 +84,7 @@ class TurntableOptions:
     webp : bool
       Refused (InputError): the OpenImageIO wheel cannot write animated WebP.
     fps : float
-      Frames per second of the GIF/WebP.
+      Frames per second of the GIF.
     sheet_tile : int
       Largest side of a contact-sheet tile in pixels: bigger frames are box-filtered down
       by a whole factor (in linear light) so a 36-frame sheet stays small (default 256).
