@@ -117,6 +117,9 @@ def main(argv=None) -> int:
     ap.add_argument("--repeat", type=int, default=1, help="best of N for the turntable rows (default: 1)")
     ap.add_argument("--assets", default="humanoid,hotel")
     ap.add_argument("--json", default=None, help="also write the rows there")
+    ap.add_argument("--dask", action="store_true",
+                    help="also the batch of all assets on a 2-worker Dask LocalCluster vs --jobs 2 "
+                         "(benchmarks/bench_distributed.py; needs hierusd[dask])")
     args = ap.parse_args(argv)
     sys.path.insert(0, str(ROOT / "samples"))
     from build_samples import build_samples
@@ -127,6 +130,12 @@ def main(argv=None) -> int:
         rows = []
         for name in args.assets.split(","):
             rows += bench_asset(stages[name], work / name, args.frames, args.size, args.repeat)
+        if args.dask:  # the dask rows: one batch of every asset (see bench_distributed.py)
+            sys.path.insert(0, str(Path(__file__).resolve().parent))
+            from bench_distributed import dask_rows
+
+            dask = dask_rows([stages[n] for n in args.assets.split(",")], work / "dask", args.frames, args.size,
+                             max(1, args.repeat))
     finally:
         shutil.rmtree(work, ignore_errors=True)
     print(f"turntable of {args.frames} frames at {args.size}, {os.cpu_count()} cores "
@@ -147,6 +156,13 @@ def main(argv=None) -> int:
         print(f"{name}: 1 -> 2 jobs speed-up {j2['fps'] / j1['fps']:.2f}x wall, "
               f"{j2['marginal_fps'] / j1['marginal_fps']:.2f}x marginal; jobs 2 vs peer {j2['vs_peer']:.1f}x, "
               f"jobs 1 vs peer {j1['vs_peer']:.1f}x")
+    if args.dask:
+        print(f"\nbatch of {args.assets} on a 2-worker Dask LocalCluster vs --jobs 2 (one command for all assets):\n")
+        print("| configuration | seconds | frames/s | vs --jobs 2 | load avg at start |")
+        print("|---|---:|---:|---:|---:|")
+        for r in dask:
+            print(f"| {r['config']} | {r['seconds']:.2f} | {r['fps']:.1f} | {r['vs_jobs2']:.2f}x | {r['load']} |")
+        rows += [dict(r, asset="batch") for r in dask]
     if args.json:
         Path(args.json).write_text(json.dumps(rows, indent=1) + "\n")
     return 0
