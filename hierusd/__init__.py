@@ -89,6 +89,8 @@ _API = {
     "parse_shard": "batch",
     "select_shard": "batch",
     "run_unit": "batch",
+    "run_units": "distributed",  # the same units on a Dask cluster (pip install hierusd[dask])
+    "cluster_slots": "distributed",
     "TurntableOptions": "turntable",
     "TurntableResult": "turntable",
     "Thresholds": "turntable",
