@@ -123,11 +123,12 @@ def test_shards_union_is_the_full_set_without_overlap(cli, assets, tmp_path):
     assert sorted(p.name for p in (tmp_path / "out").iterdir()) == sorted(flat)
 
 
-def test_broken_stage_fails_alone(cli, assets, tmp_path):
+@pytest.mark.parametrize("jobs", ["1", "2"])
+def test_broken_stage_fails_alone(cli, assets, tmp_path, jobs):
     (assets / "broken.usda").write_text('#usda 1.0\ndef Xform "W" {\n  bad bad\n')
     junit = tmp_path / "report.xml"
     code, out, err = cli("turntable", str(assets / "*.usda"), str(assets / "missing.usda"), "-o", tmp_path / "o",
-                         *SMALL, "--jobs", "2", "--junit", junit, "--json")
+                         *SMALL, "--jobs", jobs, "--junit", junit, "--json")
     assert code == 2  # bad input, the good inputs finished first
     doc = json.loads(out)
     status = {a["name"]: (a["status"], a["error_kind"]) for a in doc["assets"]}
