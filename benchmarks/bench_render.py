@@ -92,14 +92,15 @@ def run_hierusd(v, f, n, inst, size, reps):
     dl = DrawList([MeshBatch(points=v, triangles=f, normals=n, instances=inst, color=(0.7, 0.5, 0.3))])
     cam = camera_for(inst, size)
     base = rss_mb()
-    times = []
+    times, cpu = [], []
     for i in range(reps + 1):
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         fr = render(dl, cam, size[0], size[1])
         _ = (np.asarray(fr.rgba).sum(), np.asarray(fr.depth)[0, 0])  # "readback": the arrays are ours
         times.append(time.perf_counter() - t)
+        cpu.append(time.process_time() - c)
     cov = float((fr.prim_id >= 0).mean())
-    return times, rss_mb() - base, cov
+    return times, cpu, rss_mb() - base, cov
 
 
 VS = """
@@ -154,16 +155,18 @@ def run_llvmpipe(v, f, n, inst, size, reps):
     fbo.use()
     ctx.enable(moderngl.DEPTH_TEST | moderngl.CULL_FACE)
     setup = time.perf_counter() - t0
+    cpu = []
     for i in range(reps + 1):
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         fbo.clear(0.05, 0.055, 0.065, 1.0, depth=1.0)
         vao.render(moderngl.TRIANGLES, instances=len(inst))
         rgba = np.frombuffer(fbo.read(components=4, dtype="f4"), dtype="f4")
         depth = np.frombuffer(fbo.read(components=1, attachment=-1, dtype="f4"), dtype="f4")
         times.append(time.perf_counter() - t)
+        cpu.append(time.process_time() - c)
     times[0] += setup
     cov = float((depth.reshape(size[1], size[0]) < 1.0).mean())
-    return times, rss_mb() - base, cov, renderer
+    return times, cpu, rss_mb() - base, cov, renderer
 
 
 def child(args):
@@ -174,30 +177,27 @@ def child(args):
     inst = instances(count)
     size = tuple(args.size)
     if args.renderer == "hierusd":
-        times, mem, cov = run_hierusd(v, f, n, inst, size, args.reps)
+        times, cpu, mem, cov = run_hierusd(v, f, n, inst, size, args.reps)
         extra = {}
     else:
-        times, mem, cov, renderer = run_llvmpipe(v, f, n, inst, size, args.reps)
+        times, cpu, mem, cov, renderer = run_llvmpipe(v, f, n, inst, size, args.reps)
         extra = {"renderer": renderer}
     print(json.dumps(dict(first_ms=times[0] * 1e3, median_ms=statistics.median(times[1:]) * 1e3,
+                          cpu_ms=statistics.median(cpu[1:]) * 1e3, min_ms=min(times[1:]) * 1e3,
                           peak_mb=mem, coverage=cov, triangles=int(len(f) * len(inst)), **extra)))
 
 
 def start_to_png(cache_dir: str | None) -> float:
-    code = ("import sys, numpy as np, trimesh\n"
-            "from hierusd.camera import frame_bounds\n"
-            "from hierusd.drawlist import DrawList, MeshBatch\n"
-            "from hierusd.raster import render\n"
-            "from hierusd.imageio import write_image\n"
-            "s = trimesh.creation.icosphere(3)\n"
-            "dl = DrawList([MeshBatch(points=s.vertices, triangles=s.faces, instances=np.eye(4))])\n"
-            "write_image(sys.argv[1], render(dl, frame_bounds(dl.computed_bounds()), 512, 512))\n")
+    """Wall seconds from process start to a written 512x512 PNG of samples/stages/gprims.usda (the CLI)."""
+    exe = Path(sys.executable).parent / "hierusd"
+    stage = ROOT / "samples" / "stages" / "gprims.usda"
     env = dict(os.environ)
     if cache_dir:
         env["NUMBA_CACHE_DIR"] = cache_dir
     with tempfile.TemporaryDirectory() as d:
         t = time.perf_counter()
-        subprocess.run([sys.executable, "-c", code, os.path.join(d, "x.png")], check=True, env=env)
+        subprocess.run([str(exe), "render", str(stage), "-o", os.path.join(d, "x.png"), "--size", "512x512"],
+                       check=True, env=env, capture_output=True)
         return time.perf_counter() - t
 
 
@@ -239,11 +239,14 @@ def main(argv=None):
                 continue
             rows.append((wl, f"{size[0]}x{size[1]}", f"{h['triangles']:,}",
                          f"{h['median_ms']:.1f}", f"{l['median_ms']:.1f}", f"{l['median_ms'] / h['median_ms']:.2f}x",
+                         f"{h['min_ms']:.1f}", f"{l['min_ms']:.1f}", f"{l['min_ms'] / h['min_ms']:.2f}x",
+                         f"{h['cpu_ms']:.1f}", f"{l['cpu_ms']:.1f}",
                          f"{h['first_ms']:.0f}", f"{l['first_ms']:.0f}", f"{h['peak_mb']:.0f}", f"{l['peak_mb']:.0f}",
                          f"{h['coverage']:.3f}/{l['coverage']:.3f}"))
     peer = next((r["llvmpipe"].get("renderer") for r in results if "renderer" in r["llvmpipe"]), "unavailable")
     print(f"# peer: {peer}")
-    head = ("workload", "size", "triangles", "hierusd ms", "llvmpipe ms", "speed-up", "hierusd 1st ms",
+    head = ("workload", "size", "triangles", "hierusd ms", "llvmpipe ms", "speed-up", "hierusd min",
+            "llvmpipe min", "speed-up (min)", "hierusd CPU ms", "llvmpipe CPU ms", "hierusd 1st ms",
             "llvmpipe 1st ms", "hierusd MB", "llvmpipe MB", "coverage h/l")
     print("| " + " | ".join(head) + " |")
     print("|" + "---|" * len(head))
@@ -253,7 +256,7 @@ def main(argv=None):
     with tempfile.TemporaryDirectory() as d:
         cold = start_to_png(d)
     load1 = os.getloadavg()
-    print(f"\nprocess start -> written 512x512 PNG (icosphere 1280 tris): warm JIT cache "
+    print(f"\nprocess start -> written 512x512 PNG (hierusd render samples/stages/gprims.usda): warm JIT cache "
           f"{statistics.median(warm):.2f} s (median of 3), cold (empty NUMBA_CACHE_DIR, compiling) {cold:.2f} s")
     print(f"# load average at end: {load1[0]:.2f} {load1[1]:.2f} {load1[2]:.2f}")
     if args.json:

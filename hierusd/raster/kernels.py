@@ -11,8 +11,9 @@ A chunk (one batch, a range of its instances) is drawn in three passes:
    z-test against the shared depth buffer (no two threads touch the same pixel),
    then shades the pixels this chunk won.
 
-A piece id is ``2 * f + piece`` with ``f = instance_in_chunk * m + triangle``; pieces are
-recomputed where needed (cheap) instead of being stored.
+A piece id is ``2 * slot + piece``; a slot holds ``f = instance_in_chunk * m + triangle``
+and its pixel box. Pieces of near-clipped triangles are recomputed where needed (cheap)
+instead of being stored.
 """
 from __future__ import annotations
 
@@ -25,8 +26,7 @@ from .shading import lambert
 from .vertex import CD, CW, PB0, PQ, PX, PY, PZQ, SX, SY, cull6, cull_bbox, edge4, signed_area, triangle_piece
 
 
-#: `triangle_setup` codes in ``bb[f, 0]``: culled, and crossing the near plane (pieces computed later)
-CULLED = -1
+#: ``slots[s, 1]`` of a triangle crossing the near plane (its pieces are recomputed where needed)
 CLIPPED = -2
 
 
@@ -42,16 +42,21 @@ def _item(vs, vc, tris, m, n, f, piece, near, far, width, height, flips, double_
 
 
 @njit(parallel=True, cache=True)
-def setup_and_count(vs, vc, tris, n, nitems, near, far, width, height, flips, double_sided, tile, ntx, bb, counts):
+def setup_and_count(vs, vc, tris, n, nitems, near, far, width, height, flips, double_sided, tile, ntx,
+                    slots, nslots, counts):
     """
     Per triangle, once: near test, cull, pixel bounding box; and the pieces per (block, tile).
 
+    Only the triangles that can draw something get a slot, packed at the start of their
+    block's range, so the later passes never see the culled majority of a dense mesh.
+
     Parameters
     ----------
-    bb : (nitems, 4) int32
-      Filled with ``px0, px1, py0, py1``; ``px0`` is `CULLED` for triangles that draw
-      nothing and `CLIPPED` for those crossing the near plane (their pieces are
-      recomputed where needed).
+    slots : (nitems, 5) int32
+      Uninitialised on entry; slot ``s`` in ``[f0, f0 + nslots[b])`` of block b gets
+      ``f, px0, px1, py0, py1`` (``px0 = CLIPPED`` for a triangle crossing the near plane).
+    nslots : (nblocks,) int64
+      Slots used per block.
     counts : (nblocks, ntiles) int64
       Zeroed on entry; block b covers items ``[b * nitems // nblocks, (b + 1) * nitems // nblocks)``
       (a fixed split, so the bins do not depend on the thread count).
@@ -66,6 +71,7 @@ def setup_and_count(vs, vc, tris, n, nitems, near, far, width, height, flips, do
         i = f0 // m
         t = f0 - i * m
         base = i * n
+        k = f0
         for f in range(f0, f1):
             a = base + tris[t, 0]
             b = base + tris[t, 1]
@@ -74,62 +80,65 @@ def setup_and_count(vs, vc, tris, n, nitems, near, far, width, height, flips, do
             db = np.float64(vs[b, CD])
             dc = np.float64(vs[c, CD])
             if da >= near and db >= near and dc >= near:
-                bb[f, 0] = CULLED
                 if not (da > far and db > far and dc > far):
                     ok, back, x0, x1, y0, y1 = cull6(np.float64(vs[a, SX]), np.float64(vs[a, SY]),
                                                      np.float64(vs[b, SX]), np.float64(vs[b, SY]),
                                                      np.float64(vs[c, SX]), np.float64(vs[c, SY]),
                                                      flips[i] != 0, double_sided, width, height)
                     if ok:
-                        bb[f, 0] = x0
-                        bb[f, 1] = x1
-                        bb[f, 2] = y0
-                        bb[f, 3] = y1
+                        slots[k, 0] = f
+                        slots[k, 1] = x0
+                        slots[k, 2] = x1
+                        slots[k, 3] = y0
+                        slots[k, 4] = y1
+                        k += 1
                         for ty in range(y0 // tile, y1 // tile + 1):
                             for tx in range(x0 // tile, x1 // tile + 1):
                                 counts[blk, ty * ntx + tx] += 1
             elif da >= near or db >= near or dc >= near:
-                bb[f, 0] = CLIPPED
+                any_piece = False
                 for piece in range(2):
                     ok, back, x0, x1, y0, y1 = _item(vs, vc, tris, m, n, f, piece, near, far, width, height,
                                                      flips, double_sided, poly, out)
                     if ok:
+                        any_piece = True
                         for ty in range(y0 // tile, y1 // tile + 1):
                             for tx in range(x0 // tile, x1 // tile + 1):
                                 counts[blk, ty * ntx + tx] += 1
-            else:
-                bb[f, 0] = CULLED
+                if any_piece:
+                    slots[k, 0] = f
+                    slots[k, 1] = CLIPPED
+                    k += 1
             t += 1
             if t == m:
                 t = 0
                 i += 1
                 base += n
+        nslots[blk] = k - f0
 
 
 @njit(parallel=True, cache=True)
-def bin_write(bb, vs, vc, tris, n, near, far, width, height, flips, double_sided, tile, ntx, pos, items):
+def bin_write(slots, nslots, nitems, vs, vc, tris, n, near, far, width, height, flips, double_sided, tile, ntx,
+              pos, items):
     """
-    Write piece ids (``2 * f + piece``) into `items` at the per-(block, tile) cursors `pos` (advanced in place).
+    Write piece ids (``2 * slot + piece``) into `items` at the per-(block, tile) cursors `pos` (advanced in place).
     """
     m = tris.shape[0]
-    nitems = bb.shape[0]
     nblocks = pos.shape[0]
     for blk in prange(nblocks):
         poly = np.empty((4, 7))
         out = np.empty((3, 7))
         f0 = blk * nitems // nblocks
-        f1 = (blk + 1) * nitems // nblocks
-        for f in range(f0, f1):
-            code = bb[f, 0]
-            if code == CULLED:
-                continue
+        for sl in range(f0, f0 + nslots[blk]):
+            code = slots[sl, 1]
             if code >= 0:
-                for ty in range(bb[f, 2] // tile, bb[f, 3] // tile + 1):
-                    for tx in range(code // tile, bb[f, 1] // tile + 1):
+                for ty in range(slots[sl, 3] // tile, slots[sl, 4] // tile + 1):
+                    for tx in range(code // tile, slots[sl, 2] // tile + 1):
                         t = ty * ntx + tx
-                        items[pos[blk, t]] = 2 * f
+                        items[pos[blk, t]] = 2 * sl
                         pos[blk, t] += 1
                 continue
+            f = slots[sl, 0]
             for piece in range(2):
                 ok, back, x0, x1, y0, y1 = _item(vs, vc, tris, m, n, f, piece, near, far, width, height,
                                                  flips, double_sided, poly, out)
@@ -138,7 +147,7 @@ def bin_write(bb, vs, vc, tris, n, near, far, width, height, flips, double_sided
                 for ty in range(y0 // tile, y1 // tile + 1):
                     for tx in range(x0 // tile, x1 // tile + 1):
                         t = ty * ntx + tx
-                        items[pos[blk, t]] = 2 * f + piece
+                        items[pos[blk, t]] = 2 * sl + piece
                         pos[blk, t] += 1
 
 
@@ -151,7 +160,7 @@ def _is_orig_edge(out, i, j):
 
 
 @njit(parallel=True, cache=True)
-def raster_tiles(tile_start, items, bb, ntx, tile, width, height,
+def raster_tiles(tile_start, items, slots, ntx, tile, width, height,
                  vs, vc, points, tris, normals, colors, opacity, inst_colors, color,
                  nmat, flips, double_sided, left_handed, smooth, inst_base, prim_id,
                  near, far, light_dirs, light_int, ambient, background,
@@ -164,6 +173,8 @@ def raster_tiles(tile_start, items, bb, ntx, tile, width, height,
     ----------
     tile_start : (ntiles + 1,) int64
       ``items[tile_start[t]:tile_start[t + 1]]`` are tile t's piece ids, in order.
+    slots : (nitems, 5) int32
+      From `setup_and_count`: triangle and pixel box per slot (a piece id is ``2 * slot + piece``).
     vs, vc : (k * n, 4), (k * n, 2) float64
       Transformed vertices of the chunk.
     points, normals, colors, opacity :
@@ -208,10 +219,11 @@ def raster_tiles(tile_start, items, bb, ntx, tile, width, height,
         out = np.empty((3, 7))
         for it in range(s, e):
             item = items[it]
-            f = item >> 1
+            sl = item >> 1
+            f = slots[sl, 0]
             ci = f // m
             ct = f - ci * m
-            code = bb[f, 0]
+            code = slots[sl, 1]
             if code >= 0:
                 # unclipped: straight from the vertex buffer, box from triangle_setup
                 base = ci * n
@@ -219,9 +231,9 @@ def raster_tiles(tile_start, items, bb, ntx, tile, width, height,
                 vb_ = base + tris[ct, 1]
                 vcc = base + tris[ct, 2]
                 x0 = max(code, X0)
-                x1 = min(bb[f, 1], X1)
-                y0 = max(bb[f, 2], Y0)
-                y1 = min(bb[f, 3], Y1)
+                x1 = min(slots[sl, 2], X1)
+                y0 = max(slots[sl, 3], Y0)
+                y1 = min(slots[sl, 4], Y1)
                 if x1 < x0 or y1 < y0:
                     continue
                 ax = np.float64(vs[va, SX])
@@ -335,7 +347,7 @@ def raster_tiles(tile_start, items, bb, ntx, tile, width, height,
                 item = tid[loc]
                 if item < 0:
                     continue
-                f = item >> 1
+                f = slots[item >> 1, 0]
                 i = f // m
                 t = f - i * m
                 a = tris[t, 0]

@@ -121,11 +121,13 @@ def render(drawlist: DrawList, camera: Camera, width: int, height: int, *, aa: i
             transform_vertices(batch.points, pvm, vm, near, W, H, vs, vc)
             nitems = kc * m
             ds = bool(batch.double_sided)
-            bb = np.empty((nitems, 4), np.int32)
             nblocks = int(min(BIN_BLOCKS, max(1, nitems // 2048)))
+            slots = np.empty((nitems, 5), np.int32)  # only survivors' rows are ever touched
+            nslots = np.zeros(nblocks, np.int64)
             counts = np.zeros((nblocks, ntiles), np.int64)
-            setup_and_count(vs, vc, batch.triangles, n, nitems, near, far, W, H, flips, ds, TILE, ntx, bb, counts)
-            args = (bb, vs, vc, batch.triangles, n, near, far, W, H, flips, ds, TILE, ntx)
+            setup_and_count(vs, vc, batch.triangles, n, nitems, near, far, W, H, flips, ds, TILE, ntx,
+                            slots, nslots, counts)
+            args = (slots, nslots, nitems, vs, vc, batch.triangles, n, near, far, W, H, flips, ds, TILE, ntx)
             per_tile = counts.sum(axis=0)
             tile_start = np.zeros(ntiles + 1, np.int64)
             np.cumsum(per_tile, out=tile_start[1:])
@@ -136,7 +138,7 @@ def render(drawlist: DrawList, camera: Camera, width: int, height: int, *, aa: i
             pos = tile_start[:-1][None, :] + np.cumsum(counts, axis=0) - counts
             items = np.empty(total, np.int32 if 2 * nitems < 2**31 else np.int64)
             bin_write(*args, np.ascontiguousarray(pos), items)
-            raster_tiles(tile_start, items, bb, ntx, TILE, W, H,
+            raster_tiles(tile_start, items, slots, ntx, TILE, W, H,
                          vs, vc, batch.points, batch.triangles, normals, colors, opacity, icol, color,
                          nmat, flips, bool(batch.double_sided), bool(batch.left_handed), shading == "smooth",
                          i0, int(batch.prim_id), near, far, ldirs, lint, float(lights.ambient), bg,
