@@ -262,3 +262,14 @@ def test_run_unit_is_a_plain_picklable_function_that_never_raises(tmp_path):
     assert (bad["ok"], bad["kind"], bad["error"]) == (False, "input", f"{tmp_path / 'nope.usda'}: no such file")
     bug = run_unit(dict(unit, kind="bogus"))
     assert (bug["ok"], bug["kind"]) == (False, "internal") and "Traceback" in bug["traceback"]
+
+
+def test_manifest_on_the_command_line(cli, assets, tmp_path):
+    man = tmp_path / "assets.txt"
+    man.write_text("# the CI set\nassets/apple.usda\nassets/b*.usda  # globs too\nassets/gone.usda\n")
+    code, out, err = cli("turntable", "--manifest", man, "-o", tmp_path / "o", "--frames", "1", "--size", "16x16")
+    assert code == 2
+    assert out.splitlines() == [f"apple\tok\t{tmp_path / 'o' / 'apple'}", f"bolt\tok\t{tmp_path / 'o' / 'bolt'}",
+                                f"gone\tfailed\t{tmp_path / 'o' / 'gone'}"]
+    assert f"hierusd turntable: error: {tmp_path / 'assets' / 'gone.usda'}: no such file\n" in err
+    assert f"turntable 3/3 FAILED gone: {tmp_path / 'assets' / 'gone.usda'}: no such file\n" in err
