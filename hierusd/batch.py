@@ -641,7 +641,7 @@ def batch_turntables(stages: Sequence[PathLike], out_dir: PathLike, *, options: 
                 res = run_unit(u, on_frame=lambda i, status: frame_tick(1))
             else:
                 res = run_unit(u)
-            queue.extend(on_done(u, res))
+            queue.extendleft(reversed(on_done(u, res)))  # finish an asset before starting the next
         from .turntable import _SCENES
 
         _SCENES.clear()  # the extracted scenes of this process are not needed after the batch
