@@ -235,7 +235,10 @@ def test_worker_killed_mid_batch_the_batch_still_completes(cli, cluster, assets,
     from hierusd.distributed import get_client
 
     make_stage(assets / "anvil.usda", "Z", offset=(1.0, 1.0, 1.0))
-    before = set(get_client(cluster.scheduler_address).run(os.getpid).values())
+    client = get_client(cluster.scheduler_address)
+    client.wait_for_workers(2, timeout=60)
+    before = set(client.run(os.getpid).values())
+    assert len(before) == 2
     code, so, se = cli("turntable", assets / "*.usda", "-o", tmp_path / "o", *SMALL, "--json",
                        "--scheduler", cluster.scheduler_address)
     assert code == 0, se
@@ -286,6 +289,9 @@ def test_bad_stage_fails_alone_with_the_local_message(cli, cluster, assets, tmp_
 
 
 def test_worker_that_always_dies_is_reported_the_rest_finishes(cli, cluster, assets, tmp_path):
+    from hierusd.distributed import get_client
+
+    get_client(cluster.scheduler_address).wait_for_workers(2, timeout=60)
     make_stage(assets / "doomed.usda", "Y")  # kills every worker it runs on (allowed-failures = 2)
     code, so, se = cli("turntable", assets / "*.usda", "-o", tmp_path / "o", *SMALL, "--json",
                        "--scheduler", cluster.scheduler_address)
