@@ -265,24 +265,27 @@ def cull6(x0, y0, x1, y1, x2, y2, flip, double_sided, width, height):
     px0, px1, py0, py1 : int
       Inclusive pixel range, clipped to the screen.
     """
+    # the pixel-centre box first: it rejects most triangles of a dense mesh, predictably
+    xmin = min(x0, min(x1, x2))
+    xmax = max(x0, max(x1, x2))
+    ymin = min(y0, min(y1, y2))
+    ymax = max(y0, max(y1, y2))
+    if not (xmax >= 0.0 and ymax >= 0.0 and xmin <= width and ymin <= height):
+        return False, False, 0, -1, 0, -1
+    px0 = max(int(math.ceil(max(xmin, -1.0) - 0.5)), 0)
+    px1 = min(int(math.floor(min(xmax, width + 1.0) - 0.5)), width - 1)
+    if px1 < px0:
+        return False, False, 0, -1, 0, -1
+    py0 = max(int(math.ceil(max(ymin, -1.0) - 0.5)), 0)
+    py1 = min(int(math.floor(min(ymax, height + 1.0) - 0.5)), height - 1)
+    if py1 < py0:
+        return False, False, 0, -1, 0, -1
     area = (x1 - x0) * (y2 - y0) - (x2 - x0) * (y1 - y0)
     if not (area == area) or area == 0.0:
         return False, False, 0, -1, 0, -1
     # screen y points down, so a counter-clockwise (front) triangle has negative area here
     back = (area > 0.0) != flip
     if back and not double_sided:
-        return False, back, 0, -1, 0, -1
-    xmin = min(x0, min(x1, x2))
-    xmax = max(x0, max(x1, x2))
-    ymin = min(y0, min(y1, y2))
-    ymax = max(y0, max(y1, y2))
-    if not (xmax >= 0.0 and ymax >= 0.0 and xmin <= width and ymin <= height):
-        return False, back, 0, -1, 0, -1
-    px0 = max(int(math.ceil(max(xmin, -1.0) - 0.5)), 0)
-    px1 = min(int(math.floor(min(xmax, width + 1.0) - 0.5)), width - 1)
-    py0 = max(int(math.ceil(max(ymin, -1.0) - 0.5)), 0)
-    py1 = min(int(math.floor(min(ymax, height + 1.0) - 0.5)), height - 1)
-    if px1 < px0 or py1 < py0:
         return False, back, 0, -1, 0, -1
     return True, back, px0, px1, py0, py1
 
