@@ -30,7 +30,7 @@ from hierusd import __version__
 from ._fs import write_text_atomic
 from ._types import PathLike
 from .errors import InputError
-from .turntable import TurntableOptions, check_golden, finish_turntable, plan_turntable, render_frames
+from .turntable import CAMERA_SUFFIX, TurntableOptions, check_golden, finish_turntable, plan_turntable, render_frames
 
 GLOB_CHARS = set("*?[")
 
@@ -46,7 +46,8 @@ def collect_stages(inputs: Iterable[PathLike] = (), manifests: Iterable[PathLike
     ----------
     inputs : iterable of path
       Stage paths or glob patterns (``assets/*.usda``, ``assets/**/*.usd*``). A plain path is
-      kept even if it does not exist, so that it fails alone at render time.
+      kept even if it does not exist, so that it fails alone at render time. Globs skip
+      turntable camera layers (``*.turntable.usda``) that an earlier run wrote.
     manifests : iterable of path
       Text files with one path or glob per line; blank lines and ``#`` comments are skipped;
       relative entries are relative to the manifest's folder.
@@ -64,7 +65,8 @@ def collect_stages(inputs: Iterable[PathLike] = (), manifests: Iterable[PathLike
 
     def add(entry: str, source, where):
         if GLOB_CHARS & set(entry):
-            hits = sorted(p for p in _glob.glob(entry, recursive=True) if os.path.isfile(p))
+            hits = sorted(p for p in _glob.glob(entry, recursive=True)
+                          if os.path.isfile(p) and not p.endswith(CAMERA_SUFFIX))  # not our own camera layers
             if not hits:
                 raise InputError(source, where, f"{entry}: the pattern matches no file")
             found.extend(hits)

@@ -26,6 +26,7 @@ def test_collect_stages_paths_globs_manifest(tmp_path):
     want = sorted(os.path.normpath(str(tmp_path / p)) for p in ("a/one.usda", "a/two.usda", "three.usdc",
                                                                   "missing.usda"))
     assert got == want  # de-duplicated, sorted; a plain missing path is kept (it fails alone later)
+    (tmp_path / "a" / "one.turntable.usda").write_text("#usda 1.0\n")  # an earlier run's camera layer
     rec = collect_stages([str(tmp_path / "**/*.usd*")])
     assert [Path(p).name for p in rec] == ["one.usda", "two.usda", "three.usdc"]
 
