@@ -187,34 +187,40 @@ def write_image(path: PathLike, frame_or_rgba, *, aovs: Sequence[str] = (),
     return path
 
 
-def encode_png(frame_or_rgba) -> bytes:
+def encode_png(frame_or_rgba, *, level: int = 1) -> bytes:
     """
-    The PNG that `write_image` writes for `frame_or_rgba`, as bytes (8-bit sRGB colour).
+    A PNG of `frame_or_rgba` in memory: the pixels `write_image` writes to a .png, as bytes.
 
-    OpenImageIO's Python API writes files only, so this goes through a temporary file in
-    the system's temporary folder, removed before returning. Used by ``hierusd poser``.
+    Encoded with the standard library's zlib (no file is written anywhere), unfiltered
+    rows, an ``sRGB`` chunk; ``level`` 1 favours speed over size. Used by ``hierusd poser``.
 
     Parameters
     ----------
     frame_or_rgba : Frame or (h, w[, c]) array
-      Float arrays are linear; uint8 arrays are already encoded.
+      Float arrays are linear (sRGB-encoded here); uint8 arrays are already encoded.
+    level : int
+      zlib compression level, 0-9.
 
     Returns
     -------
     png : bytes
     """
-    import os
-    import tempfile
+    import struct
+    import zlib
 
-    img = _as_image(frame_or_rgba)
-    fd, name = tempfile.mkstemp(prefix="hierusd-", suffix=".png")
-    os.close(fd)
-    tmp = Path(name)
-    try:
-        _write_array(tmp, tmp, _encode8(img), _names(img.shape[2]), None, None)
-        return tmp.read_bytes()
-    finally:
-        tmp.unlink(missing_ok=True)
+    if not (isinstance(level, int) and 0 <= level <= 9):
+        raise ValueError(f"level must be an integer 0-9, got {level!r}")
+    px = _encode8(_as_image(frame_or_rgba))
+    h, w, nc = px.shape
+    rows = np.zeros((h, 1 + w * nc), np.uint8)  # filter byte 0 (None) per row
+    rows[:, 1:] = px.reshape(h, w * nc)
+
+    def chunk(kind: bytes, data: bytes) -> bytes:
+        return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data) & 0xFFFFFFFF)
+
+    colour_type = {1: 0, 2: 4, 3: 2, 4: 6}[nc]
+    return (b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, 8, colour_type, 0, 0, 0))
+            + chunk(b"sRGB", b"\x00") + chunk(b"IDAT", zlib.compress(rows.tobytes(), level)) + chunk(b"IEND", b""))
 
 
 def _read_config():

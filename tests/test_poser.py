@@ -222,8 +222,8 @@ def test_frame_is_png_of_the_asked_size_and_follows_the_pose(running):
     assert png_size(d) == (640, 480)
 
 
-def test_frames_are_the_png_write_image_writes(running, tmp_path):
-    """encode_png (in memory) gives the same bytes as write_image's file, so frames equal `hierusd render` PNGs."""
+def test_frames_are_the_pixels_write_image_writes(running, tmp_path):
+    """encode_png (in memory) holds the pixels of write_image's PNG file, so frames equal `hierusd render`'s."""
     from hierusd import imageio, raster
     from hierusd.extract import extract_scene
 
@@ -231,9 +231,15 @@ def test_frames_are_the_png_write_image_writes(running, tmp_path):
     s = server.session
     frame = raster.render(extract_scene(s.stage), s.camera(30.0, 20.0, 96, 64), 96, 64)
     imageio.write_image(tmp_path / "f.png", frame)
-    assert imageio.encode_png(frame) == (tmp_path / "f.png").read_bytes()
+    want = decode_png((tmp_path / "f.png").read_bytes())
+    np.testing.assert_array_equal(decode_png(imageio.encode_png(frame)), want)
     _, _, body = c.request("GET", "/api/frame?az=30&el=20&w=96&h=64")
-    assert body == (tmp_path / "f.png").read_bytes()
+    np.testing.assert_array_equal(decode_png(body), want)
+    # and OpenImageIO reads our bytes back as the same image
+    (tmp_path / "g.png").write_bytes(body)
+    np.testing.assert_array_equal(imageio.read_image(tmp_path / "g.png"), imageio.read_image(tmp_path / "f.png"))
+    with pytest.raises(ValueError, match="level must be an integer 0-9"):
+        imageio.encode_png(frame, level=10)
 
 
 def test_table_srgb_encoding_equals_imageio():
