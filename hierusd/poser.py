@@ -499,10 +499,28 @@ def _srgb_tables() -> tuple[np.ndarray, np.ndarray]:
     return _TABLES
 
 
+def _encode_pixels(p: np.ndarray) -> np.ndarray:
+    """(n, 4) float32 -> (n, 4) uint8, as imageio's 8-bit encoding."""
+    base, thr = _srgb_tables()
+    out = np.empty(p.shape, np.uint8)
+    # negatives and -0.0 -> 0, above 1 and +inf -> 1 (bit patterns of floats >= 0 sort as the floats)
+    bits = np.clip(p.view(np.int32)[:, :3], 0, _ONE_BITS)
+    idx = np.right_shift(bits, _SHIFT)
+    col = base[idx]
+    col += bits >= thr[idx]
+    nan = np.isnan(p[:, :3])
+    if nan.any():
+        col[nan] = 0
+    out[:, :3] = col
+    out[:, 3] = np.floor(np.clip(np.nan_to_num(p[:, 3]), 0, 1) * 255.0 + 0.5).astype(np.uint8)
+    return out
+
+
 def encode8(rgba) -> np.ndarray:
     """
     Linear float RGBA -> 8-bit: colour sRGB-encoded, alpha quantised, equal to what
-    ``imageio.write_image`` writes, about 3x faster (two table look-ups per value).
+    ``imageio.write_image`` writes, several times faster: two table look-ups per value, and
+    the pixels equal to the top-left one (the background, mostly) are encoded once.
 
     Parameters
     ----------
@@ -515,19 +533,18 @@ def encode8(rgba) -> np.ndarray:
     a = np.ascontiguousarray(rgba, dtype=np.float32)
     if a.ndim != 3 or a.shape[2] != 4:
         raise ValueError(f"rgba must be (h, w, 4), got {a.shape}")
-    base, thr = _srgb_tables()
-    out = np.empty(a.shape, np.uint8)
-    # negatives and -0.0 -> 0, above 1 and +inf -> 1 (bit patterns of floats >= 0 sort as the floats)
-    bits = np.clip(a.view(np.int32)[..., :3], 0, _ONE_BITS)
-    idx = np.right_shift(bits, _SHIFT)
-    col = base[idx]
-    col += bits >= thr[idx]
-    nan = np.isnan(a[..., :3])
-    if nan.any():
-        col[nan] = 0
-    out[..., :3] = col
-    out[..., 3] = np.floor(np.clip(np.nan_to_num(a[..., 3]), 0, 1) * 255.0 + 0.5).astype(np.uint8)
-    return out
+    flat = a.reshape(-1, 4)
+    if not len(flat):
+        return np.empty(a.shape, np.uint8)
+    # compare bit patterns: exact, and NaN or -0.0 never pass for the background by accident
+    ints = flat.view(np.int32)
+    rest = np.flatnonzero(np.any(ints != ints[0], axis=1))
+    if len(rest) > len(flat) // 2:
+        return _encode_pixels(flat).reshape(a.shape)
+    out = np.empty(flat.shape, np.uint8)
+    out[:] = _encode_pixels(flat[:1])
+    out[rest] = _encode_pixels(flat[rest])
+    return out.reshape(a.shape)
 
 
 class _SceneCache:

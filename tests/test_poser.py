@@ -258,6 +258,13 @@ def test_table_srgb_encoding_equals_imageio():
     got = encode8(rgba)
     np.testing.assert_array_equal(got[..., :3], imageio.srgb_encode(rgba[..., :3]))
     np.testing.assert_array_equal(got, imageio._encode8(rgba))
+    # mostly background (the shortcut path), with NaN, -0.0 and near-background pixels in it
+    img = np.tile(np.array([0.1, 0.2, 0.3, 1.0], np.float32), (40, 50, 1))
+    img[5:9, 7:30] = rgba[:92].reshape(4, 23, 4)
+    img[0, 1] = [np.nextafter(np.float32(0.1), np.float32(1)), 0.2, 0.3, 1.0]
+    img[1, 0, :3] = [np.nan, -0.0, 0.0]
+    np.testing.assert_array_equal(encode8(img), imageio._encode8(img))
+    np.testing.assert_array_equal(encode8(img[:1, :1]), imageio._encode8(img[:1, :1]))
 
 
 # --------------------------------------------------------------------------- posing
