@@ -62,7 +62,7 @@ def _distributed():
 # the client side: connections
 
 
-def get_client(scheduler):
+def get_client(scheduler: Any) -> Any:
     """
     A connected ``distributed.Client`` for `scheduler`, reused across batches.
 
@@ -129,7 +129,7 @@ def _accepts_n_workers(client) -> bool:
         return False
 
 
-def cluster_slots(scheduler) -> int:
+def cluster_slots(scheduler: Any) -> int:
     """
     How many units the cluster runs at once: the sum of its workers' threads (>= 1).
 
@@ -376,8 +376,8 @@ def _store(unit: dict, result: dict) -> dict:
 
     The checks go through :func:`hierusd.turntable.render_frames` with ``resume``: every
     frame is now on disk with its key, so nothing renders and the checks are exactly a
-    local batch's. A frame it would render again means this machine's copy of the stage
-    differs from the worker's: that is reported, not papered over.
+    local batch's. A different key here means this machine's copy of the stage differs
+    from the worker's: that is reported, not papered over.
     """
     from ._fs import write_bytes_atomic
     from .turntable import TurntableOptions, plan_turntable, render_frames
@@ -392,7 +392,7 @@ def _store(unit: dict, result: dict) -> dict:
             write_bytes_atomic(plan.frame_path(int(i)), data)
         if options.golden:
             here = render_frames(unit["stage"], plan, options, unit["indices"], resume=True)
-            if here["rendered"] or here["key"] != result.get("key"):
+            if here["key"] != result.get("key"):
                 raise InputError(unit["stage"], None, "this machine's copy of the stage (or of a layer it uses) "
                                                       "differs from the Dask worker's; its frames were rendered "
                                                       "from the worker's copy")
@@ -445,7 +445,7 @@ def _failure(exc: BaseException, tries: int) -> dict:
             "traceback": "".join(traceback.format_exception(type(exc), exc, exc.__traceback__))}
 
 
-def run_units(units: Iterable[dict], on_done: Callable[[dict, dict], list], *, scheduler, collect: bool = False,
+def run_units(units: Iterable[dict], on_done: Callable[[dict, dict], list], *, scheduler: Any, collect: bool = False,
               retries: int = 1, threads: int | None = None) -> None:
     """
     Run batch units on a Dask cluster; ``on_done`` runs here, in the caller's thread.
