@@ -405,7 +405,9 @@ def raster_tiles(tile_start, items, slots, ntx, tile, width, height,
                     bl = wire_color[2]
                 ba = background[3]
                 alpha = op + ba * (1.0 - op)
-                if alpha > 0.0:
+                if op >= 1.0:
+                    pass  # opaque: the surface colour as shaded
+                elif alpha > 0.0:
                     kb = ba * (1.0 - op)
                     r = (r * op + background[0] * kb) / alpha
                     g = (g * op + background[1] * kb) / alpha
