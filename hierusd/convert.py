@@ -32,7 +32,7 @@ from ._fs import write_text_atomic
 from ._types import PathLike
 from .errors import InputError
 from .stageio import check_usd_output, new_stage, open_stage, save_stage
-from .tables import MODES, Row, SymbolDef, Table, check_clone_count, read_table, symbol_prim_name
+from .tables import MODES, SymbolDef, Table, check_clone_count, read_table, symbol_prim_name
 
 ROW_FIELDS = ("name", "symbol", "sx", "sy", "sz", "ux", "uy", "uz", "dx", "dy", "dz", "mode", "parent", "color")
 
@@ -542,11 +542,6 @@ def write_table(rows: list[dict], path: PathLike, *, symbols: Mapping[str, dict]
     else:
         raise InputError(path, None, "table output must end in .csv or .json")
     return path
-
-
-def rows_from_table(table: Table) -> list[Row]:
-    """The rows of a Table (convenience for tests and tools)."""
-    return list(table.rows)
 
 
 def format_table(rows: list[dict], fmt: str = "csv", *, symbols: Mapping[str, dict] | None = None) -> str:
