@@ -8,8 +8,16 @@ Tables to stages and stages back to tables. L3.
                               a clone (instance | reference | copy) of its symbol
         <row with children>   an Xform with the row's ops, holding its symbol as
             Clone             (identity) and the child rows beside it
-        <array>               an Xform group of clones, or one PointInstancer
+        <array>               an Xform group of clones <array>_0 .. <array>_N-1, or
+                              one PointInstancer (positions, orientationsf, scales,
+                              protoIndices) whose prototype <array>/Prototypes/<symbol>
+                              is an instance of the symbol
     /Symbols                  class (abstract): each symbol once, as a class prim
+
+Colours are constant ``primvars:displayColor`` on the symbol root and on clone
+roots (a row's ``color``), inherited by the symbol's gprims (read them with
+``PrimvarsAPI.FindPrimvarWithInheritance``): a row's colour overrides its
+symbol's in every mode, and instances keep sharing one prototype.
 
 The rows are authored with the Sdf API inside one ``Sdf.ChangeBlock`` on a layer
 no stage is composing, then saved atomically. ``stage_to_table`` reads any stage
