@@ -12,7 +12,7 @@ API (all JSON unless noted; errors are ``{"error": message}`` with a 4xx status 
 =======================  ==============================================================
 ``GET /``                the page
 ``GET /api/dofs``        DOFs with limits, defaults and current values; save targets
-``GET /api/frame``       PNG; query ``az``, ``el`` (degrees), ``w``, ``h`` (pixels), ``zoom``
+``GET /api/frame``       PNG; query ``az``, ``el`` (degrees), ``w``, ``h`` (pixels), ``zoom``, ``t``
 ``POST /api/pose``       ``{dof: value, ...}``: set those DOFs (all or nothing)
 ``POST /api/save``       ``{"to": "layer"|"stage"|"json", "path": optional}``
 ``POST /api/keyframe``   ``{"time": t}``: time samples of every DOF at `t`
@@ -439,27 +439,40 @@ class PoserSession:
         near = max(dist - self.radius, dist * 1e-3)
         return dataclasses.replace(c, near=near, far=max(dist + self.radius, near * 1.001))
 
-    def frame(self, az: float, el: float, w: int, h: int, zoom: float = 1.0) -> tuple[bytes, float]:
+    def frame(self, az: float, el: float, w: int, h: int, zoom: float = 1.0,
+              time_code: float | None = None) -> tuple[bytes, float]:
         """
-        Render the current pose; return (PNG bytes, render milliseconds).
+        Render the stage; return (PNG bytes, render milliseconds).
+
+        Parameters
+        ----------
+        az, el : float
+          Orbit azimuth and elevation, degrees.
+        w, h : int
+          Image size in pixels.
+        zoom : float
+          Magnification of the orbit view (> 1 is closer).
+        time_code : float or None
+          None renders the pose being edited (the default values); a number renders the
+          stage at that time code, e.g. to look at the keyframes blocked out so far.
 
         The last frame is cached, so a repeated request costs nothing.
         """
-        key = (az, el, w, h, zoom)
+        key = (az, el, w, h, zoom, time_code)
         with self.lock:
             c = self._frame_cache
             if c is not None and c[0] == (self.version, key):
                 return c[1], 0.0
             t0 = time.perf_counter()
-            png = self._render(az, el, w, h, zoom)
+            png = self._render(az, el, w, h, zoom, time_code)
             ms = (time.perf_counter() - t0) * 1e3
             self._frame_cache = ((self.version, key), png)
             return png, ms
 
-    def _render(self, az, el, w, h, zoom) -> bytes:
+    def _render(self, az, el, w, h, zoom, time_code=None) -> bytes:
         from . import imageio, raster
 
-        drawlist = self._scene.get()
+        drawlist = self._scene.get(time_code)
         frame = raster.render(drawlist, self.camera(az, el, w, h, zoom), w, h)
         return imageio.encode_png(encode8(frame.rgba))
 
@@ -548,21 +561,27 @@ def encode8(rgba) -> np.ndarray:
 
 
 class _SceneCache:
-    """The extracted draw list, re-extracted only after an edit."""
+    """Extracted draw lists by time code, re-extracted only after an edit."""
+
+    SIZE = 4
 
     def __init__(self, stage):
         self.stage = stage
-        self._drawlist = None
+        self._lists: dict = {}
 
     def invalidate(self) -> None:
-        self._drawlist = None
+        self._lists.clear()
 
-    def get(self):
+    def get(self, time_code: float | None = None):
         from .extract import extract_scene
 
-        if self._drawlist is None:
-            self._drawlist = extract_scene(self.stage)
-        return self._drawlist
+        dl = self._lists.get(time_code)
+        if dl is None:
+            dl = extract_scene(self.stage, time=time_code)
+            while len(self._lists) >= self.SIZE:
+                self._lists.pop(next(iter(self._lists)))
+            self._lists[time_code] = dl
+        return dl
 
 
 # ---------------------------------------------------------------------------------------
@@ -751,7 +770,8 @@ class PoserHandler(BaseHTTPRequestHandler):
         w = _parse_int(q, "w", s.size[0], 1, MAX_SIDE)
         h = _parse_int(q, "h", s.size[1], 1, MAX_SIDE)
         zoom = _parse_number(q, "zoom", 1.0, 0.05, 20.0)
-        png, ms = s.frame(az, el, w, h, zoom)
+        t = _parse_number(q, "t", None, -1e15, 1e15) if q.get("t") != [""] else None
+        png, ms = s.frame(az, el, w, h, zoom, t)
         self._send(200, png, "image/png", {"X-Render-Ms": f"{ms:.1f}"})
 
     def _pose(self):

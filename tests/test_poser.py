@@ -499,6 +499,15 @@ def test_keyframes_become_time_samples_and_a_time_range(running):
         else:
             status, e = c.post("/api/keyframe", body)
         assert status == 400 and message in e["error"]
+    # the frames at the two keys differ, and neither is the pose being edited (theta 90, phi 30 now)
+    _, _, f1 = c.request("GET", "/api/frame?w=80&h=60&t=1")
+    _, _, f25 = c.request("GET", "/api/frame?w=80&h=60&t=25")
+    _, _, f13 = c.request("GET", "/api/frame?w=80&h=60&t=13")
+    _, _, fpose = c.request("GET", "/api/frame?w=80&h=60")
+    _, _, fempty = c.request("GET", "/api/frame?w=80&h=60&t=")
+    assert len({f1, f25, f13}) == 3 and fpose == fempty == f25  # the pose is the last key's
+    status, _, body = c.request("GET", "/api/frame?t=later")
+    assert status == 400 and "t must be a number, got 'later'" in json.loads(body)["error"]
     # posing the default of a now animated DOF says so once
     status, d = c.post("/api/pose", {"theta": 10})
     assert status == 200 and len(d["warnings"]) == 1 and "DOF 'theta' is animated" in d["warnings"][0]

@@ -163,6 +163,12 @@ def test_slider_keyboard_orbit_and_save_in_a_real_browser(poser, tmp_path):
         assert session.keyframes == {12.0}
         psi_attr = session.stage.GetPrimAtPath("/Arm/Lower/Upper").GetAttribute("xformOp:rotateZ")
         assert psi_attr.GetTimeSamples() == [12.0] and psi_attr.Get(12.0) == 19.0
+        # 6. View at time: the page asks for frames of that time code
+        frames = b.eval("window.poser.frames")
+        b.eval("(() => { const v = document.getElementById('viewtime'); v.value = '12';"
+               " v.dispatchEvent(new Event('input')); })()")
+        b.wait_for(f"window.poser.frames > {frames} && !frameBusy")
+        assert b.eval("document.getElementById('hud').textContent").startswith("time 12  az 330")
         exceptions = [e for e in b.events if e.get("method") == "Runtime.exceptionThrown"]
         assert not exceptions, exceptions
         b.screenshot(tmp_path / "poser.png")
