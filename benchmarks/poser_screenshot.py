@@ -40,7 +40,7 @@ def main() -> int:
         t = threading.Thread(target=server.serve_forever, kwargs={"poll_interval": 0.05}, daemon=True)
         t.start()
         try:
-            with Browser(browser, width=1000, height=640) as b:
+            with Browser(browser, width=1040, height=760) as b:
                 b.goto(server.url)
                 b.wait_for("window.poser && window.poser.frames >= 1")
                 # a pose typed with the keyboard: select a DOF with the arrows, shift+arrow = 10 degrees
