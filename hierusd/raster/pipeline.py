@@ -29,8 +29,12 @@ MAX_SIZE = 16384
 AOVS = ("depth", "normal", "id")
 SHADINGS = ("smooth", "flat")
 
+# absent attributes: empty and read-only like MeshBatch's arrays, so every batch has the
+# same kernel signature (one compile, one cache entry, instead of one per combination)
 _E3 = np.zeros((0, 3), np.float32)
 _E1 = np.zeros((0,), np.float32)
+_E3.flags.writeable = False
+_E1.flags.writeable = False
 
 
 def _check(width, height, aa, background, aovs, shading):
