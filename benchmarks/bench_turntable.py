@@ -12,7 +12,10 @@ start included) for:
   user looping a single-frame renderer does (the camera layer makes the views identical);
 - ``jobs 1, 1 thread``: ``hierusd turntable --jobs 1`` with ``NUMBA_NUM_THREADS=1``;
 - ``jobs 2, 1 thread each``: ``--jobs 2 --threads 1`` (the 1 -> 2 jobs scaling);
-- ``jobs 1, default threads``: ``--jobs 1`` with the rasteriser's own thread count.
+- ``jobs 1, default threads``: ``--jobs 1`` with the rasteriser's own thread count;
+- the three turntable rows again with ``--aa 4`` (``--heavy-aa``): 16x the samples per
+  frame, so that the 1 -> 2 jobs scaling is measured on frames that cost more than the
+  process start (at 512x512 without supersampling a frame takes ~15 ms on one core).
 
 The peer's frames are checked to be pixel-identical to the turntable's. The load
 average is printed with every row: the machine is shared, so read numbers with it.
@@ -54,14 +57,16 @@ def _load() -> str:
     return "%.1f" % os.getloadavg()[0]
 
 
-def bench_asset(stage: Path, work: Path, frames: int, size: str, repeat: int) -> list[dict]:
+def bench_asset(stage: Path, work: Path, frames: int, size: str, repeat: int, aa: int = 1,
+                peer: bool = True) -> list[dict]:
     name = stage.stem
     rows = []
-    common = [str(BIN), "turntable", str(stage), "--frames", str(frames), "--size", size, "-q"]
+    common = [str(BIN), "turntable", str(stage), "--frames", str(frames), "--size", size, "--aa", str(aa), "-q"]
+    tag = "" if aa == 1 else f", aa {aa}"
     configs = [
-        ("jobs 1, 1 thread", ["--jobs", "1"], _env(NUMBA_NUM_THREADS=1)),
-        ("jobs 2, 1 thread each", ["--jobs", "2", "--threads", "1"], _env()),
-        ("jobs 1, default threads", ["--jobs", "1"], _env()),
+        (f"jobs 1, 1 thread{tag}", ["--jobs", "1"], _env(NUMBA_NUM_THREADS=1)),
+        (f"jobs 2, 1 thread each{tag}", ["--jobs", "2", "--threads", "1"], _env()),
+        (f"jobs 1, default threads{tag}", ["--jobs", "1"], _env()),
     ]
     # warm the numba cache so that no configuration pays for compiling
     _run(common + ["-o", str(work / "warm"), "--frames", "1"], _env())
@@ -81,6 +86,8 @@ def bench_asset(stage: Path, work: Path, frames: int, size: str, repeat: int) ->
         marginal = (frames - 1) / (best[0] - one) if best[0] > one else float("nan")
         rows.append({"asset": name, "config": label, "seconds": best[0], "fps": frames / best[0], "load": best[1],
                      "one_frame_seconds": one, "marginal_fps": marginal})
+    if not peer:
+        return rows
     # the peer: one process per frame through the camera layer the turntable wrote
     layer = ours["jobs 1, 1 thread"] / f"{name}.turntable.usda"
     peer_dir = work / "peer"
@@ -116,6 +123,9 @@ def main(argv=None) -> int:
     ap.add_argument("--size", default="512x512")
     ap.add_argument("--repeat", type=int, default=1, help="best of N for the turntable rows (default: 1)")
     ap.add_argument("--assets", default="humanoid,hotel")
+    ap.add_argument("--heavy-aa", type=int, default=4,
+                    help="also time the turntable rows with --aa N (16x the pixels at 4), where frames cost "
+                         "enough for the process start to stop dominating (0: skip; default: 4)")
     ap.add_argument("--json", default=None, help="also write the rows there")
     ap.add_argument("--dask", action="store_true",
                     help="also the batch of all assets on a 2-worker Dask LocalCluster vs --jobs 2 "
@@ -130,6 +140,10 @@ def main(argv=None) -> int:
         rows = []
         for name in args.assets.split(","):
             rows += bench_asset(stages[name], work / name, args.frames, args.size, args.repeat)
+        if args.heavy_aa > 1:
+            for name in args.assets.split(","):
+                rows += bench_asset(stages[name], work / f"{name}_aa", args.frames, args.size, args.repeat,
+                                    aa=args.heavy_aa, peer=False)
         if args.dask:  # the dask rows: one batch of every asset (see bench_distributed.py)
             sys.path.insert(0, str(Path(__file__).resolve().parent))
             from bench_distributed import dask_rows
@@ -145,8 +159,10 @@ def main(argv=None) -> int:
     print("|---|---|---:|---:|---:|---:|---:|---:|")
     for r in rows:
         peer = next(p for p in rows if p["asset"] == r["asset"] and p["config"].startswith("peer"))
-        r["vs_peer"] = r["fps"] / peer["fps"]
-        print(f"| {r['asset']} | {r['config']} | {r['seconds']:.2f} | {r['fps']:.1f} | {r['vs_peer']:.1f}x "
+        heavy = ", aa " in r["config"]
+        r["vs_peer"] = None if heavy else r["fps"] / peer["fps"]
+        vs = "n/a" if heavy else f"{r['vs_peer']:.1f}x"
+        print(f"| {r['asset']} | {r['config']} | {r['seconds']:.2f} | {r['fps']:.1f} | {vs} "
               f"| {r['one_frame_seconds']:.2f} | {r['marginal_fps']:.1f} | {r['load']} |")
     print("\n(marginal frames/s = (frames - 1) / (seconds - seconds of the same command for 1 frame): "
           "throughput once processes are up)\n")
@@ -156,6 +172,11 @@ def main(argv=None) -> int:
         print(f"{name}: 1 -> 2 jobs speed-up {j2['fps'] / j1['fps']:.2f}x wall, "
               f"{j2['marginal_fps'] / j1['marginal_fps']:.2f}x marginal; jobs 2 vs peer {j2['vs_peer']:.1f}x, "
               f"jobs 1 vs peer {j1['vs_peer']:.1f}x")
+        if args.heavy_aa > 1:
+            tag = f", aa {args.heavy_aa}"
+            h1, h2 = by[f"jobs 1, 1 thread{tag}"], by[f"jobs 2, 1 thread each{tag}"]
+            print(f"{name} with --aa {args.heavy_aa}: 1 -> 2 jobs speed-up {h2['fps'] / h1['fps']:.2f}x wall, "
+                  f"{h2['marginal_fps'] / h1['marginal_fps']:.2f}x marginal")
     if args.dask:
         print(f"\nbatch of {args.assets} on a 2-worker Dask LocalCluster vs --jobs 2 (one command for all assets):\n")
         print("| configuration | seconds | frames/s | vs --jobs 2 | load avg at start |")
