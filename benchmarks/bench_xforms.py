@@ -9,6 +9,8 @@ rotateXYZ and scale ops.
 
 1. ``ours``: ``hierusd xforms STAGE --json`` called in-process (``hierusd.cli.main.main``, the
    CLI's own code path) writing to /dev/null; the time includes opening the stage.
+   ``ours-lib`` is the library call the CLI makes (``write_xforms``), with the open timed apart,
+   so the traversal-and-output time can be compared without the (shared) cost of opening.
 2. ``peer``: open the stage, then a plain Python loop over ``Usd.PrimRange`` with
    ``Usd.TraverseInstanceProxies`` calling ``XformCache.GetLocalToWorldTransform`` on every
    prim (it computes the matrices and writes nothing).
@@ -20,8 +22,8 @@ Each case runs in its own process, so peak RSS is that process's ``VmHWM``; ``py
 is the tracemalloc peak of Python allocations during the ours run (a separate run: tracemalloc
 slows it down). Memory flatness is shown at N/4 and N: ``ours - peer`` RSS and the Python heap
 must not grow with N (the stage itself does, in both). The subtree rows split the N/4 stage into
-its non-instanced and its instanced halves (``hierusd xforms STAGE /World/Chains`` vs the peer
-from the same prim). Target: ours <= 1.1 x peer on the whole stage.
+its non-instanced and its instanced halves (``write_xforms(stage, out, ["/World/Chains"])`` vs
+the peer from the same prim, stage open excluded). Target: ours <= 1.1 x peer on the whole stage.
 """
 from __future__ import annotations
 
@@ -87,13 +89,15 @@ def build_stage(path: Path, n: int) -> int:
     return count
 
 
-CHILD = r'''
-import io, json, resource, sys, time
+CHILD = r"""
+import json, resource, sys, time
 case, path, *prims = sys.argv[1:]
 t0 = time.perf_counter()
 c0 = time.process_time()
 peak_py = None
-if case in ("ours", "ours-trace"):
+t_open = c_open = None
+n = None
+if case in ("ours", "ours-trace"):  # the CLI itself, in-process: argument parsing, open, write
     from hierusd.cli.main import main
     if case == "ours-trace":
         import tracemalloc
@@ -103,12 +107,16 @@ if case in ("ours", "ours-trace"):
     if case == "ours-trace":
         peak_py = tracemalloc.get_traced_memory()[1]
     assert code == 0
-    n = None
-    t_open = None
+elif case == "ours-lib":  # the library call the CLI makes, with the stage open timed apart
+    import hierusd
+    stage = hierusd.open_stage(path)
+    t_open, c_open = time.perf_counter() - t0, time.process_time() - c0
+    with open("/dev/null", "w") as out:
+        n = hierusd.write_xforms(stage, out, prims or None, as_json=True)
 else:
     from pxr import Usd, UsdGeom
     stage = Usd.Stage.Open(path)
-    t_open = time.perf_counter() - t0
+    t_open, c_open = time.perf_counter() - t0, time.process_time() - c0
     roots = [stage.GetPrimAtPath(p) for p in prims] or [stage.GetPseudoRoot()]
     cache = UsdGeom.XformCache()
     n = 0
@@ -133,9 +141,9 @@ cpu = time.process_time() - c0
 # VmHWM, not ru_maxrss: on Linux ru_maxrss carries the parent's peak over fork + exec
 hwm = [int(ln.split()[1]) * 1024 for ln in open("/proc/self/status") if ln.startswith("VmHWM:")]
 rss = hwm[0] if hwm else resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
-print(json.dumps({"wall": dt, "cpu": cpu, "open": t_open, "n": n, "rss": rss,
+print(json.dumps({"wall": dt, "cpu": cpu, "open": t_open, "open_cpu": c_open, "n": n, "rss": rss,
                   "py_peak": peak_py}))
-'''
+"""
 
 
 def run_case(case: str, path: Path, prims=()) -> dict:
@@ -166,7 +174,7 @@ def main(argv=None) -> int:
             reps = args.repeat if n == args.prims else 1
             best = {}
             for _ in range(reps):
-                for case in ("peer", "ours"):  # same run, alternating
+                for case in ("peer", "ours", "ours-lib"):  # same run, alternating
                     r = run_case(case, paths[n])
                     if case not in best or r["cpu"] < best[case]["cpu"]:
                         best[case] = r
@@ -176,7 +184,7 @@ def main(argv=None) -> int:
         n4 = sizes[0]
         subtrees = {}
         for root in ("/World/Chains", "/World/Hotel"):
-            subtrees[root] = {c: run_case(c, paths[n4], [root]) for c in ("peer", "ours")}
+            subtrees[root] = {c: run_case(c, paths[n4], [root]) for c in ("peer", "ours-lib")}
 
     mib = 1 / (1 << 20)
     print("\n| prims | case | CPU s | wall s | peak RSS MiB | CPU ratio to peer | wall ratio |")
@@ -187,17 +195,24 @@ def main(argv=None) -> int:
             r = b[case]
             print(f"| {n:,} | {case} | {r['cpu']:.2f} | {r['wall']:.2f} | {r['rss'] * mib:.0f} | "
                   f"{r['cpu'] / b['peer']['cpu']:.2f} | {r['wall'] / b['peer']['wall']:.2f} |")
-    print(f"\n| prims | stage open s (peer) | ours - peer RSS MiB | ours Python heap peak MiB (tracemalloc) |")
-    print("|---:|---:|---:|---:|")
+    print("\n| prims | peer open CPU s | peer traversal CPU s | ours open CPU s | ours traversal + JSON CPU s | "
+          "traversal ratio |")
+    print("|---:|---:|---:|---:|---:|---:|")
+    for n in sizes:
+        pe, ol = results[n]["peer"], results[n]["ours-lib"]
+        tp, to = pe["cpu"] - pe["open_cpu"], ol["cpu"] - ol["open_cpu"]
+        print(f"| {n:,} | {pe['open_cpu']:.2f} | {tp:.2f} | {ol['open_cpu']:.2f} | {to:.2f} | {to / tp:.2f} |")
+    print("\n| prims | ours - peer peak RSS MiB | ours Python heap peak MiB (tracemalloc) |")
+    print("|---:|---:|---:|")
     for n in sizes:
         b = results[n]
-        print(f"| {n:,} | {b['peer']['open']:.2f} | {(b['ours']['rss'] - b['peer']['rss']) * mib:+.0f} | "
-              f"{b['ours-trace']['py_peak'] * mib:.1f} |")
-    print(f"\n| subtree of the {n4:,}-prim stage | prims | peer CPU s | ours CPU s | ratio |")
+        print(f"| {n:,} | {(b['ours']['rss'] - b['peer']['rss']) * mib:+.0f} | {b['ours-trace']['py_peak'] * mib:.1f} |")
+    print(f"\n| subtree of the {n4:,}-prim stage (open excluded) | prims | peer CPU s | ours CPU s | ratio |")
     print("|---|---:|---:|---:|---:|")
     for root, r in subtrees.items():
-        print(f"| {root} | {r['peer']['n']:,} | {r['peer']['cpu']:.2f} | {r['ours']['cpu']:.2f} | "
-              f"{r['ours']['cpu'] / r['peer']['cpu']:.2f} |")
+        tp = r["peer"]["cpu"] - r["peer"]["open_cpu"]
+        to = r["ours-lib"]["cpu"] - r["ours-lib"]["open_cpu"]
+        print(f"| {root} | {r['peer']['n']:,} | {tp:.2f} | {to:.2f} | {to / tp:.2f} |")
     big = results[args.prims]
     ratio = big["ours"]["cpu"] / big["peer"]["cpu"]
     print(f"\nours / peer CPU time at {args.prims:,} prims: {ratio:.2f} (target <= 1.1): "
