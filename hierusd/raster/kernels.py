@@ -204,12 +204,12 @@ def raster_tiles(tile_start, items, slots, ntx, tile, width, height,
     for tl in prange(ntiles):
         s = tile_start[tl]
         e = tile_start[tl + 1]
-        if s == e:
-            continue
         X0 = (tl % ntx) * tile
         Y0 = (tl // ntx) * tile
         X1 = min(X0 + tile, width) - 1
         Y1 = min(Y0 + tile, height) - 1
+        if s == e:
+            continue
         tid = np.full(tile * tile, -1, np.int32)
         ob0 = np.empty(tile * tile)
         ob1 = np.empty(tile * tile)
@@ -309,8 +309,8 @@ def raster_tiles(tile_start, items, slots, ntx, tile, width, height,
                     l2 = s2 * ((xc - a2x) * e2y - t2) * ra
                     if l2 < 0.0:
                         continue
-                    iq = l0 * q0 + l1 * q1 + l2 * q2
-                    z = (l0 * z0 + l1 * z1 + l2 * z2) / iq
+                    riq = 1.0 / (l0 * q0 + l1 * q1 + l2 * q2)
+                    z = (l0 * z0 + l1 * z1 + l2 * z2) * riq
                     if not (z <= far):
                         continue
                     z32 = np.float32(z)
@@ -318,10 +318,10 @@ def raster_tiles(tile_start, items, slots, ntx, tile, width, height,
                         zbuf[py, px] = z32
                         loc = (py - Y0) * tile + (px - X0)
                         tid[loc] = item
-                        p0 = l0 * q0 / iq
-                        p1 = l1 * q1 / iq
+                        p0 = l0 * q0 * riq
+                        p1 = l1 * q1 * riq
                         if clipped:
-                            p2 = l2 * q2 / iq
+                            p2 = l2 * q2 * riq
                             ob0[loc] = p0 * out[0, PB0] + p1 * out[1, PB0] + p2 * out[2, PB0]
                             ob1[loc] = p0 * out[0, PB0 + 1] + p1 * out[1, PB0 + 1] + p2 * out[2, PB0 + 1]
                         else:
@@ -377,9 +377,10 @@ def raster_tiles(tile_start, items, slots, ntx, tile, width, height,
                 wz = nmat[i, 2, 0] * nx + nmat[i, 2, 1] * ny + nmat[i, 2, 2] * nz
                 ln = math.sqrt(wx * wx + wy * wy + wz * wz)
                 if ln > 0.0:
-                    wx /= ln
-                    wy /= ln
-                    wz /= ln
+                    rl = 1.0 / ln
+                    wx *= rl
+                    wy *= rl
+                    wz *= rl
                 if bk[loc]:
                     wx, wy, wz = -wx, -wy, -wz
                 if has_ic:
