@@ -40,7 +40,8 @@ from ._fs import write_text_atomic
 from ._types import PathLike
 from .errors import InputError
 from .stageio import check_usd_output, new_stage, open_stage, save_stage
-from .tables import MODES, SymbolDef, Table, check_clone_count, read_table, symbol_prim_name
+from .tables import (MODES, SymbolDef, Table, check_clone_count, read_table, symbol_prim_name,
+                     with_json_line)
 
 ROW_FIELDS = ("name", "symbol", "sx", "sy", "sz", "ux", "uy", "uz", "dx", "dy", "dz", "mode", "parent", "color")
 
@@ -222,7 +223,10 @@ def convert_table(table: PathLike | Mapping | Table, output: PathLike, *, symbol
                                                   "with children; choose another name")
 
     stage = new_stage(up, float(meters_per_unit))
-    sym_paths = _define_symbols(stage, tbl.symbols, up)
+    try:
+        sym_paths = _define_symbols(stage, tbl.symbols, up)
+    except InputError as exc:
+        raise with_json_line(exc) from None
     # author on a bare layer that we own: no stage recomposes 100k prims after the change block
     layer = Sdf.Layer.CreateAnonymous(out.suffix if out.suffix.lower() != ".usdz" else ".usdc")
     layer.TransferContent(stage.GetRootLayer())

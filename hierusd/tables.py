@@ -303,6 +303,74 @@ def validate_json(doc: Any, kind: str, source: str) -> None:
     raise InputError(source, loc, f"{fieldname}: {msg}" if fieldname else msg)
 
 
+_WS = re.compile(r"[ \t\n\r]*")
+_LOC = re.compile(r"\[(\d+)\]|([^.\[\]]+)")
+
+
+def json_lines(text: str) -> dict[tuple, int]:
+    """
+    Line number (1-based) of every value of a well-formed JSON document, by path.
+
+    ``{("instances", 3): 12, ("instances", 3, "sx"): 12, ("symbols", "1"): 3, ...}``;
+    leaves are decoded with ``json.JSONDecoder.raw_decode``.
+    """
+    import bisect
+
+    newlines = [m.start() for m in re.finditer("\n", text)]
+    dec = json.JSONDecoder()
+    out: dict[tuple, int] = {}
+
+    def skip(i):
+        return _WS.match(text, i).end()
+
+    def walk(i, path):
+        out[path] = bisect.bisect_left(newlines, i) + 1
+        c = text[i]
+        if c in "{[":
+            close = "}" if c == "{" else "]"
+            i = skip(i + 1)
+            k = 0
+            while text[i] != close:
+                if c == "{":
+                    key, i = dec.raw_decode(text, i)
+                    i = skip(skip(i) + 1)  # past ':'
+                else:
+                    key = k
+                i = skip(walk(i, path + (key,)))
+                if text[i] == ",":
+                    i = skip(i + 1)
+                k += 1
+            return i + 1
+        return dec.raw_decode(text, i)[1]
+
+    walk(skip(0), ())
+    return out
+
+
+def with_json_line(exc: InputError) -> InputError:
+    """
+    `exc` with the line of its JSON location (``instances[3]``) in front, if its source is a JSON file.
+
+    ``t.json:instances[3]: sx: ...`` becomes ``t.json:14: instances[3]: sx: ...``.
+    """
+    where = exc.where
+    if not (isinstance(where, str) and exc.source and exc.source.lower().endswith(".json")) or where.startswith("<"):
+        return exc
+    try:
+        text = Path(exc.source).read_text(encoding="utf-8-sig")
+        lines = json_lines(text)
+    except (OSError, ValueError, IndexError):
+        return exc
+    path = tuple(int(a) if a else b for a, b in _LOC.findall(where))
+    while path and path not in lines:
+        path = path[:-1]
+    if not path:
+        return exc
+    field = exc.message.split(":", 1)[0]
+    line = lines.get(path + (field,), lines[path])  # the field's own line when the message names one
+    return InputError(exc.source, line, f"{where}: {exc.message}")
+
+
 # --------------------------------------------------------------------------- cells
 def _number(text: str, source, where, fieldname: str) -> float:
     t = text.strip()
@@ -468,8 +536,11 @@ def read_symbols(path: PathLike) -> dict[str, SymbolDef]:
     folder = path.resolve().parent
     if path.suffix.lower() == ".json":
         doc = _load_json(text, file)
-        validate_json(doc, "symbols", file)
-        return _symbols_from_json(doc["symbols"], file, folder)
+        try:
+            validate_json(doc, "symbols", file)
+            return _symbols_from_json(doc["symbols"], file, folder)
+        except InputError as exc:
+            raise with_json_line(exc) from None
     records = _csv_records(text, file)
     try:
         hline, header = next(records)
@@ -695,6 +766,13 @@ def read_table(table: PathLike | Mapping, *, symbols: PathLike | Mapping[str, Sy
     InputError
       Any mistake, with file, line (or JSON location) and field.
     """
+    try:
+        return _read_table(table, symbols=symbols, source=source)
+    except InputError as exc:
+        raise with_json_line(exc) from None
+
+
+def _read_table(table, *, symbols, source) -> Table:
     ext_syms: dict[str, SymbolDef] = {}
     sym_file = None
     if symbols is not None:
@@ -814,11 +892,12 @@ def check_clone_count(table: Table, force: bool = False, limit: int = MAX_CLONES
     n = len(table.rows)
     if n > limit:
         where = table.rows[limit].where
-        raise InputError(table.source, where, f"count: more than {limit} clones ({table.clone_count}); "
-                                              "use --force (force=True) to convert anyway")
+        raise with_json_line(InputError(table.source, where, f"count: more than {limit} clones "
+                                                             f"({table.clone_count}); use --force (force=True) "
+                                                             "to convert anyway"))
     for a in table.arrays:
         n += a.count
         if n > limit:
-            raise InputError(table.source, a.where, f"count: {a.count} clones bring the table to {table.clone_count} "
-                                                    f"clones, more than {limit}; use --force (force=True) "
-                                                    "to convert anyway")
+            raise with_json_line(InputError(table.source, a.where, f"count: {a.count} clones bring the table to "
+                                                                   f"{table.clone_count} clones, more than {limit}; "
+                                                                   "use --force (force=True) to convert anyway"))

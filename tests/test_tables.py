@@ -136,3 +136,14 @@ def test_quoted_csv_cells_and_line_numbers(tmp_path):
     assert str(exc.value) == f"{tmp_path / 't.csv'}:5: dz: 'x' is not a number"
     (tmp_path / "t.csv").write_text(f'{H},color\nbox,1,1,1,0,0,0,0,0,0,"0.1, 0.2, 0.3"\n')
     assert read_table(tmp_path / "t.csv").rows[0].color == (0.1, 0.2, 0.3)
+
+
+def test_json_lines_locates_every_value():
+    from hierusd.tables import json_lines
+
+    text = '{\n "symbols": {"1": {"kind": "box"}},\n "instances": [\n  {"symbol": 1},\n\n  {"symbol": "box",\n' \
+           '   "sx": [2, "a\\n"]}\n ],\n "x": NaN\n}\n'
+    lines = json_lines(text)
+    assert json.loads(text.replace("NaN", "0")) is not None
+    assert (lines[("symbols", "1")], lines[("instances", 0)], lines[("instances", 1)]) == (2, 4, 6)
+    assert (lines[("instances", 1, "sx")], lines[("instances", 1, "sx", 1)], lines[("x",)]) == (7, 7, 9)
