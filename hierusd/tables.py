@@ -21,9 +21,10 @@ with ``R = rotateXYZ(u)``. Formats (JSON Schemas in ``schemas/``):
 A row's ``symbol`` is a key of the symbols table or the name of a primitive with
 its default parameters (``box``, ``sphere``, ...).
 
-Errors are :class:`~hierusd.errors.InputError` with the file and the line (CSV)
-or the JSON location (``instances[3]``), and the message starts with the field:
-``scene.csv:7: sx: 'abc' is not a number``.
+Errors are :class:`~hierusd.errors.InputError` with the file and the line, and
+the message starts with the field: ``scene.csv:7: sx: 'abc' is not a number``;
+JSON files add the location: ``scene.json:12: instances[3]: sx: 'a' is not of
+type 'number'`` (an in-memory document has no lines: ``<data>:instances[3]: ...``).
 """
 from __future__ import annotations
 
