@@ -16,4 +16,7 @@ from .framebuffer import DEFAULT_BACKGROUND, Frame  # noqa: E402
 from .pipeline import AOVS, render  # noqa: E402
 from .shading import Lights  # noqa: E402
 
-__all__ = ["render", "Frame", "Lights", "DEFAULT_BACKGROUND", "AOVS"]
+#: ``hierusd.rasterize``: the same function under an unambiguous top-level name.
+rasterize = render
+
+__all__ = ["render", "rasterize", "Frame", "Lights", "DEFAULT_BACKGROUND", "AOVS"]
