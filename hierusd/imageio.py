@@ -122,6 +122,8 @@ def _write_array(path: Path, tmp: Path, pixels: np.ndarray, names, metadata, qua
         spec.attribute("compression", "zip")
     if quality is not None:
         spec.attribute("Compression", f"jpeg:{int(quality)}")
+    # no automatic DateTime: the same frame gives the same bytes (pass one in `metadata` to keep it)
+    spec.attribute("DateTime", "")
     for k, v in (metadata or {}).items():
         spec.attribute(str(k), str(v))
     out = oiio.ImageOutput.create(str(tmp))

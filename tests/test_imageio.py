@@ -80,6 +80,9 @@ def test_exr_carries_aovs_as_named_channels(tmp_path):
     assert np.array_equal(ch["id"], f.prim_id.astype(np.float32))
     assert np.array_equal(ch["instanceId"], f.instance_id.astype(np.float32))
     assert read_metadata(p)["hierusd:camera"] == "/cams/main"
+    again = write_image(tmp_path / "g.exr", f, aovs=("depth", "normal", "id"),
+                        metadata={"hierusd:camera": "/cams/main"})
+    assert again.read_bytes() == p.read_bytes()  # no time stamp: same frame, same bytes
     t = write_image(tmp_path / "f.tif", f, aovs=("depth",))
     assert np.array_equal(read_image(t)[..., :4], f.rgba)  # TIFF keeps straight alpha
     assert np.array_equal(read_image(t)[..., 4], f.depth)
