@@ -11,6 +11,13 @@ memory (ru_maxrss above the process's baseline after the meshes are loaded) is i
 
 Peer set-up: apt-get install -y libegl1 libegl-mesa0 libgl1-mesa-dri; pip install moderngl
 (the ``bench`` extra).
+
+Columns: median and best wall ms/frame over the repetitions (first frame excluded), the
+median CPU ms/frame of the process (all its threads: on a shared machine this is the
+steadier number), the first frame in a fresh process (hierusd: loading the cached JIT
+kernels; llvmpipe: context, shader compile, upload), peak RSS growth in MB, and the
+covered fraction of the image for both (they must agree). The load average is printed:
+the machine is shared, and both renderers compete for the same 2 cores.
 """
 from __future__ import annotations
 
