@@ -8,6 +8,8 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit, prange
 
+from .vertex import _serial
+
 #: Default background, linear RGBA: a dark slate (sRGB about (63, 66, 72)).
 DEFAULT_BACKGROUND = (0.05, 0.055, 0.065, 1.0)
 
@@ -61,7 +63,8 @@ def allocate(width: int, height: int, background, want_normal: bool):
     nrm = np.empty((height, width, 3) if want_normal else (0, 0, 3), np.float32)
     pid = np.empty((height, width), np.int32)
     iid = np.empty((height, width), np.int32)
-    clear(zbuf, rgba, nrm, pid, iid, np.asarray(background, dtype=np.float32))
+    (clear if width * height > (1 << 18) else _clear_serial)(zbuf, rgba, nrm, pid, iid,
+                                                           np.asarray(background, dtype=np.float32))
     return zbuf, rgba, nrm, pid, iid
 
 
@@ -84,6 +87,9 @@ def clear(zbuf, rgba, nrm, pid, iid, bg):
                 nrm[y, x, 0] = 0.0
                 nrm[y, x, 1] = 0.0
                 nrm[y, x, 2] = 0.0
+
+
+_clear_serial = _serial(clear)
 
 
 @njit(parallel=True, cache=True)

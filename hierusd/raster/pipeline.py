@@ -15,7 +15,14 @@ from ..drawlist import DrawList
 from .framebuffer import DEFAULT_BACKGROUND, Frame, allocate, finish
 from .kernels import bin_write, raster_tiles, setup_and_count
 from .shading import Lights
-from .vertex import instance_matrices, transform_vertices
+from .vertex import _serial, instance_matrices, transform_vertices
+
+# serial twins (same code, same bytes): below SMALL elements, waking the worker threads
+# costs more than the work, and on a loaded machine a wake-up can take milliseconds
+SMALL = 1 << 16
+_transform_serial = _serial(transform_vertices)
+_setup_serial = _serial(setup_and_count)
+_bin_write_serial = _serial(bin_write)
 
 #: Tile edge in samples.
 TILE = 32
@@ -122,14 +129,14 @@ def render(drawlist: DrawList, camera: Camera, width: int, height: int, *, aa: i
             flips = (mirrored ^ np.int8(bool(batch.left_handed))).astype(np.int8)
             vs = np.empty((kc * n, 4), np.float32)
             vc = np.empty((kc * n, 2))
-            transform_vertices(batch.points, pvm, vm, near, W, H, vs, vc)
+            (transform_vertices if kc * n > SMALL else _transform_serial)(batch.points, pvm, vm, near, W, H, vs, vc)
             nitems = kc * m
             ds = bool(batch.double_sided)
             nblocks = int(min(BIN_BLOCKS, max(1, nitems // 2048)))
             slots = np.empty((nitems, 5), np.int32)  # only survivors' rows are ever touched
             nslots = np.zeros(nblocks, np.int64)
             counts = np.zeros((nblocks, ntiles), np.int64)
-            setup_and_count(vs, vc, batch.triangles, n, nitems, near, far, W, H, flips, ds, TILE, ntx,
+            (setup_and_count if nitems > SMALL else _setup_serial)(vs, vc, batch.triangles, n, nitems, near, far, W, H, flips, ds, TILE, ntx,
                             slots, nslots, counts)
             args = (slots, nslots, nitems, vs, vc, batch.triangles, n, near, far, W, H, flips, ds, TILE, ntx)
             per_tile = counts.sum(axis=0)
@@ -141,7 +148,7 @@ def render(drawlist: DrawList, camera: Camera, width: int, height: int, *, aa: i
             # cursor of block b in tile t: tile start + pieces of earlier blocks in that tile
             pos = tile_start[:-1][None, :] + np.cumsum(counts, axis=0) - counts
             items = np.empty(total, np.int32 if 2 * nitems < 2**31 else np.int64)
-            bin_write(*args, np.ascontiguousarray(pos), items)
+            (bin_write if nitems > SMALL else _bin_write_serial)(*args, np.ascontiguousarray(pos), items)
             raster_tiles(tile_start, items, slots, ntx, TILE, W, H,
                          vs, vc, batch.points, batch.triangles, normals, colors, opacity, icol, color,
                          nmat, flips, bool(batch.double_sided), bool(batch.left_handed), shading == "smooth",

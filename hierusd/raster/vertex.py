@@ -15,6 +15,7 @@ under ``NUMBA_DISABLE_JIT=1``):
 from __future__ import annotations
 
 import math
+import types
 
 import numpy as np
 from numba import njit, prange
@@ -91,6 +92,21 @@ def transform_vertices(points, pvm, vm, near, width, height, vs, vc):
             if v == n:
                 v = 0
                 i += 1
+
+
+def _serial(kernel):
+    """
+    The same kernel compiled without threads, for inputs too small to pay for waking them.
+
+    A renamed copy of the Python function, so its JIT cache entry does not collide with
+    the parallel one (numba keys cache files by qualified name, not by options).
+    """
+    f = getattr(kernel, "py_func", kernel)
+    g = types.FunctionType(f.__code__, f.__globals__, f.__name__ + "_serial", f.__defaults__, f.__closure__)
+    g.__qualname__ = f.__qualname__ + "_serial"
+    g.__module__ = f.__module__
+    g.__doc__ = f.__doc__
+    return njit(cache=True)(g)
 
 
 @njit(cache=True)
