@@ -225,7 +225,7 @@ def raster_tiles(tile_start, items, slots, ntx, tile, width, height,
             ct = f - ci * m
             code = slots[sl, 1]
             if code >= 0:
-                # unclipped: straight from the vertex buffer, box from triangle_setup
+                # unclipped: straight from the vertex buffer, box from setup_and_count
                 base = ci * n
                 va = base + tris[ct, 0]
                 vb_ = base + tris[ct, 1]

@@ -23,6 +23,9 @@ SMALL = 1 << 16
 _transform_serial = _serial(transform_vertices)
 _setup_serial = _serial(setup_and_count)
 _bin_write_serial = _serial(bin_write)
+_raster_serial = _serial(raster_tiles)
+#: below this many (tile, piece) entries a chunk is drawn on the calling thread
+SMALL_RASTER = 1024
 
 #: Tile edge in samples.
 TILE = 32
@@ -129,15 +132,16 @@ def render(drawlist: DrawList, camera: Camera, width: int, height: int, *, aa: i
             flips = (mirrored ^ np.int8(bool(batch.left_handed))).astype(np.int8)
             vs = np.empty((kc * n, 4), np.float32)
             vc = np.empty((kc * n, 2))
-            (transform_vertices if kc * n > SMALL else _transform_serial)(batch.points, pvm, vm, near, W, H, vs, vc)
+            (transform_vertices if kc * n > SMALL else _transform_serial)(
+                batch.points, pvm, vm, near, W, H, vs, vc)
             nitems = kc * m
             ds = bool(batch.double_sided)
             nblocks = int(min(BIN_BLOCKS, max(1, nitems // 2048)))
             slots = np.empty((nitems, 5), np.int32)  # only survivors' rows are ever touched
             nslots = np.zeros(nblocks, np.int64)
             counts = np.zeros((nblocks, ntiles), np.int64)
-            (setup_and_count if nitems > SMALL else _setup_serial)(vs, vc, batch.triangles, n, nitems, near, far, W, H, flips, ds, TILE, ntx,
-                            slots, nslots, counts)
+            (setup_and_count if nitems > SMALL else _setup_serial)(
+                vs, vc, batch.triangles, n, nitems, near, far, W, H, flips, ds, TILE, ntx, slots, nslots, counts)
             args = (slots, nslots, nitems, vs, vc, batch.triangles, n, near, far, W, H, flips, ds, TILE, ntx)
             per_tile = counts.sum(axis=0)
             tile_start = np.zeros(ntiles + 1, np.int64)
@@ -149,7 +153,8 @@ def render(drawlist: DrawList, camera: Camera, width: int, height: int, *, aa: i
             pos = tile_start[:-1][None, :] + np.cumsum(counts, axis=0) - counts
             items = np.empty(total, np.int32 if 2 * nitems < 2**31 else np.int64)
             (bin_write if nitems > SMALL else _bin_write_serial)(*args, np.ascontiguousarray(pos), items)
-            raster_tiles(tile_start, items, slots, ntx, TILE, W, H,
+            (raster_tiles if total >= SMALL_RASTER else _raster_serial)(
+                         tile_start, items, slots, ntx, TILE, W, H,
                          vs, vc, batch.points, batch.triangles, normals, colors, opacity, icol, color,
                          nmat, flips, bool(batch.double_sided), bool(batch.left_handed), shading == "smooth",
                          i0, int(batch.prim_id), near, far, ldirs, lint, float(lights.ambient), bg,
