@@ -6,6 +6,7 @@ camera matrices -> per chunk of instances: vertex transform -> bin (clip, cull, 
 """
 from __future__ import annotations
 
+import threading
 from typing import Sequence
 
 import numpy as np
@@ -45,6 +46,32 @@ _E3 = np.zeros((0, 3), np.float32)
 _E1 = np.zeros((0,), np.float32)
 _E3.flags.writeable = False
 _E1.flags.writeable = False
+
+
+_SCRATCH = threading.local()
+
+
+def _scratch(name: str, shape, dtype) -> np.ndarray:
+    """
+    A per-thread working array, reused from frame to frame (never returned to callers).
+
+    Fresh multi-megabyte arrays cost a page fault per 4 KiB on every frame; reusing them
+    keeps that out of the frame time. Contents are garbage: every kernel writes before it reads.
+    """
+    dtype = np.dtype(dtype)
+    need = int(np.prod(shape)) * dtype.itemsize
+    pool = getattr(_SCRATCH, "pool", None)
+    if pool is None:
+        pool = _SCRATCH.pool = {}
+    buf = pool.get(name)
+    if buf is None or buf.nbytes < need:
+        buf = pool[name] = np.empty(max(need, 1), np.uint8)
+    return buf[:need].view(dtype).reshape(shape)
+
+
+def release_scratch() -> None:
+    """Drop this thread's reusable working arrays (they are kept between frames)."""
+    _SCRATCH.pool = {}
 
 
 def _check(width, height, aa, background, aovs, shading):
@@ -130,14 +157,14 @@ def render(drawlist: DrawList, camera: Camera, width: int, height: int, *, aa: i
             kc = len(inst)
             pvm, vm, nmat, mirrored = instance_matrices(inst, view, proj)
             flips = (mirrored ^ np.int8(bool(batch.left_handed))).astype(np.int8)
-            vs = np.empty((kc * n, 4), np.float32)
-            vc = np.empty((kc * n, 2))
+            vs = _scratch("vs", (kc * n, 4), np.float32)
+            vc = _scratch("vc", (kc * n, 2), np.float64)
             (transform_vertices if kc * n > SMALL else _transform_serial)(
                 batch.points, pvm, vm, near, W, H, vs, vc)
             nitems = kc * m
             ds = bool(batch.double_sided)
             nblocks = int(min(BIN_BLOCKS, max(1, nitems // 2048)))
-            slots = np.empty((nitems, 5), np.int32)  # only survivors' rows are ever touched
+            slots = _scratch("slots", (nitems, 5), np.int32)  # only survivors' rows are written
             nslots = np.zeros(nblocks, np.int64)
             counts = np.zeros((nblocks, ntiles), np.int64)
             (setup_and_count if nitems > SMALL else _setup_serial)(
@@ -151,7 +178,7 @@ def render(drawlist: DrawList, camera: Camera, width: int, height: int, *, aa: i
                 continue
             # cursor of block b in tile t: tile start + pieces of earlier blocks in that tile
             pos = tile_start[:-1][None, :] + np.cumsum(counts, axis=0) - counts
-            items = np.empty(total, np.int32 if 2 * nitems < 2**31 else np.int64)
+            items = _scratch("items", (total,), np.int32 if 2 * nitems < 2**31 else np.int64)
             (bin_write if nitems > SMALL else _bin_write_serial)(*args, np.ascontiguousarray(pos), items)
             (raster_tiles if total >= SMALL_RASTER else _raster_serial)(
                          tile_start, items, slots, ntx, TILE, W, H,
