@@ -4,7 +4,7 @@ VENV   ?= .venv
 BIN    := $(VENV)/bin
 OUT    ?= out/demo
 
-.PHONY: demo test bench clean
+.PHONY: demo test bench pictures clean
 
 $(BIN)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -17,6 +17,9 @@ demo: $(BIN)/.installed
 
 test: $(BIN)/.installed
 	$(BIN)/python -m pytest -q
+
+pictures: $(BIN)/.installed
+	$(BIN)/python samples/readme_pictures.py
 
 bench: $(BIN)/.installed
 	$(BIN)/python benchmarks/run_all.py
