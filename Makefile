@@ -22,6 +22,7 @@ pictures: $(BIN)/.installed
 	$(BIN)/python samples/readme_pictures.py
 
 bench: $(BIN)/.installed
+	$(BIN)/python -m pip install --quiet -e ".[test,bench]"
 	$(BIN)/python benchmarks/run_all.py
 
 clean:
