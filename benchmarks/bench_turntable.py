@@ -57,6 +57,20 @@ def _load() -> str:
     return "%.1f" % os.getloadavg()[0]
 
 
+SPIN = "import time\nt = time.perf_counter()\nx = 0\nfor i in range(15_000_000):\n    x += i\n"
+
+
+def machine_scaling() -> float:
+    """Speed-up of two independent CPU-bound processes over one, now: what 2 jobs can get at best."""
+    one = _run([sys.executable, "-c", SPIN])
+    t0 = time.perf_counter()
+    procs = [subprocess.Popen([sys.executable, "-c", SPIN]) for _ in range(2)]
+    for p in procs:
+        p.wait()
+    two = time.perf_counter() - t0
+    return 2 * one / two
+
+
 def bench_asset(stage: Path, work: Path, frames: int, size: str, repeat: int, aa: int = 1,
                 peer: bool = True) -> list[dict]:
     name = stage.stem
@@ -126,6 +140,7 @@ def main(argv=None) -> int:
     ap.add_argument("--heavy-aa", type=int, default=4,
                     help="also time the turntable rows with --aa N (16x the pixels at 4), where frames cost "
                          "enough for the process start to stop dominating (0: skip; default: 4)")
+    ap.add_argument("--no-peer", action="store_true", help="skip the one-process-per-frame peer")
     ap.add_argument("--json", default=None, help="also write the rows there")
     ap.add_argument("--dask", action="store_true",
                     help="also the batch of all assets on a 2-worker Dask LocalCluster vs --jobs 2 "
@@ -138,8 +153,10 @@ def main(argv=None) -> int:
     try:
         stages = build_samples(work / "stages", args.assets.split(","), copies=False)
         rows = []
+        scaling = [machine_scaling()]
         for name in args.assets.split(","):
-            rows += bench_asset(stages[name], work / name, args.frames, args.size, args.repeat)
+            rows += bench_asset(stages[name], work / name, args.frames, args.size, args.repeat,
+                                peer=not args.no_peer)
         if args.heavy_aa > 1:
             for name in args.assets.split(","):
                 rows += bench_asset(stages[name], work / f"{name}_aa", args.frames, args.size, args.repeat,
@@ -150,6 +167,7 @@ def main(argv=None) -> int:
 
             dask = dask_rows([stages[n] for n in args.assets.split(",")], work / "dask", args.frames, args.size,
                              max(1, args.repeat))
+        scaling.append(machine_scaling())
     finally:
         shutil.rmtree(work, ignore_errors=True)
     print(f"turntable of {args.frames} frames at {args.size}, {os.cpu_count()} cores "
@@ -158,20 +176,23 @@ def main(argv=None) -> int:
           "| load avg at start |")
     print("|---|---|---:|---:|---:|---:|---:|---:|")
     for r in rows:
-        peer = next(p for p in rows if p["asset"] == r["asset"] and p["config"].startswith("peer"))
-        heavy = ", aa " in r["config"]
+        peer = next((p for p in rows if p["asset"] == r["asset"] and p["config"].startswith("peer")), None)
+        heavy = ", aa " in r["config"] or peer is None
         r["vs_peer"] = None if heavy else r["fps"] / peer["fps"]
         vs = "n/a" if heavy else f"{r['vs_peer']:.1f}x"
         print(f"| {r['asset']} | {r['config']} | {r['seconds']:.2f} | {r['fps']:.1f} | {vs} "
               f"| {r['one_frame_seconds']:.2f} | {r['marginal_fps']:.1f} | {r['load']} |")
     print("\n(marginal frames/s = (frames - 1) / (seconds - seconds of the same command for 1 frame): "
           "throughput once processes are up)\n")
+    print(f"machine: two CPU-bound processes run {scaling[0]:.2f}x (before) and {scaling[1]:.2f}x (after) "
+          f"as fast as one: the ceiling for 1 -> 2 jobs on this shared machine\n")
     for name in args.assets.split(","):
         by = {r["config"]: r for r in rows if r["asset"] == name}
         j1, j2 = by["jobs 1, 1 thread"], by["jobs 2, 1 thread each"]
+        vs = "" if j1["vs_peer"] is None else \
+            f"; jobs 2 vs peer {j2['vs_peer']:.1f}x, jobs 1 vs peer {j1['vs_peer']:.1f}x"
         print(f"{name}: 1 -> 2 jobs speed-up {j2['fps'] / j1['fps']:.2f}x wall, "
-              f"{j2['marginal_fps'] / j1['marginal_fps']:.2f}x marginal; jobs 2 vs peer {j2['vs_peer']:.1f}x, "
-              f"jobs 1 vs peer {j1['vs_peer']:.1f}x")
+              f"{j2['marginal_fps'] / j1['marginal_fps']:.2f}x marginal{vs}")
         if args.heavy_aa > 1:
             tag = f", aa {args.heavy_aa}"
             h1, h2 = by[f"jobs 1, 1 thread{tag}"], by[f"jobs 2, 1 thread each{tag}"]
