@@ -80,6 +80,9 @@ def register(sub):
     g.add_argument("-j", "--jobs", type=positive_int, default=1, metavar="N",
                    help="worker processes; a worker that crashes fails only its asset (default: 1: render in "
                         "this process, where a crash ends the run)")
+    g.add_argument("--timeout", type=finite_float, default=None, metavar="SEC",
+                   help="kill a worker whose share of an asset's work runs longer than SEC seconds; that asset "
+                        "fails, the others go on (default: no limit; with --jobs 1 it renders in one worker)")
     g.add_argument("--threads", type=positive_int, default=None, metavar="N",
                    help="rasteriser threads per worker with --jobs > 1 (default: cores / jobs)")
     g.add_argument("--shard", default=None, metavar="K/N",
@@ -141,7 +144,7 @@ def run(args, console) -> int:
     report = batch_turntables(stages, args.out, options=options, jobs=args.jobs, shard=shard,
                               resume=args.resume, threads=args.threads, progress=progress,
                               scheduler=scheduler, collect=args.collect, retries=args.retries,
-                              frame_progress=frame_progress if bar else None)
+                              frame_progress=frame_progress if bar else None, timeout=args.timeout)
     if bar:
         console.err.write("\n")
     for a in report.assets:

@@ -130,14 +130,16 @@ def select_shard(names: Sequence[str], shard: tuple[int, int] | None) -> list[st
 
 
 def _fault(stage: str, frames_done: int = 0) -> None:
-    """Fault injection for tests: ``HIERUSD_FAULT=crash:NAME`` kills the worker on asset NAME;
-    ``exit-after:N`` kills the process after N frames."""
+    """Fault injection for tests: ``HIERUSD_FAULT=crash:NAME`` kills the worker on asset NAME,
+    ``hang:NAME`` makes it hang there, ``exit-after:N`` kills the process after N frames."""
     spec = os.environ.get("HIERUSD_FAULT", "")
     if not spec:
         return
     kind, _, arg = spec.partition(":")
     if kind == "crash" and Path(stage).stem == arg:
         os.kill(os.getpid(), signal.SIGKILL)
+    if kind == "hang" and Path(stage).stem == arg:
+        _time.sleep(3600)
     if kind == "exit-after" and frames_done >= int(arg):
         os.kill(os.getpid(), signal.SIGKILL)
 
@@ -214,7 +216,7 @@ def _worker_main(conn, threads: int | None, environ: dict) -> None:
 class _WorkerPool:
     """`jobs` worker processes from a fork server; knows which unit each worker runs."""
 
-    def __init__(self, jobs: int, threads: int | None):
+    def __init__(self, jobs: int, threads: int | None, timeout: float | None = None):
         import multiprocessing as mp
 
         self.ctx = mp.get_context("forkserver")
@@ -224,6 +226,7 @@ class _WorkerPool:
             pass
         self.jobs = jobs
         self.threads = threads
+        self.timeout = timeout
         self.workers: list = []
 
     def _spawn(self):
@@ -253,18 +256,34 @@ class _WorkerPool:
                         self._replace(w)
                         idle.append(self.workers[-1])
                         continue
-                    busy[id(w)] = (w, u)
+                    busy[id(w)] = (w, u, _time.monotonic())
                 if not busy:
                     continue
                 waitables = {}
-                for w, _ in busy.values():
+                for w, _, _ in busy.values():
                     waitables[w[1]] = w
                     waitables[w[0].sentinel] = w
-                for ready in wait(list(waitables)):
+                left = None
+                if self.timeout is not None:
+                    left = max(0.0, min(t for _, _, t in busy.values()) + self.timeout - _time.monotonic())
+                ready_list = wait(list(waitables), timeout=left)
+                if self.timeout is not None:
+                    now = _time.monotonic()
+                    for key, (w, u, t) in list(busy.items()):
+                        if now - t >= self.timeout and not w[1].poll():
+                            w[0].kill()
+                            w[0].join(5)
+                            del busy[key]
+                            idle.append(self._replace(w))
+                            pending.extend(on_done(u, {
+                                "ok": False, "kind": "timeout", "traceback": "",
+                                "error": f"stopped after --timeout {self.timeout:g} s (this share of the asset's "
+                                         f"work did not finish; its worker process was killed)"}))
+                for ready in ready_list:
                     w = waitables[ready]
                     if id(w) not in busy:
                         continue
-                    _, u = busy[id(w)]
+                    _, u, _ = busy[id(w)]
                     result = None
                     try:
                         if w[1].poll():
@@ -486,7 +505,7 @@ def _default_threads(jobs: int) -> int:
 def batch_turntables(stages: Sequence[PathLike], out_dir: PathLike, *, options: TurntableOptions | None = None,
                      jobs: int = 1, shard: tuple[int, int] | None = None, resume: bool = False,
                      threads: int | None = None, progress: Callable[[AssetReport, int, int], None] | None = None,
-                     frame_progress: Callable[[int, int], None] | None = None,
+                     frame_progress: Callable[[int, int], None] | None = None, timeout: float | None = None,
                      scheduler=None, collect: bool = False, retries: int = 1,
                      **option_kwargs) -> BatchReport:
     """
@@ -512,6 +531,10 @@ def batch_turntables(stages: Sequence[PathLike], out_dir: PathLike, *, options: 
       Rasteriser threads per worker process (default: cores // jobs).
     progress : callable, optional
       ``progress(asset_report, done, total)`` after each asset.
+    timeout : float, optional
+      Seconds a unit of work (a share of one asset's frames, or its finishing) may take
+      in a worker before the worker is killed and the asset fails (``error_kind``
+      ``"timeout"``); runs even ``jobs=1`` in a worker process.
     frame_progress : callable, optional
       ``frame_progress(frames_done, frames_total)`` as frames finish (per frame with
       ``jobs=1``, per unit of work otherwise).
@@ -533,6 +556,8 @@ def batch_turntables(stages: Sequence[PathLike], out_dir: PathLike, *, options: 
         options = TurntableOptions(**option_kwargs)
     elif option_kwargs:
         raise TypeError("give either options or option keyword arguments, not both")
+    if timeout is not None and not (timeout > 0 and math.isfinite(timeout)):
+        raise InputError(None, "--timeout", f"timeout must be a number of seconds > 0, got {timeout!r}")
     if not isinstance(jobs, int) or jobs < 1:
         raise InputError(None, "--jobs", f"jobs must be a whole number >= 1, got {jobs!r}")
     stages = [os.fspath(s) for s in stages]
@@ -634,7 +659,7 @@ def batch_turntables(stages: Sequence[PathLike], out_dir: PathLike, *, options: 
         from .distributed import run_units
 
         run_units(units, on_done, scheduler=scheduler, collect=collect, retries=retries, threads=threads)
-    elif jobs == 1:
+    elif jobs == 1 and timeout is None:
         queue = deque(units)
         while queue:
             u = queue.popleft()
@@ -648,7 +673,7 @@ def batch_turntables(stages: Sequence[PathLike], out_dir: PathLike, *, options: 
 
         _SCENES.clear()  # the extracted scenes of this process are not needed after the batch
     else:
-        _WorkerPool(jobs, threads or _default_threads(jobs)).run(units, on_done)
+        _WorkerPool(jobs, threads or _default_threads(jobs), timeout).run(units, on_done)
     return BatchReport(assets=[reports[n] for n in names], skipped=skipped, jobs=jobs, shard=shard,
                        seconds=_time.perf_counter() - t0)
 

@@ -274,3 +274,20 @@ def test_manifest_on_the_command_line(cli, assets, tmp_path):
                                 f"gone\tfailed\t{tmp_path / 'o' / 'gone'}"]
     assert f"hierusd turntable: error: {tmp_path / 'assets' / 'gone.usda'}: no such file\n" in err
     assert f"turntable 3/3 FAILED gone: {tmp_path / 'assets' / 'gone.usda'}: no such file\n" in err
+
+
+def test_timeout_stops_a_hung_asset_only(cli, assets, tmp_path, monkeypatch):
+    import time
+
+    monkeypatch.setenv("HIERUSD_FAULT", "hang:crate")  # its worker never finishes
+    t0 = time.monotonic()
+    code, out, err = cli("turntable", str(assets / "*.usda"), "-o", tmp_path / "o", *SMALL, "--jobs", "2",
+                         "--timeout", "6", "--json")
+    assert time.monotonic() - t0 < 60
+    assert code == 1
+    by = {a["name"]: a for a in json.loads(out)["assets"]}
+    assert by["crate"]["status"] == "failed" and by["crate"]["error_kind"] == "timeout"
+    assert by["crate"]["error"].startswith("stopped after --timeout 6 s")
+    assert by["apple"]["status"] == by["bolt"]["status"] == "ok"
+    code, out, err = cli("turntable", str(assets / "*.usda"), "-o", tmp_path / "o", "--timeout", "0")
+    assert code == 2 and "--timeout: timeout must be a number of seconds > 0" in err
