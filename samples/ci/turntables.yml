@@ -47,7 +47,7 @@ jobs:
         run: |
           mkdir -p out
           hierusd turntable "$ASSETS" -o out/turntables --frames "$FRAMES" --size "$SIZE" \
-            --gif --sheet --golden "$GOLDENS" --jobs 2 --shard ${{ matrix.shard }}/3 \
+            --gif --sheet --golden "$GOLDENS" --jobs 2 --timeout 600 --shard ${{ matrix.shard }}/3 \
             --junit out/junit-${{ matrix.shard }}.xml --json > out/summary-${{ matrix.shard }}.json
       - name: Upload contact sheets, GIFs, diffs and reports
         if: always()
