@@ -5,7 +5,7 @@ import argparse
 import json
 import time as _time
 
-from hierusd import InputError, render_stage
+from hierusd import InputError, open_stage, render_stage, render_time
 
 from ._args import add_camera_args, add_json_arg, background_value, size_value, time_value
 
@@ -15,7 +15,7 @@ EXTRA_PURPOSES = ("proxy", "guide")
 EPILOG = """\
 formats: .png .jpg .webp .gif (8-bit sRGB colour) or .exr .tif (float linear colour; the
 --aov channels are written as Z, N.x N.y N.z, id instanceId). Every image carries the
-metadata hierusd:stage, hierusd:camera and hierusd:time.
+metadata hierusd:stage, hierusd:camera and hierusd:time (the time code used, or 'default').
 
 exit codes: 0 ok; 2 bad input (unreadable stage, unknown camera, bad option) -- no image
 is written; 1 internal failure.
@@ -38,7 +38,9 @@ def register(sub):
     add_camera_args(p)
     g = p.add_argument_group("render")
     g.add_argument("--time", default=None, metavar="T",
-                   help="time code to render, or 'default' (default: the stage's default time)")
+                   help="time code to render, or 'default' for the default (unanimated) values "
+                        "(default: the stage's startTimeCode when it authors a time range, like usdview, "
+                        "else 'default')")
     g.add_argument("--aa", type=int, default=1, metavar="N",
                    help="anti-aliasing: N x N samples per pixel, 1..16 (default: 1, off)")
     g.add_argument("--aov", default="", metavar="LIST",
@@ -64,7 +66,9 @@ def _list(text: str, known: tuple, flag: str) -> tuple:
 
 def run(args, console) -> int:
     size = size_value(args.size)
-    t = time_value(args.time)
+    t = time_value(args.time)  # None: the default time
+    if args.time is None:
+        t = "auto"
     background = background_value(args.background)
     aovs = _list(args.aov, AOVS, "--aov")
     purposes = ("default", "render") + _list(args.purpose, EXTRA_PURPOSES, "--purpose")
@@ -72,7 +76,10 @@ def run(args, console) -> int:
         raise InputError(None, "--aa", f"must be in 1..16, got {args.aa}")
     warnings: list = []
     t0 = _time.perf_counter()
-    frame = render_stage(args.stage, args.output, size=size, camera=args.camera, time=t, aa=args.aa, aovs=aovs,
+    stage = open_stage(args.stage)
+    used = render_time(stage, t)
+    source = "--time" if args.time is not None else ("startTimeCode" if used is not None else "default")
+    frame = render_stage(stage, args.output, size=size, camera=args.camera, time=used, aa=args.aa, aovs=aovs,
                          background=background, purposes=purposes, wireframe=args.wireframe,
                          shading="flat" if args.flat else "smooth", azimuth=getattr(args, "azimuth", 30.0),
                          elevation=getattr(args, "elevation", 20.0), fov=args.fov, warnings=warnings)
@@ -83,8 +90,12 @@ def run(args, console) -> int:
     if args.json:
         console.print(json.dumps({
             "output": str(args.output), "stage": str(args.stage), "width": size[0], "height": size[1],
-            "camera": args.camera, "time": t, "aa": args.aa, "aovs": list(aovs), "purposes": list(purposes),
+            "camera": args.camera, "time": used,
+            "time_source": source, "aa": args.aa, "aovs": list(aovs), "purposes": list(purposes),
             "coverage": round(covered, 6), "seconds": round(seconds, 3), "warnings": warnings,
         }, indent=2))
-    console.info(f"wrote {args.output} ({size[0]}x{size[1]}, {covered:.1%} covered, {seconds:.2f} s)")
+    when = "default" if used is None else f"{used:g}"
+    if source == "startTimeCode":
+        when += " (the stage's startTimeCode)"
+    console.info(f"wrote {args.output} ({size[0]}x{size[1]}, time {when}, {covered:.1%} covered, {seconds:.2f} s)")
     return 0

@@ -82,6 +82,7 @@ _API = {
     "extract_scene": "extract",
     "camera_from_usd": "extract",
     "render_stage": "render",
+    "render_time": "render",
     "render_turntable": "turntable",
     "batch_turntables": "batch",
     "BatchReport": "batch",

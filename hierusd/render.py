@@ -22,6 +22,34 @@ AOV_NAMES = ("depth", "normal", "id")
 FLOAT_FORMATS = (".exr", ".tif", ".tiff")
 BYTE_FORMATS = (".png", ".jpg", ".jpeg", ".webp", ".gif")
 DEFAULT_VIEW = {"azimuth": 30.0, "elevation": 20.0, "fov": 40.0}
+AUTO_TIME = "auto"
+
+
+def render_time(stage, time: float | None | str = AUTO_TIME) -> float | None:
+    """
+    The time code a render shows, the way usdview picks it.
+
+    Parameters
+    ----------
+    stage : Usd.Stage
+    time : float, None or "auto"
+      A time code is kept; None is the default time (``Usd.TimeCode.Default()``);
+      ``"auto"`` is the stage's startTimeCode when the stage authors a time range
+      (``stage.HasAuthoredTimeCodeRange()``), else the default time -- so a stage
+      whose geometry exists only as time samples is not rendered empty.
+
+    Returns
+    -------
+    time : float or None
+      None for the default time.
+    """
+    if isinstance(time, str):
+        if time != AUTO_TIME:
+            raise InputError(None, None, f"time must be a number, None or 'auto', got {time!r}")
+        if stage.HasAuthoredTimeCodeRange():
+            return float(stage.GetStartTimeCode())
+        return None
+    return time
 
 
 def check_render_args(output, size, aa, aovs, background) -> tuple[int, int]:
@@ -105,7 +133,7 @@ def stage_camera(stage, drawlist, camera: str | None, time, width: int, height: 
 
 
 def render_stage(stage_or_path, output: PathLike | None = None, *, size: tuple[int, int] = (512, 512),
-                 camera: str | None = None, time: float | None = None, aa: int = 1, aovs: Sequence[str] = (),
+                 camera: str | None = None, time: float | None | str = AUTO_TIME, aa: int = 1, aovs: Sequence[str] = (),
                  background: Sequence[float] | None = None, purposes: Sequence[str] = ("default", "render"),
                  wireframe: bool = False, shading: str = "smooth", azimuth: float = 30.0,
                  elevation: float = 20.0, fov: float = 40.0, lights=None, warnings: list | None = None):
@@ -124,8 +152,10 @@ def render_stage(stage_or_path, output: PathLike | None = None, *, size: tuple[i
       Width and height in pixels, 1..16384 each.
     camera : str, optional
       Prim path of a UsdGeom.Camera; default an automatic camera framing the world bound.
-    time : float, optional
-      Time code; default the stage's default time.
+    time : float, None or "auto"
+      Time code; None is the default time; ``"auto"`` (the default) is the stage's
+      startTimeCode when it authors a time range, else the default time (see `render_time`).
+      The time used is written as ``hierusd:time``.
     aa : int
       Supersampling factor per axis, 1..16 (1 = off).
     aovs : sequence of {"depth", "normal", "id"}
@@ -161,7 +191,8 @@ def render_stage(stage_or_path, output: PathLike | None = None, *, size: tuple[i
     width, height = check_render_args(output, size, aa, aovs, background)
     if shading not in ("smooth", "flat"):
         raise InputError(None, None, f"shading must be smooth or flat, got {shading!r}")
-    t = _extract._timecode(time)  # InputError on a bad time
+    if not isinstance(time, str):
+        _extract._timecode(time)  # InputError on a bad time, before the stage is opened
     if isinstance(stage_or_path, (str, Path)):
         stage_name = str(stage_or_path)
         stage = open_stage(stage_or_path)
@@ -169,6 +200,8 @@ def render_stage(stage_or_path, output: PathLike | None = None, *, size: tuple[i
         stage = stage_or_path
         layer = stage.GetRootLayer()
         stage_name = layer.identifier
+    time = render_time(stage, time)
+    t = _extract._timecode(time)
     if camera is not None:
         _extract.camera_from_usd(stage, camera, time)  # fail before tessellating
     warnings = [] if warnings is None else warnings

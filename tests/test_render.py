@@ -394,3 +394,37 @@ def test_render_stage_output_errors(tmp_path):
     out = tmp_path / "new" / "deeper" / "x.png"  # missing folders are created
     render_stage(stage, out, size=(8, 8))
     assert out.exists() and sorted(os.listdir(out.parent)) == ["x.png"]
+
+
+def test_cli_render_defaults_to_the_start_time_of_an_animated_stage(cli, stages, tmp_path):
+    """Like usdview: no --time and an authored time range -> startTimeCode (the points exist only as samples)."""
+    stage = stages / "pointinstancer.usda"
+    out = tmp_path / "pi.png"
+    code, stdout, err = cli("render", stage, "-o", out, "--size", "32x32", "--json")
+    assert code == 0, err
+    doc = json.loads(stdout)
+    assert (doc["time"], doc["time_source"], doc["warnings"]) == (1.0, "startTimeCode", [])
+    assert err.startswith(f"wrote {out} (32x32, time 1 (the stage's startTimeCode), ")
+    assert imageio.read_metadata(out)["hierusd:time"] == "1"
+    assert doc["coverage"] > 0.01
+    same = render_stage(stage, size=(32, 32), time=1)
+    assert np.array_equal(render_stage(stage, size=(32, 32)).rgba, same.rgba)  # library default is "auto" too
+    # --time default still means the default (unanimated) values: nothing to draw here, said so
+    code, stdout, err = cli("render", stage, "-o", tmp_path / "d.png", "--size", "32x32", "--time", "default")
+    assert code == 0
+    assert f"wrote {tmp_path / 'd.png'} (32x32, time default, 0.0% covered, " in err
+    assert imageio.read_metadata(tmp_path / "d.png")["hierusd:time"] == "default"
+
+
+def test_render_time_picks_the_start_time_code_only_when_authored(stages):
+    from pxr import Usd
+
+    from hierusd import InputError
+    from hierusd.render import render_time
+
+    animated = Usd.Stage.Open(str(stages / "pointinstancer.usda"))
+    still = Usd.Stage.Open(str(stages / "gprims.usda"))
+    assert render_time(animated) == 1.0 and render_time(still) is None
+    assert render_time(animated, None) is None and render_time(animated, 2.0) == 2.0
+    with pytest.raises(InputError, match="time must be a number, None or 'auto', got 'start'"):
+        render_time(animated, "start")
