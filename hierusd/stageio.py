@@ -78,17 +78,15 @@ def open_stage(path: PathLike, *, load_all: bool = True):
 
 
 def _tf_message(exc) -> str:
+    """The first message of a Tf error, on one line (a parse error keeps its ``file:line:col:``)."""
+    import re
+
     text = str(exc).strip()
-    # Tf errors carry "Error in '...' at line N in file ...: message"; keep the last line's message
-    lines = [ln.strip() for ln in text.splitlines() if ln.strip()]
-    for ln in reversed(lines):
-        if ln.lower().startswith(("error in", "coding error")):
-            continue
-        return ln[:400]
-    for ln in lines:  # every line is "Error in 'fn' at line N in file F : 'message'": keep the first message
-        if " : " in ln:
-            return ln.split(" : ", 1)[1].strip("'")[:400]
-    return text[:400]
+    # Tf errors read "Error in 'fn' at line N in file F : 'message'", one per error; a message may span lines
+    msgs = re.findall(r"Error in '.*?' at line \d+ in file .*? : '(.*?)'\s*(?=Error in '|\Z)", text, re.S)
+    msg = msgs[0] if msgs else text
+    msg = " ".join(msg.split())
+    return (msg[:397] + "...") if len(msg) > 400 else msg
 
 
 def save_stage(stage, path: PathLike, *, flatten: bool = False) -> Path:

@@ -195,3 +195,18 @@ def test_flatten_cli_bad_input(cli, features, tmp_path):
     code, so, err = cli("flatten", tmp_path / "nope.usda", "-o", tmp_path / "flat.usda")
     assert (code, so, err) == (2, "", f"hierusd flatten: error: {tmp_path / 'nope.usda'}: no such file\n")
     assert sorted(p.name for p in tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("text, message", [
+    ('#usda 1.0\nover "W" {\n    def Cube "C" { double size = 1 double x = 2 }\n}\n',
+     "{p}:3:20: Expected }} at 'double size = 1 double x = 2 }}' in </W/C>"),
+    ("not usd at all\n", "<{p}> is not a valid usda layer"),
+    ("", "<{p}> is not a valid usda layer"),
+], ids=["parse error", "garbage", "empty"])
+def test_unreadable_layer_message_names_the_line(cli, tmp_path, text, message):
+    """The Tf error's own message, on one line (it used to be a lone quote for parse errors)."""
+    path = tmp_path / "bad.usda"
+    path.write_text(text)
+    code, out, err = cli("xforms", path)
+    assert (code, out) == (2, "")
+    assert err == f"hierusd xforms: error: {path}: cannot open as USD: {message.format(p=path)}\n"
