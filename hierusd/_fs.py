@@ -8,6 +8,7 @@ from pathlib import Path
 from typing import Iterator
 
 from ._types import PathLike
+from .errors import InputError
 
 
 @contextlib.contextmanager
@@ -25,11 +26,22 @@ def atomic_path(target: PathLike, suffix: str | None = None) -> Iterator[Path]:
       Final output path. Its folder must exist (it is created if missing).
     suffix : str, optional
       Extension for the temporary file; defaults to the target's own.
+
+    Raises
+    ------
+    InputError
+      The folder cannot be made or written to (a file is in the way, no permission),
+      or `target` is a folder: a user mistake, nothing is written.
     """
     target = Path(target)
-    target.parent.mkdir(parents=True, exist_ok=True)
+    if target.is_dir():
+        raise InputError(target, None, "is a folder; give a file name")
     suffix = target.suffix if suffix is None else suffix
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.stem}.", suffix=".tmp" + suffix, dir=target.parent)
+    try:
+        target.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=f".{target.stem}.", suffix=".tmp" + suffix, dir=target.parent)
+    except OSError as exc:
+        raise InputError(target, None, f"cannot write: {_parent_problem(target.parent, exc)}") from None
     os.close(fd)
     tmp_path = Path(tmp)
     os.chmod(tmp_path, 0o666 & ~_umask())  # mkstemp makes 0600; outputs get the usual mode
@@ -40,6 +52,15 @@ def atomic_path(target: PathLike, suffix: str | None = None) -> Iterator[Path]:
         with contextlib.suppress(FileNotFoundError):
             tmp_path.unlink()
         raise
+
+
+def _parent_problem(folder: Path, exc: OSError) -> str:
+    for p in (folder, *folder.parents):
+        if p.exists():
+            if not p.is_dir():
+                return f"{p} is a file, not a folder"
+            break
+    return f"{folder} is not a writable folder ({exc.strerror or exc})"
 
 
 def _umask() -> int:
