@@ -269,6 +269,10 @@ def animate(stage, keys: Mapping[str, Sequence[tuple[float, float]]], *, fps: fl
     """
     dofs = stage_dofs(stage)
     src = _source(stage)
+    if fps is not None and not fps > 0:
+        raise InputError(src, None, f"fps must be > 0, got {fps}")
+    if start is not None and end is not None and start > end:
+        raise InputError(src, None, f"start time {start:g} is after end time {end:g}")
     checked: dict[str, list[tuple[float, float]]] = {}
     for name, ks in keys.items():
         ks = list(ks)
@@ -297,17 +301,20 @@ def animate(stage, keys: Mapping[str, Sequence[tuple[float, float]]], *, fps: fl
     for d in dofs.values():
         all_times += stage.GetPrimAtPath(d.prim_path).GetAttribute(d.op).GetTimeSamples()
     if fps is not None:
-        if not fps > 0:
-            raise InputError(src, None, f"fps must be > 0, got {fps}")
         stage.SetTimeCodesPerSecond(float(fps))
         stage.SetFramesPerSecond(float(fps))
     elif not stage.GetRootLayer().HasTimeCodesPerSecond():
         stage.SetTimeCodesPerSecond(24.0)
         stage.SetFramesPerSecond(24.0)
-    if all_times or start is not None:
-        stage.SetStartTimeCode(float(min(all_times) if start is None else start))
-    if all_times or end is not None:
-        stage.SetEndTimeCode(float(max(all_times) if end is None else end))
+    first = float(min(all_times) if start is None else start) if (all_times or start is not None) else None
+    last = float(max(all_times) if end is None else end) if (all_times or end is not None) else None
+    if first is not None and last is not None and first > last:
+        raise InputError(src, None, f"start time {first:g} is after end time {last:g} (the samples run "
+                                    f"{min(all_times):g}..{max(all_times):g})")
+    if first is not None:
+        stage.SetStartTimeCode(first)
+    if last is not None:
+        stage.SetEndTimeCode(last)
     return checked
 
 
@@ -341,10 +348,14 @@ def load_pose(path: PathLike) -> dict[str, float]:
     path = Path(path)
     if not path.exists():
         raise InputError(path, None, "no such file")
+    if path.is_dir():
+        raise InputError(path, None, "is a folder, not a pose file")
     try:
         doc = json.loads(path.read_text(encoding="utf-8"))
     except json.JSONDecodeError as exc:
         raise InputError(path, exc.lineno, f"not valid JSON: {exc.msg} (column {exc.colno})") from None
+    except UnicodeDecodeError as exc:
+        raise InputError(path, None, f"not UTF-8 text (byte {exc.start})") from None
     base = "#"
     if isinstance(doc, dict) and "values" in doc:
         doc, base = doc["values"], "#/values"

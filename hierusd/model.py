@@ -587,12 +587,14 @@ def read_model(path: PathLike) -> Model:
     path = Path(path)
     if not path.exists():
         raise InputError(path, None, "no such file")
+    if path.is_dir():
+        raise InputError(path, None, "is a folder, not a model file")
     try:
         data = json.loads(path.read_text(encoding="utf-8"))
     except json.JSONDecodeError as exc:
         raise InputError(path, exc.lineno, f"not valid JSON: {exc.msg} (column {exc.colno})") from None
-    except (UnicodeDecodeError, IsADirectoryError) as exc:
-        raise InputError(path, None, f"cannot read: {exc}") from None
+    except UnicodeDecodeError as exc:
+        raise InputError(path, None, f"not UTF-8 text (byte {exc.start})") from None
     return model_from_json(data, source=str(path))
 
 

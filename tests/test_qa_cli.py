@@ -37,3 +37,42 @@ def test_output_that_is_a_folder_is_one_line(cli, tmp_path):
     code, out, err = cli("convert", tmp_path / "t.csv", "-o", folder)
     assert (code, out, err) == (2, "", f"hierusd convert: error: {folder}: is a folder; give a file name\n")
     assert os.listdir(folder) == []
+
+
+@pytest.fixture
+def arm(cli, tmp_path):
+    path = tmp_path / "arm.usda"
+    code, _, err = cli("build", SAMPLES / "models" / "robot_arm.json", "-o", path, "-q")
+    assert code == 0, err
+    return path
+
+
+def test_pose_file_that_is_binary_or_a_folder(cli, arm, tmp_path):
+    junk = tmp_path / "junk.json"
+    junk.write_bytes(b"\x00\xb1\xff{")
+    code, out, err = cli("pose", arm, "--pose", junk)
+    assert (code, out, err) == (2, "", f"hierusd pose: error: {junk}: not UTF-8 text (byte 1)\n")
+    code, out, err = cli("pose", arm, "--pose", tmp_path)
+    assert (code, out, err) == (2, "", f"hierusd pose: error: {tmp_path}: is a folder, not a pose file\n")
+
+
+def test_model_file_that_is_binary_or_a_folder(cli, tmp_path):
+    junk = tmp_path / "junk.json"
+    junk.write_bytes(b"{\xb1")
+    code, out, err = cli("build", junk, "-o", tmp_path / "m.usda")
+    assert (code, out, err) == (2, "", f"hierusd build: error: {junk}: not UTF-8 text (byte 1)\n")
+    code, out, err = cli("build", tmp_path, "-o", tmp_path / "m.usda")
+    assert (code, out, err) == (2, "", f"hierusd build: error: {tmp_path}: is a folder, not a model file\n")
+    assert sorted(os.listdir(tmp_path)) == ["junk.json"]
+
+
+@pytest.mark.parametrize("extra, message", [
+    (["--start", "10", "--end", "1"], "start time 10 is after end time 1"),
+    (["--start", "50"], "start time 50 is after end time 48 (the samples run 0..48)"),
+    (["--fps", "0"], "fps must be > 0, got 0.0"),
+])
+def test_animate_time_range_must_run_forwards(cli, arm, tmp_path, extra, message):
+    out = tmp_path / "spin.usda"
+    code, stdout, err = cli("animate", arm, "--key", "0:theta=0", "--key", "48:theta=90", "-o", out, *extra)
+    assert (code, stdout, err) == (2, "", f"hierusd animate: error: {arm}: {message}\n")
+    assert not out.exists()
