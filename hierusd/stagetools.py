@@ -9,6 +9,7 @@ independent copy first (a DCC's "make unique").
 """
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -16,7 +17,7 @@ import numpy as np
 
 from ._fs import atomic_path
 from ._types import PathLike
-from .errors import STRICT, HierusdError
+from .errors import STRICT, HierusdError, InputError
 from .stageio import check_usd_output
 from .stagequery import _open
 
@@ -240,6 +241,18 @@ def _deinstanced(stage):
     return work, made
 
 
+def _check_not_an_input(stage, out: Path) -> None:
+    """InputError when `out` is one of the stage's own layers (writing it would destroy an input)."""
+    if not out.exists():
+        return
+    for layer in stage.GetUsedLayers():
+        real = layer.realPath
+        if real and os.path.exists(real) and os.path.samefile(real, out):
+            what = "the stage itself" if layer == stage.GetRootLayer() else "a layer the stage uses"
+            raise InputError(out, None, f"is {what}; flattening onto it would destroy an input "
+                                        "(give another -o)")
+
+
 def flatten_stage(src, out: PathLike, *, deinstance: bool = False) -> FlattenReport:
     """
     Write the composed stage as one layer: ``Usd.Stage.Flatten``.
@@ -269,6 +282,7 @@ def flatten_stage(src, out: PathLike, *, deinstance: bool = False) -> FlattenRep
 
     out = check_usd_output(out)
     original, source = _open(src)
+    _check_not_an_input(original, out)
     stage, made = _deinstanced(original) if deinstance else (original, 0)
     flat = stage.Flatten()
     with atomic_path(out) as tmp:

@@ -76,3 +76,21 @@ def test_animate_time_range_must_run_forwards(cli, arm, tmp_path, extra, message
     code, stdout, err = cli("animate", arm, "--key", "0:theta=0", "--key", "48:theta=90", "-o", out, *extra)
     assert (code, stdout, err) == (2, "", f"hierusd animate: error: {arm}: {message}\n")
     assert not out.exists()
+
+
+def test_flatten_refuses_to_overwrite_its_own_layers(cli, tmp_path):
+    sub = tmp_path / "sub.usda"
+    sub.write_text('#usda 1.0\ndef Cube "C" {\n}\n')
+    root = tmp_path / "root.usda"
+    root.write_text('#usda 1.0\n(\n    subLayers = [@./sub.usda@]\n)\ndef Sphere "S" {\n}\n')
+    before = {p.name: p.read_text() for p in tmp_path.iterdir()}
+    code, out, err = cli("flatten", root, "-o", root)
+    assert (code, out) == (2, "")
+    assert err == (f"hierusd flatten: error: {root}: is the stage itself; flattening onto it would destroy "
+                   "an input (give another -o)\n")
+    code, out, err = cli("flatten", root, "-o", sub)
+    assert err == (f"hierusd flatten: error: {sub}: is a layer the stage uses; flattening onto it would "
+                   "destroy an input (give another -o)\n")
+    assert {p.name: p.read_text() for p in tmp_path.iterdir()} == before
+    code, out, err = cli("flatten", root, "-o", tmp_path / "flat.usda")
+    assert code == 0 and "def Cube" in (tmp_path / "flat.usda").read_text()
