@@ -297,3 +297,25 @@ def test_non_finite_geometry_is_skipped():
     f = render(dl, CAM, 40, 40)
     good = render(_tri_scene((0, 1, 2)), CAM, 40, 40)
     assert np.array_equal(f.prim_id, good.prim_id)
+
+
+def test_frame_buffers_are_reused_only_when_nobody_holds_them():
+    from hierusd.raster import framebuffer as fb
+    s = trimesh.creation.icosphere(2)
+    dl = DrawList([batch(s)])
+    cam = Camera(look_at((0, 0, 5), (0, 0, 0)), near=0.1, far=100)
+    frames = [render(dl, cam, 48, 40) for _ in range(4)]  # all held: four distinct sets
+    assert len({id(f.rgba) for f in frames}) == 4
+    keep = [f.rgba.copy() for f in frames]
+    view = frames[1].depth[5:9]
+    want_view = view.copy()
+    del frames[1]
+    again = [render(dl, cam, 48, 40, background=(1, 0, 0, 1)) for _ in range(3)]
+    assert np.array_equal(view, want_view)  # a view keeps its frame's buffers out of reuse
+    for f, k in zip([frames[0]] + frames[1:], [keep[0]] + keep[2:]):
+        assert np.array_equal(f.rgba, k)
+    del frames, again, view
+    a = render(dl, cam, 48, 40)
+    assert any(a.rgba is t[1] for t in fb._POOL.sets[1])  # nothing held: a pooled set is reused
+    b = render(dl, cam, 48, 40, background=(0, 1, 0, 1))
+    assert b.rgba is not a.rgba and a.rgba[0, 0, 1] != 1.0

@@ -3,6 +3,8 @@ Frame buffers, the rendered `Frame`, and the anti-aliasing resolve. L2.
 """
 from __future__ import annotations
 
+import sys
+import threading
 from dataclasses import dataclass
 
 import numpy as np
@@ -56,16 +58,49 @@ class Frame:
         return self.prim_id >= 0
 
 
+_POOL = threading.local()
+#: frame-buffer sets kept per thread for reuse (two: the caller may still hold the last frame)
+POOL_SETS = 2
+#: larger sets (4K, heavy supersampling) are not kept
+POOL_MAX_BYTES = 128 << 20
+
+
+def _free(bufs) -> bool:
+    # referenced only by the pool's tuple (and getrefcount's argument): nobody can see a reuse
+    return all(sys.getrefcount(b) <= 3 for b in bufs)
+
+
 def allocate(width: int, height: int, background, want_normal: bool):
-    """Buffers at raster (supersampled) size: zbuf, rgba, normal, prim id, instance id (filled in parallel)."""
-    zbuf = np.empty((height, width), np.float32)
-    rgba = np.empty((height, width, 4), np.float32)
-    nrm = np.empty((height, width, 3) if want_normal else (0, 0, 3), np.float32)
-    pid = np.empty((height, width), np.int32)
-    iid = np.empty((height, width), np.int32)
+    """
+    Cleared buffers at raster (supersampled) size: zbuf, rgba, normal, prim id, instance id.
+
+    A set that no caller references any more (its Frame was dropped) is reused instead of
+    allocating, which spares a page fault per 4 KiB of fresh memory on every frame.
+    """
+    key = (height, width, bool(want_normal))
+    pool = getattr(_POOL, "sets", None)
+    if pool is None or pool[0] != key:
+        pool = _POOL.sets = (key, [])
+    bufs = None
+    for cand in pool[1]:
+        if _free(cand):
+            bufs = cand
+            break
+    if bufs is None:
+        bufs = (np.empty((height, width), np.float32), np.empty((height, width, 4), np.float32),
+                np.empty((height, width, 3) if want_normal else (0, 0, 3), np.float32),
+                np.empty((height, width), np.int32), np.empty((height, width), np.int32))
+        if len(pool[1]) < POOL_SETS and sum(b.nbytes for b in bufs) <= POOL_MAX_BYTES:
+            pool[1].append(bufs)
+    zbuf, rgba, nrm, pid, iid = bufs
     (clear if width * height > (1 << 18) else _clear_serial)(zbuf, rgba, nrm, pid, iid,
                                                            np.asarray(background, dtype=np.float32))
     return zbuf, rgba, nrm, pid, iid
+
+
+def release_buffers() -> None:
+    """Forget this thread's reusable frame buffers."""
+    _POOL.sets = None
 
 
 @njit(parallel=True, cache=True)

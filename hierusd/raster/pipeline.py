@@ -13,7 +13,7 @@ import numpy as np
 
 from ..camera import Camera, projection_matrix
 from ..drawlist import DrawList
-from .framebuffer import DEFAULT_BACKGROUND, Frame, allocate, finish
+from .framebuffer import DEFAULT_BACKGROUND, Frame, allocate, finish, release_buffers
 from .kernels import bin_write, raster_tiles, setup_and_count
 from .shading import Lights
 from .vertex import _serial, instance_matrices, transform_vertices
@@ -70,8 +70,9 @@ def _scratch(name: str, shape, dtype) -> np.ndarray:
 
 
 def release_scratch() -> None:
-    """Drop this thread's reusable working arrays (they are kept between frames)."""
+    """Drop this thread's reusable working arrays and frame buffers (kept between frames)."""
     _SCRATCH.pool = {}
+    release_buffers()
 
 
 def _check(width, height, aa, background, aovs, shading):
