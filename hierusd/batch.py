@@ -196,143 +196,6 @@ def run_unit(unit: dict, on_frame: Callable[[int, str], None] | None = None) -> 
     return res
 
 
-def _worker_main(conn, threads: int | None, environ: dict) -> None:
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent decides; Ctrl-C must not spray tracebacks
-    # a fork-server child inherits the server's environment, which may be older than the parent's
-    os.environ.clear()
-    os.environ.update(environ)
-    if threads:
-        os.environ["NUMBA_NUM_THREADS"] = str(threads)
-    while True:
-        try:
-            unit = conn.recv()
-        except (EOFError, OSError):
-            return
-        if unit is None:
-            return
-        conn.send(run_unit(unit))
-
-
-class _WorkerPool:
-    """`jobs` worker processes from a fork server; knows which unit each worker runs."""
-
-    def __init__(self, jobs: int, threads: int | None, timeout: float | None = None):
-        import multiprocessing as mp
-
-        self.ctx = mp.get_context("forkserver")
-        try:
-            self.ctx.set_forkserver_preload(["hierusd.batch", "pxr.Usd", "pxr.UsdGeom", "numpy"])
-        except Exception:  # pragma: no cover - preload is an optimisation
-            pass
-        self.jobs = jobs
-        self.threads = threads
-        self.timeout = timeout
-        self.workers: list = []
-
-    def _spawn(self):
-        parent, child = self.ctx.Pipe()
-        proc = self.ctx.Process(target=_worker_main, args=(child, self.threads, dict(os.environ)),
-                                daemon=True)
-        proc.start()
-        child.close()
-        return [proc, parent]
-
-    def run(self, units: Iterable[dict], on_done: Callable[[dict, dict], list]) -> None:
-        from multiprocessing.connection import wait
-
-        pending = deque(units)
-        idle = [self._spawn() for _ in range(min(self.jobs, max(1, len(pending))))]
-        self.workers = list(idle)
-        busy: dict[int, tuple] = {}  # id(worker) -> (worker, unit)
-        try:
-            while pending or busy:
-                while pending and idle:
-                    w = idle.pop()
-                    u = pending.popleft()
-                    try:
-                        w[1].send(u)
-                    except (BrokenPipeError, OSError):
-                        pending.appendleft(u)
-                        self._replace(w)
-                        idle.append(self.workers[-1])
-                        continue
-                    busy[id(w)] = (w, u, _time.monotonic())
-                if not busy:
-                    continue
-                waitables = {}
-                for w, _, _ in busy.values():
-                    waitables[w[1]] = w
-                    waitables[w[0].sentinel] = w
-                left = None
-                if self.timeout is not None:
-                    left = max(0.0, min(t for _, _, t in busy.values()) + self.timeout - _time.monotonic())
-                ready_list = wait(list(waitables), timeout=left)
-                if self.timeout is not None:
-                    now = _time.monotonic()
-                    for key, (w, u, t) in list(busy.items()):
-                        if now - t >= self.timeout and not w[1].poll():
-                            w[0].kill()
-                            w[0].join(5)
-                            del busy[key]
-                            idle.append(self._replace(w))
-                            pending.extend(on_done(u, {
-                                "ok": False, "kind": "timeout", "traceback": "",
-                                "error": f"stopped after --timeout {self.timeout:g} s (this share of the asset's "
-                                         f"work did not finish; its worker process was killed)"}))
-                for ready in ready_list:
-                    w = waitables[ready]
-                    if id(w) not in busy:
-                        continue
-                    _, u, _ = busy[id(w)]
-                    result = None
-                    try:
-                        if w[1].poll():
-                            result = w[1].recv()
-                    except (EOFError, OSError):
-                        result = None
-                    if result is None:
-                        if w[0].is_alive() and ready is w[1]:
-                            continue  # spurious wake-up
-                        w[0].join(5)
-                        code = w[0].exitcode
-                        how = f"signal {-code}" if code is not None and code < 0 else f"exit code {code}"
-                        result = {"ok": False, "kind": "crash", "traceback": "",
-                                  "error": f"the worker process died ({how}) while rendering this asset"}
-                        del busy[id(w)]
-                        idle.append(self._replace(w))
-                    else:
-                        del busy[id(w)]
-                        idle.append(w)
-                    pending.extend(on_done(u, result))
-        finally:
-            self.close()
-
-    def _replace(self, w):
-        try:
-            w[1].close()
-        except OSError:
-            pass
-        if w in self.workers:
-            self.workers.remove(w)
-        nw = self._spawn()
-        self.workers.append(nw)
-        return nw
-
-    def close(self):
-        for proc, conn in self.workers:
-            try:
-                conn.send(None)
-            except (BrokenPipeError, OSError):
-                pass
-        for proc, conn in self.workers:
-            proc.join(2)
-            if proc.is_alive():
-                proc.kill()
-                proc.join(2)
-            conn.close()
-        self.workers = []
-
-
 # ---------------------------------------------------------------------------------------------
 # reports
 
@@ -673,7 +536,9 @@ def batch_turntables(stages: Sequence[PathLike], out_dir: PathLike, *, options: 
 
         _SCENES.clear()  # the extracted scenes of this process are not needed after the batch
     else:
-        _WorkerPool(jobs, threads or _default_threads(jobs), timeout).run(units, on_done)
+        from .workers import WorkerPool
+
+        WorkerPool(jobs, threads or _default_threads(jobs), timeout, fn=run_unit).run(units, on_done)
     return BatchReport(assets=[reports[n] for n in names], skipped=skipped, jobs=jobs, shard=shard,
                        seconds=_time.perf_counter() - t0)
 
