@@ -6,11 +6,13 @@ top-level, picklable function of plain arguments, so the same units can be sent 
 any process pool or cluster). A unit either renders some frames of one asset
 (``"frames"``) or, once all of that asset's frames exist, assembles its GIF, contact
 sheet, camera layer and record (``"finish"``). A unit never raises: it returns a dict
-with ``ok`` and, on failure, the error's kind (``input``, ``internal``, ``crash``).
+with ``ok`` and, on failure, the error's kind (``input``, ``internal``; the pool adds
+``crash`` and ``timeout``).
 
-With ``jobs > 1`` units run in worker processes started from a clean fork server; a
-worker that dies (segfault, ``os._exit``, out of memory) fails only the unit it was
-running, and a fresh worker takes its place.
+With ``jobs > 1`` (or a ``timeout``) units run in :class:`hierusd.workers.WorkerPool`
+processes started from a clean fork server; a worker that dies (segfault, SIGKILL, out
+of memory) or overruns the timeout fails only the unit it was running, and a fresh
+worker takes its place. With ``jobs == 1`` they run in this process.
 """
 from __future__ import annotations
 
