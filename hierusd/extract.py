@@ -124,6 +124,7 @@ class _Extractor:
         self.time = time
         self.purposes = set(purposes)
         self.warnings = warnings
+        self.collected = False  # True: the caller passed its own list and prints it
         self.source = _source(stage)
         self.xc = UsdGeom.XformCache(time)
         self.pseudo = stage.GetPseudoRoot()
@@ -138,7 +139,8 @@ class _Extractor:
     def warn(self, path, message: str) -> None:
         text = str(InputError(self.source, str(path), message))
         self.warnings.append(text)
-        log.warning(text)
+        # a caller that collects the warnings prints them itself (hierusd render): log them only once
+        (log.debug if self.collected else log.warning)(text)
 
     # transforms
     def rel(self, prim, root) -> np.ndarray:
@@ -218,6 +220,10 @@ class _Extractor:
             return
         proto_idx = np.asarray(proto_idx, dtype=np.int64)
         n = len(proto_idx)
+        problem = point_instancer_problem(pi, self.time, proto_idx, len(targets))
+        if problem:
+            self.warn(path, f"not drawn: {problem}")
+            return
         xf = pi.ComputeInstanceTransformsAtTime(self.time, self.time, UsdGeom.PointInstancer.IncludeProtoXform,
                                                 UsdGeom.PointInstancer.IgnoreMask)
         if xf is None or len(xf) != n:
@@ -341,7 +347,8 @@ class _Extractor:
         if key in self.geoms:
             return self.geoms[key]
         try:
-            g = self.mesh(prim, stop) if type_name == "Mesh" else self.implicit(prim, type_name, stop)
+            with np.errstate(over="ignore", invalid="ignore", divide="ignore"):  # huge values: checked, said once
+                g = self.mesh(prim, stop) if type_name == "Mesh" else self.implicit(prim, type_name, stop)
         except _Skip as exc:
             self.warn(prim.GetPath(), f"skipped: {exc}")
             g = None
@@ -410,6 +417,8 @@ class _Extractor:
             v = float(v)
             if not math.isfinite(v):
                 raise _Skip(f"{name} = {v:g} is not finite")
+            if abs(v) > 1e30:  # the rasteriser works in float32
+                raise _Skip(f"{name} = {v:g} is too large to draw (more than 1e30)")
             if name in ("radiusTop", "radiusBottom") and type_name == "Cylinder_1":
                 if v < 0:  # one zero radius is an apex
                     raise _Skip(f"{name} must be >= 0, got {v:g}")
@@ -461,7 +470,9 @@ class _Extractor:
         if len(tri.triangles) == 0:
             raise _Skip("the mesh has no faces to draw")
         area = _tess.total_area(p, tri.triangles)
-        if not (area > 0 and math.isfinite(area)):
+        if not math.isfinite(area):
+            raise _Skip("the geometry is too large to draw (its area overflows a float)")
+        if not area > 0:
             raise _Skip("the geometry is degenerate (zero area)")
         nf, nfv = len(counts), len(idx)
         sizes = {"constant": 1, "uniform": nf, "vertex": len(p), "varying": len(p), "faceVarying": nfv}
@@ -590,8 +601,10 @@ def extract_scene(stage, *, time=None, purposes=DEFAULT_PURPOSES, camera_path: s
     purposes = _check_purposes(purposes)
     if camera_path is not None:
         camera_from_usd(stage, camera_path, time)
+    collected = warnings is not None
     warnings = [] if warnings is None else warnings
     ex = _Extractor(stage, t, purposes, warnings)
+    ex.collected = collected
     parts: list = []
     ex.walk_children(ex.pseudo, ex.pseudo, ex.pseudo, None, parts)
     if ex.pi_targets:
@@ -601,6 +614,28 @@ def extract_scene(stage, *, time=None, purposes=DEFAULT_PURPOSES, camera_path: s
     batches, paths = _batches(parts)
     up = "Z" if UsdGeom.GetStageUpAxis(stage) == UsdGeom.Tokens.z else "Y"
     return DrawList(batches=batches, prim_paths=paths, bounds=_world_bound(stage, t, purposes), up_axis=up)
+
+
+def point_instancer_problem(pi, time, proto_idx, n_prototypes: int) -> str | None:
+    """
+    Why USD could not compute a PointInstancer's instance transforms, checked before asking it
+    (USD only prints a warning of its own): an index outside the prototypes, or positions
+    missing or of the wrong length at `time`. None when nothing is wrong.
+    """
+    n = len(proto_idx)
+    bad = np.nonzero((proto_idx < 0) | (proto_idx >= n_prototypes))[0]
+    if len(bad):
+        i = int(bad[0])
+        return f"protoIndices[{i}] = {int(proto_idx[i])} is not a prototype index ({n_prototypes} prototypes)"
+    pos = pi.GetPositionsAttr().Get(time)
+    if pos is None:
+        samples = pi.GetPositionsAttr().GetTimeSamples()
+        when = "at the default time" if time.IsDefault() else f"at time {time.GetValue():g}"
+        hint = f" (it has time samples {samples[0]:g}..{samples[-1]:g}: give a time)" if samples else ""
+        return f"positions has no value {when}{hint}"
+    if len(pos) != n:
+        return f"positions has {len(pos)} entries, protoIndices {n}"
+    return None
 
 
 def _batches(parts):

@@ -377,7 +377,13 @@ def _check_instancers(roots, time, source) -> None:
         if pos_attr.Get(tc) is None:
             hint = " (it has only time samples: pass --time)" if pos_attr.GetNumTimeSamples() else ""
             raise InputError(source, where, f"positions has no value at time {time_text(time)}{hint}")
-        n_idx = len(pi.GetProtoIndicesAttr().Get(tc) or [])
+        idx = np.array(pi.GetProtoIndicesAttr().Get(tc) or [], dtype=np.int64)
+        n_idx, n_protos = len(idx), len(pi.GetPrototypesRel().GetForwardedTargets())
+        bad = np.nonzero((idx < 0) | (idx >= n_protos))[0]
+        if len(bad):
+            i = int(bad[0])
+            raise InputError(source, where, f"protoIndices[{i}] = {int(idx[i])} is not a prototype index "
+                                            f"({n_protos} prototypes)")
         if n_idx != len(pos_attr.Get(tc)):
             raise InputError(source, where, f"protoIndices has {n_idx} entries but positions has "
                                             f"{len(pos_attr.Get(tc))}")

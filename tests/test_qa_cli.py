@@ -94,3 +94,49 @@ def test_flatten_refuses_to_overwrite_its_own_layers(cli, tmp_path):
     assert {p.name: p.read_text() for p in tmp_path.iterdir()} == before
     code, out, err = cli("flatten", root, "-o", tmp_path / "flat.usda")
     assert code == 0 and "def Cube" in (tmp_path / "flat.usda").read_text()
+
+
+BAD_GEOMETRY = '''#usda 1.0
+def Cube "Big" {
+    double size = 1e300
+}
+
+def Cube "Ok" {
+}
+def PointInstancer "PI" {
+    rel prototypes = </Proto>
+    int[] protoIndices = [0, 5]
+    point3f[] positions = [(0, 0, 0), (1, 1, 1)]
+}
+def PointInstancer "Later" {
+    rel prototypes = </Proto>
+    int[] protoIndices = [0]
+    point3f[] positions.timeSamples = { 3: [(0, 0, 0)] }
+}
+def Cube "Proto" {
+}
+'''
+
+
+def test_render_warns_once_per_bad_prim_without_numpy_noise(cli, tmp_path, capsys):
+    stage = tmp_path / "bad.usda"
+    stage.write_text(BAD_GEOMETRY)
+    code, out, err = cli("render", stage, "-o", tmp_path / "b.png", "--size", "16x16", "--time", "default")
+    assert code == 0
+    assert err.splitlines()[:-1] == [
+        f"hierusd render: warning: {stage}:</Big>: skipped: size = 1e+300 is too large to draw (more than 1e30)",
+        f"hierusd render: warning: {stage}:</PI>: not drawn: protoIndices[1] = 5 is not a prototype index "
+        "(1 prototypes)",
+        f"hierusd render: warning: {stage}:</Later>: not drawn: positions has no value at the default time "
+        "(it has time samples 3..3: give a time)",
+    ]
+    assert "RuntimeWarning" not in capsys.readouterr().err  # and no second, unprefixed copy via logging
+    assert stage.name not in capsys.readouterr().err
+
+
+def test_xforms_instances_names_a_bad_prototype_index(cli, tmp_path):
+    stage = tmp_path / "bad.usda"
+    stage.write_text(BAD_GEOMETRY.replace('def PointInstancer "Later"', 'def Xform "Later"'))
+    code, out, err = cli("xforms", stage, "/PI", "--instances")
+    assert (code, out) == (2, "")
+    assert err == f"hierusd xforms: error: {stage}:</PI>: protoIndices[1] = 5 is not a prototype index (1 prototypes)\n"
