@@ -96,8 +96,9 @@ def _define_symbols(stage, symbols: Mapping[str, SymbolDef], up_axis: str) -> di
             if exc.source == sd.file:
                 raise
             if sd.kind in ("mesh", "usd"):
+                inner = str(InputError(None, exc.where, exc.message))  # keeps the prim path
                 raise InputError(sd.file, sd.where, f"source: cannot read {sd.kind} file {sd.source}: "
-                                                    f"{exc.message}") from None
+                                                    f"{inner}") from None
             raise InputError(sd.file, sd.where, f"symbol {key}: {exc}") from None
         except NotImplementedError as exc:
             raise InputError(sd.file, sd.where, f"kind: {sd.kind} is not supported yet ({exc})") from None

@@ -952,6 +952,8 @@ def load_mesh_file(path) -> MeshData:
         loaded = trimesh.load(str(p), process=False)
         # a scene (glTF, multi-object OBJ): its meshes with their node transforms applied
         parts = loaded.dump() if isinstance(loaded, trimesh.Scene) else [loaded]
+    except ImportError:  # trimesh guessing the text encoding of binary junk (charset_normalizer)
+        raise InputError(p, None, "cannot read as a mesh: binary data or an unknown text encoding") from None
     except Exception as exc:  # trimesh raises many kinds
         raise InputError(p, None, f"cannot read as a mesh: {exc}".strip()) from None
     parts = [m for m in parts if isinstance(m, trimesh.Trimesh) and len(m.faces)]

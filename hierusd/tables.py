@@ -293,6 +293,7 @@ def validate_json(doc: Any, kind: str, source: str) -> None:
     msg = best.message
     if best.validator == "additionalProperties":
         extra = sorted(set(best.instance) - set(best.schema.get("properties", {})))
+        loc = _json_where(list(best.absolute_path) + [""])[0]  # the object itself, not its parent
         fieldname = extra[0] if extra else fieldname
         msg = "unknown field"
     elif best.validator == "required":
@@ -497,6 +498,8 @@ def _symbol_def(key: str, kind: str, params: dict, source: str | None, prim: str
             raise InputError(file, where, f"source: a {kind} symbol needs a source file")
         source = _resolve_source(source, folder)
         p = Path(source)
+        if p.is_dir():
+            raise InputError(file, where, f"source: cannot read {kind} file {p}: is a folder")
         if not p.is_file():
             raise InputError(file, where, f"source: cannot read {kind} file {p}: no such file")
         if not os.access(p, os.R_OK):

@@ -140,3 +140,23 @@ def test_xforms_instances_names_a_bad_prototype_index(cli, tmp_path):
     code, out, err = cli("xforms", stage, "/PI", "--instances")
     assert (code, out) == (2, "")
     assert err == f"hierusd xforms: error: {stage}:</PI>: protoIndices[1] = 5 is not a prototype index (1 prototypes)\n"
+
+
+@pytest.mark.parametrize("symbol, message", [
+    ('{"kind": "box", "file": "x.obj"}', "symbols.a: file: unknown field"),
+    ('{"kind": "mesh", "source": "."}', "symbols.a: source: cannot read mesh file {d}: is a folder"),
+    ('{"kind": "mesh", "source": "junk.obj"}',
+     "symbols.a: source: cannot read mesh file {d}/junk.obj: cannot read as a mesh: binary data or an unknown "
+     "text encoding"),
+    ('{"kind": "usd", "source": "a.usda", "prim": "/Nope"}',
+     "symbols.a: source: cannot read usd file {d}/a.usda: </Nope>: no such prim"),
+], ids=["unknown field", "folder", "binary mesh", "missing prim"])
+def test_json_symbol_mistakes_name_the_symbol(cli, tmp_path, symbol, message):
+    (tmp_path / "junk.obj").write_bytes(bytes(range(256)) * 8)
+    (tmp_path / "a.usda").write_text('#usda 1.0\ndef Cube "C" {\n}\n')
+    table = tmp_path / "t.json"
+    table.write_text('{"symbols": {"a": %s},\n "instances": [{"symbol": "a"}]}' % symbol)
+    code, out, err = cli("convert", table, "-o", tmp_path / "t.usda")
+    assert (code, out) == (2, "")
+    assert err == f"hierusd convert: error: {table}:1: {message.format(d=tmp_path)}\n"
+    assert not (tmp_path / "t.usda").exists()
