@@ -41,3 +41,12 @@ def test_readme_console_blocks_run_as_shown(tmp_path):
         assert r.returncode == (2 if wants_error else 0), f"{cmd!r} exited {r.returncode}:\n{r.stdout}{r.stderr}"
         for e in expected:
             assert e in output, f"{cmd!r} did not print {e!r}; it printed:\n" + "\n".join(output)
+
+
+def test_readme_python_blocks_run(tmp_path):
+    blocks = re.findall(r"```python\n(.*?)```", README.read_text(), re.S)
+    assert len(blocks) >= 2
+    (tmp_path / "samples").symlink_to(ROOT / "samples")
+    for code in blocks:
+        r = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True, timeout=300)
+        assert r.returncode == 0, f"README block failed:\n{code}\n{r.stderr}"
