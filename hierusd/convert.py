@@ -29,6 +29,7 @@ import csv
 import io
 import json
 import math
+import os
 import time
 from pathlib import Path
 from typing import Any, Mapping
@@ -62,6 +63,16 @@ class _LayerStage:
 
 
 # --------------------------------------------------------------------------- symbols
+def _check_output_is_no_source(tbl: Table, out: Path) -> None:
+    """The output must not replace a file the stage reads (a usd symbol's source, a mesh)."""
+    if not out.exists():
+        return
+    for sd in tbl.symbols.values():
+        if sd.source and os.path.exists(sd.source) and os.path.samefile(sd.source, out):
+            raise InputError(out, None, f"is the source of symbol {sd.key} ({sd.where}); writing it would "
+                                        "destroy that input (give another -o)")
+
+
 def _symbol_spec(sd: SymbolDef):
     """A validated SymbolSpec for `sd` (colour kept off: it is authored on the symbol root)."""
     from . import symbols as symmod
@@ -216,6 +227,7 @@ def convert_table(table: PathLike | Mapping | Table, output: PathLike, *, symbol
         raise InputError(None, None, f"--mode must be one of {', '.join(MODES)}, got {mode!r}")
     tbl = table if isinstance(table, Table) else read_table(table, symbols=symbols)
     t_read = time.perf_counter()
+    _check_output_is_no_source(tbl, out)
     check_clone_count(tbl, force)
     parents = tbl.children()
     for r in tbl.rows:

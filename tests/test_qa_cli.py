@@ -160,3 +160,16 @@ def test_json_symbol_mistakes_name_the_symbol(cli, tmp_path, symbol, message):
     assert (code, out) == (2, "")
     assert err == f"hierusd convert: error: {table}:1: {message.format(d=tmp_path)}\n"
     assert not (tmp_path / "t.usda").exists()
+
+
+def test_convert_refuses_to_overwrite_a_usd_symbol_source(cli, tmp_path):
+    src = tmp_path / "a.usda"
+    src.write_text('#usda 1.0\n(\n    defaultPrim = "C"\n)\ndef Cube "C" {\n}\n')
+    table = tmp_path / "t.json"
+    table.write_text('{"symbols": {"a": {"kind": "usd", "source": "a.usda"}}, "instances": [{"symbol": "a"}]}')
+    before = src.read_text()
+    code, out, err = cli("convert", table, "-o", src)
+    assert (code, out) == (2, "")
+    assert err == (f"hierusd convert: error: {src}: is the source of symbol a (symbols.a); writing it would "
+                   "destroy that input (give another -o)\n")
+    assert src.read_text() == before
