@@ -34,7 +34,7 @@ def parse_time(text: str):
 
 def add_time_arg(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--time", type=parse_time, default=None, metavar="T",
-                        help="time code to evaluate (default: the stage's default time)")
+                        help="time code to evaluate, a number or 'default' (default: 'default', the unanimated values)")
 
 
 def add_json_arg(parser: argparse.ArgumentParser) -> None:

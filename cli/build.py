@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import argparse
+import json
 
 from hierusd import build_model, check_usd_output, load_model
 
@@ -23,11 +24,12 @@ def register(sub):
                        epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("model", metavar="MODEL.json", help="model file")
     p.add_argument("-o", "--output", required=True, metavar="OUT.usda", help="stage to write (.usda/.usdc/.usd/.usdz)")
-    p.add_argument("--up-axis", choices=("Y", "Z"), default=None, help="override the model's upAxis (default: the model's)")
+    p.add_argument("--up-axis", choices=("Y", "Z"), default=None, type=str.upper, help="override the model's upAxis (default: the model's)")
     p.add_argument("--no-instancing", action="store_true",
                    help="author every use of a shared part as an independent copy (default: instanced)")
     p.add_argument("--physics", action="store_true", help="also author UsdPhysics revolute/prismatic joints")
     p.add_argument("--no-animation", action="store_true", help="do not author the model's animation")
+    p.add_argument("--json", action="store_true", help="print exactly one JSON document on stdout")
     return p
 
 
@@ -44,6 +46,9 @@ def run(args, console) -> int:
                         physics=True if args.physics else None, animate=not args.no_animation)
     nodes = _count(model.root)
     protos = len(stage.GetPrototypes())
+    if args.json:
+        console.print(json.dumps({"output": str(args.output), "model": str(args.model), "nodes": nodes,
+                                  "dofs": list(model.dofs()), "prototypes": protos}))
     console.info(f"wrote {args.output}: {nodes} nodes, {len(model.dofs())} DOFs, "
                  f"{protos} prototype{'' if protos == 1 else 's'}")
     return 0

@@ -12,8 +12,12 @@ def register(sub) -> argparse.ArgumentParser:
         description="Runs every validator the installed USD plugins provide (usdchecker's successor) and lists "
                     "errors and warnings with the prims they are about. A validator whose plugin cannot be "
                     "loaded is listed as 'not run', apart from the stage's own errors.",
-        epilog="Exit codes: 0 no validation errors (warnings allowed); 1 validation errors; "
-               "2 bad input (missing or unreadable STAGE).",
+        epilog="exit codes: 0 no validation errors (warnings allowed); 1 validation errors;\n"
+               "2 bad input (missing or unreadable STAGE).\n\n"
+               "examples:\n"
+               "  hierusd check arm.usda\n"
+               "  hierusd check samples/stages/gprims.usda --json",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     p.add_argument("stage", metavar="STAGE", help="USD file to check")
     p.add_argument("--json", action="store_true", help="print exactly one JSON document on stdout")

@@ -16,6 +16,18 @@ def _positive(text: str) -> float:
     return v
 
 
+EPILOG = """\
+CSV columns: symbol, sx, sy, sz, ux, uy, uz, dx, dy, dz (required); name, mode, parent, color
+(optional). sx..sz are scale factors, ux..uz rotateXYZ angles in degrees, dx..dz the
+translation in stage units. symbol is a number or name from --symbols, or a primitive name
+(box, sphere, geosphere, cylinder, cone, tube, torus, teapot) with default parameters.
+
+examples:
+  hierusd convert samples/tables/tray.csv --symbols samples/tables/symbols.csv -o tray.usda
+  hierusd convert samples/tables/solar.json -o solar.usda --mode copy --json
+"""
+
+
 def register(sub) -> argparse.ArgumentParser:
     p = sub.add_parser(
         "convert",
@@ -24,9 +36,7 @@ def register(sub) -> argparse.ArgumentParser:
                     "[translate, rotateXYZ, scale] (M = T·R·S), cloning its symbol (defined once as a class "
                     "prim under /Symbols) as an instance, a reference or a copy. JSON tables may also hold "
                     "symbols and arrays (clone prims or one PointInstancer). Nothing is written on error.",
-        epilog="CSV columns: symbol, sx, sy, sz, ux, uy, uz, dx, dy, dz (required); name, mode, parent, color "
-               "(optional). symbol is a number from --symbols or a primitive name (box, sphere, geosphere, "
-               "cylinder, cone, tube, torus, teapot) with default parameters.",
+        epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     p.add_argument("table", metavar="TABLE", help="table file: .csv or .json")
     p.add_argument("-o", "--output", required=True, metavar="OUT",

@@ -13,6 +13,11 @@ def register(sub) -> argparse.ArgumentParser:
         description="Serve a page on 127.0.0.1 with a slider per DOF (limits from the DOF schema), "
                     "keyboard control (up/down select a DOF, left/right change it), mouse-drag to orbit, "
                     "'Save pose' and 'Keyframe at time'. Prints the URL; Ctrl-C stops it.",
+        epilog="examples:\n"
+               "  hierusd build samples/models/humanoid.json -o humanoid.usda\n"
+               "  hierusd poser humanoid.usda --port 0 --open\n"
+               "  hierusd poser humanoid.usda --edit stage --size 800x600",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     p.add_argument("stage", metavar="STAGE", help="a stage whose joints carry DOFs (e.g. from `hierusd build`)")
     p.add_argument("--port", type=int, default=8000, metavar="N",

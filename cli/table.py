@@ -13,8 +13,13 @@ def register(sub) -> argparse.ArgumentParser:
                     "its transform as sx..dz relative to its parent row (or the world). Converting the table "
                     "again with `hierusd convert` reproduces every world transform. A transform T·R·S cannot "
                     "express (shear) is an error naming the prim.",
-        epilog="CSV has no symbol definitions: convert it again with the same --symbols; JSON output "
-               "includes the symbols hierusd recorded on the stage.",
+        epilog="CSV has no symbol definitions: convert it again with the same --symbols; JSON output\n"
+               "includes the symbols hierusd recorded on the stage. Only prims placed by `hierusd convert`\n"
+               "are rows; a stage without any gives an empty table and a warning.\n\n"
+               "examples:\n"
+               "  hierusd table tray.usda > tray_again.csv\n"
+               "  hierusd table solar.usda -o solar_again.json",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     p.add_argument("stage", metavar="STAGE", help="USD stage (.usda, .usdc, .usd, .usdz)")
     p.add_argument("-o", "--output", metavar="OUT", default=None,
@@ -31,6 +36,9 @@ def run(args, console) -> int:
         raise InputError(args.output, None, "table output must end in .csv or .json")
     rows = stage_to_table(args.stage)
     syms = stage_symbols(args.stage)
+    if not rows:
+        console.warn(f"{args.stage}: no prim was placed by `hierusd convert` (no symbol instances, references, "
+                     "copies or PointInstancer points): the table is empty")
     if args.output is None:
         console.write(format_table(rows, "json" if args.json else "csv", symbols=syms))
         return 0

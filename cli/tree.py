@@ -34,7 +34,7 @@ def register(sub):
                        description="Print the prim hierarchy (depth- or breadth-first) with type, kind, "
                                    "instance/prototype markers and each DOF's value and limits.",
                        epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("stage", metavar="STAGE")
+    p.add_argument("stage", metavar="STAGE", help="USD file (.usda, .usdc, .usd, .usdz)")
     p.add_argument("--order", choices=("dfs", "bfs"), default="dfs",
                    help="depth-first pre-order or breadth-first (default: dfs)")
     p.add_argument("--depth", type=_depth, default=None, metavar="N", help="deepest level shown, roots are 0 "

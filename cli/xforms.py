@@ -13,12 +13,18 @@ def register(sub) -> argparse.ArgumentParser:
                     "matrix, as UsdGeom.XformCache computes it, instance proxies included. Matrices are printed "
                     "the way USD prints them: row-vector form (p' = p * M), translation in the last row. "
                     "Output streams: memory does not grow with the number of prims.",
-        epilog="Exit codes: 0 ok; 2 bad input (missing or unreadable file, unknown prim path, bad time).",
+        epilog="exit codes: 0 ok; 2 bad input (missing or unreadable file, unknown prim path, bad time).\n\n"
+               "examples:\n"
+               "  hierusd xforms arm.usda /Arm/Lower\n"
+               "  hierusd xforms samples/stages/instancing.usda --time 12 --json\n"
+               "  hierusd xforms arm.usda --explain /Arm/Lower/Upper\n"
+               "  hierusd xforms samples/stages/pointinstancer.usda --instances --time 1",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     p.add_argument("stage", metavar="STAGE", help="USD file (.usda, .usdc, .usd, .usdz)")
     p.add_argument("prims", metavar="PRIM", nargs="*", help="prim paths whose subtrees to print (default: all)")
     p.add_argument("--time", metavar="T", default=None,
-                   help="time code to evaluate, a number or 'default' (default: the default time)")
+                   help="time code to evaluate, a number or 'default' (default: 'default', the unanimated values)")
     p.add_argument("--json", action="store_true",
                    help='print exactly one JSON document ({"layout": "usd", ..., "prims": [...]})')
     p.add_argument("--explain", metavar="PRIM", default=None,

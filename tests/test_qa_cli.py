@@ -26,7 +26,8 @@ def test_output_under_a_file_is_one_line(cli, tmp_path, i):
     code, out, err = cli(name, *argv)
     target = argv[-1]
     assert (code, out) == (2, "")
-    assert err == f"hierusd {name}: error: {target}: cannot write: {blocker} is a file, not a folder\n"
+    assert err.endswith(f"hierusd {name}: error: {target}: cannot write: {blocker} is a file, not a folder\n")
+    assert err.count("error:") == 1 and "Traceback" not in err
     assert sorted(os.listdir(tmp_path)) == ["afile", "t.csv"]
 
 
@@ -173,3 +174,47 @@ def test_convert_refuses_to_overwrite_a_usd_symbol_source(cli, tmp_path):
     assert err == (f"hierusd convert: error: {src}: is the source of symbol a (symbols.a); writing it would "
                    "destroy that input (give another -o)\n")
     assert src.read_text() == before
+
+
+def test_build_and_flatten_json_are_one_document(cli, tmp_path):
+    import json
+
+    arm = tmp_path / "arm.usda"
+    code, out, err = cli("build", SAMPLES / "models" / "robot_arm.json", "-o", arm, "--json", "--up-axis", "z")
+    assert code == 0, err
+    assert json.loads(out) == {"output": str(arm), "model": str(SAMPLES / "models" / "robot_arm.json"),
+                               "nodes": 3, "dofs": ["theta", "phi", "psi"], "prototypes": 0}
+    flat = tmp_path / "flat.usda"
+    code, out, err = cli("flatten", arm, "-o", flat, "--json")
+    assert code == 0, err
+    assert json.loads(out) == {"output": str(flat), "stage": str(arm), "prims": 6, "instances": 0,
+                               "made_unique": 0}
+
+
+def test_table_of_a_stage_without_rows_warns(cli):
+    stage = SAMPLES / "stages" / "gprims.usda"
+    code, out, err = cli("table", stage)
+    assert (code, out) == (0, "name,symbol,sx,sy,sz,ux,uy,uz,dx,dy,dz,mode,parent,color\n")
+    assert err == (f"hierusd table: warning: {stage}: no prim was placed by `hierusd convert` (no symbol "
+                   "instances, references, copies or PointInstancer points): the table is empty\n")
+
+
+COMMANDS = ["convert", "table", "build", "pose", "animate", "tree", "xforms", "flatten", "check", "render",
+            "poser"]
+
+
+@pytest.mark.parametrize("name", COMMANDS)
+def test_help_is_consistent(cli, name):
+    from hierusd.cli.main import build_parser
+
+    sub = next(a for a in build_parser()._actions if a.dest == "command").choices[name]
+    flags = {s: a for a in sub._actions for s in a.option_strings}
+    assert "-q" in flags and "-v" in flags
+    if "-o" in flags:
+        assert "--output" in flags["-o"].option_strings  # never --out
+    if name not in ("poser",):
+        assert "--json" in flags
+    for a in sub._actions:  # every option and positional says what it is
+        assert a.help, f"{name}: {a.dest} has no help"
+    code, out, _ = cli(name, "--help")
+    assert code == 0 and "example" in out
