@@ -71,10 +71,29 @@ def open_stage(path: PathLike, *, load_all: bool = True):
         load = Usd.Stage.LoadAll if load_all else Usd.Stage.LoadNone
         stage = Usd.Stage.Open(str(path), load)
     except Tf.ErrorException as exc:
-        raise InputError(path, None, f"cannot open as USD: {_tf_message(exc)}") from None
+        where, msg = _located(_tf_message(exc), path)
+        raise InputError(path, where, f"cannot open as USD: {msg}") from None
     if stage is None:
         raise InputError(path, None, "cannot open as USD")
     return stage
+
+
+def _located(msg: str, path: Path) -> tuple[str | None, str]:
+    """
+    Split USD's ``/abs/path/file.usda:4:1: message`` into (``"4:1"``, ``message``) for `path`.
+
+    USD names the layer by its absolute path; the error should name the file the way the
+    user did (and the same way on every machine of a render farm).
+    """
+    import re
+
+    for name in sorted({str(path), os.path.abspath(path), str(path.resolve())}, key=len, reverse=True):
+        if msg.startswith(name + ":"):
+            m = re.match(r"(\d+(?::\d+)?):\s*(.*)", msg[len(name) + 1:], re.S)
+            if m:
+                return m.group(1), m.group(2)
+        msg = msg.replace(name, str(path))
+    return None, msg
 
 
 def _tf_message(exc) -> str:

@@ -138,7 +138,7 @@ def test_broken_stage_fails_alone(cli, assets, tmp_path, jobs):
     assert doc["summary"] == {"assets": 5, "ok": 3, "failed": 2, "frames": 20, "rendered": 12, "kept": 0,
                               "golden_checks": 0, "golden_failed": 0, "skipped_by_shard": 0}
     assert f"hierusd turntable: error: {assets / 'missing.usda'}: no such file\n" in err
-    assert f"hierusd turntable: error: {assets / 'broken.usda'}: cannot open as USD" in err
+    assert f"hierusd turntable: error: {assets / 'broken.usda'}:" in err and ": cannot open as USD: " in err
     assert "Traceback" not in err
     for n in ("apple", "bolt", "crate"):
         assert len(list((tmp_path / "o" / n).glob(f"{n}.*.png"))) == 4

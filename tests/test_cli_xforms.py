@@ -149,7 +149,7 @@ def test_missing_and_unreadable_files(cli, tmp_path):
     junk.write_text("#usda 1.0\ndef Xform \"A\" {\n  this is not usda\n}\n")
     code, out, err = cli("xforms", junk)
     assert (code, out) == (2, "")
-    assert err.startswith(f"hierusd xforms: error: {junk}: cannot open as USD: ") and err.count("\n") == 1
+    assert err.startswith(f"hierusd xforms: error: {junk}:3:3: cannot open as USD: ") and err.count("\n") == 1
 
 
 def test_instances_needing_a_time(cli, tmp_path):
@@ -197,16 +197,25 @@ def test_flatten_cli_bad_input(cli, features, tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == []
 
 
-@pytest.mark.parametrize("text, message", [
+@pytest.mark.parametrize("text, where, message", [
     ('#usda 1.0\nover "W" {\n    def Cube "C" { double size = 1 double x = 2 }\n}\n',
-     "{p}:3:20: Expected }} at 'double size = 1 double x = 2 }}' in </W/C>"),
-    ("not usd at all\n", "<{p}> is not a valid usda layer"),
-    ("", "<{p}> is not a valid usda layer"),
+     ":3:20", "Expected }} at 'double size = 1 double x = 2 }}' in </W/C>"),
+    ("not usd at all\n", "", "<{p}> is not a valid usda layer"),
+    ("", "", "<{p}> is not a valid usda layer"),
 ], ids=["parse error", "garbage", "empty"])
-def test_unreadable_layer_message_names_the_line(cli, tmp_path, text, message):
-    """The Tf error's own message, on one line (it used to be a lone quote for parse errors)."""
+def test_unreadable_layer_message_names_the_line(cli, tmp_path, text, where, message):
+    """The Tf error's own message, on one line, at file:line:col (it used to be a lone quote)."""
     path = tmp_path / "bad.usda"
     path.write_text(text)
     code, out, err = cli("xforms", path)
     assert (code, out) == (2, "")
-    assert err == f"hierusd xforms: error: {path}: cannot open as USD: {message.format(p=path)}\n"
+    assert err == f"hierusd xforms: error: {path}{where}: cannot open as USD: {message.format(p=path)}\n"
+
+
+def test_unreadable_layer_is_named_as_the_user_named_it(cli, tmp_path, monkeypatch):
+    """USD reports the absolute path; the message keeps the relative one the user typed."""
+    (tmp_path / "bad.usda").write_text('#usda 1.0\ndef "W" {\n')
+    monkeypatch.chdir(tmp_path)
+    code, out, err = cli("xforms", "bad.usda")
+    assert (code, out) == (2, "")
+    assert err.startswith("hierusd xforms: error: bad.usda:") and str(tmp_path) not in err

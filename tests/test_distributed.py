@@ -283,7 +283,7 @@ def test_bad_stage_fails_alone_with_the_local_message(cli, cluster, assets, tmp_
     by, errors = runs["dask"]
     assert {n: v[:2] for n, v in by.items()} == {"apple": ("ok", None), "bolt": ("ok", None),
                                                  "crate": ("ok", None), "broken": ("failed", "input")}
-    assert errors[0].startswith("hierusd turntable: error: assets/broken.usda: cannot open as USD")
+    assert errors[0].startswith("hierusd turntable: error: assets/broken.usda:") and "cannot open as USD" in errors[0]
     assert runs["dask"] == runs["local"]
     assert "Traceback" not in "".join(errors)
 
