@@ -56,9 +56,28 @@ def register(sub):
     return p
 
 
+def _check_writable(path) -> None:
+    """Fail before anything is written when `path` cannot be a file (a folder, or under a file)."""
+    from pathlib import Path
+
+    from hierusd import InputError
+
+    path = Path(path)
+    if path.is_dir():
+        raise InputError(path, None, "is a folder; give a file name")
+    for parent in path.parents:
+        if parent.exists():
+            if not parent.is_dir():
+                raise InputError(path, None, f"cannot write: {parent} is a file, not a folder")
+            break
+
+
 def run(args, console) -> int:
     if args.output:
         check_usd_output(args.output)
+        _check_writable(args.output)
+    if args.save_pose:
+        _check_writable(args.save_pose)
     stage = open_stage(args.stage)
     values = load_pose(args.pose) if args.pose else {}
     for name, v in args.sets:
@@ -66,6 +85,8 @@ def run(args, console) -> int:
     if values:
         set_pose(stage, values, time=args.time, clamp=args.clamp, on_warning=console.warn)
     pose = read_pose(stage, args.time)
+    if not pose:
+        console.warn(f"{args.stage}: no DOFs (no prim has HierusdDofAPI; stages from `hierusd build` have them)")
     target = args.stage if args.in_place else args.output
     if target:
         save_stage(stage, target)

@@ -218,3 +218,21 @@ def test_help_is_consistent(cli, name):
         assert a.help, f"{name}: {a.dest} has no help"
     code, out, _ = cli(name, "--help")
     assert code == 0 and "example" in out
+
+
+def test_pose_checks_every_output_before_writing_any(cli, arm, tmp_path):
+    blocker = tmp_path / "afile"
+    blocker.write_text("x")
+    out = tmp_path / "posed.usda"
+    code, stdout, err = cli("pose", arm, "--set", "theta=10", "-o", out, "--save-pose", blocker / "p.json")
+    assert (code, stdout) == (2, "")
+    assert err == f"hierusd pose: error: {blocker / 'p.json'}: cannot write: {blocker} is a file, not a folder\n"
+    assert not out.exists()
+
+
+def test_pose_of_a_stage_without_dofs_warns(cli):
+    stage = SAMPLES / "stages" / "gprims.usda"
+    code, out, err = cli("pose", stage)
+    assert (code, out) == (0, "")
+    assert err == (f"hierusd pose: warning: {stage}: no DOFs (no prim has HierusdDofAPI; stages from "
+                   "`hierusd build` have them)\n")
