@@ -23,7 +23,7 @@ import numpy as np
 from numba import njit, prange
 
 from .shading import lambert
-from .vertex import CD, CW, PB0, PQ, PX, PY, PZQ, SX, SY, cull6, cull_bbox, edge4, signed_area, triangle_piece
+from .vertex import CD, CW, PB0, PQ, PX, PY, PZQ, SX, SY, cull6, cull_bbox, edge4, signed_area, tight_box, triangle_piece
 
 
 #: ``slots[s, 1]`` of a triangle crossing the near plane (its pieces are recomputed where needed)
@@ -81,10 +81,16 @@ def setup_and_count(vs, vc, tris, n, nitems, near, far, width, height, flips, do
             dc = np.float64(vs[c, CD])
             if da >= near and db >= near and dc >= near:
                 if not (da > far and db > far and dc > far):
-                    ok, back, x0, x1, y0, y1 = cull6(np.float64(vs[a, SX]), np.float64(vs[a, SY]),
-                                                     np.float64(vs[b, SX]), np.float64(vs[b, SY]),
-                                                     np.float64(vs[c, SX]), np.float64(vs[c, SY]),
-                                                     flips[i] != 0, double_sided, width, height)
+                    ax = np.float64(vs[a, SX])
+                    ay = np.float64(vs[a, SY])
+                    bx = np.float64(vs[b, SX])
+                    by = np.float64(vs[b, SY])
+                    cx = np.float64(vs[c, SX])
+                    cy = np.float64(vs[c, SY])
+                    ok, back, x0, x1, y0, y1 = cull6(ax, ay, bx, by, cx, cy, flips[i] != 0, double_sided, width, height)
+                    if ok:
+                        x0, x1, y0, y1 = tight_box(ax, ay, bx, by, cx, cy, x0, x1, y0, y1)
+                        ok = x1 >= x0
                     if ok:
                         slots[k, 0] = f
                         slots[k, 1] = x0
@@ -210,11 +216,12 @@ def raster_tiles(tile_start, items, slots, ntx, tile, width, height,
         Y1 = min(Y0 + tile, height) - 1
         if s == e:
             continue
+        # per-tile scratch: only `tid` needs clearing (the others are read where tid >= 0)
         tid = np.full(tile * tile, -1, np.int32)
         ob0 = np.empty(tile * tile)
         ob1 = np.empty(tile * tile)
-        bk = np.zeros(tile * tile, np.bool_)
-        ed = np.full(tile * tile, np.inf)
+        bk = np.empty(tile * tile, np.bool_)
+        ed = np.empty(tile * tile if wire else 0)
         poly = np.empty((4, 7))
         out = np.empty((3, 7))
         for it in range(s, e):
@@ -242,15 +249,10 @@ def raster_tiles(tile_start, items, slots, ntx, tile, width, height,
                 by = np.float64(vs[vb_, SY])
                 cx = np.float64(vs[vcc, SX])
                 cy = np.float64(vs[vcc, SY])
-                wa = np.float64(vs[va, CW])
-                wb = np.float64(vs[vb_, CW])
-                wc = np.float64(vs[vcc, CW])
-                q0 = 1.0 / wa
-                q1 = 1.0 / wb
-                q2 = 1.0 / wc
-                z0 = np.float64(vs[va, CD]) * q0
-                z1 = np.float64(vs[vb_, CD]) * q1
-                z2 = np.float64(vs[vcc, CD]) * q2
+                # 1/w and d/w are computed at the first covered pixel centre (most items of a
+                # dense mesh cover none): see `qready` below
+                qready = False
+                q0 = q1 = q2 = z0 = z1 = z2 = 0.0
                 area = (bx - ax) * (cy - ay) - (cx - ax) * (by - ay)
                 back = (area > 0.0) != (flips[ci] != 0)
                 clipped = False
@@ -279,6 +281,7 @@ def raster_tiles(tile_start, items, slots, ntx, tile, width, height,
                 z2 = out[2, PZQ]
                 area = signed_area(out)
                 clipped = True
+                qready = True
             ra = -1.0 / area
             a0x, a0y, e0x, e0y, s0 = edge4(bx, by, cx, cy)
             a1x, a1y, e1x, e1y, s1 = edge4(cx, cy, ax, ay)
@@ -309,6 +312,14 @@ def raster_tiles(tile_start, items, slots, ntx, tile, width, height,
                     l2 = s2 * ((xc - a2x) * e2y - t2) * ra
                     if l2 < 0.0:
                         continue
+                    if not qready:
+                        qready = True
+                        q0 = 1.0 / np.float64(vs[va, CW])
+                        q1 = 1.0 / np.float64(vs[vb_, CW])
+                        q2 = 1.0 / np.float64(vs[vcc, CW])
+                        z0 = np.float64(vs[va, CD]) * q0
+                        z1 = np.float64(vs[vb_, CD]) * q1
+                        z2 = np.float64(vs[vcc, CD]) * q2
                     riq = 1.0 / (l0 * q0 + l1 * q1 + l2 * q2)
                     z = (l0 * z0 + l1 * z1 + l2 * z2) * riq
                     if not (z <= far):

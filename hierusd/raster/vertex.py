@@ -281,7 +281,15 @@ def cull6(x0, y0, x1, y1, x2, y2, flip, double_sided, width, height):
     px0, px1, py0, py1 : int
       Inclusive pixel range, clipped to the screen.
     """
-    # the pixel-centre box first: it rejects most triangles of a dense mesh, predictably
+    # the signed area first: cheap, and it rejects the back half of a closed mesh
+    area = (x1 - x0) * (y2 - y0) - (x2 - x0) * (y1 - y0)
+    if not (area == area) or area == 0.0:
+        return False, False, 0, -1, 0, -1
+    # screen y points down, so a counter-clockwise (front) triangle has negative area here
+    back = (area > 0.0) != flip
+    if back and not double_sided:
+        return False, back, 0, -1, 0, -1
+    # then the pixel-centre box: it rejects most of the rest of a dense mesh
     xmin = min(x0, min(x1, x2))
     xmax = max(x0, max(x1, x2))
     ymin = min(y0, min(y1, y2))
@@ -296,13 +304,6 @@ def cull6(x0, y0, x1, y1, x2, y2, flip, double_sided, width, height):
     py1 = min(int(math.floor(min(ymax, height + 1.0) - 0.5)), height - 1)
     if py1 < py0:
         return False, False, 0, -1, 0, -1
-    area = (x1 - x0) * (y2 - y0) - (x2 - x0) * (y1 - y0)
-    if not (area == area) or area == 0.0:
-        return False, False, 0, -1, 0, -1
-    # screen y points down, so a counter-clockwise (front) triangle has negative area here
-    back = (area > 0.0) != flip
-    if back and not double_sided:
-        return False, back, 0, -1, 0, -1
     return True, back, px0, px1, py0, py1
 
 
@@ -329,3 +330,51 @@ def edge4(xi, yi, xj, yj):
     if xi < xj or (xi == xj and yi < yj):
         return xi, yi, xj - xi, yj - yi, 1.0
     return xj, yj, xi - xj, yi - yj, -1.0
+
+
+#: `tight_box` looks at the pixel centres of boxes up to this many pixels
+TIGHT_MAX = 16
+
+
+@njit(cache=True)
+def tight_box(ax, ay, bx, by, cx, cy, px0, px1, py0, py1):
+    """
+    The box of the pixel centres a small screen triangle covers, by the rasteriser's own test.
+
+    For a box of at most `TIGHT_MAX` pixels, every centre is tested with exactly the edge
+    arithmetic of `raster_tiles` (same operands, same order, so the same verdicts); larger
+    boxes are returned unchanged. Sub-pixel triangles of a dense mesh mostly cover no
+    centre at all: rejected here, they are never binned or visited again.
+
+    Returns
+    -------
+    px0, px1, py0, py1 : int
+      The shrunk inclusive box; ``px1 < px0`` when no centre is covered.
+    """
+    if (px1 - px0 + 1) * (py1 - py0 + 1) > TIGHT_MAX:
+        return px0, px1, py0, py1
+    area = (bx - ax) * (cy - ay) - (cx - ax) * (by - ay)
+    ra = -1.0 / area
+    a0x, a0y, e0x, e0y, s0 = edge4(bx, by, cx, cy)
+    a1x, a1y, e1x, e1y, s1 = edge4(cx, cy, ax, ay)
+    a2x, a2y, e2x, e2y, s2 = edge4(ax, ay, bx, by)
+    nx0 = px1 + 1
+    nx1 = px0 - 1
+    ny0 = py1 + 1
+    ny1 = py0 - 1
+    for py in range(py0, py1 + 1):
+        yc = py + 0.5
+        t0 = (yc - a0y) * e0x
+        t1 = (yc - a1y) * e1x
+        t2 = (yc - a2y) * e2x
+        for px in range(px0, px1 + 1):
+            xc = px + 0.5
+            l0 = s0 * ((xc - a0x) * e0y - t0) * ra
+            l1 = s1 * ((xc - a1x) * e1y - t1) * ra
+            l2 = s2 * ((xc - a2x) * e2y - t2) * ra
+            if l0 >= 0.0 and l1 >= 0.0 and l2 >= 0.0:
+                nx0 = min(nx0, px)
+                nx1 = max(nx1, px)
+                ny0 = min(ny0, py)
+                ny1 = max(ny1, py)
+    return nx0, nx1, ny0, ny1
