@@ -553,7 +553,8 @@ def read_symbols(path: PathLike) -> dict[str, SymbolDef]:
     header = [h.strip().lower() for h in header]
     missing = [c for c in ("symbol", "kind") if c not in header]
     if missing:
-        raise InputError(file, hline, f"header: missing column{'s' if len(missing) > 1 else ''} {', '.join(missing)}")
+        raise InputError(file, hline, f"header: missing column{'s' if len(missing) > 1 else ''} {', '.join(missing)}"
+                                      f"{_separator_hint(header)}")
     dup = sorted({h for h in header if header.count(h) > 1})
     if dup:
         raise InputError(file, hline, f"header: column {dup[0]!r} appears twice")
@@ -592,6 +593,15 @@ def _keep(cells) -> bool:
     return bool(c0) or any(c.strip() for c in cells)
 
 
+def _separator_hint(header: list[str]) -> str:
+    """A header read as one column holding ';' or tabs is a CSV with another separator."""
+    if len(header) == 1:
+        for sep, name in ((";", "semicolons"), ("\t", "tabs")):
+            if sep in header[0]:
+                return f" (the header is one column: are the fields separated by {name}? use commas)"
+    return ""
+
+
 def _raw_rows_from_csv(text: str, file: str):
     records = _csv_records(text, file)
     try:
@@ -601,7 +611,8 @@ def _raw_rows_from_csv(text: str, file: str):
     header = [h.strip().lower() for h in header]
     missing = [c for c in CSV_REQUIRED if c not in header]
     if missing:
-        raise InputError(file, hline, f"header: missing column{'s' if len(missing) > 1 else ''} {', '.join(missing)}")
+        raise InputError(file, hline, f"header: missing column{'s' if len(missing) > 1 else ''} {', '.join(missing)}"
+                                      f"{_separator_hint(header)}")
     unknown = [h for h in header if h not in CSV_REQUIRED + CSV_OPTIONAL]
     if unknown:
         raise InputError(file, hline, f"header: unknown column {unknown[0]!r} "

@@ -236,3 +236,12 @@ def test_pose_of_a_stage_without_dofs_warns(cli):
     assert (code, out) == (0, "")
     assert err == (f"hierusd pose: warning: {stage}: no DOFs (no prim has HierusdDofAPI; stages from "
                    "`hierusd build` have them)\n")
+
+
+def test_semicolon_csv_says_why_the_columns_are_missing(cli, tmp_path):
+    table = tmp_path / "t.csv"
+    table.write_text(OK_CSV.replace(",", ";"))
+    code, out, err = cli("convert", table, "-o", tmp_path / "t.usda")
+    assert (code, out) == (2, "")
+    assert err == (f"hierusd convert: error: {table}:1: header: missing columns symbol, sx, sy, sz, ux, uy, uz, "
+                   "dx, dy, dz (the header is one column: are the fields separated by semicolons? use commas)\n")
