@@ -22,7 +22,7 @@ def register(sub) -> argparse.ArgumentParser:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     p.add_argument("stage", metavar="STAGE", help="USD file (.usda, .usdc, .usd, .usdz)")
-    p.add_argument("prims", metavar="PRIM", nargs="*", help="prim paths whose subtrees to print (default: all)")
+    p.add_argument("prims", metavar="PRIM", nargs="*", default=[], help="prim paths whose subtrees to print (default: all)")
     p.add_argument("--time", metavar="T", default=None,
                    help="time code to evaluate, a number or 'default' (default: 'default', the unanimated values)")
     p.add_argument("--json", action="store_true",

@@ -245,3 +245,9 @@ def test_semicolon_csv_says_why_the_columns_are_missing(cli, tmp_path):
     assert (code, out) == (2, "")
     assert err == (f"hierusd convert: error: {table}:1: header: missing columns symbol, sx, sy, sz, ux, uy, uz, "
                    "dx, dy, dz (the header is one column: are the fields separated by semicolons? use commas)\n")
+
+
+def test_xforms_without_a_stage_asks_only_for_the_stage(cli):
+    code, out, err = cli("xforms")
+    assert (code, out) == (2, "")
+    assert err.splitlines()[-1] == "hierusd xforms: error: the following arguments are required: STAGE"
