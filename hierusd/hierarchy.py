@@ -21,7 +21,7 @@ from typing import Any, Mapping
 from . import schema as _schema  # noqa: F401  (registers HierusdDofAPI / HierusdNodeAPI)
 from ._types import PathLike
 from .errors import InputError
-from .model import DOF, Animation, Geometry, Model, Node, Op, model_from_json, read_model  # noqa: F401
+from .model import DOF, Animation, Geometry, Model, Node, Op, model_from_json, read_model, with_model_line  # noqa: F401
 from .stageio import new_stage, save_stage
 
 __all__ = ["Node", "Op", "DOF", "Geometry", "Model", "Animation", "build_model", "load_model"]
@@ -43,7 +43,7 @@ def load_model(path: PathLike) -> Model:
     ------
     InputError
       Naming the file and the JSON pointer of the mistake, e.g.
-      ``arm.json:#/nodes/2/parent: node 'upper' has unknown parent 'lowr' (...)``.
+      ``arm.json:14: #/nodes/2/parent: node 'upper' has unknown parent 'lowr' (...)``.
     """
     return read_model(path)
 
@@ -88,6 +88,17 @@ def build_model(model: Model | Node | Mapping | PathLike, output: PathLike | Non
     stage : Usd.Stage
       In memory; its root layer is what `output` holds.
     """
+    try:
+        return _build_model(model, output, up_axis=up_axis, instancing=instancing, physics=physics,
+                            animate=animate)
+    except InputError as exc:
+        raise with_model_line(exc) from None  # model-file mistakes name their JSON line
+
+
+def _build_model(model: Model | Node | Mapping | PathLike, output: PathLike | None = None, *,
+                up_axis: str | None = None, instancing: bool = True, physics: bool | None = None,
+                animate: bool = True):
+    """`build_model` without the line numbers on errors."""
     from pxr import Usd
 
     m = _as_model(model)

@@ -595,7 +595,32 @@ def read_model(path: PathLike) -> Model:
         raise InputError(path, exc.lineno, f"not valid JSON: {exc.msg} (column {exc.colno})") from None
     except UnicodeDecodeError as exc:
         raise InputError(path, None, f"not UTF-8 text (byte {exc.start})") from None
-    return model_from_json(data, source=str(path))
+    try:
+        return model_from_json(data, source=str(path))
+    except InputError as exc:
+        raise with_model_line(exc) from None
+
+
+def with_model_line(exc: InputError) -> InputError:
+    """
+    `exc` with the line of its JSON pointer in front, when its source is a model file:
+    ``m.json:#/nodes/1/ops/0: ...`` becomes ``m.json:14: #/nodes/1/ops/0: ...``.
+    """
+    from .tables import json_lines
+
+    where = exc.where
+    if not (isinstance(where, str) and where.startswith("#") and exc.source):
+        return exc
+    try:
+        lines = json_lines(Path(exc.source).read_text(encoding="utf-8"))
+    except (OSError, ValueError, IndexError):
+        return exc
+    key = tuple(int(p) if p.isdigit() else p.replace("~1", "/").replace("~0", "~")
+                for p in where[1:].split("/") if p)
+    while key and key not in lines:
+        key = key[:-1]
+    line = lines.get(key, lines.get((), None))
+    return exc if line is None else InputError(exc.source, line, f"{where}: {exc.message}")
 
 
 def model_from_json(data: Any, source: str | None = None) -> Model:

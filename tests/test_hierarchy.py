@@ -223,7 +223,7 @@ def _bad(tmp_path, cli, mutate):
 
 def test_bad_unknown_parent(tmp_path, cli):
     err = _bad(tmp_path, cli, lambda d: d["nodes"][2].update(parent="Lowr"))
-    assert err == ("hierusd build: error: bad.json:#/nodes/2/parent: node 'Upper' has unknown parent 'Lowr' "
+    assert err == ("hierusd build: error: bad.json:1: #/nodes/2/parent: node 'Upper' has unknown parent 'Lowr' "
                    "(nodes: Arm, Lower, Upper)\n")
 
 
@@ -232,51 +232,51 @@ def test_bad_cycle(tmp_path, cli):
         d["nodes"][1]["parent"] = "Upper"
 
     err = _bad(tmp_path, cli, cyc)
-    assert err == "hierusd build: error: bad.json:#/nodes/1/parent: parent cycle: Lower -> Upper -> Lower\n"
+    assert err == "hierusd build: error: bad.json:1: #/nodes/1/parent: parent cycle: Lower -> Upper -> Lower\n"
 
 
 def test_bad_dof_on_missing_op(tmp_path, cli):
     err = _bad(tmp_path, cli, lambda d: d["nodes"][2]["dofs"][0].update(op="rotateX"))
-    assert err == ("hierusd build: error: bad.json:#/nodes/2/dofs/0: DOF 'psi' drives op 'rotateX', which node "
+    assert err == ("hierusd build: error: bad.json:1: #/nodes/2/dofs/0: DOF 'psi' drives op 'rotateX', which node "
                    "'Upper' does not have (its ops: translate, rotateZ)\n")
 
 
 def test_bad_limits(tmp_path, cli):
     err = _bad(tmp_path, cli, lambda d: d["nodes"][1]["dofs"][0].update(lower=90, upper=-90))
-    assert err == "hierusd build: error: bad.json:#/nodes/1/dofs/0: DOF 'phi': lower limit 90 > upper limit -90\n"
+    assert err == "hierusd build: error: bad.json:1: #/nodes/1/dofs/0: DOF 'phi': lower limit 90 > upper limit -90\n"
 
 
 def test_bad_default_outside_limits(tmp_path, cli):
     err = _bad(tmp_path, cli, lambda d: d["nodes"][1]["dofs"][0].update(lower=10, upper=20))
-    assert err == ("hierusd build: error: bad.json:#/nodes/1/dofs/0: DOF 'phi': default 0 is outside its "
+    assert err == ("hierusd build: error: bad.json:1: #/nodes/1/dofs/0: DOF 'phi': default 0 is outside its "
                    "limits [10, 20]\n")
 
 
 def test_bad_duplicate_dof(tmp_path, cli):
     err = _bad(tmp_path, cli, lambda d: d["nodes"][2]["dofs"][0].update(name="phi"))
-    assert err == ("hierusd build: error: bad.json:#/nodes/2/dofs/0: DOF name 'phi' is used twice "
+    assert err == ("hierusd build: error: bad.json:1: #/nodes/2/dofs/0: DOF name 'phi' is used twice "
                    "(nodes 'Lower', 'Upper')\n")
 
 
 def test_bad_two_roots(tmp_path, cli):
     err = _bad(tmp_path, cli, lambda d: d["nodes"][2].pop("parent"))
-    assert err == ("hierusd build: error: bad.json:#/nodes: the model needs exactly one root node (no parent), "
+    assert err == ("hierusd build: error: bad.json:1: #/nodes: the model needs exactly one root node (no parent), "
                    "found 2: Arm, Upper\n")
 
 
 def test_bad_unknown_key_is_a_schema_error(tmp_path, cli):
     err = _bad(tmp_path, cli, lambda d: d["nodes"][0].update(colour=[1, 0, 0]))
-    assert err == "hierusd build: error: bad.json:#/nodes/0: unknown key(s) ('colour' was unexpected)\n"
+    assert err == "hierusd build: error: bad.json:1: #/nodes/0: unknown key(s) ('colour' was unexpected)\n"
 
 
 def test_bad_unknown_part(tmp_path, cli):
     err = _bad(tmp_path, cli, lambda d: d["nodes"].append({"name": "W", "parent": "Arm", "instance": "wheel"}))
-    assert err == "hierusd build: error: bad.json:#/nodes/3: node 'W' instances unknown part 'wheel' (parts: none)\n"
+    assert err == "hierusd build: error: bad.json:1: #/nodes/3: node 'W' instances unknown part 'wheel' (parts: none)\n"
 
 
 def test_bad_symbol_parameter(tmp_path, cli):
     err = _bad(tmp_path, cli, lambda d: d["nodes"][1]["geometry"]["params"].update(radius=2))
-    assert err.startswith("hierusd build: error: bad.json:#/nodes/1/geometry: ")
+    assert err.startswith("hierusd build: error: bad.json:1: #/nodes/1/geometry: ")
     assert "radius" in err
 
 

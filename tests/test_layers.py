@@ -24,6 +24,7 @@ SHARED_SAME_LAYER = {"drawlist", "camera", "xforms"}
 # same-layer imports with a reason (STYLE.md: "independent unless there is a reason")
 SAME_LAYER_REASONS = {
     ("tables", "arrays"),  # a JSON table carries array definitions, expanded while reading
+    ("model", "tables"),  # a model file's errors get their JSON line the way tables' do (json_lines)
 }
 # modules allowed to import these (besides their layer rule)
 ONLY_IN = {"numba": {"raster"}, "OpenImageIO": {"imageio"}}

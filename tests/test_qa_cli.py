@@ -251,3 +251,17 @@ def test_xforms_without_a_stage_asks_only_for_the_stage(cli):
     code, out, err = cli("xforms")
     assert (code, out) == (2, "")
     assert err.splitlines()[-1] == "hierusd xforms: error: the following arguments are required: STAGE"
+
+
+def test_model_errors_name_the_json_line(cli, tmp_path):
+    import json
+
+    doc = json.loads((SAMPLES / "models" / "robot_arm.json").read_text())
+    doc["nodes"][1]["parent"] = "Nope"
+    src = tmp_path / "m.json"
+    src.write_text(json.dumps(doc, indent=1))
+    line = 1 + next(i for i, t in enumerate(src.read_text().splitlines()) if '"Nope"' in t)
+    code, out, err = cli("build", src, "-o", tmp_path / "m.usda")
+    assert (code, out) == (2, "")
+    assert err == (f"hierusd build: error: {src}:{line}: #/nodes/1/parent: node 'Lower' has unknown parent 'Nope' "
+                   "(nodes: Arm, Lower, Upper)\n")
