@@ -5,6 +5,16 @@ import argparse
 import json
 
 
+class _PrimsAnywhere(argparse.ArgumentParser):
+    """PRIM paths may follow options (``xforms s.usda --time 1 /World``): argparse alone stops
+    collecting ``nargs="*"`` positionals at the first option and calls the rest unrecognized."""
+
+    def parse_known_args(self, args=None, namespace=None):
+        ns, extras = super().parse_known_args(args, namespace)
+        ns.prims = list(ns.prims or []) + [a for a in extras if a.startswith("/")]
+        return ns, [a for a in extras if not a.startswith("/")]
+
+
 def register(sub) -> argparse.ArgumentParser:
     p = sub.add_parser(
         "xforms",
@@ -33,6 +43,7 @@ def register(sub) -> argparse.ArgumentParser:
                         "decomposition of the result")
     p.add_argument("--instances", action="store_true",
                    help="list each UsdGeom.PointInstancer instance's world transform instead of prims")
+    p.__class__ = _PrimsAnywhere
     return p
 
 

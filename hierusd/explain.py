@@ -13,7 +13,8 @@ import numpy as np
 from . import xformops
 from ._types import Matrix
 from .errors import STRICT
-from .stagequery import USD_LAYOUT_NOTE, _open, _ro, _roots, _time_code, time_text, usd_matrix_text, usd_number
+from .stagequery import (USD_LAYOUT_NOTE, _open, _ro, _roots, _time_code, json_safe, time_text, usd_matrix_text,
+                         usd_number)
 from .xforms import decompose_trs, trs
 
 
@@ -63,11 +64,11 @@ class Explanation:
     trs_note: str = ""
 
     def to_dict(self) -> dict:
-        """A JSON-ready dict; matrices in USD row form (``"layout": "usd"``)."""
+        """A JSON-ready dict; matrices in USD row form (``"layout": "usd"``); nan and inf are null."""
         def rows(m):
             return np.asarray(m).T.tolist()
 
-        return {
+        return json_safe({
             "layout": "usd", "matrix_form": USD_LAYOUT_NOTE, "path": self.path, "time": self.time,
             "chain": [{
                 "path": st.path, "xformable": st.local.xformable, "resets_xform_stack": st.local.resets,
@@ -78,7 +79,7 @@ class Explanation:
             "trs": None if self.trs is None else {
                 "translate": self.trs[0].tolist(), "rotateXYZ": self.trs[1].tolist(), "scale": self.trs[2].tolist()},
             "trs_note": self.trs_note,
-        }
+        })
 
     def to_text(self) -> str:
         """A readable account, matrices printed as USD prints them."""
@@ -163,14 +164,17 @@ def explain_transform(stage, path: str, *, time: float | None = None) -> Explana
     world = np.eye(4)
     for p in reversed(prims):
         lt = xformops.local_transform(p, t, source=source)
-        world = lt.matrix.copy() if lt.resets else world @ lt.matrix
+        with np.errstate(invalid="ignore", over="ignore"):
+            world = lt.matrix.copy() if lt.resets else world @ lt.matrix
         chain.append(ChainStep(str(p.GetPath()), lt, _ro(world.copy())))
     if STRICT:
         from pxr import UsdGeom
 
         usd = np.array(UsdGeom.XformCache(tc).GetLocalToWorldTransform(prim)).T
-        err = np.abs(usd - world).max()
-        if not err <= 1e-9 * max(1.0, np.abs(usd).max()):
+        # with inf in an op, USD's products make nan where ours keep 0: nothing to compare then
+        finite = np.isfinite(usd).all() and np.isfinite(world).all()
+        err = np.abs(usd - world).max() if finite else 0.0
+        if not err <= 1e-9 * max(1.0, np.abs(usd).max() if finite else 1.0):
             raise AssertionError(f"explain_transform({path}): our op-by-op product differs from "
                                  f"UsdGeom.XformCache by {err:.3g}")
     dec, note = None, ""

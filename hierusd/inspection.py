@@ -28,7 +28,7 @@ from ._types import Matrices, Matrix
 from .errors import InputError
 from .explain import ChainStep, Explanation, explain_transform  # noqa: F401
 from .stagequery import (USD_LAYOUT_NOTE, _open, _predicate, _ro, _roots, _tf_guard, _tf_input,  # noqa: F401
-                         _time_code, time_text, usd_matrix_text, usd_number)
+                         _time_code, json_safe, time_text, usd_matrix_text, usd_number)
 from .stagetools import CheckIssue, CheckReport, FlattenReport, check_stage, flatten_stage  # noqa: F401
 
 CHUNK = 2048
@@ -184,13 +184,15 @@ def _usd_texts(mats, for_json: bool = False) -> list[str]:
     Row-form (n, 4, 4) matrices printed by USD itself, one string each without the outer parentheses:
     ``"(1, 0, 0, 0), (0, 1, 0, 0), (0, 0, 1, 0), (0, 0, 0, 1)"``.
 
-    With `for_json`, USD's ``nan``/``inf`` become ``NaN``/``Infinity`` (what Python's json reads and writes).
+    With `for_json`, USD's ``nan``/``inf`` become ``null`` (standard JSON has no NaN or Infinity).
     """
+    import re
+
     from pxr import Vt
 
     text = str(Vt.Matrix4dArray.FromNumpy(np.ascontiguousarray(mats, dtype=np.float64)))
     if for_json and "n" in text:  # only numbers in here: "n" means nan or inf
-        text = text.replace("nan", "NaN").replace("inf", "Infinity")
+        text = re.sub(r"-?(?:nan|inf)", "null", text)
     # "[( (..), (..), (..), (..) ), ( ... )]"
     return text[3:-3].split(" ), ( ") if len(mats) else []
 
@@ -456,7 +458,7 @@ def _write_instances(stage, out, roots, time, as_json, source) -> int:
                         "prototype": it.prototypes[it.proto_indices[k]]
                         if 0 <= it.proto_indices[k] < len(it.prototypes) else None,
                         "id": None if it.ids is None else int(it.ids[k]),
-                        "visible": not bool(it.invisible[k]), "matrix": rows[k]}
+                        "visible": not bool(it.invisible[k]), "matrix": json_safe(rows[k])}
                 out.write(sep + enc.encode(item))
                 sep = ",\n"
             count += len(rows)

@@ -123,6 +123,17 @@ def usd_number(x: float) -> str:
     return "-" + s if neg else s
 
 
+def json_safe(obj):
+    """`obj` (nested lists/dicts/tuples of numbers) with nan and +-inf as None: standard JSON has no NaN."""
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {k: json_safe(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [json_safe(v) for v in obj]
+    return obj
+
+
 def usd_matrix_text(rows) -> str:
     """A row-form 4x4 (nested sequence) as USD prints a ``GfMatrix4d``: ``( (1, 0, 0, 0), ... )``."""
     return "( " + ", ".join("(" + ", ".join(usd_number(v + 0.0) for v in r) + ")" for r in rows) + " )"

@@ -264,7 +264,8 @@ def local_transform(prim, time=None, *, source=None) -> LocalTransform:
         om = _ro(op_matrix(op_type, value, inverse))
         shown = tuple(map(tuple, value)) if op_type == "transform" else value
         steps.append(OpStep(token, op_type, inverse, shown, om))
-        m = m @ om
+        with np.errstate(invalid="ignore", over="ignore"):  # an inf in an op: shown as is, no numpy noise
+            m = m @ om
     return LocalTransform(True, resets, tuple(steps), _ro(m))
 
 

@@ -265,3 +265,43 @@ def test_model_errors_name_the_json_line(cli, tmp_path):
     assert (code, out) == (2, "")
     assert err == (f"hierusd build: error: {src}:{line}: #/nodes/1/parent: node 'Lower' has unknown parent 'Nope' "
                    "(nodes: Arm, Lower, Upper)\n")
+
+
+NONFINITE = '''#usda 1.0
+def Xform "Big" {
+    double3 xformOp:translate = (inf, 0, 0)
+    uniform token[] xformOpOrder = ["xformOp:translate"]
+}
+def Xform "Ok" {
+}
+'''
+
+
+def _strict_json(text):
+    import json
+
+    def refuse(name):
+        raise ValueError(f"not standard JSON: {name}")
+
+    return json.loads(text, parse_constant=refuse)
+
+
+def test_xforms_json_is_standard_json_with_nonfinite_matrices(cli, tmp_path):
+    stage = tmp_path / "inf.usda"
+    stage.write_text(NONFINITE)
+    code, out, err = cli("xforms", stage, "--json")
+    assert code == 0, err
+    doc = _strict_json(out)
+    assert doc["prims"][0]["matrix"][3] == [None, None, None, None]  # USD: (inf, nan, nan, nan)
+    assert doc["prims"][1]["matrix"][3] == [0, 0, 0, 1]
+    code, out, err = cli("xforms", stage, "--json", "--explain", "/Big")
+    assert code == 0, err
+    assert _strict_json(out)["world"][3][0] is None
+
+
+def test_xforms_prim_paths_may_follow_options(cli, tmp_path):
+    stage = tmp_path / "inf.usda"
+    stage.write_text(NONFINITE)
+    code, out, err = cli("xforms", stage, "--time", "3", "/Ok", "--json")
+    assert code == 0, err
+    assert [p["path"] for p in _strict_json(out)["prims"]] == ["/Ok"]
