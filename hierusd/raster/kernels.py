@@ -31,6 +31,15 @@ CLIPPED = -2
 
 
 @njit(cache=True)
+def _shift(tile):
+    """log2 of the tile edge (a power of two): pixel -> tile is a shift, not an integer division."""
+    sh = 0
+    while (1 << sh) < tile:
+        sh += 1
+    return sh
+
+
+@njit(cache=True)
 def _item(vs, vc, tris, m, n, f, piece, near, far, width, height, flips, double_sided, poly, out):
     i = f // m
     t = f - i * m
@@ -63,6 +72,7 @@ def setup_and_count(vs, vc, tris, n, nitems, near, far, width, height, flips, do
     """
     m = tris.shape[0]
     nblocks = counts.shape[0]
+    tsh = _shift(tile)
     for blk in prange(nblocks):
         poly = np.empty((4, 7))
         out = np.empty((3, 7))
@@ -98,8 +108,8 @@ def setup_and_count(vs, vc, tris, n, nitems, near, far, width, height, flips, do
                         slots[k, 3] = y0
                         slots[k, 4] = y1
                         k += 1
-                        for ty in range(y0 // tile, y1 // tile + 1):
-                            for tx in range(x0 // tile, x1 // tile + 1):
+                        for ty in range((y0 >> tsh), (y1 >> tsh) + 1):
+                            for tx in range((x0 >> tsh), (x1 >> tsh) + 1):
                                 counts[blk, ty * ntx + tx] += 1
             elif da >= near or db >= near or dc >= near:
                 any_piece = False
@@ -108,8 +118,8 @@ def setup_and_count(vs, vc, tris, n, nitems, near, far, width, height, flips, do
                                                      flips, double_sided, poly, out)
                     if ok:
                         any_piece = True
-                        for ty in range(y0 // tile, y1 // tile + 1):
-                            for tx in range(x0 // tile, x1 // tile + 1):
+                        for ty in range((y0 >> tsh), (y1 >> tsh) + 1):
+                            for tx in range((x0 >> tsh), (x1 >> tsh) + 1):
                                 counts[blk, ty * ntx + tx] += 1
                 if any_piece:
                     slots[k, 0] = f
@@ -131,6 +141,7 @@ def bin_write(slots, nslots, nitems, vs, vc, tris, n, near, far, width, height, 
     """
     m = tris.shape[0]
     nblocks = pos.shape[0]
+    tsh = _shift(tile)
     for blk in prange(nblocks):
         poly = np.empty((4, 7))
         out = np.empty((3, 7))
@@ -138,8 +149,8 @@ def bin_write(slots, nslots, nitems, vs, vc, tris, n, near, far, width, height, 
         for sl in range(f0, f0 + nslots[blk]):
             code = slots[sl, 1]
             if code >= 0:
-                for ty in range(slots[sl, 3] // tile, slots[sl, 4] // tile + 1):
-                    for tx in range(code // tile, slots[sl, 2] // tile + 1):
+                for ty in range((slots[sl, 3] >> tsh), (slots[sl, 4] >> tsh) + 1):
+                    for tx in range((code >> tsh), (slots[sl, 2] >> tsh) + 1):
                         t = ty * ntx + tx
                         items[pos[blk, t]] = 2 * sl
                         pos[blk, t] += 1
@@ -150,8 +161,8 @@ def bin_write(slots, nslots, nitems, vs, vc, tris, n, near, far, width, height, 
                                                  flips, double_sided, poly, out)
                 if not ok:
                     continue
-                for ty in range(y0 // tile, y1 // tile + 1):
-                    for tx in range(x0 // tile, x1 // tile + 1):
+                for ty in range((y0 >> tsh), (y1 >> tsh) + 1):
+                    for tx in range((x0 >> tsh), (x1 >> tsh) + 1):
                         t = ty * ntx + tx
                         items[pos[blk, t]] = 2 * sl + piece
                         pos[blk, t] += 1
@@ -351,19 +362,27 @@ def raster_tiles(tile_start, items, slots, ntx, tile, width, height,
                             if il2 > 0.0 and dd < dmin:
                                 dmin = dd
                             ed[loc] = dmin
-        # shade the pixels this chunk won
+        # shade the pixels this chunk won (neighbouring pixels mostly share a triangle:
+        # its indices are looked up, and the integer division done, once per run)
+        last = -1
+        i = 0
+        a = 0
+        b = 0
+        c = 0
         for py in range(Y0, Y1 + 1):
             for px in range(X0, X1 + 1):
                 loc = (py - Y0) * tile + (px - X0)
                 item = tid[loc]
                 if item < 0:
                     continue
-                f = slots[item >> 1, 0]
-                i = f // m
-                t = f - i * m
-                a = tris[t, 0]
-                b = tris[t, 1]
-                c = tris[t, 2]
+                if (item >> 1) != last:
+                    last = item >> 1
+                    f = slots[last, 0]
+                    i = f // m
+                    t = f - i * m
+                    a = tris[t, 0]
+                    b = tris[t, 1]
+                    c = tris[t, 2]
                 w0 = ob0[loc]
                 w1 = ob1[loc]
                 w2 = 1.0 - w0 - w1

@@ -327,9 +327,14 @@ def edge4(xi, yi, xj, yj):
     ax, ay, ex, ey, s : float
       ``e(px, py) = s * ((px - ax) * ey - (py - ay) * ex)``.
     """
-    if xi < xj or (xi == xj and yi < yj):
-        return xi, yi, xj - xi, yj - yi, 1.0
-    return xj, yj, xi - xj, yi - yj, -1.0
+    # written as selects, not branches: the orientation of an edge is a coin toss, and
+    # mispredicted branches here cost more than the arithmetic of both sides
+    fw = (xi < xj) | ((xi == xj) & (yi < yj))
+    ax = xi if fw else xj
+    ay = yi if fw else yj
+    bx = xj if fw else xi
+    by = yj if fw else yi
+    return ax, ay, bx - ax, by - ay, 1.0 if fw else -1.0
 
 
 #: `tight_box` looks at the pixel centres of boxes up to this many pixels
@@ -372,9 +377,9 @@ def tight_box(ax, ay, bx, by, cx, cy, px0, px1, py0, py1):
             l0 = s0 * ((xc - a0x) * e0y - t0) * ra
             l1 = s1 * ((xc - a1x) * e1y - t1) * ra
             l2 = s2 * ((xc - a2x) * e2y - t2) * ra
-            if l0 >= 0.0 and l1 >= 0.0 and l2 >= 0.0:
-                nx0 = min(nx0, px)
-                nx1 = max(nx1, px)
-                ny0 = min(ny0, py)
-                ny1 = max(ny1, py)
+            inside = (l0 >= 0.0) & (l1 >= 0.0) & (l2 >= 0.0)
+            nx0 = min(nx0, px) if inside else nx0
+            nx1 = max(nx1, px) if inside else nx1
+            ny0 = min(ny0, py) if inside else ny0
+            ny1 = max(ny1, py) if inside else ny1
     return nx0, nx1, ny0, ny1
