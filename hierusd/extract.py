@@ -125,6 +125,7 @@ class _Extractor:
         self.purposes = set(purposes)
         self.warnings = warnings
         self.collected = False  # True: the caller passed its own list and prints it
+        self.inherited_cache: dict = {}
         self.source = _source(stage)
         self.xc = UsdGeom.XformCache(time)
         self.pseudo = stage.GetPseudoRoot()
@@ -296,19 +297,32 @@ class _Extractor:
 
     # primvars
     def inherited_constant(self, prim, name: str, stop):
-        """A constant primvar on `prim` or an ancestor below `stop` (exclusive)."""
+        """A constant primvar on `prim` or an ancestor below `stop` (exclusive).
+
+        The ancestors' answers are memoised (per extraction, so per time): 100k instances
+        under one group ask the group once, not 100k times."""
+        if not prim or prim == stop or prim == self.pseudo:
+            return None
+        own = self._own_constant(prim, name)
+        if own is not None:
+            return own
+        parent = prim.GetParent()
+        key = (parent.GetPath() if parent else None, name, stop.GetPath() if stop else None)
+        if key not in self.inherited_cache:
+            self.inherited_cache[key] = self.inherited_constant(parent, name, stop)
+        return self.inherited_cache[key]
+
+    def _own_constant(self, p, name: str):
         from pxr import UsdGeom
 
-        p = prim
-        while p and p != stop and p != self.pseudo:
-            pv = UsdGeom.PrimvarsAPI(p).GetPrimvar(name)
-            if pv and pv.HasValue() and pv.GetInterpolation() == UsdGeom.Tokens.constant:
-                v = pv.ComputeFlattened(self.time)
-                if v is not None and len(v):
-                    val = np.asarray(v, dtype=np.float64).reshape(len(v), -1)[0]
-                    if np.all(np.isfinite(val)):
-                        return val if val.size > 1 else float(val[0])
-            p = p.GetParent()
+        pv = UsdGeom.PrimvarsAPI(p).GetPrimvar(name)
+        if pv and pv.HasValue() and pv.GetInterpolation() == UsdGeom.Tokens.constant:
+            v = pv.ComputeFlattened(self.time)
+            if v is not None and len(v):
+                val = np.asarray(v, dtype=np.float64).reshape(len(v), -1)[0]
+                if np.all(np.isfinite(val)):
+                    val.flags.writeable = False  # shared between the prims that inherit it
+                    return val if val.size > 1 else float(val[0])
         return None
 
     def per_instance(self, prim, name: str, n: int, width: int):
@@ -645,6 +659,9 @@ def _batches(parts):
             groups.setdefault((id(p.geom), None), []).append(p)
             continue
         ops = np.where(np.isnan(p.opacity), 1.0, p.opacity)
+        if len(ops) == 1:  # one instance (the common case): no np.unique per part
+            groups.setdefault((id(p.geom), float(ops[0])), []).append(p)
+            continue
         for v in np.unique(ops):
             sel = ops == v
             part = p if sel.all() else _Part(p.geom, p.mats[sel], p.colors[sel], p.opacity[sel], p.path)
