@@ -61,8 +61,11 @@ def main(argv=None) -> int:
     _run(["render", str(out / "tray.usda"), "-o", str(out / "tray.png"), "--size", "640x480", "--aa", "2"])
     _run(["render", str(out / "robot_arm_posed.usda"), "-o", str(out / "robot_arm.png"), "--size", "640x480",
           "--aa", "2"])
-    _run(["turntable", str(models / "humanoid.usda"), "-o", str(out / "turntable"), "--frames", str(args.frames),
-          "--size", "256x256", "--gif", "--sheet"])
+    _run(["pose", str(models / "humanoid.usda"), "--set", "leftUpperArm=-165", "--set", "rightUpperArm=150",
+          "--set", "leftLowerArm=-30", "--set", "rightUpperLeg=160", "--set", "rightLowerLeg=30", "--set", "head2=30",
+          "-o", str(out / "humanoid.usda")])
+    _run(["turntable", str(out / "humanoid.usda"), "-o", str(out / "turntable"), "--frames", str(args.frames),
+          "--size", "256x256", "--aa", "2", "--gif", "--sheet"])
 
     print("\nWritten:")
     for p in sorted(out.rglob("*")):
