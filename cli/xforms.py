@@ -5,7 +5,7 @@ import argparse
 import json
 
 
-class _PrimsAnywhere(argparse.ArgumentParser):
+class _PrimsAnywhere:
     """PRIM paths may follow options (``xforms s.usda --time 1 /World``): argparse alone stops
     collecting ``nargs="*"`` positionals at the first option and calls the rest unrecognized."""
 
@@ -43,7 +43,7 @@ def register(sub) -> argparse.ArgumentParser:
                         "decomposition of the result")
     p.add_argument("--instances", action="store_true",
                    help="list each UsdGeom.PointInstancer instance's world transform instead of prims")
-    p.__class__ = _PrimsAnywhere
+    p.__class__ = type("XformsParser", (_PrimsAnywhere, type(p)), {})  # keeps whatever parser class main uses
     return p
 
 
