@@ -54,10 +54,11 @@ def main(argv=None) -> int:
         shutil.copy(tmp / "tt" / "humanoid" / "humanoid.gif", docs / "humanoid_turntable.gif")
         shutil.copy(tmp / "tt" / "humanoid" / "humanoid.sheet.png", docs / "humanoid_sheet.png")
         _run(["render", models["hotel"], "-o", docs / "hotel.png", "--size", "480x320", "--aa", "2",
-              "--elevation", "35"])
+              "--elevation", "50", "--azimuth", "30"])
         _run(["render", models["solar_system"], "-o", docs / "solar_system.png", "--size", "480x320", "--aa", "2",
               "--time", "10", "--elevation", "40"])
         _run(["render", models["car"], "-o", docs / "car.png", "--size", "480x320", "--aa", "3", "--time", "24"])
+        _run(["render", models["tray"], "-o", docs / "tray_model.png", "--size", "480x320", "--aa", "3"])
     print("\nWritten:")
     for p in sorted(docs.iterdir()):
         print(f"  {p.relative_to(Path.cwd()) if p.is_relative_to(Path.cwd()) else p}")
