@@ -26,8 +26,15 @@ def _command_modules():
     return [(n, importlib.import_module(f"hierusd.cli.{n}")) for n in names]
 
 
+class _Parser(argparse.ArgumentParser):
+    """Usage mistakes are one line naming the subcommand, exit code 2 (no usage dump)."""
+
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: error: {message} (see '{self.prog} --help')\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="hierusd",
         description="Symbol/instance tables and articulated models to USD; inspect composed transforms; "
                     "render stages and turntables headless.",
@@ -36,7 +43,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name, mod in _command_modules():
         p = mod.register(sub)
-        p.set_defaults(_run=mod.run, _name=name)
+        p.set_defaults(_run=mod.run, _name=name, _parser=p)
         p.add_argument("-q", "--quiet", action="count", default=0, help="only errors on stderr")
         p.add_argument("-v", "--verbose", action="count", default=0, help="more messages on stderr")
     return parser
@@ -55,7 +62,9 @@ def main(argv: list[str] | None = None, out=None, err=None) -> int:
     try:
         sys.stdout, sys.stderr = out, err  # argparse writes help/usage to these
         try:
-            args = parser.parse_args(argv)
+            args, extra = parser.parse_known_args(argv)
+            if extra:
+                (getattr(args, "_parser", None) or parser).error(f"unrecognized arguments: {' '.join(extra)}")
         except SystemExit as exc:
             return int(exc.code or 0)
     finally:

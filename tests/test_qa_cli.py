@@ -250,7 +250,7 @@ def test_semicolon_csv_says_why_the_columns_are_missing(cli, tmp_path):
 def test_xforms_without_a_stage_asks_only_for_the_stage(cli):
     code, out, err = cli("xforms")
     assert (code, out) == (2, "")
-    assert err.splitlines()[-1] == "hierusd xforms: error: the following arguments are required: STAGE"
+    assert err == "hierusd xforms: error: the following arguments are required: STAGE (see 'hierusd xforms --help')\n"
 
 
 def test_model_errors_name_the_json_line(cli, tmp_path):
@@ -305,3 +305,16 @@ def test_xforms_prim_paths_may_follow_options(cli, tmp_path):
     code, out, err = cli("xforms", stage, "--time", "3", "/Ok", "--json")
     assert code == 0, err
     assert [p["path"] for p in _strict_json(out)["prims"]] == ["/Ok"]
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["render", "x.usda", "-o", "a.png", "--aa", "x"],
+     "hierusd render: error: argument --aa: invalid int value: 'x' (see 'hierusd render --help')\n"),
+    (["render", "x.usda", "-o", "a.png", "--sise", "5"],
+     "hierusd render: error: unrecognized arguments: --sise 5 (see 'hierusd render --help')\n"),
+    (["convert"], "hierusd convert: error: the following arguments are required: TABLE, -o/--output "
+                  "(see 'hierusd convert --help')\n"),
+], ids=["bad value", "typo", "missing"])
+def test_usage_mistakes_are_one_line_naming_the_subcommand(cli, argv, message):
+    code, out, err = cli(*argv)
+    assert (code, out, err) == (2, "", message)
