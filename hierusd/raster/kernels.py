@@ -260,10 +260,12 @@ def raster_tiles(tile_start, items, slots, ntx, tile, width, height,
                 by = np.float64(vs[vb_, SY])
                 cx = np.float64(vs[vcc, SX])
                 cy = np.float64(vs[vcc, SY])
-                # 1/w and d/w are computed at the first covered pixel centre (most items of a
-                # dense mesh cover none): see `qready` below
-                qready = False
-                q0 = q1 = q2 = z0 = z1 = z2 = 0.0
+                q0 = 1.0 / np.float64(vs[va, CW])
+                q1 = 1.0 / np.float64(vs[vb_, CW])
+                q2 = 1.0 / np.float64(vs[vcc, CW])
+                z0 = np.float64(vs[va, CD]) * q0
+                z1 = np.float64(vs[vb_, CD]) * q1
+                z2 = np.float64(vs[vcc, CD]) * q2
                 area = (bx - ax) * (cy - ay) - (cx - ax) * (by - ay)
                 back = (area > 0.0) != (flips[ci] != 0)
                 clipped = False
@@ -292,7 +294,6 @@ def raster_tiles(tile_start, items, slots, ntx, tile, width, height,
                 z2 = out[2, PZQ]
                 area = signed_area(out)
                 clipped = True
-                qready = True
             ra = -1.0 / area
             a0x, a0y, e0x, e0y, s0 = edge4(bx, by, cx, cy)
             a1x, a1y, e1x, e1y, s1 = edge4(cx, cy, ax, ay)
@@ -323,14 +324,6 @@ def raster_tiles(tile_start, items, slots, ntx, tile, width, height,
                     l2 = s2 * ((xc - a2x) * e2y - t2) * ra
                     if l2 < 0.0:
                         continue
-                    if not qready:
-                        qready = True
-                        q0 = 1.0 / np.float64(vs[va, CW])
-                        q1 = 1.0 / np.float64(vs[vb_, CW])
-                        q2 = 1.0 / np.float64(vs[vcc, CW])
-                        z0 = np.float64(vs[va, CD]) * q0
-                        z1 = np.float64(vs[vb_, CD]) * q1
-                        z2 = np.float64(vs[vcc, CD]) * q2
                     riq = 1.0 / (l0 * q0 + l1 * q1 + l2 * q2)
                     z = (l0 * z0 + l1 * z1 + l2 * z2) * riq
                     if not (z <= far):
