@@ -37,6 +37,7 @@ from .errors import InputError
 from .golden import FrameCheck, Thresholds, compare_frames, write_difference  # noqa: F401  (public here too)
 from .overlay import (CAMERA_PRIM, animation_times, layers_digest, stage_metrics, world_bound,  # noqa: F401
                       write_camera_layer)
+from .render import AUTO_TIME, render_time
 
 FRAME_EXTENSIONS = (".png", ".exr")
 DEFAULT_PATTERN = "{name}.####.{ext}"
@@ -61,8 +62,12 @@ class TurntableOptions:
       Camera elevation above the horizontal plane, in degrees (-89..89).
     size : (int, int)
       Image width and height in pixels.
-    time : float or None
-      Time code the asset is shown at (None: the stage's default time). Ignored with `animate`.
+    time : float, None or "auto"
+      Time code the asset is shown at on every frame: None is the default time (the
+      unanimated values); ``"auto"`` (the default) is the stage's startTimeCode when it
+      authors a time range, else the default time, as ``hierusd render`` picks it (see
+      :func:`hierusd.render.render_time`), so a stage whose geometry exists only as time
+      samples is not empty. Ignored with `animate`.
     animate : bool
       Play the stage's time range while turning: frame i is shown at time
       ``start + (end - start) * i / (frames - 1)``, extracted per time.
@@ -100,7 +105,7 @@ class TurntableOptions:
     frames: int = 36
     elevation: float = 20.0
     size: tuple = (512, 512)
-    time: float | None = None
+    time: float | str | None = AUTO_TIME
     animate: bool = False
     pattern: str | None = None
     fmt: str = "png"
@@ -146,9 +151,14 @@ class TurntableOptions:
             if len(bg) != 4:
                 raise InputError(None, None, f"--background must be 3 or 4 numbers, got {self.background!r}")
             object.__setattr__(self, "background", bg)
-        if self.time is not None and not math.isfinite(self.time):
-            raise InputError(None, None, f"--time must be finite, got {self.time}")
-        if self.time is not None and self.animate:
+        if isinstance(self.time, str):
+            if self.time != AUTO_TIME:
+                raise InputError(None, None, f"--time must be a number, None (default time) or 'auto', "
+                                             f"got {self.time!r}")
+        elif self.time is not None and (isinstance(self.time, bool) or not isinstance(self.time, (int, float))
+                                        or not math.isfinite(self.time)):
+            raise InputError(None, None, f"--time must be a finite number, got {self.time!r}")
+        if self.time is not None and self.time != AUTO_TIME and self.animate:
             raise InputError(None, None, "--time and --animate exclude each other (--animate plays the stage's "
                                          "whole time range)")
         if self.update_golden and not self.golden:
@@ -312,25 +322,53 @@ def plan_turntable(stage_path: PathLike, out_dir: PathLike, options: TurntableOp
 # the resume key and the frame times
 
 
+def shown_time(stage, options: TurntableOptions) -> float | None:
+    """
+    The time code every frame shows the asset at without ``animate``.
+
+    ``options.time`` resolved on `stage` by :func:`hierusd.render.render_time`: ``"auto"``
+    becomes the stage's startTimeCode when it authors a time range, else None (the default
+    time). None with ``animate`` (the frames then play the time range).
+    """
+    if options.animate:
+        return None
+    return render_time(stage, options.time)
+
+
+def time_source(stage, options: TurntableOptions) -> str:
+    """Where the shown time came from: ``"animate"``, ``"--time"``, ``"startTimeCode"`` or ``"default"``."""
+    if options.animate:
+        return "animate"
+    if options.time == AUTO_TIME:
+        return "startTimeCode" if shown_time(stage, options) is not None else "default"
+    return "default" if options.time is None else "--time"
+
+
+def resolved_render_dict(stage, options: TurntableOptions) -> dict:
+    """:meth:`TurntableOptions.render_dict` with ``time`` resolved on `stage` (see `shown_time`)."""
+    return options.render_dict() | {"time": shown_time(stage, options)}
+
+
 def stage_key(stage, options: TurntableOptions) -> str:
     """
     A hash of everything a frame's pixels depend on.
 
     The content of every layer the stage uses (:func:`hierusd.overlay.layers_digest`), the
-    options that change pixels, and the hierusd version. Equal keys mean an existing frame
+    options that change pixels (with the time resolved on the stage, so ``"auto"`` keys by
+    the time code it picked), and the hierusd version. Equal keys mean an existing frame
     can be reused by ``--resume``.
     """
     h = hashlib.sha256()
     h.update(f"hierusd {__version__}\n".encode())
-    h.update(json.dumps(options.render_dict(), sort_keys=True).encode())
+    h.update(json.dumps(resolved_render_dict(stage, options), sort_keys=True).encode())
     h.update(layers_digest(stage).encode())
     return h.hexdigest()[:32]
 
 
 def frame_times(stage, options: TurntableOptions, where: str) -> list:
-    """The time code each frame shows the asset at (None = default time); see `animation_times`."""
+    """The time code each frame shows the asset at (None = default time); see `shown_time`, `animation_times`."""
     if not options.animate:
-        return [options.time] * options.frames
+        return [shown_time(stage, options)] * options.frames
     return animation_times(stage, options.frames, where)
 
 
@@ -551,7 +589,9 @@ def finish_turntable(stage_path: PathLike, plan: TurntablePlan, options: Turntab
         "asset": plan.name,
         "stage": str(stage_path),
         "key": sorted(keys)[0] if len(keys) == 1 else sorted(keys),
-        "options": options.render_dict(),
+        "options": resolved_render_dict(stage, options),
+        "time": shown_time(stage, options),
+        "time_source": time_source(stage, options),
         "frames": [str(plan.frame_path(i)) for i in range(options.frames)],
         "up_axis": up_axis,
         "bounds": bounds.tolist(),
@@ -609,7 +649,8 @@ class TurntableResult:
 
 
 def render_turntable(stage_path: PathLike, out_dir: PathLike, *, frames: int = 36, elevation: float = 20.0,
-                     size: tuple[int, int] = (512, 512), time: float | None = None, animate: bool = False,
+                     size: tuple[int, int] = (512, 512), time: float | str | None = AUTO_TIME,
+                     animate: bool = False,
                      fmt: str = "png", pattern: str | None = None, gif: bool = False, webp: bool = False,
                      sheet: bool = False, aa: int = 1, fov: float = 40.0, background=None,
                      golden: PathLike | None = None, update_golden: bool = False,

@@ -330,3 +330,47 @@ def test_camera_layer_reproduces_every_frame_with_hierusd_render(cli, tmp_path, 
                            "-o", out)
         assert code == 0, se
         assert np.array_equal(read_image(out), read_image(frame)), f"frame {i}"
+
+
+def test_time_samples_only_stage_turns_at_its_start_time_code(cli, tmp_path):
+    """Like `hierusd render`: without --time a stage with a time range is shown at its startTimeCode."""
+    from pxr import Usd
+
+    from hierusd import read_image
+    from hierusd.imageio import read_metadata
+
+    stage = Path(__file__).resolve().parent.parent / "samples" / "stages" / "pointinstancer.usda"
+    st = Usd.Stage.Open(str(stage))
+    assert st.HasAuthoredTimeCodeRange() and st.GetStartTimeCode() == 1.0  # positions only as time samples
+    out = tmp_path / "auto"
+    code, so, se = cli("turntable", stage, "-o", out, "--frames", "2", "--size", "48x48", "-q")
+    assert (code, se) == (0, ""), se
+    assert so == f"pointinstancer\tok\t{out / 'pointinstancer'}\n"
+    rec = json.loads((out / "pointinstancer" / "pointinstancer.turntable.json").read_text())
+    assert (rec["time"], rec["time_source"], rec["options"]["time"]) == (1.0, "startTimeCode", 1.0)
+    over = Usd.Stage.Open(rec["camera"]["layer"])
+    assert list(over.GetRootLayer().customLayerData["hierusd"]["assetTimes"]) == ["1.0", "1.0"]
+    frame = out / "pointinstancer" / "pointinstancer.0001.png"
+    img = read_image(frame)
+    assert np.any(np.abs(img - img[0, 0]) > 0.02, axis=2).mean() > 0.02  # the instances are drawn
+    # the resume key holds the resolved time: --time 1 is the same turntable, kept as it is
+    code, so, se = cli("turntable", stage, "-o", out, "--frames", "2", "--size", "48x48", "--time", "1",
+                       "--resume", "--json", "-q")
+    assert code == 0 and json.loads(so)["summary"]["kept"] == 2
+    assert read_metadata(frame)["hierusd:turntable_key"] == rec["key"]
+    # --time 2 is another picture and another key; --time default still means the unanimated values
+    code, so, se = cli("turntable", stage, "-o", tmp_path / "t2", "--frames", "2", "--size", "48x48", "--time", "2",
+                       "-q")
+    assert code == 0, se
+    rec2 = json.loads((tmp_path / "t2" / "pointinstancer" / "pointinstancer.turntable.json").read_text())
+    assert (rec2["time"], rec2["time_source"]) == (2.0, "--time") and rec2["key"] != rec["key"]
+    code, so, se = cli("turntable", stage, "-o", tmp_path / "d", "--frames", "2", "--size", "48x48", "--time",
+                       "default", "-q")
+    assert code == 2
+    assert se == (f"hierusd turntable: error: {stage}: nothing to render: the stage has no geometry with a bound\n")
+    assert [p for p in (tmp_path / "d").rglob("*") if p.is_file()] == []
+    code, so, se = cli("turntable", stage, "-o", tmp_path / "e", "--time", "soon", "-q")
+    assert (code, se) == (2, "hierusd turntable: error: --time: time must be a number or 'default', got 'soon'\n")
+    with pytest.raises(InputError, match="--time must be a number, None"):
+        TurntableOptions(time="later")
+    assert TurntableOptions(animate=True).time == "auto"  # the default time is ignored while animating
