@@ -143,3 +143,15 @@ def add_camera_args(parser: argparse.ArgumentParser, size: tuple[int, int] = (51
                        help="automatic camera: degrees around the up axis from the front (default: 30)")
         g.add_argument("--elevation", type=finite_float, default=20.0, metavar="DEG",
                        help="automatic camera: degrees above the horizon, -90..90 (default: 20)")
+
+
+def add_hidden_alias(parser: argparse.ArgumentParser, action: argparse.Action, *aliases: str) -> None:
+    """
+    Also accept `aliases` (e.g. an old ``--out``) for `action`, without showing them in
+    help, usage or error messages (those name ``action.option_strings`` only). The alias
+    is the same action, so a required option given by its alias counts as given.
+    """
+    for alias in aliases:
+        if alias in parser._option_string_actions:
+            raise ValueError(f"{alias} is already an option of {parser.prog}")
+        parser._option_string_actions[alias] = action

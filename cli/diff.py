@@ -8,12 +8,12 @@ import os
 
 from hierusd import InputError
 
-from ._args import add_json_arg, finite_float
+from ._args import add_hidden_alias, add_json_arg, finite_float
 
 EPILOG = """\
 A pixel fails when any channel differs by more than --fail and warns above --warn
 (differences of stored values: 8-bit files are compared as value/255). The images
-FAIL when more than --failpercent %% of the pixels (or --allowfailures pixels) fail,
+FAIL when more than --failpercent % of the pixels (or --allowfailures pixels) fail,
 or one pixel differs by more than --hardfail; different sizes or channel counts fail.
 Same defaults and rules as OpenImageIO's idiff.
 
@@ -53,9 +53,10 @@ def register(sub):
                    help="allow this percentage of warning pixels (default: 0)")
     p.add_argument("--hardwarn", type=_nonneg, default=math.inf, metavar="H",
                    help="warn if any one pixel differs by more than H (default: inf)")
-    p.add_argument("-o", "--out", metavar="DIFF", default=None,
+    out = p.add_argument("-o", "--output", metavar="DIFF", default=None,
                    help="write |A - B| (times --scale; .png or .exr, opaque RGB, alpha differences folded in) "
                         "when the images fail (or always with --always)")
+    add_hidden_alias(p, out, "--out")  # the old spelling keeps working
     p.add_argument("--always", action="store_true", help="write the difference image even when they pass")
     p.add_argument("--scale", type=_nonneg, default=1.0, metavar="K",
                    help="scale the difference image by K (default: 1)")
@@ -69,8 +70,8 @@ def run(args, console) -> int:
     for path in (args.a, args.b):
         if not os.path.isfile(path):
             raise InputError(path, None, "no such file" if not os.path.exists(path) else "not a file")
-    if args.out and os.path.splitext(args.out)[1].lower() not in (".png", ".exr"):
-        raise InputError(args.out, None, "the difference image must be .png or .exr")
+    if args.output and os.path.splitext(args.output)[1].lower() not in (".png", ".exr"):
+        raise InputError(args.output, None, "the difference image must be .png or .exr")
     if args.allowfailures < 0:
         raise InputError(None, "--allowfailures", f"must be >= 0, got {args.allowfailures}")
     kw = dict(fail=args.fail, failpercent=args.failpercent, hardfail=args.hardfail,
@@ -82,9 +83,9 @@ def run(args, console) -> int:
         raise InputError(None, None, str(exc)) from None
     diff = None
     comparable = res.npixels and not res.reason.startswith("size/channels differ")
-    if args.out and comparable and (args.always or not res.passed):
-        write_difference(args.a, args.b, args.out, args.scale)
-        diff = args.out
+    if args.output and comparable and (args.always or not res.passed):
+        write_difference(args.a, args.b, args.output, args.scale)
+        diff = args.output
     if args.json:
         console.print(json.dumps({
             "a": args.a, "b": args.b, "status": res.status, "passed": res.passed, "reason": res.reason or None,

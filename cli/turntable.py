@@ -7,7 +7,8 @@ import os
 
 from hierusd import InputError
 
-from ._args import add_frames_args, add_json_arg, finite_float, parse_size, positive_int, time_value
+from ._args import (add_frames_args, add_hidden_alias, add_json_arg, finite_float, parse_size, positive_int,
+                    time_value)
 
 EPILOG = """\
 outputs (per asset NAME, in DIR/NAME/):
@@ -38,7 +39,9 @@ def register(sub):
     p.add_argument("stages", nargs="*", metavar="STAGE", help="stage files or glob patterns (quote globs)")
     p.add_argument("--manifest", action="append", default=[], metavar="FILE",
                    help="text file with one stage path or glob per line (# comments); repeatable")
-    p.add_argument("-o", "--out", required=True, metavar="DIR", help="output folder; asset NAME goes to DIR/NAME/")
+    out = p.add_argument("-o", "--output", required=True, metavar="DIR",
+                         help="output folder; asset NAME goes to DIR/NAME/ (created if missing)")
+    add_hidden_alias(p, out, "--out")  # the old spelling keeps working
     add_frames_args(p)
     g = p.add_argument_group("image")
     g.add_argument("--size", type=parse_size, default=(512, 512), metavar="WxH",
@@ -145,7 +148,7 @@ def run(args, console) -> int:
         console.step(done, total, "turntable", status=status)
 
     scheduler = args.scheduler or os.environ.get("HIERUSD_SCHEDULER") or None
-    report = batch_turntables(stages, args.out, options=options, jobs=args.jobs, shard=shard,
+    report = batch_turntables(stages, args.output, options=options, jobs=args.jobs, shard=shard,
                               resume=args.resume, threads=args.threads, progress=progress,
                               scheduler=scheduler, collect=args.collect, retries=args.retries,
                               frame_progress=frame_progress if bar else None, timeout=args.timeout)

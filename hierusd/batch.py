@@ -32,7 +32,8 @@ from hierusd import __version__
 from ._fs import write_text_atomic
 from ._types import PathLike
 from .errors import InputError
-from .turntable import CAMERA_SUFFIX, TurntableOptions, check_golden, finish_turntable, plan_turntable, render_frames
+from .turntable import (CAMERA_SUFFIX, TurntableOptions, check_golden, check_out_folder, finish_turntable,  # noqa: F401
+                        plan_turntable, render_frames)
 
 GLOB_CHARS = set("*?[")
 
@@ -437,6 +438,12 @@ def batch_turntables(stages: Sequence[PathLike], out_dir: PathLike, *, options: 
             raise InputError(s, None, f"asset name {n!r} is also the name of {by_name[n]}; outputs would collide "
                                       f"in {Path(out_dir) / n} (rename one, or render them in separate runs)")
         by_name[n] = s
+    check_out_folder(out_dir)
+    if options.golden:
+        if options.update_golden:
+            check_out_folder(options.golden)
+        elif Path(options.golden).exists() and not Path(options.golden).is_dir():
+            raise InputError(options.golden, None, "the golden folder is a file, not a folder")
     if collect and scheduler is None:
         raise InputError(None, "--collect", "--collect needs --scheduler (it brings frames back from Dask workers)")
     if scheduler is not None and jobs == 1:
@@ -545,5 +552,6 @@ def batch_turntables(stages: Sequence[PathLike], out_dir: PathLike, *, options: 
                        seconds=_time.perf_counter() - t0)
 
 
-__all__ = ["AssetReport", "BatchReport", "batch_turntables", "check_golden", "collect_stages", "parse_shard",
+__all__ = ["AssetReport", "BatchReport", "batch_turntables", "check_golden", "check_out_folder", "collect_stages",
+           "parse_shard",
            "run_unit", "select_shard"]

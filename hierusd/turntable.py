@@ -300,6 +300,26 @@ class TurntablePlan:
         return Path(self.out_dir) / f"{self.name}{CAMERA_SUFFIX}"
 
 
+def check_out_folder(path: PathLike) -> None:
+    """
+    Check that `path` is, or can be made, a writable folder, before anything renders.
+
+    Raises
+    ------
+    InputError
+      `path` is an existing file (``out: is a file, not a folder``), a part of it is a file,
+      or the folder it would be made in is not writable.
+    """
+    p = Path(path)
+    if p.exists() and not p.is_dir():
+        raise InputError(p, None, "is a file, not a folder")
+    folder = next((a for a in (p, *p.parents) if a.exists()), Path("."))
+    if not folder.is_dir():
+        raise InputError(p, None, f"cannot make the folder: {folder} is a file, not a folder")
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise InputError(p, None, f"cannot write: {folder} is not a writable folder")
+
+
 def asset_name(stage_path: PathLike) -> str:
     """The name a stage's outputs are written under: its file stem (``chair.usda`` -> ``chair``)."""
     stem = Path(stage_path).name
@@ -692,6 +712,7 @@ def render_turntable(stage_path: PathLike, out_dir: PathLike, *, frames: int = 3
         start_frame=start_frame, sheet_tile=sheet_tile, sheet_columns=sheet_columns,
         thresholds=Thresholds(fail=fail, failpercent=failpercent, hardfail=hardfail, warn=warn,
                               warnpercent=warnpercent))
+    check_out_folder(out_dir)
     plan = plan_turntable(stage_path, out_dir, options, name)
     res = render_frames(stage_path, plan, options, resume=resume)
     outputs = finish_turntable(stage_path, plan, options, [res])

@@ -98,3 +98,14 @@ def test_diff_text_output_and_errors(cli, pairs, tmp_path):
     assert code == 2 and err.startswith(f"hierusd diff: error: {junk}: cannot read image")
     code, out, err = cli("diff", pairs["base"], pairs["base"], "--fail", "-1")
     assert code == 2 and "must be >= 0" in err
+
+
+def test_diff_help_and_output_spelling(cli, pairs, tmp_path):
+    code, out, err = cli("diff", "--help")
+    assert code == 0 and "%%" not in out
+    assert "FAIL when more than --failpercent % of the pixels" in " ".join(out.split())
+    assert "-o DIFF, --output DIFF" in out and "--out " not in out
+    for flag in ("--output", "--out"):  # --out: the old spelling, hidden
+        d = tmp_path / f"d{flag}.png"
+        code, out, err = cli("diff", pairs["base"], pairs["one_pixel"], flag, d)
+        assert (code, err) == (1, f"difference image: {d}\n") and d.exists()

@@ -374,3 +374,38 @@ def test_time_samples_only_stage_turns_at_its_start_time_code(cli, tmp_path):
     with pytest.raises(InputError, match="--time must be a number, None"):
         TurntableOptions(time="later")
     assert TurntableOptions(animate=True).time == "auto"  # the default time is ignored while animating
+
+
+def test_output_that_is_a_file_is_one_line_before_rendering(cli, tmp_path):
+    from hierusd.turntable import render_turntable
+
+    asset = make_stage(tmp_path / "toy.usda")
+    blocker = tmp_path / "somefile"
+    blocker.write_text("not a folder")
+    code, so, se = cli("turntable", asset, "-o", blocker, "--frames", "2", "--size", "16x16")
+    assert (code, so, se) == (2, "", f"hierusd turntable: error: {blocker}: is a file, not a folder\n")
+    code, so, se = cli("turntable", asset, "-o", blocker / "sub", "--frames", "2", "--size", "16x16")
+    assert (code, so) == (2, "")
+    assert se == (f"hierusd turntable: error: {blocker / 'sub'}: cannot make the folder: {blocker} is a file, "
+                  f"not a folder\n")
+    code, so, se = cli("turntable", asset, "-o", tmp_path / "out", "--frames", "2", "--size", "16x16",
+                       "--golden", blocker, "--update-golden")
+    assert (code, so) == (2, "") and se == f"hierusd turntable: error: {blocker}: is a file, not a folder\n"
+    assert blocker.read_text() == "not a folder"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["somefile", "toy.usda"]  # nothing rendered
+    with pytest.raises(InputError, match="is a file, not a folder"):
+        render_turntable(asset, blocker, frames=1, size=(8, 8))
+
+
+def test_output_is_spelled_output_and_the_old_out_still_works(cli, tmp_path):
+    asset = make_stage(tmp_path / "toy.usda")
+    code, so, _ = cli("turntable", "--help")
+    assert code == 0 and "-o DIR, --output DIR" in so and "--out " not in so and "--out," not in so
+    code, so, se = cli("turntable", asset, "--output", tmp_path / "a", "--frames", "1", "--size", "16x16", "-q")
+    assert (code, se) == (0, "") and (tmp_path / "a" / "toy" / "toy.0001.png").exists()
+    code, so, se = cli("turntable", asset, "--out", tmp_path / "b", "--frames", "1", "--size", "16x16", "-q")
+    assert (code, se) == (0, "") and (tmp_path / "b" / "toy" / "toy.0001.png").exists()
+    code, so, se = cli("turntable", asset)
+    assert (code, so) == (2, "")
+    assert se == ("hierusd turntable: error: the following arguments are required: -o/--output "
+                  "(see 'hierusd turntable --help')\n")
