@@ -14,10 +14,11 @@ Peer set-up: apt-get install -y libegl1 libegl-mesa0 libgl1-mesa-dri; pip instal
 
 Columns: median and best wall ms/frame over the repetitions (first frame excluded), the
 median CPU ms/frame of the process (all its threads: on a shared machine this is the
-steadier number), the first frame in a fresh process (hierusd: loading the cached JIT
+steadier number) and the speed-up by CPU time, the first frame in a fresh process (hierusd: loading the cached JIT
 kernels; llvmpipe: context, shader compile, upload), peak RSS growth in MB, and the
-covered fraction of the image for both (they must agree). The load average is printed:
-the machine is shared, and both renderers compete for the same 2 cores.
+covered fraction of the image for both (they must agree), and the 1-minute load average
+after the row. The load average is printed: the machine is shared, and both renderers
+compete for the same 2 cores. The summary lines count the workloads meeting the 2.5x target.
 """
 from __future__ import annotations
 
@@ -39,6 +40,8 @@ WORKLOADS = {
     "torus-2k x1000": ("torus", 0, 1000),
 }
 SIZES = [(512, 512), (1920, 1080)]
+#: issue 3's target: at least this many times faster than llvmpipe on every workload
+TARGET = 2.5
 
 
 def make_mesh(kind: str, level: int, cache: Path):
@@ -239,7 +242,8 @@ def main(argv=None):
                     res[r] = {"error": (p.stderr.strip().splitlines() or ["?"])[-1]}
                 else:
                     res[r] = json.loads(p.stdout.strip().splitlines()[-1])
-            results.append({"workload": wl, "size": f"{size[0]}x{size[1]}", **res})
+            load = os.getloadavg()[0]
+            results.append({"workload": wl, "size": f"{size[0]}x{size[1]}", "load1": load, **res})
             h, l = res["hierusd"], res["llvmpipe"]
             if "error" in h or "error" in l:
                 rows.append((wl, f"{size[0]}x{size[1]}", h.get("error", ""), l.get("error", "")))
@@ -247,18 +251,24 @@ def main(argv=None):
             rows.append((wl, f"{size[0]}x{size[1]}", f"{h['triangles']:,}",
                          f"{h['median_ms']:.1f}", f"{l['median_ms']:.1f}", f"{l['median_ms'] / h['median_ms']:.2f}x",
                          f"{h['min_ms']:.1f}", f"{l['min_ms']:.1f}", f"{l['min_ms'] / h['min_ms']:.2f}x",
-                         f"{h['cpu_ms']:.1f}", f"{l['cpu_ms']:.1f}",
+                         f"{h['cpu_ms']:.1f}", f"{l['cpu_ms']:.1f}", f"{l['cpu_ms'] / h['cpu_ms']:.2f}x",
                          f"{h['first_ms']:.0f}", f"{l['first_ms']:.0f}", f"{h['peak_mb']:.0f}", f"{l['peak_mb']:.0f}",
-                         f"{h['coverage']:.3f}/{l['coverage']:.3f}"))
+                         f"{h['coverage']:.3f}/{l['coverage']:.3f}", f"{load:.2f}"))
     peer = next((r["llvmpipe"].get("renderer") for r in results if "renderer" in r["llvmpipe"]), "unavailable")
     print(f"# peer: {peer}")
     head = ("workload", "size", "triangles", "hierusd ms", "llvmpipe ms", "speed-up", "hierusd min",
-            "llvmpipe min", "speed-up (min)", "hierusd CPU ms", "llvmpipe CPU ms", "hierusd 1st ms",
-            "llvmpipe 1st ms", "hierusd MB", "llvmpipe MB", "coverage h/l")
+            "llvmpipe min", "speed-up (min)", "hierusd CPU ms", "llvmpipe CPU ms", "speed-up (CPU)",
+            "hierusd 1st ms", "llvmpipe 1st ms", "hierusd MB", "llvmpipe MB", "coverage h/l", "load 1 min")
     print("| " + " | ".join(head) + " |")
     print("|" + "---|" * len(head))
     for r in rows:
         print("| " + " | ".join(r) + " |")
+    ok = [r for r in results if "error" not in r["hierusd"] and "error" not in r["llvmpipe"]]
+    for key, what in (("median_ms", "median wall"), ("cpu_ms", "median CPU")):
+        met = [r for r in ok if r["llvmpipe"][key] >= TARGET * r["hierusd"][key]]
+        print(f"# {TARGET}x target by {what} time: {len(met)}/{len(ok)} workloads"
+              + (f" (missed: {', '.join(r['workload'] + ' ' + r['size'] for r in ok if r not in met)})"
+                 if len(met) < len(ok) else ""))
     warm = [start_to_png(None) for _ in range(3)]
     with tempfile.TemporaryDirectory() as d:
         cold = start_to_png(d)
