@@ -5,6 +5,7 @@ import argparse
 import json
 import math
 import os
+import stat
 
 from hierusd import InputError
 
@@ -68,8 +69,7 @@ def run(args, console) -> int:
     from hierusd import compare_images, write_difference
 
     for path in (args.a, args.b):
-        if not os.path.isfile(path):
-            raise InputError(path, None, "no such file" if not os.path.exists(path) else "not a file")
+        _check_image_file(path)
     if args.output and os.path.splitext(args.output)[1].lower() not in (".png", ".exr"):
         raise InputError(args.output, None, "the difference image must be .png or .exr")
     if args.allowfailures < 0:
@@ -79,8 +79,8 @@ def run(args, console) -> int:
               hardwarn=args.hardwarn)
     try:
         res = compare_images(args.a, args.b, **kw)
-    except ValueError as exc:  # unreadable image
-        raise InputError(None, None, str(exc)) from None
+    except ValueError as exc:  # not an image OpenImageIO can read
+        raise _unreadable(exc, (args.a, args.b)) from None
     diff = None
     comparable = res.npixels and not res.reason.startswith("size/channels differ")
     if args.output and comparable and (args.always or not res.passed):
@@ -109,6 +109,37 @@ def run(args, console) -> int:
         if diff:
             console.info(f"difference image: {diff}")
     return 0 if res.passed else 1
+
+
+def _check_image_file(path: str) -> None:
+    """InputError (one line naming `path`) unless it is a regular file this process can read."""
+    try:
+        st = os.stat(path)
+        if stat.S_ISDIR(st.st_mode):
+            raise InputError(path, None, "is a folder, not an image file")
+        if not stat.S_ISREG(st.st_mode):
+            raise InputError(path, None, "not a regular file")
+        with open(path, "rb"):
+            pass
+    except FileNotFoundError:
+        raise InputError(path, None, "no such file") from None
+    except PermissionError:
+        raise InputError(path, None, "cannot read: permission denied") from None
+    except OSError as exc:
+        raise InputError(path, None, f"cannot read: {exc.strerror or exc}") from None
+
+
+def _unreadable(exc: ValueError, paths) -> InputError:
+    """OpenImageIO's 'cannot read image (...)' (several lines, repeated) as one line naming the file."""
+    text = str(exc)
+    path = next((p for p in paths if text.startswith(f"{p}: ")), None)
+    detail = text[len(path) + 2:] if path else text
+    head, _, rest = detail.partition(" (")
+    reasons = [r.strip() for r in rest.rstrip(")").splitlines() if r.strip()] if rest else []
+    reason = reasons[0] if reasons else ""
+    for prefix in ("Could not open file: ",):
+        reason = reason[len(prefix):] if reason.startswith(prefix) else reason
+    return InputError(path, None, f"{head}: {reason}" if reason else head)
 
 
 def _j(v):

@@ -115,6 +115,9 @@ def run(args, console) -> int:
 
     shard = parse_shard(args.shard) if args.shard else None
     stages = collect_stages(args.stages, args.manifest)
+    if not stages and args.manifest and not args.stages:
+        raise InputError(", ".join(args.manifest), None, "the manifest lists no stages (one stage path or glob "
+                                                         "per line; # starts a comment)")
     if not stages:
         raise InputError(None, None, "no stages given (STAGE arguments or --manifest FILE)")
     if args.golden and not args.update_golden and not os.path.isdir(args.golden):

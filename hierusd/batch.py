@@ -80,12 +80,7 @@ def collect_stages(inputs: Iterable[PathLike] = (), manifests: Iterable[PathLike
         add(os.fspath(item), None, None)
     for man in manifests:
         man = Path(man)
-        try:
-            text = man.read_text(encoding="utf-8")
-        except FileNotFoundError:
-            raise InputError(man, None, "no such manifest file") from None
-        except (OSError, UnicodeDecodeError) as exc:
-            raise InputError(man, None, f"cannot read manifest: {exc}") from None
+        text = _manifest_text(man)
         for lineno, line in enumerate(text.splitlines(), 1):
             line = line.split("#", 1)[0].strip() if not line.lstrip().startswith("#") else ""
             if not line:
@@ -99,6 +94,29 @@ def collect_stages(inputs: Iterable[PathLike] = (), manifests: Iterable[PathLike
             seen.add(k)
             out.append(os.path.normpath(p))
     return sorted(out)
+
+
+def _manifest_text(man: Path) -> str:
+    """A manifest's text; every way it cannot be read is one InputError naming it."""
+    try:
+        data = man.read_bytes()
+    except FileNotFoundError:
+        raise InputError(man, None, "no such manifest file") from None
+    except IsADirectoryError:
+        raise InputError(man, None, "is a folder, not a manifest file") from None
+    except PermissionError:
+        raise InputError(man, None, "cannot read the manifest: permission denied") from None
+    except OSError as exc:
+        raise InputError(man, None, f"cannot read the manifest: {exc.strerror or exc}") from None
+    bad = data.find(b"\0")
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        bad = exc.start if bad < 0 else min(bad, exc.start)
+    if bad >= 0:
+        raise InputError(man, None, f"not a text manifest (byte 0x{data[bad]:02x} at offset {bad} is not UTF-8 "
+                                    f"text); a manifest lists one stage path or glob per line") from None
+    return text
 
 
 def parse_shard(text: str) -> tuple[int, int]:

@@ -481,14 +481,14 @@ def render_frames(stage_path: PathLike, plan: TurntablePlan, options: TurntableO
       Plain values: ``key``, ``rendered`` / ``kept`` (frame indices), ``checks``
       (list of FrameCheck dicts), ``seconds``, ``extract_seconds``, ``up_axis``, ``bounds``.
     """
-    from . import raster as _raster
-    from . import imageio as _imageio
     from .stageio import open_stage
 
     t0 = _time.perf_counter()
     stage_path = str(stage_path)
     indices = list(range(options.frames)) if indices is None else [int(i) for i in indices]
-    stage = open_stage(stage_path)
+    stage = open_stage(stage_path)  # a stage that cannot be read fails before the rasteriser is even loaded
+    from . import imageio as _imageio
+    from . import raster as _raster
     key = stage_key(stage, options)
     times = frame_times(stage, options, stage_path)
     up_axis = stage_metrics(stage)[0]

@@ -291,3 +291,46 @@ def test_timeout_stops_a_hung_asset_only(cli, assets, tmp_path, monkeypatch):
     assert by["apple"]["status"] == by["bolt"]["status"] == "ok"
     code, out, err = cli("turntable", str(assets / "*.usda"), "-o", tmp_path / "o", "--timeout", "0")
     assert code == 2 and "--timeout: timeout must be a number of seconds > 0" in err
+
+
+def test_unreadable_inputs_are_one_line_and_write_nothing(cli, tmp_path):
+    import shutil
+
+    from test_diff import unreadable_folder
+
+    out = tmp_path / "out"
+    binary = tmp_path / "bin.txt"
+    binary.write_bytes(b"ok.usda\n\x89PNG\r\n\x1a\n")
+    code, so, se = cli("turntable", "--manifest", binary, "-o", out)
+    assert (code, so) == (2, "")
+    assert se == (f"hierusd turntable: error: {binary}: not a text manifest (byte 0x89 at offset 8 is not UTF-8 "
+                  f"text); a manifest lists one stage path or glob per line\n")
+    empty = tmp_path / "empty.txt"
+    empty.write_text("# nothing yet\n\n")
+    code, so, se = cli("turntable", "--manifest", empty, "-o", out)
+    assert (code, so) == (2, "")
+    assert se == (f"hierusd turntable: error: {empty}: the manifest lists no stages (one stage path or glob per "
+                  f"line; # starts a comment)\n")
+    code, so, se = cli("turntable", "--manifest", tmp_path, "-o", out)
+    assert (code, se) == (2, f"hierusd turntable: error: {tmp_path}: is a folder, not a manifest file\n")
+    folder_stage = tmp_path / "assets.usda"
+    folder_stage.mkdir()
+    code, so, se = cli("turntable", folder_stage, "-o", out, "-q")
+    assert (code, se) == (2, f"hierusd turntable: error: {folder_stage}: is a folder, not a USD file\n")
+    with unreadable_folder() as (folder, drop):
+        stage = make_stage(folder / "locked.usda")
+        os.chmod(stage, 0)
+        man = folder / "locked.txt"
+        man.write_text("locked.usda\n")
+        os.chmod(man, 0)
+        dest = folder / "out"
+        drop()
+        r1 = cli("turntable", stage, "-o", dest, "--frames", "1", "--size", "16x16", "-q")
+        r2 = cli("turntable", "--manifest", man, "-o", dest)
+        written = sorted(p.name for p in folder.rglob("*"))
+    assert r1 == (2, f"locked\tfailed\t{dest / 'locked'}\n",
+                  f"hierusd turntable: error: {stage}: permission denied\n")
+    assert r2 == (2, "", f"hierusd turntable: error: {man}: cannot read the manifest: permission denied\n")
+    assert written == ["locked.txt", "locked.usda"]
+    assert not out.exists()
+    shutil.rmtree(folder_stage)

@@ -109,3 +109,57 @@ def test_diff_help_and_output_spelling(cli, pairs, tmp_path):
         d = tmp_path / f"d{flag}.png"
         code, out, err = cli("diff", pairs["base"], pairs["one_pixel"], flag, d)
         assert (code, err) == (1, f"difference image: {d}\n") and d.exists()
+
+
+import contextlib  # noqa: E402
+import os  # noqa: E402
+import tempfile  # noqa: E402
+
+
+@contextlib.contextmanager
+def unreadable_folder():
+    """
+    A world-searchable folder in which chmod 000 files are unreadable to us: as root
+    (where chmod 000 does not stop reading) the block runs as uid 'nobody', with root kept
+    as the saved uid so that it is restored afterwards.
+    """
+    import shutil
+
+    d = Path(tempfile.mkdtemp(prefix="hierusd-perm-"))
+    os.chmod(d, 0o777)
+    uid = os.getuid()
+    try:
+        if uid == 0:
+            yield d, lambda: os.setresuid(65534, 65534, 0)
+        else:
+            yield d, lambda: None
+    finally:
+        if uid == 0:
+            os.setresuid(0, 0, 0)
+        shutil.rmtree(d, ignore_errors=True)
+
+
+def test_diff_unreadable_inputs_are_one_line(cli, pairs, tmp_path):
+    garbage = tmp_path / "garbage.csv"
+    garbage.write_text("a,b\n1,2\n")
+    code, out, err = cli("diff", garbage, garbage)
+    assert (code, out) == (2, "")
+    assert err == (f'hierusd diff: error: {garbage}: cannot read image: OpenImageIO could not find a format reader '
+                   f'for "{garbage}". Is it a file format that OpenImageIO doesn\'t know about?\n')
+    code, out, err = cli("diff", pairs["base"], tmp_path)
+    assert (code, out, err) == (2, "", f"hierusd diff: error: {tmp_path}: is a folder, not an image file\n")
+    junk = tmp_path / "junk.png"
+    junk.write_bytes(b"not a png")
+    code, out, err = cli("diff", junk, pairs["base"])
+    assert (code, out) == (2, "") and err.count("\n") == 1 and err.startswith(f"hierusd diff: error: {junk}: ")
+    with unreadable_folder() as (folder, drop):
+        locked, ok = folder / "locked.png", folder / "ok.png"
+        shutil.copyfile(pairs["base"], locked)
+        shutil.copyfile(pairs["base"], ok)
+        os.chmod(locked, 0)
+        d = folder / "d.png"
+        drop()
+        code, out, err = cli("diff", ok, locked, "-o", d)
+        written = d.exists()
+    assert (code, out) == (2, "") and err == f"hierusd diff: error: {locked}: cannot read: permission denied\n"
+    assert not written
