@@ -120,6 +120,8 @@ def run(args, console) -> int:
                                                          "per line; # starts a comment)")
     if not stages:
         raise InputError(None, None, "no stages given (STAGE arguments or --manifest FILE)")
+    if args.golden and os.path.exists(args.golden) and not os.path.isdir(args.golden):
+        raise InputError(args.golden, None, "is a file, not a folder (--golden DIR)")
     if args.golden and not args.update_golden and not os.path.isdir(args.golden):
         raise InputError(args.golden, None, "golden folder does not exist (create it with --update-golden)")
     time = "auto" if args.time is None else time_value(args.time)  # None: the default time

@@ -390,7 +390,11 @@ def test_output_that_is_a_file_is_one_line_before_rendering(cli, tmp_path):
                   f"not a folder\n")
     code, so, se = cli("turntable", asset, "-o", tmp_path / "out", "--frames", "2", "--size", "16x16",
                        "--golden", blocker, "--update-golden")
-    assert (code, so) == (2, "") and se == f"hierusd turntable: error: {blocker}: is a file, not a folder\n"
+    golden_is_file = f"hierusd turntable: error: {blocker}: is a file, not a folder (--golden DIR)\n"
+    assert (code, so, se) == (2, "", golden_is_file)
+    code, so, se = cli("turntable", asset, "-o", tmp_path / "out", "--frames", "2", "--size", "16x16",
+                       "--golden", blocker)
+    assert (code, so, se) == (2, "", golden_is_file)
     assert blocker.read_text() == "not a folder"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["somefile", "toy.usda"]  # nothing rendered
     with pytest.raises(InputError, match="is a file, not a folder"):
