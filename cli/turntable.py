@@ -16,7 +16,8 @@ outputs (per asset NAME, in DIR/NAME/):
   NAME.turntable.usda   the orbit camera: sublayers the asset, camera /HierusdTurntable/Camera,
                         frame N at time code N (with --animate: at the time it shows);
                         the asset itself is never modified
-  NAME.turntable.json   what was rendered, from what, and the golden results
+  NAME.turntable.json   what was rendered, from what (the asset time shown: time, time_source),
+                        and the golden results
   NAME.gif NAME.sheet.png   with --gif, --sheet (frame numbers on the tiles)
   NAME.0001.diff.png    the difference image of a frame that failed its golden check
 
