@@ -124,6 +124,28 @@ _API = {
 __all__ = sorted(_API) + ["__version__"]
 
 
+def _register_usd_schemas() -> None:
+    """
+    Register the DOF schema plugin with USD now, where USD is installed.
+
+    USD builds its schema registry once, on first use; a plugin registered after that is
+    never seen. So the registration happens on ``import hierusd`` (about 50 ms), before any
+    stage this process opens, and not later in whichever module first needs it. Without
+    pxr (``hierusd.raster`` on its own) nothing is imported.
+    """
+    import importlib.util
+
+    try:
+        have_usd = importlib.util.find_spec("pxr") is not None
+    except (ImportError, ValueError):  # a blocked or broken pxr counts as none
+        have_usd = False
+    if have_usd:
+        from . import schema  # noqa: F401  (registers on import)
+
+
+_register_usd_schemas()
+
+
 def __getattr__(name: str):
     mod = _API.get(name)
     if mod is None:

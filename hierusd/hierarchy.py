@@ -88,6 +88,7 @@ def build_model(model: Model | Node | Mapping | PathLike, output: PathLike | Non
     stage : Usd.Stage
       In memory; its root layer is what `output` holds.
     """
+    _schema.require_schemas()
     try:
         return _build_model(model, output, up_axis=up_axis, instancing=instancing, physics=physics,
                             animate=animate)

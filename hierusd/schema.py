@@ -31,4 +31,23 @@ def register() -> None:
     _REGISTERED = True
 
 
+def require_schemas() -> None:
+    """
+    Raise a clear error when USD cannot see the DOF schema.
+
+    USD builds its schema registry once, on first use, so a plugin registered after the
+    process has already used USD is never seen: ``import hierusd`` first, or point
+    ``PXR_PLUGINPATH_NAME`` at :func:`schema_folder`.
+    """
+    from pxr import Usd
+
+    from .errors import HierusdError
+
+    if Usd.SchemaRegistry().FindAppliedAPIPrimDefinition("HierusdNodeAPI") is None:
+        raise HierusdError(
+            "USD does not know hierusd's DOF schema: this process used USD before importing hierusd, "
+            "and USD reads schema plugins only once. Import hierusd before using pxr, or set "
+            f"PXR_PLUGINPATH_NAME={schema_folder()}")
+
+
 register()

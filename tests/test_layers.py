@@ -77,6 +77,8 @@ def test_layering(path):
                 continue
             if other == me:
                 continue
+            if me == "__init__" and other == "schema":
+                continue  # issue 5: the DOF schema registers on `import hierusd` (see _register_usd_schemas)
             assert other in LAYER_OF, f"{path.name} imports unknown module hierusd.{other}"
             assert LAYER_OF[other] <= mine, f"{path.name} (L{mine}) imports hierusd.{other} (L{LAYER_OF[other]})"
             if LAYER_OF[other] == mine and mine in (1, 2):

@@ -85,3 +85,22 @@ def test_plugin_info_has_no_self_alias():
     assert types["HierusdDofAPI"]["schemaKind"] == "multipleApplyAPI"
     assert types["HierusdNodeAPI"]["schemaKind"] == "singleApplyAPI"
     assert all("alias" not in t for t in types.values())  # FACTS: a self alias makes registration raise
+
+
+def test_import_hierusd_registers_before_any_stage_and_late_use_says_how_to_fix():
+    """USD reads schema plugins once: `import hierusd` registers them; after USD was used, a clear error."""
+    import subprocess
+    import sys
+
+    first = ("import hierusd\nfrom pxr import Usd, UsdGeom\n"
+             "s = Usd.Stage.CreateInMemory(); UsdGeom.Xform.Define(s, '/a')\n"
+             "print(Usd.SchemaRegistry().FindAppliedAPIPrimDefinition('HierusdDofAPI') is not None)\n")
+    r = subprocess.run([sys.executable, "-c", first], capture_output=True, text=True)
+    assert r.returncode == 0 and r.stdout.strip() == "True", r.stderr
+    late = ("from pxr import Usd, UsdGeom\ns = Usd.Stage.CreateInMemory(); UsdGeom.Xform.Define(s, '/a')\n"
+            "import hierusd\nfrom hierusd.errors import HierusdError\n"
+            "try:\n    hierusd.build_model({'nodes': [{'name': 'a'}]})\n"
+            "except HierusdError as e:\n    print(e)\n")
+    r = subprocess.run([sys.executable, "-c", late], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.startswith("USD does not know hierusd's DOF schema") and "PXR_PLUGINPATH_NAME=" in r.stdout
