@@ -306,6 +306,7 @@ def test_worker_that_always_dies_is_reported_the_rest_finishes(cli, cluster, ass
 def test_workers_with_another_hierusd_version_are_refused(cli, cluster, assets, tmp_path, monkeypatch):
     import hierusd
 
+    real = hierusd.__version__  # what the workers run
     monkeypatch.setattr(hierusd, "__version__", "9.9.9")  # this client "upgraded", the workers did not
     code, out, err = cli("turntable", assets / "apple.usda", "-o", tmp_path / "o", *SMALL,
                          "--scheduler", cluster.scheduler_address)
@@ -314,6 +315,6 @@ def test_workers_with_another_hierusd_version_are_refused(cli, cluster, assets, 
     import re
 
     # (the workers a nanny is still restarting after the tests above are not asked)
-    assert re.search(rf" runs hierusd {re.escape(hierusd.batch.__version__)}, this client runs hierusd 9\.9\.9 "
+    assert re.search(rf" runs hierusd {re.escape(real)}, this client runs hierusd 9\.9\.9 "
                      r"\(([12]) of \1 workers differ; install the same hierusd on every worker\)\n$", err), err
     assert not (tmp_path / "o").exists()
