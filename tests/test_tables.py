@@ -121,8 +121,16 @@ def test_tables_module_does_not_import_pxr():
     import subprocess
     import sys
 
-    code = "import sys, hierusd.tables, hierusd.arrays; hierusd.tables.read_table({'instances': [{'symbol': 'box'}]});" \
-           " print('pxr' in sys.modules)"
+    # `import hierusd` registers the DOF schema when USD is installed; tables must work without it
+    code = ("import sys\n"
+            "class Block:\n"
+            "    def find_spec(self, name, path=None, target=None):\n"
+            "        if name == 'pxr' or name.startswith('pxr.'):\n"
+            "            raise ImportError('pxr blocked')\n"
+            "sys.meta_path.insert(0, Block())\n"
+            "import hierusd.tables, hierusd.arrays\n"
+            "hierusd.tables.read_table({'instances': [{'symbol': 'box'}]})\n"
+            "print('pxr' in sys.modules)\n")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert r.stdout.strip() == "False", r.stderr
 
