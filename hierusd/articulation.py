@@ -20,6 +20,7 @@ from typing import Callable, Mapping, Sequence
 from . import schema as _schema  # noqa: F401  (registers the DOF schema)
 from ._fs import write_text_atomic
 from ._types import PathLike
+from ._inputs import read_json
 from .errors import InputError
 from .model import limits_text
 
@@ -346,16 +347,7 @@ def load_pose(path: PathLike) -> dict[str, float]:
       Missing file, bad JSON, or a value that is not a number (naming its JSON pointer).
     """
     path = Path(path)
-    if not path.exists():
-        raise InputError(path, None, "no such file")
-    if path.is_dir():
-        raise InputError(path, None, "is a folder, not a pose file")
-    try:
-        doc = json.loads(path.read_text(encoding="utf-8"))
-    except json.JSONDecodeError as exc:
-        raise InputError(path, exc.lineno, f"not valid JSON: {exc.msg} (column {exc.colno})") from None
-    except UnicodeDecodeError as exc:
-        raise InputError(path, None, f"not UTF-8 text (byte {exc.start})") from None
+    doc = read_json(path, "pose")
     base = "#"
     if isinstance(doc, dict) and "values" in doc:
         doc, base = doc["values"], "#/values"

@@ -23,6 +23,7 @@ import numpy as np
 
 from . import xforms
 from ._types import Matrix, PathLike
+from ._inputs import read_json
 from .errors import InputError
 
 ROTATE1 = ("rotateX", "rotateY", "rotateZ")
@@ -585,16 +586,7 @@ def read_model(path: PathLike) -> Model:
       Naming the file and the JSON pointer (or line) of the first mistake.
     """
     path = Path(path)
-    if not path.exists():
-        raise InputError(path, None, "no such file")
-    if path.is_dir():
-        raise InputError(path, None, "is a folder, not a model file")
-    try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except json.JSONDecodeError as exc:
-        raise InputError(path, exc.lineno, f"not valid JSON: {exc.msg} (column {exc.colno})") from None
-    except UnicodeDecodeError as exc:
-        raise InputError(path, None, f"not UTF-8 text (byte {exc.start})") from None
+    data = read_json(path, "model")
     try:
         return model_from_json(data, source=str(path))
     except InputError as exc:

@@ -40,6 +40,7 @@ from pathlib import Path
 from typing import Any, Mapping, Sequence
 
 from ._types import PathLike
+from ._inputs import load_json, read_text
 from .errors import InputError
 
 PRIMITIVES = ("box", "sphere", "geosphere", "cylinder", "cone", "tube", "torus", "teapot")
@@ -446,28 +447,6 @@ def _param_value(text: str):
     return v
 
 
-def _read_text(path: Path, what: str) -> str:
-    if not path.exists():
-        raise InputError(path, None, f"no such {what} file")
-    if path.is_dir():
-        raise InputError(path, None, f"is a folder, not a {what} file")
-    try:
-        data = path.read_bytes()
-    except OSError as exc:
-        raise InputError(path, None, f"cannot read: {exc.strerror or exc}") from None
-    try:
-        return data.decode("utf-8-sig")
-    except UnicodeDecodeError as exc:
-        raise InputError(path, None, f"not UTF-8 text (byte {exc.start})") from None
-
-
-def _load_json(text: str, source: str):
-    try:
-        return json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise InputError(source, exc.lineno, f"not valid JSON: {exc.msg} (column {exc.colno})") from None
-
-
 def _csv_records(text: str, source: str):
     """Yield (line, header or None, cells); first yield is the header."""
     reader = csv.reader(io.StringIO(text), skipinitialspace=True)
@@ -536,10 +515,10 @@ def read_symbols(path: PathLike) -> dict[str, SymbolDef]:
     """
     path = Path(path)
     file = str(path)
-    text = _read_text(path, "symbols")
+    text = read_text(path, "symbols")
     folder = path.resolve().parent
     if path.suffix.lower() == ".json":
-        doc = _load_json(text, file)
+        doc = load_json(text, file)
         try:
             validate_json(doc, "symbols", file)
             return _symbols_from_json(doc["symbols"], file, folder)
@@ -807,11 +786,11 @@ def _read_table(table, *, symbols, source) -> Table:
         path = Path(table)
         file = str(path)
         folder = path.resolve().parent
-        text = _read_text(path, "table")
+        text = read_text(path, "table")
         is_json = path.suffix.lower() == ".json"
         if not is_json and path.suffix.lower() not in (".csv", ".txt", ".tsv"):
             raise InputError(file, None, "table must be a .csv or .json file")
-        doc = _load_json(text, file) if is_json else None
+        doc = load_json(text, file) if is_json else None
     if is_json:
         validate_json(doc, "table", file)
         own = _symbols_from_json(doc.get("symbols", {}), file, folder)

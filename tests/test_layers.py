@@ -10,7 +10,7 @@ ROOT = Path(__file__).resolve().parent.parent
 PKG = ROOT / "hierusd"
 
 LAYERS = {
-    0: {"errors", "_optional", "_types", "_fs", "__init__", "_teapot"},
+    0: {"errors", "_optional", "_types", "_fs", "_inputs", "__init__", "_teapot"},
     1: {"xforms", "tables", "arrays", "primitives", "camera", "drawlist", "tessellate", "model"},
     2: {"raster", "imageio"},
     3: {"usdmath", "schema", "stageio", "symbols", "clones", "convert", "hierarchy", "articulation",
