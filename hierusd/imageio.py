@@ -241,20 +241,28 @@ def _input(path: PathLike):
     return inp
 
 
-def read_image(path: PathLike) -> np.ndarray:
+def read_image(path: PathLike, *, linear: bool = False) -> np.ndarray:
     """
-    The stored pixel values of the first subimage, as float32 (h, w, c).
+    The pixel values of the first subimage, as float32 (h, w, c).
 
-    8-bit files come back as encoded values scaled to [0, 1] (not linearised; use
-    `srgb_decode` for that), float files as stored; alpha stays straight, as stored.
+    8-bit files come back as their stored (sRGB-encoded) values scaled to [0, 1], float
+    files as stored; alpha stays straight, as stored. With ``linear=True``, the colour
+    channels of 8-bit files are decoded to linear light, which is what `write_image`
+    takes, so ``write_image(out, read_image(png, linear=True))`` writes the same pixels.
     """
     inp = _input(path)
     try:
+        eight_bit = str(inp.spec().format) in ("uint8", "int8")
         data = inp.read_image(format="float")
     finally:
         inp.close()
     a = np.asarray(data, dtype=np.float32)
-    return a if a.ndim == 3 else a[:, :, None]
+    a = a if a.ndim == 3 else a[:, :, None]
+    if linear and eight_bit:
+        a = a.copy()
+        colour = min(a.shape[2], 3)
+        a[..., :colour] = srgb_decode(a[..., :colour]).astype(np.float32)
+    return a
 
 
 def read_channels(path: PathLike) -> dict[str, np.ndarray]:

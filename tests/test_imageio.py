@@ -210,3 +210,15 @@ def test_contact_sheet_layout_and_labels():
         r, c = divmod(cell, 3)
         y, x = 4 + r * 44, 4 + c * 64
         assert diff[y:y + 40, x:x + 60].any(), f"cell {cell} has no label"
+
+
+def test_read_linear_then_write_gives_the_same_png(tmp_path):
+    """read_image(linear=True) is what write_image takes: a PNG round-trips pixel for pixel."""
+    rng = np.random.default_rng(3)
+    rgba = np.concatenate([rng.random((8, 8, 3)), np.ones((8, 8, 1))], axis=2).astype(np.float32)
+    write_image(tmp_path / "a.png", rgba)
+    back = read_image(tmp_path / "a.png", linear=True)
+    write_image(tmp_path / "b.png", back)
+    assert np.array_equal(read_image(tmp_path / "a.png"), read_image(tmp_path / "b.png"))
+    assert not np.allclose(read_image(tmp_path / "a.png")[..., :3], back[..., :3], atol=1e-3)  # really decoded
+    assert np.array_equal(back[..., 3], np.ones((8, 8), np.float32))  # alpha untouched
