@@ -238,14 +238,44 @@ def orbit_direction(up_axis: str, azimuth_deg: float, elevation_deg: float) -> n
     return dy
 
 
-def frame_bounds(bounds, up_axis: str = "Y", azimuth_deg: float = 30.0, elevation_deg: float = 20.0, *,
-                 fov_deg: float = 40.0, aspect: float = 1.0, margin: float = 1.05) -> Camera:
+def box_distance(bounds, back, up, tan_v: float, tan_h: float) -> float:
     """
-    A perspective camera that keeps the whole of `bounds` in view.
+    The smallest distance from the centre of `bounds` along `back` at which every corner
+    of the box is inside a frustum of half-angle tangents `tan_v`, `tan_h`.
 
-    The bound's sphere (centre, half diagonal) is fitted into the narrower of the two
-    fields of view; the clipping range is taken from the same sphere, so nothing of
-    the bound is clipped.
+    Parameters
+    ----------
+    bounds : (2, 3) float
+    back : (3,) float
+      Unit direction from the centre to the eye.
+    up : (3,) float
+      The camera's up hint (made orthogonal to `back`).
+    tan_v, tan_h : float
+      Tangents of the vertical and horizontal half fields of view.
+    """
+    b = np.asarray(bounds, dtype=np.float64)
+    back = np.asarray(back, dtype=np.float64)
+    right = np.cross(np.asarray(up, dtype=np.float64), back)
+    right /= np.linalg.norm(right)
+    upv = np.cross(back, right)
+    centre = (b[0] + b[1]) / 2.0
+    corners = np.array([[x, y, z] for x in b[:, 0] for y in b[:, 1] for z in b[:, 2]]) - centre
+    # depth of a corner = dist - o.back; it must reach |o.right| / tan_h and |o.up| / tan_v
+    need = corners @ back + np.maximum(np.abs(corners @ right) / tan_h, np.abs(corners @ upv) / tan_v)
+    return float(need.max())
+
+
+def frame_bounds(bounds, up_axis: str = "Y", azimuth_deg: float = 30.0, elevation_deg: float = 20.0, *,
+                 fov_deg: float = 40.0, aspect: float = 1.0, margin: float = 1.1, fit: str = "box",
+                 distance: float | None = None) -> Camera:
+    """
+    A perspective camera looking at the centre of `bounds` that keeps all of it in view.
+
+    ``fit="box"`` (default) moves the camera as close as the eight corners of the box allow
+    from this direction, so the bound fills the frame; ``fit="sphere"`` fits the bound's
+    sphere (centre, half diagonal) into the narrower field of view, the same distance from
+    every direction. The clipping range is taken from the bound's sphere, so nothing of the
+    bound is clipped.
 
     Parameters
     ----------
@@ -259,7 +289,11 @@ def frame_bounds(bounds, up_axis: str = "Y", azimuth_deg: float = 30.0, elevatio
     aspect : float
       Image width / height; the horizontal aperture is set to match it.
     margin : float
-      Extra room around the sphere (1 = touching).
+      Extra room around the bound (1 = touching).
+    fit : {"box", "sphere"}
+      How the distance is chosen (see above).
+    distance : float, optional
+      Use this distance from the centre instead (e.g. the largest of a turntable's views).
 
     Returns
     -------
@@ -280,12 +314,23 @@ def frame_bounds(bounds, up_axis: str = "Y", azimuth_deg: float = 30.0, elevatio
     focal = 50.0
     vap = 2.0 * focal * math.tan(math.radians(fov_deg) / 2.0)
     hap = vap * aspect
+    if fit not in ("box", "sphere"):
+        raise ValueError(f"fit must be 'box' or 'sphere', got {fit!r}")
     half = math.atan(min(vap, hap) / (2.0 * focal))
-    dist = radius / math.sin(half)
-    eye = centre + orbit_direction(up_axis, azimuth_deg, elevation_deg) * dist
+    back = orbit_direction(up_axis, azimuth_deg, elevation_deg)  # centre -> eye
     up = _up_vectors(up_axis)
     if abs(abs(elevation_deg) % 180.0 - 90.0) < 1e-9:  # looking straight down/up: pick a horizontal up
         up = orbit_direction(up_axis, azimuth_deg + 180.0, 0.0) * math.copysign(1.0, elevation_deg)
+    if distance is not None:
+        if not (distance > 0 and math.isfinite(distance)):
+            raise ValueError(f"distance must be finite and > 0, got {distance}")
+        dist = float(distance)
+    elif fit == "sphere":
+        dist = radius / math.sin(half)
+    else:
+        dist = box_distance(b, back, up, vap / (2.0 * focal * margin), hap / (2.0 * focal * margin))
+        dist = max(dist, radius * 1e-3)
+    eye = centre + back * dist
     near = max(dist - radius, dist * 1e-4)
     far = dist + radius
     return Camera(to_world=look_at(eye, centre, up), focal_length=focal, horizontal_aperture=hap,
@@ -312,5 +357,14 @@ def orbit_cameras(bounds, up_axis: str = "Y", frames: int = 36, elevation: float
     """
     if int(frames) != frames or frames < 1:
         raise ValueError(f"frames must be an integer >= 1, got {frames}")
-    return [frame_bounds(bounds, up_axis, start_azimuth + 360.0 * i / frames, elevation,
-                         fov_deg=fov_deg, aspect=aspect) for i in range(int(frames))]
+    azimuths = [start_azimuth + 360.0 * i / frames for i in range(int(frames))]
+    # one distance for every view (the largest the box needs), so the asset does not breathe
+    dist = max(_view_distance(bounds, up_axis, a, elevation, fov_deg, aspect) for a in azimuths)
+    return [frame_bounds(bounds, up_axis, a, elevation, fov_deg=fov_deg, aspect=aspect, distance=dist)
+            for a in azimuths]
+
+
+def _view_distance(bounds, up_axis, azimuth, elevation, fov_deg, aspect) -> float:
+    cam = frame_bounds(bounds, up_axis, azimuth, elevation, fov_deg=fov_deg, aspect=aspect)
+    b = np.asarray(bounds, dtype=np.float64)
+    return float(np.linalg.norm(cam.to_world[:3, 3] - (b[0] + b[1]) / 2.0))

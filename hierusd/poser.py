@@ -434,7 +434,7 @@ class PoserSession:
 
         half = self.radius / zoom / math.sqrt(3.0)  # a cube whose half diagonal is the sphere's radius
         bounds = np.stack([self.center - half, self.center + half])
-        c = cam.frame_bounds(bounds, _up_axis(self.stage), az, el, aspect=w / h, margin=1.0)
+        c = cam.frame_bounds(bounds, _up_axis(self.stage), az, el, aspect=w / h, margin=1.0, fit="sphere")
         # zoomed in, the model may reach past the fitted sphere: clip against the whole reach
         dist = float(np.linalg.norm(c.position - self.center))
         near = max(dist - self.radius, dist * 1e-3)

@@ -136,3 +136,30 @@ def test_camera_validation():
         Camera(np.eye(4), near=0)
     with pytest.raises(ValueError):
         Camera(np.eye(4), projection="fisheye")
+
+
+@pytest.mark.parametrize("up", ["Y", "Z"])
+@pytest.mark.parametrize("az,el,aspect", [(30, 20, 1.5), (200, -35, 0.5), (90, 60, 1.0)])
+def test_box_fit_touches_the_frame_at_the_margin_and_beats_the_sphere(up, az, el, aspect):
+    """fit='box' puts the outermost corner exactly at 1/margin of the frame; the sphere fit leaves more room."""
+    b = np.array([[-2.0, 0.0, -1.5], [2.0, 0.2, 1.5]])  # a flat tray: the sphere fit wastes most of the frame
+    corners = np.array([[x, y, z] for x in b[:, 0] for y in b[:, 1] for z in b[:, 2]])
+    box = frame_bounds(b, up, az, el, aspect=aspect, margin=1.1)
+    ndc, depth = _ndc(box, corners, aspect)
+    assert np.abs(ndc).max() == pytest.approx(1 / 1.1, abs=1e-9)
+    assert np.all((depth >= box.near) & (depth <= box.far))
+    sphere = frame_bounds(b, up, az, el, aspect=aspect, margin=1.1, fit="sphere")
+    assert np.abs(_ndc(sphere, corners, aspect)[0]).max() < np.abs(ndc).max()
+    with pytest.raises(ValueError):
+        frame_bounds(b, fit="cube")
+
+
+def test_orbit_cameras_keep_one_distance_so_the_view_does_not_breathe():
+    b = np.array([[-3.0, -0.5, 0.0], [3.0, 0.5, 1.0]])  # long and thin: per-view box fits differ a lot
+    cams = orbit_cameras(b, "Z", frames=12, elevation=20, aspect=1.0)
+    c = b.mean(0)
+    dists = [np.linalg.norm(cam.position - c) for cam in cams]
+    assert np.allclose(dists, dists[0])
+    corners = np.array([[x, y, z] for x in b[:, 0] for y in b[:, 1] for z in b[:, 2]])
+    worst = max(np.abs(_ndc(cam, corners, 1.0)[0]).max() for cam in cams)
+    assert worst == pytest.approx(1 / 1.1, abs=1e-9)  # the widest view touches the margin, none leaves the frame
