@@ -87,7 +87,9 @@ def camera_for(inst, size):
     import numpy as np
     from hierusd.camera import frame_bounds
     r = 1.0 if len(inst) == 1 else np.abs(inst[:, :3, 3]).max() + 1.4
-    return frame_bounds(np.array([[-r] * 3, [r] * 3]), "Y", 30, 20, aspect=size[0] / size[1])
+    # the framing every table in this project was measured with (the bound's sphere, margin 1.05)
+    return frame_bounds(np.array([[-r] * 3, [r] * 3]), "Y", 30, 20, aspect=size[0] / size[1],
+                        fit="sphere", margin=1.05)
 
 
 def rss_mb():
