@@ -53,7 +53,7 @@ def bench_model(name: str, model: Path, updates: int, size: tuple[int, int]) -> 
     from hierusd import build_model, make_poser
     from hierusd import imageio, raster
     from hierusd.extract import extract_scene
-    from hierusd.poser import encode8
+    from hierusd.imageio import encode8
 
     w, h = size
     with tempfile.TemporaryDirectory() as tmp:

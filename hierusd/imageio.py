@@ -69,6 +69,14 @@ def _as_image(img) -> np.ndarray:
 
 
 def _encode8(a: np.ndarray) -> np.ndarray:
+    """The 8-bit pixels PNG/JPEG/GIF get: the table encoder for RGBA float32, else the reference."""
+    if a.dtype == np.float32 and a.ndim == 3 and a.shape[2] == 4:
+        return encode8(a)
+    return _encode8_reference(a)
+
+
+def _encode8_reference(a: np.ndarray) -> np.ndarray:
+    """Colour through :func:`srgb_encode`, alpha quantised: the definition the fast path must equal."""
     if a.dtype == np.uint8:
         return a
     out = np.empty(a.shape, np.uint8)
@@ -78,6 +86,85 @@ def _encode8(a: np.ndarray) -> np.ndarray:
     if nc > colour:  # alpha is linear coverage: plain quantisation
         out[..., colour:] = np.floor(np.clip(np.nan_to_num(a[..., colour:]), 0, 1) * 255.0 + 0.5).astype(np.uint8)
     return out
+
+
+# 8-bit sRGB exactly as srgb_encode, by table: the largest per-frame cost of PNG frames otherwise
+_SHIFT = 13  # float32 bit patterns of [0, 1] in buckets of 2**13: at most one output step per bucket
+_ONE_BITS = int(np.float32(1.0).view(np.int32))
+_TABLES: tuple | None = None
+
+
+def _srgb_tables() -> tuple[np.ndarray, np.ndarray]:
+    """
+    Per bucket of float32 bit patterns: the encoded value at its start, and the first pattern
+    inside it that encodes one higher (found by bisection against ``imageio.srgb_encode``).
+    """
+    global _TABLES
+    if _TABLES is None:
+        def enc(bits):
+            return srgb_encode(np.asarray(bits, np.int64).astype(np.int32).view(np.float32)).astype(np.int16)
+
+        starts = np.arange((_ONE_BITS >> _SHIFT) + 1, dtype=np.int64) << _SHIFT
+        ends = np.minimum(starts + (1 << _SHIFT) - 1, _ONE_BITS)
+        base, top = enc(np.minimum(starts, _ONE_BITS)), enc(ends)
+        if np.any(top - base > 1):  # never: the steepest bucket moves less than one step
+            raise AssertionError("sRGB table: a bucket spans two output steps")
+        lo, hi = starts.copy(), ends + 1
+        for _ in range(_SHIFT + 1):  # invariant: enc(lo) == base, enc(hi) > base (or hi past the end)
+            mid = (lo + hi) // 2
+            up = enc(np.minimum(mid, _ONE_BITS)) > base
+            hi, lo = np.where(up, mid, hi), np.where(up, lo, mid)
+        thr = np.where(top > base, hi, np.iinfo(np.int32).max).astype(np.int32)
+        _TABLES = (base.astype(np.uint8), thr)
+    return _TABLES
+
+
+def _encode_pixels(p: np.ndarray) -> np.ndarray:
+    """(n, 4) float32 -> (n, 4) uint8, as :func:`_encode8_reference`."""
+    base, thr = _srgb_tables()
+    out = np.empty(p.shape, np.uint8)
+    # negatives and -0.0 -> 0, above 1 and +inf -> 1 (bit patterns of floats >= 0 sort as the floats)
+    bits = np.clip(p.view(np.int32)[:, :3], 0, _ONE_BITS)
+    idx = np.right_shift(bits, _SHIFT)
+    col = base[idx]
+    col += bits >= thr[idx]
+    nan = np.isnan(p[:, :3])
+    if nan.any():
+        col[nan] = 0
+    out[:, :3] = col
+    out[:, 3] = np.floor(np.clip(np.nan_to_num(p[:, 3]), 0, 1) * 255.0 + 0.5).astype(np.uint8)
+    return out
+
+
+def encode8(rgba) -> np.ndarray:
+    """
+    Linear float RGBA -> 8-bit: colour sRGB-encoded, alpha quantised, equal to
+    :func:`srgb_encode` on the colour, several times faster: two table look-ups per value, and
+    the pixels equal to the top-left one (the background, mostly) are encoded once.
+
+    Parameters
+    ----------
+    rgba : (h, w, 4) float32
+
+    Returns
+    -------
+    pixels : (h, w, 4) uint8
+    """
+    a = np.ascontiguousarray(rgba, dtype=np.float32)
+    if a.ndim != 3 or a.shape[2] != 4:
+        raise ValueError(f"rgba must be (h, w, 4), got {a.shape}")
+    flat = a.reshape(-1, 4)
+    if not len(flat):
+        return np.empty(a.shape, np.uint8)
+    # compare bit patterns: exact, and NaN or -0.0 never pass for the background by accident
+    ints = flat.view(np.int32)
+    rest = np.flatnonzero(np.any(ints != ints[0], axis=1))
+    if len(rest) > len(flat) // 2:
+        return _encode_pixels(flat).reshape(a.shape)
+    out = np.empty(flat.shape, np.uint8)
+    out[:] = _encode_pixels(flat[:1])
+    out[rest] = _encode_pixels(flat[rest])
+    return out.reshape(a.shape)
 
 
 def _names(nc: int):

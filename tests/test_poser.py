@@ -244,7 +244,7 @@ def test_frames_are_the_pixels_write_image_writes(running, tmp_path):
 
 def test_table_srgb_encoding_equals_imageio():
     from hierusd import imageio
-    from hierusd.poser import _srgb_tables, encode8
+    from hierusd.imageio import _srgb_tables, encode8
 
     base, thr = _srgb_tables()
     steps = thr[thr < np.iinfo(np.int32).max].astype(np.int64)
@@ -257,14 +257,14 @@ def test_table_srgb_encoding_equals_imageio():
     rgba[:, :, 3] = np.linspace(-0.5, 1.5, n // 3, dtype=np.float32)[:, None]
     got = encode8(rgba)
     np.testing.assert_array_equal(got[..., :3], imageio.srgb_encode(rgba[..., :3]))
-    np.testing.assert_array_equal(got, imageio._encode8(rgba))
+    np.testing.assert_array_equal(got, imageio._encode8_reference(rgba))
     # mostly background (the shortcut path), with NaN, -0.0 and near-background pixels in it
     img = np.tile(np.array([0.1, 0.2, 0.3, 1.0], np.float32), (40, 50, 1))
     img[5:9, 7:30] = rgba[:92].reshape(4, 23, 4)
     img[0, 1] = [np.nextafter(np.float32(0.1), np.float32(1)), 0.2, 0.3, 1.0]
     img[1, 0, :3] = [np.nan, -0.0, 0.0]
-    np.testing.assert_array_equal(encode8(img), imageio._encode8(img))
-    np.testing.assert_array_equal(encode8(img[:1, :1]), imageio._encode8(img[:1, :1]))
+    np.testing.assert_array_equal(encode8(img), imageio._encode8_reference(img))
+    np.testing.assert_array_equal(encode8(img[:1, :1]), imageio._encode8_reference(img[:1, :1]))
 
 
 # --------------------------------------------------------------------------- posing
