@@ -41,15 +41,24 @@ def add_json_arg(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--json", action="store_true", help="print exactly one JSON document on stdout")
 
 
-def positive_int(text: str) -> int:
-    """A whole number >= 1 (``--frames``, ``--jobs``)."""
+def _whole_number(text: str, minimum: int) -> int:
     try:
         v = int(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a whole number >= 1, got {text!r}") from None
-    if v < 1:
-        raise argparse.ArgumentTypeError(f"must be a whole number >= 1, got {text!r}")
+        v = minimum - 1
+    if v < minimum:
+        raise argparse.ArgumentTypeError(f"must be a whole number >= {minimum}, got {text!r}")
     return v
+
+
+def positive_int(text: str) -> int:
+    """A whole number >= 1 (``--frames``, ``--jobs``)."""
+    return _whole_number(text, 1)
+
+
+def nonnegative_int(text: str) -> int:
+    """A whole number >= 0 (``--depth``)."""
+    return _whole_number(text, 0)
 
 
 def finite_float(text: str) -> float:

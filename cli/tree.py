@@ -6,7 +6,7 @@ import json
 
 from hierusd import format_tree, open_stage, stage_tree
 
-from ._args import add_json_arg, add_time_arg
+from ._args import add_json_arg, add_time_arg, nonnegative_int
 
 EPILOG = """\
 Every prim is shown once, instance proxies included (marked "(proxy)"); instance roots name
@@ -19,16 +19,6 @@ examples:
 """
 
 
-def _depth(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a whole number >= 0, got {text!r}") from None
-    if v < 0:
-        raise argparse.ArgumentTypeError(f"must be a whole number >= 0, got {text!r}")
-    return v
-
-
 def register(sub):
     p = sub.add_parser("tree", help="show a stage's hierarchy with DOFs",
                        description="Print the prim hierarchy (depth- or breadth-first) with type, kind, "
@@ -37,7 +27,7 @@ def register(sub):
     p.add_argument("stage", metavar="STAGE", help="USD file (.usda, .usdc, .usd, .usdz)")
     p.add_argument("--order", choices=("dfs", "bfs"), default="dfs",
                    help="depth-first pre-order or breadth-first (default: dfs)")
-    p.add_argument("--depth", type=_depth, default=None, metavar="N", help="deepest level shown, roots are 0 "
+    p.add_argument("--depth", type=nonnegative_int, default=None, metavar="N", help="deepest level shown, roots are 0 "
                                                                             "(default: all)")
     add_time_arg(p)
     add_json_arg(p)
