@@ -7,11 +7,13 @@ import sys
 import numpy as np
 
 SCRIPT = r"""
-import hashlib, sys
+import hashlib, os, sys
 import numpy as np, trimesh
 from hierusd.camera import frame_bounds
 from hierusd.drawlist import DrawList, MeshBatch
-from hierusd.raster import render
+from hierusd.raster import render, set_serial
+if os.environ.get("SERIAL"):
+    set_serial(True)
 from hierusd.xforms import translate, rotate_y, scale
 size = int(sys.argv[1]); aa = int(sys.argv[2])
 s = trimesh.creation.icosphere(int(sys.argv[3]))
@@ -28,6 +30,9 @@ h = hashlib.sha256()
 for a in (f.rgba, f.depth, f.normal, f.prim_id, f.instance_id):
     h.update(np.ascontiguousarray(a).tobytes())
 print(h.hexdigest())
+if os.environ.get("SERIAL"):
+    import numba.np.ufunc.parallel as par
+    print("pool started" if par._is_initialized else "no pool")
 """
 
 
@@ -48,3 +53,10 @@ def test_disable_jit_runs_the_same_kernels():
     jit = _run((24, 1, 1))
     nojit = _run((24, 1, 1), NUMBA_DISABLE_JIT="1")
     assert jit == nojit
+
+
+def test_serial_mode_is_the_same_bytes_and_starts_no_thread_pool():
+    """`set_serial`: what a one-thread worker uses; forking such a process stays safe."""
+    two = _run((400, 1, 4), NUMBA_NUM_THREADS="2")
+    out = _run((400, 1, 4), NUMBA_NUM_THREADS="2", SERIAL="1").splitlines()
+    assert out == [two, "no pool"]

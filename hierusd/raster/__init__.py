@@ -15,8 +15,9 @@ os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 from .framebuffer import DEFAULT_BACKGROUND, Frame  # noqa: E402
 from .pipeline import AOVS, render  # noqa: E402
 from .shading import Lights  # noqa: E402
+from .vertex import set_serial  # noqa: E402
 
 #: ``hierusd.rasterize``: the same function under an unambiguous top-level name.
 rasterize = render
 
-__all__ = ["render", "rasterize", "Frame", "Lights", "DEFAULT_BACKGROUND", "AOVS"]
+__all__ = ["render", "rasterize", "Frame", "Lights", "DEFAULT_BACKGROUND", "AOVS", "set_serial"]

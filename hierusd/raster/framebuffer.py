@@ -70,7 +70,7 @@ def _free(bufs) -> bool:
     return all(sys.getrefcount(b) <= 3 for b in bufs)
 
 
-def allocate(width: int, height: int, background, want_normal: bool):
+def allocate(width: int, height: int, background, want_normal: bool, parallel: bool = True):
     """
     Cleared buffers at raster (supersampled) size: zbuf, rgba, normal, prim id, instance id.
 
@@ -93,7 +93,7 @@ def allocate(width: int, height: int, background, want_normal: bool):
         if len(pool[1]) < POOL_SETS and sum(b.nbytes for b in bufs) <= POOL_MAX_BYTES:
             pool[1].append(bufs)
     zbuf, rgba, nrm, pid, iid = bufs
-    (clear if width * height > (1 << 18) else _clear_serial)(zbuf, rgba, nrm, pid, iid,
+    (clear if parallel and width * height > (1 << 18) else _clear_serial)(zbuf, rgba, nrm, pid, iid,
                                                            np.asarray(background, dtype=np.float32))
     return zbuf, rgba, nrm, pid, iid
 
@@ -179,7 +179,10 @@ def resolve(aa, zbuf, rgba, nrm, pid, iid, o_z, o_rgba, o_n, o_pid, o_iid):
                 o_n[y, x, 2] = nrm[by, bx, 2]
 
 
-def finish(aa: int, zbuf, rgba, nrm, pid, iid) -> Frame:
+_resolve_serial = _serial(resolve)
+
+
+def finish(aa: int, zbuf, rgba, nrm, pid, iid, parallel: bool = True) -> Frame:
     """Resolve the sample buffers into a `Frame` (a no-op copy-free wrap when ``aa == 1``)."""
     if aa == 1:
         return Frame(rgba=rgba, depth=zbuf, normal=nrm if nrm.shape[0] else None, prim_id=pid, instance_id=iid)
@@ -190,5 +193,5 @@ def finish(aa: int, zbuf, rgba, nrm, pid, iid) -> Frame:
     o_n = np.empty((h, w, 3) if nrm.shape[0] else (0, 0, 3), np.float32)
     o_pid = np.empty((h, w), np.int32)
     o_iid = np.empty((h, w), np.int32)
-    resolve(aa, zbuf, rgba, nrm, pid, iid, o_z, o_rgba, o_n, o_pid, o_iid)
+    (resolve if parallel else _resolve_serial)(aa, zbuf, rgba, nrm, pid, iid, o_z, o_rgba, o_n, o_pid, o_iid)
     return Frame(rgba=o_rgba, depth=o_z, normal=o_n if o_n.shape[0] else None, prim_id=o_pid, instance_id=o_iid)

@@ -16,7 +16,7 @@ from ..drawlist import DrawList
 from .framebuffer import DEFAULT_BACKGROUND, Frame, allocate, finish, release_buffers
 from .kernels import bin_write, raster_tiles, setup_and_count
 from .shading import Lights
-from .vertex import _serial, instance_matrices, transform_vertices
+from .vertex import _serial, instance_matrices, serial_only, transform_vertices
 
 # serial twins (same code, same bytes): below SMALL elements, waking the worker threads
 # costs more than the work, and on a loaded machine a wake-up can take milliseconds
@@ -135,7 +135,8 @@ def render(drawlist: DrawList, camera: Camera, width: int, height: int, *, aa: i
     view = camera.view
     proj = projection_matrix(camera, width / height, fit)
     ldirs, lint = lights.world(camera.to_world)
-    zbuf, rgba, nrm, pid, iid = allocate(W, H, bg, "normal" in aovs)
+    par = not serial_only()
+    zbuf, rgba, nrm, pid, iid = allocate(W, H, bg, "normal" in aovs, par)
     ntx = (W + TILE - 1) // TILE
     nty = (H + TILE - 1) // TILE
     ntiles = ntx * nty
@@ -160,7 +161,7 @@ def render(drawlist: DrawList, camera: Camera, width: int, height: int, *, aa: i
             flips = (mirrored ^ np.int8(bool(batch.left_handed))).astype(np.int8)
             vs = _scratch("vs", (kc * n, 4), np.float32)
             vc = _scratch("vc", (kc * n, 2), np.float64)
-            (transform_vertices if kc * n > SMALL else _transform_serial)(
+            (transform_vertices if par and kc * n > SMALL else _transform_serial)(
                 batch.points, pvm, vm, near, W, H, vs, vc)
             nitems = kc * m
             ds = bool(batch.double_sided)
@@ -168,7 +169,7 @@ def render(drawlist: DrawList, camera: Camera, width: int, height: int, *, aa: i
             slots = _scratch("slots", (nitems, 5), np.int32)  # only survivors' rows are written
             nslots = np.zeros(nblocks, np.int64)
             counts = np.zeros((nblocks, ntiles), np.int64)
-            (setup_and_count if nitems > SMALL else _setup_serial)(
+            (setup_and_count if par and nitems > SMALL else _setup_serial)(
                 vs, vc, batch.triangles, n, nitems, near, far, W, H, flips, ds, TILE, ntx, slots, nslots, counts)
             args = (slots, nslots, nitems, vs, vc, batch.triangles, n, near, far, W, H, flips, ds, TILE, ntx)
             per_tile = counts.sum(axis=0)
@@ -180,12 +181,12 @@ def render(drawlist: DrawList, camera: Camera, width: int, height: int, *, aa: i
             # cursor of block b in tile t: tile start + pieces of earlier blocks in that tile
             pos = tile_start[:-1][None, :] + np.cumsum(counts, axis=0) - counts
             items = _scratch("items", (total,), np.int32 if 2 * nitems < 2**31 else np.int64)
-            (bin_write if nitems > SMALL else _bin_write_serial)(*args, np.ascontiguousarray(pos), items)
-            (raster_tiles if total >= SMALL_RASTER else _raster_serial)(
+            (bin_write if par and nitems > SMALL else _bin_write_serial)(*args, np.ascontiguousarray(pos), items)
+            (raster_tiles if par and total >= SMALL_RASTER else _raster_serial)(
                          tile_start, items, slots, ntx, TILE, W, H,
                          vs, vc, batch.points, batch.triangles, normals, colors, opacity, icol, color,
                          nmat, flips, bool(batch.double_sided), bool(batch.left_handed), shading == "smooth",
                          i0, int(batch.prim_id), near, far, ldirs, lint, float(lights.ambient), bg,
                          bool(wireframe), float(wire_width) * aa, wire_color,
                          zbuf, rgba, nrm, pid, iid)
-    return finish(aa, zbuf, rgba, nrm, pid, iid)
+    return finish(aa, zbuf, rgba, nrm, pid, iid, par)

@@ -94,6 +94,29 @@ def transform_vertices(points, pvm, vm, near, width, height, vs, vc):
                 i += 1
 
 
+_SERIAL = [False]
+
+
+def set_serial(flag: bool) -> None:
+    """
+    Run every kernel on the calling thread only (the serial twins), whatever the sizes.
+
+    For one-thread worker processes: no thread pool is ever started, so a process that
+    only rendered this way stays safe to fork, and one thread skips the pool's hand-offs.
+    The bytes are the same either way.
+    """
+    _SERIAL[0] = bool(flag)
+
+
+def serial_only() -> bool:
+    """True when `set_serial` asked for it or numba was started with ``NUMBA_NUM_THREADS=1``."""
+    if _SERIAL[0]:
+        return True
+    from numba import config
+
+    return int(config.NUMBA_NUM_THREADS) == 1
+
+
 def _serial(kernel):
     """
     The same kernel compiled without threads, for inputs too small to pay for waking them.
