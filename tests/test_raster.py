@@ -316,6 +316,37 @@ def test_frame_buffers_are_reused_only_when_nobody_holds_them():
         assert np.array_equal(f.rgba, k)
     del frames, again, view
     a = render(dl, cam, 48, 40)
-    assert any(a.rgba is t[1] for t in fb._POOL.sets[1])  # nothing held: a pooled set is reused
+    assert any(a.rgba.base is t.ro[1] for t in fb._POOL.sets[1])  # nothing held: a pooled set is reused
     b = render(dl, cam, 48, 40, background=(0, 1, 0, 1))
-    assert b.rgba is not a.rgba and a.rgba[0, 0, 1] != 1.0
+    assert b.rgba.base is not a.rgba.base and a.rgba[0, 0, 1] != 1.0
+
+
+def test_a_reused_set_is_cleared_where_the_last_frame_drew():
+    """Reused buffers are cleared only in the tiles drawn last time: a big frame, then a small one,
+    must give what the small one gives in fresh buffers (every AOV, both sizes of tile set)."""
+    from hierusd.raster.pipeline import release_scratch
+    s = trimesh.creation.icosphere(3)
+    cam = Camera(look_at((0, 0, 5), (0, 0, 0)), near=0.1, far=100)
+    big = DrawList([batch(s)])
+    small = DrawList([MeshBatch(points=s.vertices * 0.2 + [0.5, 0.3, 0], triangles=s.faces,
+                                normals=s.vertex_normals, instances=np.eye(4)[None], prim_id=3)])
+    for size in ((96, 80), (161, 67)):
+        release_scratch()
+        fresh = render(small, cam, *size, aovs=("normal",))
+        fresh = [np.array(a) for a in (fresh.rgba, fresh.depth, fresh.normal, fresh.prim_id, fresh.instance_id)]
+        for _ in range(3):  # big, small, big, small...: each set is reused after a bigger frame
+            render(big, cam, *size, aovs=("normal",))
+            f = render(small, cam, *size, aovs=("normal",))
+            for got, want in zip((f.rgba, f.depth, f.normal, f.prim_id, f.instance_id), fresh):
+                assert np.array_equal(got, want)
+        del f
+
+
+def test_frames_are_read_only():
+    f = render(DrawList([batch(trimesh.creation.icosphere(1))]), Camera(look_at((0, 0, 5), (0, 0, 0))), 16, 16)
+    for a in (f.rgba, f.depth, f.prim_id, f.instance_id):
+        with pytest.raises(ValueError):
+            a[0, 0] = 0
+        with pytest.raises(ValueError):
+            a.flags.writeable = True
+    assert np.array(f.rgba).flags.writeable

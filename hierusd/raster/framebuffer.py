@@ -21,6 +21,9 @@ class Frame:
     """
     A rendered image and its AOVs. Row 0 is the top of the image.
 
+    The arrays are read-only (the renderer reuses their memory once the frame is
+    dropped, clearing only what was drawn); ``np.array(frame.rgba)`` gives a copy to edit.
+
     Attributes
     ----------
     rgba : (h, w, 4) float32
@@ -59,43 +62,93 @@ class Frame:
 
 
 _POOL = threading.local()
+_LAST = threading.local()  # the set `allocate` handed out last on this thread (for `finish`)
 #: frame-buffer sets kept per thread for reuse (two: the caller may still hold the last frame)
 POOL_SETS = 2
 #: larger sets (4K, heavy supersampling) are not kept
 POOL_MAX_BYTES = 128 << 20
 
 
-def _free(bufs) -> bool:
-    # referenced only by the pool's tuple (and getrefcount's argument): nobody can see a reuse
-    return all(sys.getrefcount(b) <= 3 for b in bufs)
-
-
-def allocate(width: int, height: int, background, want_normal: bool, parallel: bool = True):
+class _Set:
     """
-    Cleared buffers at raster (supersampled) size: zbuf, rgba, normal, prim id, instance id.
+    A pooled buffer set: the writable arrays the kernels fill, their read-only twins that
+    frames hand out, and which tiles the last frame drew into (the rest hold the clear values).
+    """
+
+    __slots__ = ("bufs", "ro", "dirty", "bg")
+
+    def __init__(self, bufs):
+        self.bufs = bufs
+        self.ro = tuple(_frozen_base(b) for b in bufs)
+        self.dirty = None  # (ntiles,) bool for the tile size of the last frame, None: not known to be clear
+        self.bg = None
+
+    def free(self) -> bool:
+        # frames and any views of their arrays reference the read-only bases: none alive, no one sees a reuse
+        return all(sys.getrefcount(b) <= 3 for b in self.ro)
+
+
+def _frozen_base(a: np.ndarray) -> np.ndarray:
+    """A flat read-only alias of `a` over a read-only buffer: its views cannot be made writeable."""
+    return np.frombuffer(memoryview(a.reshape(-1)).toreadonly(), a.dtype) if a.size else a.reshape(-1)
+
+
+def frozen(a: np.ndarray, base: np.ndarray | None = None) -> np.ndarray:
+    """`a` as a read-only view that cannot be made writeable (through `base`, its `_frozen_base`)."""
+    if a.size == 0:
+        v = a.view()
+        v.flags.writeable = False
+        return v
+    return (_frozen_base(a) if base is None else base).reshape(a.shape)
+
+
+def allocate(width: int, height: int, background, want_normal: bool, parallel: bool = True, tile: int = 32):
+    """
+    Cleared buffers at raster (supersampled) size: zbuf, rgba, normal, prim id, instance id, and `drawn`.
 
     A set that no caller references any more (its Frame was dropped) is reused instead of
-    allocating, which spares a page fault per 4 KiB of fresh memory on every frame.
+    allocating, which spares a page fault per 4 KiB of fresh memory on every frame; and
+    only its `tile` x `tile` tiles that the last frame drew into are cleared again (the
+    rest still hold the clear values: frames hand the buffers out read-only). The caller
+    sets ``drawn[t]`` for every tile t it writes.
+
+    Returns
+    -------
+    zbuf, rgba, nrm, pid, iid : arrays
+    drawn : (ntiles,) bool
+      All False on return; tiles row-major, ``ceil(width / tile)`` per row.
     """
     key = (height, width, bool(want_normal))
     pool = getattr(_POOL, "sets", None)
     if pool is None or pool[0] != key:
         pool = _POOL.sets = (key, [])
-    bufs = None
+    entry = None
     for cand in pool[1]:
-        if _free(cand):
-            bufs = cand
+        if cand.free():
+            entry = cand
             break
-    if bufs is None:
+    if entry is None:
         bufs = (np.empty((height, width), np.float32), np.empty((height, width, 4), np.float32),
                 np.empty((height, width, 3) if want_normal else (0, 0, 3), np.float32),
                 np.empty((height, width), np.int32), np.empty((height, width), np.int32))
+        entry = _Set(bufs)
         if len(pool[1]) < POOL_SETS and sum(b.nbytes for b in bufs) <= POOL_MAX_BYTES:
-            pool[1].append(bufs)
-    zbuf, rgba, nrm, pid, iid = bufs
-    (clear if parallel and width * height > (1 << 18) else _clear_serial)(zbuf, rgba, nrm, pid, iid,
-                                                           np.asarray(background, dtype=np.float32))
-    return zbuf, rgba, nrm, pid, iid
+            pool[1].append(entry)
+    zbuf, rgba, nrm, pid, iid = entry.bufs
+    bg = np.asarray(background, dtype=np.float32)
+    ntiles = ((width + tile - 1) // tile) * ((height + tile - 1) // tile)
+    if entry.dirty is not None and entry.dirty.shape == (ntiles,) and entry.bg == bg.tobytes():
+        tiles = np.flatnonzero(entry.dirty).astype(np.int64)
+        if len(tiles):
+            (clear_tiles if parallel and len(tiles) * tile * tile > (1 << 18) else _clear_tiles_serial)(
+                tiles, tile, zbuf, rgba, nrm, pid, iid, bg)
+        entry.dirty[:] = False
+    else:
+        (clear if parallel and width * height > (1 << 18) else _clear_serial)(zbuf, rgba, nrm, pid, iid, bg)
+        entry.dirty = np.zeros(ntiles, np.bool_)
+        entry.bg = bg.tobytes()
+    _LAST.entry = entry
+    return zbuf, rgba, nrm, pid, iid, entry.dirty
 
 
 def release_buffers() -> None:
@@ -125,6 +178,35 @@ def clear(zbuf, rgba, nrm, pid, iid, bg):
 
 
 _clear_serial = _serial(clear)
+
+
+@njit(parallel=True, cache=True)
+def clear_tiles(tiles, tile, zbuf, rgba, nrm, pid, iid, bg):
+    """`clear` restricted to the listed `tile` x `tile` tiles (row-major tile numbers)."""
+    h = zbuf.shape[0]
+    w = zbuf.shape[1]
+    ntx = (w + tile - 1) // tile
+    want_n = nrm.shape[0] > 0
+    for k in prange(tiles.shape[0]):
+        t = tiles[k]
+        x0 = (t % ntx) * tile
+        y0 = (t // ntx) * tile
+        for y in range(y0, min(y0 + tile, h)):
+            for x in range(x0, min(x0 + tile, w)):
+                zbuf[y, x] = np.inf
+                rgba[y, x, 0] = bg[0]
+                rgba[y, x, 1] = bg[1]
+                rgba[y, x, 2] = bg[2]
+                rgba[y, x, 3] = bg[3]
+                pid[y, x] = -1
+                iid[y, x] = -1
+                if want_n:
+                    nrm[y, x, 0] = 0.0
+                    nrm[y, x, 1] = 0.0
+                    nrm[y, x, 2] = 0.0
+
+
+_clear_tiles_serial = _serial(clear_tiles)
 
 
 @njit(parallel=True, cache=True)
@@ -185,7 +267,12 @@ _resolve_serial = _serial(resolve)
 def finish(aa: int, zbuf, rgba, nrm, pid, iid, parallel: bool = True) -> Frame:
     """Resolve the sample buffers into a `Frame` (a no-op copy-free wrap when ``aa == 1``)."""
     if aa == 1:
-        return Frame(rgba=rgba, depth=zbuf, normal=nrm if nrm.shape[0] else None, prim_id=pid, instance_id=iid)
+        # the pool's buffers, handed out read-only: a reused set is cleared only where it was drawn
+        entry = getattr(_LAST, "entry", None)
+        ro = entry.ro if entry is not None and entry.bufs[0] is zbuf else (None,) * 5
+        return Frame(rgba=frozen(rgba, ro[1]), depth=frozen(zbuf, ro[0]),
+                     normal=frozen(nrm, ro[2]) if nrm.shape[0] else None,
+                     prim_id=frozen(pid, ro[3]), instance_id=frozen(iid, ro[4]))
     H, W = zbuf.shape
     h, w = H // aa, W // aa
     o_z = np.empty((h, w), np.float32)
@@ -194,4 +281,5 @@ def finish(aa: int, zbuf, rgba, nrm, pid, iid, parallel: bool = True) -> Frame:
     o_pid = np.empty((h, w), np.int32)
     o_iid = np.empty((h, w), np.int32)
     (resolve if parallel else _resolve_serial)(aa, zbuf, rgba, nrm, pid, iid, o_z, o_rgba, o_n, o_pid, o_iid)
-    return Frame(rgba=o_rgba, depth=o_z, normal=o_n if o_n.shape[0] else None, prim_id=o_pid, instance_id=o_iid)
+    return Frame(rgba=frozen(o_rgba), depth=frozen(o_z), normal=frozen(o_n) if o_n.shape[0] else None,
+                 prim_id=frozen(o_pid), instance_id=frozen(o_iid))

@@ -176,6 +176,24 @@ def _is_orig_edge(out, i, j):
     return False
 
 
+@njit(cache=True)
+def _mat3(nmat, i, x, y, z):
+    """Row-major 3x3 matrix `nmat[i]` times (x, y, z)."""
+    return (nmat[i, 0, 0] * x + nmat[i, 0, 1] * y + nmat[i, 0, 2] * z,
+            nmat[i, 1, 0] * x + nmat[i, 1, 1] * y + nmat[i, 1, 2] * z,
+            nmat[i, 2, 0] * x + nmat[i, 2, 1] * y + nmat[i, 2, 2] * z)
+
+
+@njit(cache=True)
+def _unit(x, y, z):
+    """(x, y, z) scaled to length 1 (unchanged when zero)."""
+    ln = math.sqrt(x * x + y * y + z * z)
+    if ln > 0.0:
+        rl = 1.0 / ln
+        return x * rl, y * rl, z * rl
+    return x, y, z
+
+
 @njit(parallel=True, cache=True)
 def raster_tiles(tile_start, items, slots, ntx, tile, width, height,
                  vs, vc, points, tris, normals, colors, opacity, inst_colors, color,
@@ -316,13 +334,9 @@ def raster_tiles(tile_start, items, slots, ntx, tile, width, height,
                 for px in range(x0, x1 + 1):
                     xc = px + 0.5
                     l0 = s0 * ((xc - a0x) * e0y - t0) * ra
-                    if l0 < 0.0:
-                        continue
                     l1 = s1 * ((xc - a1x) * e1y - t1) * ra
-                    if l1 < 0.0:
-                        continue
                     l2 = s2 * ((xc - a2x) * e2y - t2) * ra
-                    if l2 < 0.0:
+                    if not ((l0 >= 0.0) & (l1 >= 0.0) & (l2 >= 0.0)):
                         continue
                     riq = 1.0 / (l0 * q0 + l1 * q1 + l2 * q2)
                     z = (l0 * z0 + l1 * z1 + l2 * z2) * riq
@@ -362,6 +376,11 @@ def raster_tiles(tile_start, items, slots, ntx, tile, width, height,
         a = 0
         b = 0
         c = 0
+        # per triangle (looked up once per run of pixels): world normals at its corners, or its
+        # unit face normal; its albedo when constant
+        n0x = n0y = n0z = n1x = n1y = n1z = n2x = n2y = n2z = 0.0
+        fx = fy = fz = 0.0
+        ar = ag = ab = 0.0
         for py in range(Y0, Y1 + 1):
             for px in range(X0, X1 + 1):
                 loc = (py - Y0) * tile + (px - X0)
@@ -376,48 +395,47 @@ def raster_tiles(tile_start, items, slots, ntx, tile, width, height,
                     a = tris[t, 0]
                     b = tris[t, 1]
                     c = tris[t, 2]
+                    if has_n:
+                        n0x, n0y, n0z = _mat3(nmat, i, normals[a, 0], normals[a, 1], normals[a, 2])
+                        n1x, n1y, n1z = _mat3(nmat, i, normals[b, 0], normals[b, 1], normals[b, 2])
+                        n2x, n2y, n2z = _mat3(nmat, i, normals[c, 0], normals[c, 1], normals[c, 2])
+                    else:
+                        ux = np.float64(points[b, 0]) - points[a, 0]
+                        uy = np.float64(points[b, 1]) - points[a, 1]
+                        uz = np.float64(points[b, 2]) - points[a, 2]
+                        vx = np.float64(points[c, 0]) - points[a, 0]
+                        vy = np.float64(points[c, 1]) - points[a, 1]
+                        vz = np.float64(points[c, 2]) - points[a, 2]
+                        nx = uy * vz - uz * vy
+                        ny = uz * vx - ux * vz
+                        nz = ux * vy - uy * vx
+                        if left_handed:
+                            nx, ny, nz = -nx, -ny, -nz
+                        fx, fy, fz = _unit(*_mat3(nmat, i, nx, ny, nz))
+                    if has_ic:
+                        ar = np.float64(inst_colors[inst_base + i, 0])
+                        ag = np.float64(inst_colors[inst_base + i, 1])
+                        ab = np.float64(inst_colors[inst_base + i, 2])
+                    elif not has_c:
+                        ar = color[0]
+                        ag = color[1]
+                        ab = color[2]
                 w0 = ob0[loc]
                 w1 = ob1[loc]
                 w2 = 1.0 - w0 - w1
                 if has_n:
-                    nx = w0 * normals[a, 0] + w1 * normals[b, 0] + w2 * normals[c, 0]
-                    ny = w0 * normals[a, 1] + w1 * normals[b, 1] + w2 * normals[c, 1]
-                    nz = w0 * normals[a, 2] + w1 * normals[b, 2] + w2 * normals[c, 2]
+                    wx, wy, wz = _unit(w0 * n0x + w1 * n1x + w2 * n2x, w0 * n0y + w1 * n1y + w2 * n2y,
+                                       w0 * n0z + w1 * n1z + w2 * n2z)
                 else:
-                    ux = np.float64(points[b, 0]) - points[a, 0]
-                    uy = np.float64(points[b, 1]) - points[a, 1]
-                    uz = np.float64(points[b, 2]) - points[a, 2]
-                    vx = np.float64(points[c, 0]) - points[a, 0]
-                    vy = np.float64(points[c, 1]) - points[a, 1]
-                    vz = np.float64(points[c, 2]) - points[a, 2]
-                    nx = uy * vz - uz * vy
-                    ny = uz * vx - ux * vz
-                    nz = ux * vy - uy * vx
-                    if left_handed:
-                        nx, ny, nz = -nx, -ny, -nz
-                wx = nmat[i, 0, 0] * nx + nmat[i, 0, 1] * ny + nmat[i, 0, 2] * nz
-                wy = nmat[i, 1, 0] * nx + nmat[i, 1, 1] * ny + nmat[i, 1, 2] * nz
-                wz = nmat[i, 2, 0] * nx + nmat[i, 2, 1] * ny + nmat[i, 2, 2] * nz
-                ln = math.sqrt(wx * wx + wy * wy + wz * wz)
-                if ln > 0.0:
-                    rl = 1.0 / ln
-                    wx *= rl
-                    wy *= rl
-                    wz *= rl
+                    wx = fx
+                    wy = fy
+                    wz = fz
                 if bk[loc]:
                     wx, wy, wz = -wx, -wy, -wz
-                if has_ic:
-                    ar = np.float64(inst_colors[inst_base + i, 0])
-                    ag = np.float64(inst_colors[inst_base + i, 1])
-                    ab = np.float64(inst_colors[inst_base + i, 2])
-                elif has_c:
+                if has_c and not has_ic:
                     ar = w0 * colors[a, 0] + w1 * colors[b, 0] + w2 * colors[c, 0]
                     ag = w0 * colors[a, 1] + w1 * colors[b, 1] + w2 * colors[c, 1]
                     ab = w0 * colors[a, 2] + w1 * colors[b, 2] + w2 * colors[c, 2]
-                else:
-                    ar = color[0]
-                    ag = color[1]
-                    ab = color[2]
                 op = 1.0
                 if has_o:
                     op = w0 * opacity[a] + w1 * opacity[b] + w2 * opacity[c]

@@ -136,7 +136,7 @@ def render(drawlist: DrawList, camera: Camera, width: int, height: int, *, aa: i
     proj = projection_matrix(camera, width / height, fit)
     ldirs, lint = lights.world(camera.to_world)
     par = not serial_only()
-    zbuf, rgba, nrm, pid, iid = allocate(W, H, bg, "normal" in aovs, par)
+    zbuf, rgba, nrm, pid, iid, drawn = allocate(W, H, bg, "normal" in aovs, par, TILE)
     ntx = (W + TILE - 1) // TILE
     nty = (H + TILE - 1) // TILE
     ntiles = ntx * nty
@@ -178,6 +178,7 @@ def render(drawlist: DrawList, camera: Camera, width: int, height: int, *, aa: i
             total = int(tile_start[-1])
             if total == 0:
                 continue
+            drawn |= per_tile > 0
             # cursor of block b in tile t: tile start + pieces of earlier blocks in that tile
             pos = tile_start[:-1][None, :] + np.cumsum(counts, axis=0) - counts
             items = _scratch("items", (total,), np.int32 if 2 * nitems < 2**31 else np.int64)
