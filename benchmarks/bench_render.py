@@ -5,8 +5,8 @@ Render benchmark: hierusd's rasteriser vs Mesa llvmpipe (moderngl, headless EGL)
 
 Same meshes (trimesh icospheres, a 2k-triangle torus x 1000 instances), same camera,
 same resolution, same shading (Lambert headlight + key light, smooth normals), readback
-included (peer: float RGBA + depth from the framebuffer; hierusd: the Frame's float
-RGBA + depth + ids). Each (workload, size, renderer) runs in its own process so peak
+included (peer: float RGBA + depth copied out of the framebuffer; hierusd: the Frame's
+float RGBA + depth + ids, numpy arrays in host memory already, so nothing to copy). Each (workload, size, renderer) runs in its own process so peak
 memory (ru_maxrss above the process's baseline after the meshes are loaded) is its own.
 
 Peer set-up: apt-get install -y libegl1 libegl-mesa0 libgl1-mesa-dri; pip install moderngl
@@ -108,7 +108,9 @@ def run_hierusd(v, f, n, inst, size, reps):
     for i in range(reps + 1):
         t, c = time.perf_counter(), time.process_time()
         fr = render(dl, cam, size[0], size[1])
-        _ = (np.asarray(fr.rgba).sum(), np.asarray(fr.depth)[0, 0])  # "readback": the arrays are ours
+        # no readback step: the Frame's arrays are host memory the caller owns (the peer's
+        # read is its copy out of the driver); reading them again would time numpy, not us
+        _ = (fr.rgba[0, 0, 0], fr.depth[0, 0])
         times.append(time.perf_counter() - t)
         cpu.append(time.process_time() - c)
     cov = float((fr.prim_id >= 0).mean())
