@@ -619,6 +619,8 @@ def extract_scene(stage, *, time=None, purposes=DEFAULT_PURPOSES, camera_path: s
     warnings = [] if warnings is None else warnings
     ex = _Extractor(stage, t, purposes, warnings)
     ex.collected = collected
+    for where, msg in _composition_problems(stage):
+        ex.warn(where, f"{msg}; drawn without it")
     parts: list = []
     ex.walk_children(ex.pseudo, ex.pseudo, ex.pseudo, None, parts)
     if ex.pi_targets:
@@ -628,6 +630,24 @@ def extract_scene(stage, *, time=None, purposes=DEFAULT_PURPOSES, camera_path: s
     batches, paths = _batches(parts)
     up = "Z" if UsdGeom.GetStageUpAxis(stage) == UsdGeom.Tokens.z else "Y"
     return DrawList(batches=batches, prim_paths=paths, bounds=_world_bound(stage, t, purposes), up_axis=up)
+
+
+def _composition_problems(stage) -> list[tuple[str, str]]:
+    """
+    ``(prim path, message)`` for each composition error of `stage`: USD's own list (an asset
+    that cannot be opened, a reference to a missing prim, a cycle...), one line each.
+    """
+    import re
+
+    out = []
+    for e in stage.GetCompositionErrors():
+        site = getattr(e, "rootSite", None)
+        where = str(site.path) if site is not None else "/"
+        msg = " ".join(str(e).split()).rstrip(".")
+        # "... introduced by @layer@</Prim>": the prim is the location already
+        msg = re.sub(r" introduced by @[^@]*@<[^>]*>$", "", msg)
+        out.append((where, msg[:1].lower() + msg[1:]))
+    return out
 
 
 def point_instancer_problem(pi, time, proto_idx, n_prototypes: int) -> str | None:

@@ -1,6 +1,7 @@
 """Opening, creating and saving stages: every stage gets upAxis, metersPerUnit, defaultPrim. L3."""
 from __future__ import annotations
 
+import logging
 import os
 from pathlib import Path
 
@@ -10,6 +11,7 @@ from ._types import PathLike
 from .errors import InputError
 
 USD_EXTENSIONS = (".usda", ".usdc", ".usd", ".usdz")
+_log = logging.getLogger("hierusd")
 
 
 def check_usd_output(path: PathLike) -> Path:
@@ -67,14 +69,28 @@ def open_stage(path: PathLike, *, load_all: bool = True):
         raise InputError(path, None, "is a folder, not a USD file")
     if not os.access(path, os.R_OK):
         raise InputError(path, None, "permission denied")
+    from pxr import UsdUtils
+
+    # USD prints composition problems (a reference that cannot be opened...) as C++ warnings
+    # on stderr; caught here instead, they stay in `stage.GetCompositionErrors()` (rendering
+    # reports them naming the prim), and anything else is logged once through ``hierusd``
+    catcher = UsdUtils.CoalescingDiagnosticDelegate()
     try:
         load = Usd.Stage.LoadAll if load_all else Usd.Stage.LoadNone
         stage = Usd.Stage.Open(str(path), load)
     except Tf.ErrorException as exc:
         where, msg = _located(_tf_message(exc), path)
         raise InputError(path, where, f"cannot open as USD: {msg}") from None
+    finally:
+        diagnostics = catcher.TakeUncoalescedDiagnostics()
+        del catcher
     if stage is None:
         raise InputError(path, None, "cannot open as USD")
+    composition = {str(e) for e in stage.GetCompositionErrors()}
+    for d in diagnostics:
+        text = " ".join(str(d.commentary).split())
+        if not any(c in text for c in composition):
+            _log.warning("%s: %s", path, _located(text, path)[1])
     return stage
 
 

@@ -282,6 +282,21 @@ def test_cli_render_prints_warnings_for_skipped_prims(cli, tmp_path):
     assert err.splitlines()[0] == f"hierusd render: warning: {stage}:</Zero>: skipped: radius must be > 0, got 0"
 
 
+def test_cli_render_names_the_prim_of_a_missing_reference(cli, tmp_path, capfd):
+    """A reference that cannot be opened: one warning naming the prim and the asset, the rest
+    renders, exit 0; USD's own C++ warning is not sprayed on stderr as well."""
+    stage = tmp_path / "miss.usda"
+    stage.write_text('#usda 1.0\ndef Xform "World" {\n    def "Chair" (prepend references = @./nope/chair.usda@)\n'
+                     '    {\n    }\n    def Cube "Box" {\n    }\n}\n')
+    capfd.readouterr()
+    code, _, err = cli("render", stage, "-o", tmp_path / "m.png", "--size", "16x16")
+    raw = capfd.readouterr().err
+    assert code == 0 and (tmp_path / "m.png").exists()
+    assert err.splitlines()[0] == (f"hierusd render: warning: {stage}:</World/Chair>: could not open asset "
+                                   f"@{tmp_path / 'nope' / 'chair.usda'}@ for reference; drawn without it")
+    assert "_ReportErrors" not in raw and "Could not open asset" not in raw
+
+
 def _uniform(img):
     return bool(np.all(img == img[0, 0]))
 
