@@ -24,8 +24,8 @@ _API = {
     "build_primitive": "primitives",
     "primitive_params": "primitives",
     "PRIMITIVE_DEFAULTS": "primitives",
-    "MeshData": "primitives",
-    "load_mesh_file": "primitives",
+    "MeshData": "meshes",
+    "load_mesh_file": "meshes",
     # stages
     "new_stage": "stageio",
     "open_stage": "stageio",

@@ -559,7 +559,7 @@ IMPLICIT_PARAMS = {
 
 
 def _implicit_mesh(type_name: str, v: dict):
-    """The ``primitives.MeshData`` of an implicit gprim per its schema (FACTS.md 3.7)."""
+    """The ``meshes.MeshData`` of an implicit gprim per its schema (FACTS.md 3.7)."""
     if type_name == "Cube":
         return _prims.cube_mesh(v["size"])
     if type_name == "Sphere":

@@ -33,8 +33,8 @@ from typing import Any, Mapping
 import numpy as np
 
 from .errors import InputError
-from .primitives import (MESH_EXTENSIONS, PRIMITIVE_DEFAULTS, PRIMITIVE_NAMES, MeshData,  # noqa: F401
-                         build_primitive, load_mesh_file, primitive_params)
+from .meshes import MESH_EXTENSIONS, MeshData, load_mesh_file
+from .primitives import PRIMITIVE_DEFAULTS, PRIMITIVE_NAMES, build_primitive, primitive_params  # noqa: F401
 
 USD_FILE_EXTENSIONS = (".usd", ".usda", ".usdc", ".usdz")
 SYMBOL_KINDS = PRIMITIVE_NAMES + ("mesh", "usd")

@@ -11,7 +11,7 @@ PKG = ROOT / "hierusd"
 
 LAYERS = {
     0: {"errors", "_optional", "_types", "_fs", "_inputs", "__init__", "_teapot"},
-    1: {"xforms", "tables", "arrays", "primitives", "camera", "drawlist", "tessellate", "model"},
+    1: {"xforms", "tables", "arrays", "primitives", "camera", "drawlist", "tessellate", "model", "meshes"},
     2: {"raster", "imageio"},
     3: {"usdmath", "schema", "stageio", "symbols", "clones", "convert", "hierarchy", "articulation",
         "traversal", "extract", "inspection", "xformops", "stagetools", "explain", "stagequery", "samples_build", "overlay"},
@@ -25,6 +25,7 @@ SHARED_SAME_LAYER = {"drawlist", "camera", "xforms"}
 SAME_LAYER_REASONS = {
     ("tables", "arrays"),  # a JSON table carries array definitions, expanded while reading
     ("model", "tables"),  # a model file's errors get their JSON line the way tables' do (json_lines)
+    ("primitives", "meshes"),  # the builders weld their polygon soup into a MeshData
 }
 # modules allowed to import these (besides their layer rule)
 ONLY_IN = {"numba": {"raster"}, "OpenImageIO": {"imageio"}}

@@ -1,5 +1,6 @@
 """The eight 3ds Max primitives and the generic gprim tessellators, checked against geometry."""
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -8,7 +9,7 @@ from hierusd import primitives as P
 from hierusd.errors import InputError
 from hierusd.primitives import MeshData, build_primitive, primitive_params, to_trimesh
 
-SAMPLE_OBJ = P.Path(__file__).resolve().parent.parent / "samples" / "meshes" / "pyramid.obj"
+SAMPLE_OBJ = Path(__file__).resolve().parent.parent / "samples" / "meshes" / "pyramid.obj"
 
 
 def ngon_area(r, n):
