@@ -43,7 +43,7 @@ _API = {
     "write_table": "convert",
     "format_table": "convert",
     "read_symbols": "tables",
-    "Table": "tables",
+    "Table": "tablevalues",
     "ArrayParts": "arrays",
     "linear_parts": "arrays",
     "radial_parts": "arrays",

@@ -41,8 +41,9 @@ from ._fs import write_text_atomic
 from ._types import PathLike
 from .errors import InputError
 from .stageio import check_usd_output, new_stage, open_stage, save_stage
-from .tables import (MODES, SymbolDef, Table, check_clone_count, read_table, symbol_prim_name,
-                     with_json_line)
+from .jsondocs import with_json_line
+from .tables import check_clone_count, read_table
+from .tablevalues import MODES, SymbolDef, Table, symbol_prim_name
 
 ROW_FIELDS = ("name", "symbol", "sx", "sy", "sz", "ux", "uy", "uz", "dx", "dy", "dz", "mode", "parent", "color")
 
@@ -187,7 +188,7 @@ def convert_table(table: PathLike | Mapping | Table, output: PathLike, *, symbol
     Parameters
     ----------
     table : path, mapping or Table
-      CSV or JSON table file, a parsed JSON document, or a :class:`~hierusd.tables.Table`.
+      CSV or JSON table file, a parsed JSON document, or a :class:`~hierusd.tablevalues.Table`.
     output : path
       ``.usda``, ``.usdc``, ``.usd`` or ``.usdz``. Left untouched on any error.
     symbols : path, optional

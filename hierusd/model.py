@@ -598,7 +598,7 @@ def with_model_line(exc: InputError) -> InputError:
     `exc` with the line of its JSON pointer in front, when its source is a model file:
     ``m.json:#/nodes/1/ops/0: ...`` becomes ``m.json:14: #/nodes/1/ops/0: ...``.
     """
-    from .tables import json_lines
+    from .jsondocs import json_lines
 
     where = exc.where
     if not (isinstance(where, str) and where.startswith("#") and exc.source):

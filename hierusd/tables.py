@@ -1,5 +1,7 @@
 """
 Symbol/instance tables (CSV or JSON) and symbols tables, read and validated into frozen values. L1: no pxr.
+The values are in :mod:`hierusd.tablevalues`; the JSON Schema checks and the line numbers of JSON
+locations in :mod:`hierusd.jsondocs`.
 
 The notes' table has one row per instance: the symbol number and the parameters
 ``sx sy sz | ux uy uz | dx dy dz`` (scale, rotation in degrees about x/y/z,
@@ -30,24 +32,18 @@ from __future__ import annotations
 
 import csv
 import io
-import json
 import math
 import os
 import re
-from dataclasses import dataclass, field
-from functools import lru_cache
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
 from ._types import PathLike
 from ._inputs import load_json, read_text
 from .errors import InputError
+from .jsondocs import json_lines, schema, validate_json, with_json_line  # noqa: F401  (json_lines, schema: tests)
+from .tablevalues import _NAME_RE, KINDS, MODES, PRIMITIVES, ArrayDef, Color, Row, SymbolDef, Table, symbol_prim_name
 
-PRIMITIVES = ("box", "sphere", "geosphere", "cylinder", "cone", "tube", "torus", "teapot")
-"""Primitive names a row may use directly (same list as ``hierusd.symbols.PRIMITIVE_NAMES``)."""
-KINDS = PRIMITIVES + ("mesh", "usd")
-MODES = ("copy", "instance", "reference")
-ARRAY_AS = MODES + ("pointinstancer",)
 MAX_CLONES = 10_000_000
 """More clones than this in one table is refused unless ``force=True`` (``--force``)."""
 
@@ -55,323 +51,9 @@ CSV_REQUIRED = ("symbol", "sx", "sy", "sz", "ux", "uy", "uz", "dx", "dy", "dz")
 CSV_OPTIONAL = ("name", "mode", "parent", "color")
 NUMERIC = CSV_REQUIRED[1:]
 _DEFAULTS = {"sx": 1.0, "sy": 1.0, "sz": 1.0, "ux": 0.0, "uy": 0.0, "uz": 0.0, "dx": 0.0, "dy": 0.0, "dz": 0.0}
-_NAME_RE = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
 _KEY_RE = re.compile(r"^[A-Za-z0-9_][A-Za-z0-9_.-]*$")
 _INT_RE = re.compile(r"^[+-]?\d+$")
-
-Color = tuple[float, float, float]
 _NO_OPT: dict = {}
-
-
-# --------------------------------------------------------------------------- values
-@dataclass(frozen=True)
-class SymbolDef:
-    """
-    One symbol of a table: a primitive, a mesh file or a USD file.
-
-    Attributes
-    ----------
-    key : str
-      The key rows use (``"1"``, ``"wheel"``, or a primitive name).
-    kind : str
-      One of KINDS.
-    params : mapping
-      Raw primitive parameters (checked later by ``hierusd.symbols.symbol_spec``).
-    source : str or None
-      Mesh or USD file, resolved against the table's folder.
-    prim : str or None
-      Prim path inside a USD source.
-    color : (3,) float or None
-      displayColor of the symbol (authored on its root, so clones may override it).
-    file, where : str, int or str
-      Where it was defined, for error messages.
-    """
-
-    key: str
-    kind: str
-    params: Mapping[str, Any] = field(default_factory=dict)
-    source: str | None = None
-    prim: str | None = None
-    color: Color | None = None
-    file: str | None = None
-    where: int | str | None = None
-
-    def __post_init__(self):
-        if self.kind not in KINDS:
-            raise ValueError(f"kind must be one of {', '.join(KINDS)}, got {self.kind!r}")
-
-    @property
-    def prim_name(self) -> str:
-        """The symbol's prim name under ``/Symbols``: the key if it is an identifier, else ``sym_<key>``."""
-        return symbol_prim_name(self.key)
-
-
-@dataclass(frozen=True)
-class Row:
-    """
-    One instance row: symbol, ``M = T(d) · rotateXYZ(u) · S(s)``, name, mode, parent, colour.
-
-    Attributes
-    ----------
-    where : int or str
-      CSV line number or JSON location.
-    symbol : str
-      Key into :attr:`Table.symbols`.
-    s, u, d : (3,) tuple of float
-      Scale, rotation in degrees, translation.
-    name : str
-      Unique prim name (generated when the table has none).
-    mode : str or None
-      copy | instance | reference, or None for the converter's default.
-    parent : str or None
-      Name of the parent row.
-    color : (3,) float or None
-    """
-
-    where: int | str
-    symbol: str
-    s: tuple[float, float, float]
-    u: tuple[float, float, float]
-    d: tuple[float, float, float]
-    name: str
-    mode: str | None = None
-    parent: str | None = None
-    color: Color | None = None
-
-
-@dataclass(frozen=True)
-class ArrayDef:
-    """
-    One array of clones (see :mod:`hierusd.arrays` for the placement formula).
-
-    Attributes
-    ----------
-    where : str
-      JSON location, e.g. ``arrays[0]``.
-    name : str
-      Prim name of the group holding the clones (or of the PointInstancer).
-    symbol : str
-    type : {"linear", "radial"}
-    count : int
-    axis : str or (3,) tuple
-    distance, radius, angle : float
-    orient, totals : bool
-    rotate, scale : (3,) tuple
-      Per-clone rotation (degrees) and scale factor, steps or totals.
-    s, u, d : (3,) tuple
-      Base scale and rotation of the object; ``d`` is the origin (linear) or centre (radial).
-    as_ : str or None
-      copy | instance | reference | pointinstancer (None: the converter's default mode).
-    parent : str or None
-    color : (3,) float or None
-    """
-
-    where: str
-    name: str
-    symbol: str
-    type: str
-    count: int
-    axis: Any = "X"
-    distance: float = 1.0
-    radius: float = 1.0
-    angle: float = 360.0
-    orient: bool = True
-    totals: bool = False
-    rotate: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    scale: tuple[float, float, float] = (1.0, 1.0, 1.0)
-    s: tuple[float, float, float] = (1.0, 1.0, 1.0)
-    u: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    d: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    as_: str | None = None
-    parent: str | None = None
-    color: Color | None = None
-
-    def parts(self):
-        """The clones as :class:`hierusd.arrays.ArrayParts`."""
-        from . import arrays
-
-        common = dict(totals=self.totals, rotate=self.rotate, scale=self.scale, u=self.u, s=self.s)
-        if self.type == "linear":
-            return arrays.linear_parts(self.count, self.axis, self.distance, origin=self.d, **common)
-        return arrays.radial_parts(self.count, self.axis, self.radius, angle=self.angle, center=self.d,
-                                   orient=self.orient, **common)
-
-
-@dataclass(frozen=True)
-class Table:
-    """
-    A validated table.
-
-    Attributes
-    ----------
-    source : str
-      File name used in messages (``"<data>"`` for in-memory JSON).
-    rows : tuple of Row
-      In an order where every parent comes before its children.
-    symbols : mapping str -> SymbolDef
-      Every symbol the table or its symbols file defines, plus the primitives rows name directly.
-    arrays : tuple of ArrayDef
-    """
-
-    source: str
-    rows: tuple[Row, ...]
-    symbols: Mapping[str, SymbolDef]
-    arrays: tuple[ArrayDef, ...] = ()
-
-    @property
-    def clone_count(self) -> int:
-        """Rows plus array clones: what the 10-million limit counts."""
-        return len(self.rows) + sum(a.count for a in self.arrays)
-
-    def children(self) -> set[str]:
-        """Names of rows that are some row's or array's parent."""
-        return {r.parent for r in self.rows if r.parent} | {a.parent for a in self.arrays if a.parent}
-
-
-def symbol_prim_name(key: str) -> str:
-    """Prim name of symbol `key` under ``/Symbols`` (``"1"`` -> ``"sym_1"``, ``"wheel"`` -> ``"wheel"``)."""
-    if _NAME_RE.match(key):
-        return key
-    return "sym_" + re.sub(r"[^A-Za-z0-9_]", "_", key)
-
-
-# --------------------------------------------------------------------------- schemas
-@lru_cache(maxsize=None)
-def _validator(name: str):
-    import jsonschema
-    from importlib import resources
-    from referencing import Registry, Resource
-
-    docs = {}
-    for fname in ("table.schema.json", "symbols.schema.json"):
-        docs[fname] = json.loads(resources.files("hierusd.schemas").joinpath(fname).read_text())
-    registry = Registry().with_resources(
-        [(fname, Resource.from_contents(doc)) for fname, doc in docs.items()]
-        + [(doc["$id"], Resource.from_contents(doc)) for doc in docs.values()])
-    cls = jsonschema.validators.validator_for(docs[name])
-    return cls(docs[name], registry=registry)
-
-
-def schema(name: str) -> dict:
-    """The JSON Schema ``table`` or ``symbols`` as a dict."""
-    from importlib import resources
-
-    return json.loads(resources.files("hierusd.schemas").joinpath(f"{name}.schema.json").read_text())
-
-
-def _json_where(path) -> tuple[str, str | None]:
-    """jsonschema error path -> (location like ``instances[3]``, field)."""
-    parts = list(path)
-    loc = ""
-    fieldname = None
-    for i, p in enumerate(parts):
-        if isinstance(p, int):
-            loc += f"[{p}]"
-        elif i == len(parts) - 1 and loc:
-            fieldname = p
-        else:
-            loc += ("." if loc else "") + str(p)
-    return loc or "document", fieldname
-
-
-def validate_json(doc: Any, kind: str, source: str) -> None:
-    """
-    Validate a JSON document against ``schemas/<kind>.schema.json``.
-
-    Raises
-    ------
-    InputError
-      ``file:instances[3]: sx: 'a' is not of type 'number'`` for the first error
-      (the deepest, most specific one).
-    """
-    import jsonschema
-
-    errors = list(_validator(f"{kind}.schema.json").iter_errors(doc))
-    if not errors:
-        return
-    best = jsonschema.exceptions.best_match(errors)
-    loc, fieldname = _json_where(best.absolute_path)
-    msg = best.message
-    if best.validator == "additionalProperties":
-        extra = sorted(set(best.instance) - set(best.schema.get("properties", {})))
-        loc = _json_where(list(best.absolute_path) + [""])[0]  # the object itself, not its parent
-        fieldname = extra[0] if extra else fieldname
-        msg = "unknown field"
-    elif best.validator == "required":
-        m = re.match(r"'([^']+)'", best.message)
-        fieldname = m.group(1) if m else fieldname
-        msg = "required field is missing"
-    if len(msg) > 200:
-        msg = msg[:200] + "..."
-    raise InputError(source, loc, f"{fieldname}: {msg}" if fieldname else msg)
-
-
-_WS = re.compile(r"[ \t\n\r]*")
-_LOC = re.compile(r"\[(\d+)\]|([^.\[\]]+)")
-
-
-def json_lines(text: str) -> dict[tuple, int]:
-    """
-    Line number (1-based) of every value of a well-formed JSON document, by path.
-
-    ``{("instances", 3): 12, ("instances", 3, "sx"): 12, ("symbols", "1"): 3, ...}``;
-    leaves are decoded with ``json.JSONDecoder.raw_decode``.
-    """
-    import bisect
-
-    newlines = [m.start() for m in re.finditer("\n", text)]
-    dec = json.JSONDecoder()
-    out: dict[tuple, int] = {}
-
-    def skip(i):
-        return _WS.match(text, i).end()
-
-    def walk(i, path):
-        out[path] = bisect.bisect_left(newlines, i) + 1
-        c = text[i]
-        if c in "{[":
-            close = "}" if c == "{" else "]"
-            i = skip(i + 1)
-            k = 0
-            while text[i] != close:
-                if c == "{":
-                    key, i = dec.raw_decode(text, i)
-                    i = skip(skip(i) + 1)  # past ':'
-                else:
-                    key = k
-                i = skip(walk(i, path + (key,)))
-                if text[i] == ",":
-                    i = skip(i + 1)
-                k += 1
-            return i + 1
-        return dec.raw_decode(text, i)[1]
-
-    walk(skip(0), ())
-    return out
-
-
-def with_json_line(exc: InputError) -> InputError:
-    """
-    `exc` with the line of its JSON location (``instances[3]``) in front, if its source is a JSON file.
-
-    ``t.json:instances[3]: sx: ...`` becomes ``t.json:14: instances[3]: sx: ...``.
-    """
-    where = exc.where
-    if not (isinstance(where, str) and exc.source and exc.source.lower().endswith(".json")) or where.startswith("<"):
-        return exc
-    try:
-        text = Path(exc.source).read_text(encoding="utf-8-sig")
-        lines = json_lines(text)
-    except (OSError, ValueError, IndexError):
-        return exc
-    path = tuple(int(a) if a else b for a, b in _LOC.findall(where))
-    while path and path not in lines:
-        path = path[:-1]
-    if not path:
-        return exc
-    field = exc.message.split(":", 1)[0]
-    line = lines.get(path + (field,), lines[path])  # the field's own line when the message names one
-    return InputError(exc.source, line, f"{where}: {exc.message}")
 
 
 # --------------------------------------------------------------------------- cells

@@ -11,7 +11,8 @@ PKG = ROOT / "hierusd"
 
 LAYERS = {
     0: {"errors", "_optional", "_types", "_fs", "_inputs", "__init__", "_teapot"},
-    1: {"xforms", "tables", "arrays", "primitives", "camera", "drawlist", "tessellate", "model", "meshes"},
+    1: {"xforms", "tables", "arrays", "primitives", "camera", "drawlist", "tessellate", "model", "meshes",
+        "tablevalues", "jsondocs"},
     2: {"raster", "imageio"},
     3: {"usdmath", "schema", "stageio", "symbols", "clones", "convert", "hierarchy", "articulation",
         "traversal", "extract", "inspection", "xformops", "stagetools", "explain", "stagequery", "samples_build", "overlay"},
@@ -23,8 +24,10 @@ THIRD_PARTY = {"pxr": 3, "numba": 2, "OpenImageIO": 2, "trimesh": 1}
 SHARED_SAME_LAYER = {"drawlist", "camera", "xforms"}
 # same-layer imports with a reason (STYLE.md: "independent unless there is a reason")
 SAME_LAYER_REASONS = {
-    ("tables", "arrays"),  # a JSON table carries array definitions, expanded while reading
-    ("model", "tables"),  # a model file's errors get their JSON line the way tables' do (json_lines)
+    ("tablevalues", "arrays"),  # a JSON table carries array definitions, expanded by ArrayDef.parts
+    ("tables", "tablevalues"),  # tables are read into these values
+    ("tables", "jsondocs"),  # JSON tables are schema-checked; their errors get their JSON line
+    ("model", "jsondocs"),  # a model file's errors get their JSON line the way tables' do (json_lines)
     ("primitives", "meshes"),  # the builders weld their polygon soup into a MeshData
 }
 # modules allowed to import these (besides their layer rule)
