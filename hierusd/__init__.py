@@ -72,7 +72,7 @@ _API = {
     "Op": "model",
     "Geometry": "model",
     "Animation": "model",
-    "model_from_json": "model",
+    "model_from_json": "modelfile",
     "stage_dofs": "articulation",
     "DofInfo": "articulation",
     "save_pose": "articulation",

@@ -21,7 +21,8 @@ from typing import Any, Mapping
 from . import schema as _schema  # noqa: F401  (registers HierusdDofAPI / HierusdNodeAPI)
 from ._types import PathLike
 from .errors import InputError
-from .model import DOF, Animation, Geometry, Model, Node, Op, model_from_json, read_model, with_model_line  # noqa: F401
+from .model import DOF, Animation, Geometry, Model, Node, Op  # noqa: F401
+from .modelfile import model_from_json, read_model, with_model_line
 from .stageio import new_stage, save_stage
 
 __all__ = ["Node", "Op", "DOF", "Geometry", "Model", "Animation", "build_model", "load_model"]

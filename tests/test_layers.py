@@ -12,7 +12,7 @@ PKG = ROOT / "hierusd"
 LAYERS = {
     0: {"errors", "_optional", "_types", "_fs", "_inputs", "__init__", "_teapot"},
     1: {"xforms", "tables", "arrays", "primitives", "camera", "drawlist", "tessellate", "model", "meshes",
-        "tablevalues", "jsondocs"},
+        "tablevalues", "jsondocs", "modelfile"},
     2: {"raster", "imageio"},
     3: {"usdmath", "schema", "stageio", "symbols", "clones", "convert", "hierarchy", "articulation",
         "traversal", "extract", "inspection", "xformops", "stagetools", "explain", "stagequery", "samples_build", "overlay"},
@@ -27,7 +27,8 @@ SAME_LAYER_REASONS = {
     ("tablevalues", "arrays"),  # a JSON table carries array definitions, expanded by ArrayDef.parts
     ("tables", "tablevalues"),  # tables are read into these values
     ("tables", "jsondocs"),  # JSON tables are schema-checked; their errors get their JSON line
-    ("model", "jsondocs"),  # a model file's errors get their JSON line the way tables' do (json_lines)
+    ("modelfile", "jsondocs"),  # a model file's errors get their JSON line the way tables' do (json_lines)
+    ("modelfile", "model"),  # model files are read into these values
     ("primitives", "meshes"),  # the builders weld their polygon soup into a MeshData
 }
 # modules allowed to import these (besides their layer rule)
