@@ -207,7 +207,10 @@ def _write_array(path: Path, tmp: Path, pixels: np.ndarray, names, metadata, qua
         spec.attribute("oiio:UnassociatedAlpha", 1)
     if path.suffix.lower() == ".exr":
         spec.attribute("compression", "zip")
-    if quality is not None:
+    if path.suffix.lower() == ".webp":
+        # lossless unless a quality asks for lossy (WebP's lossy mode smears render edges)
+        spec.attribute("compression", "lossless" if quality is None else f"webp:{int(quality)}")
+    elif quality is not None:
         spec.attribute("Compression", f"jpeg:{int(quality)}")
     # no automatic DateTime: the same frame gives the same bytes (pass one in `metadata` to keep it)
     spec.attribute("DateTime", "")
@@ -244,7 +247,7 @@ def write_image(path: PathLike, frame_or_rgba, *, aovs: Sequence[str] = (),
     metadata : mapping of str to str, optional
       Stored as string attributes (e.g. ``{"hierusd:stage": "a.usda", "hierusd:camera": ..., "hierusd:time": ...}``).
     quality : int, optional
-      JPEG quality (1-100).
+      JPEG quality (1-100); for ``.webp``, lossy at that quality (default: lossless).
 
     Returns
     -------
@@ -493,17 +496,18 @@ def compare_images(a, b, *, fail: float = 1e-6, failpercent: float = 0.0, hardfa
 
 def write_animation(path: PathLike, frames: Sequence, fps: float = 12.0, *, loop: int = 0) -> Path:
     """
-    Write `frames` as one animated GIF (one subimage per frame), atomically.
+    Write `frames` as one animated GIF or WebP, atomically.
 
     Parameters
     ----------
     path : path
-      ``.gif``. (The OpenImageIO wheel's WebP writer has no multi-image support, so
-      animated WebP is refused with a clear error rather than written as one frame.)
+      ``.gif`` (one OpenImageIO subimage per frame, 256 colours) or ``.webp`` (lossless,
+      full colour and alpha: each frame encoded by OpenImageIO, the stills wrapped in the
+      animated WebP container, since OpenImageIO's WebP writer has no animation).
     frames : sequence of Frame or (h, w[, c]) arrays
       All the same size; float = linear, uint8 = encoded.
     fps : float
-      Frames per second (> 0).
+      Frames per second (> 0; WebP stores whole milliseconds per frame).
     loop : int
       Loop count, 0 = forever.
 
@@ -513,9 +517,10 @@ def write_animation(path: PathLike, frames: Sequence, fps: float = 12.0, *, loop
     """
     oiio = _oiio()
     path = Path(path)
-    if path.suffix.lower() != ".gif":
-        raise ValueError(f"{path}: animations are written as .gif (OpenImageIO has no animated "
-                         f"{path.suffix or 'extensionless'} writer)")
+    ext = path.suffix.lower()
+    if ext not in (".gif", ".webp"):
+        raise ValueError(f"{path}: animations are written as .gif or .webp, not "
+                         f"{path.suffix or 'extensionless'}")
     if not (fps > 0 and math.isfinite(fps)):
         raise ValueError(f"fps must be > 0, got {fps}")
     imgs = [_encode8(_as_image(f)) for f in frames]
@@ -525,6 +530,8 @@ def write_animation(path: PathLike, frames: Sequence, fps: float = 12.0, *, loop
     for i, im in enumerate(imgs):
         if im.shape != shape:
             raise ValueError(f"frame {i} is {im.shape[1]}x{im.shape[0]}, frame 0 is {shape[1]}x{shape[0]}")
+    if ext == ".webp":
+        return _write_webp_animation(path, imgs, fps, loop)
     names = _names(shape[2])
     num, den = (int(round(fps * 100)), 100) if fps != int(fps) else (int(fps), 1)
     specs = []
@@ -547,6 +554,30 @@ def write_animation(path: PathLike, frames: Sequence, fps: float = 12.0, *, loop
                     raise OSError(f"{path}: {out.geterror()}")
         finally:
             out.close()
+    return path
+
+
+def _write_webp_animation(path: Path, imgs: list, fps: float, loop: int) -> Path:
+    import tempfile
+
+    from . import _webp
+
+    h, w, nc = imgs[0].shape
+    if nc in (1, 2):  # WebP has no grey: repeat the channel
+        imgs = [np.concatenate([im[..., :1]] * 3 + ([im[..., 1:]] if nc == 2 else []), axis=2) for im in imgs]
+    stills = []
+    with tempfile.TemporaryDirectory(prefix="hierusd-webp-") as d:
+        for i, im in enumerate(imgs):
+            f = Path(d) / f"{i}.webp"
+            _write_array(f, f, im, _names(im.shape[2]), None, None)
+            stills.append(f.read_bytes())
+    alpha = imgs[0].shape[2] == 4 and any(bool((im[..., 3] < 255).any()) for im in imgs)
+    try:
+        data = _webp.animated(stills, w, h, max(1, int(round(1000.0 / fps))), loop=int(loop), alpha=alpha)
+    except ValueError as exc:
+        raise ValueError(f"{path}: {exc}") from None
+    with atomic_path(path) as tmp:
+        tmp.write_bytes(data)
     return path
 
 

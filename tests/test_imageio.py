@@ -191,11 +191,63 @@ def test_write_animation_gif(tmp_path):
     num, den = inp.spec().getattribute("FramesPerSecond")
     assert num / den == pytest.approx(10)
     inp.close()
-    with pytest.raises(ValueError):
-        write_animation(tmp_path / "t.webp", frames, fps=10)
+    with pytest.raises(ValueError, match="written as .gif or .webp"):
+        write_animation(tmp_path / "t.mp4", frames, fps=10)
     with pytest.raises(ValueError):
         write_animation(tmp_path / "u.gif", [frames[0], np.zeros((4, 4, 3))], fps=10)
     assert sorted(x.name for x in tmp_path.iterdir()) == ["t.gif"]
+
+
+def test_write_animation_webp_decodes_to_every_frame_exactly(tmp_path):
+    """Animated WebP, read back by libwebp's own demuxer (through Pillow: OpenImageIO's reader
+    returns the first frame for every subimage): every frame, lossless, alpha kept, timing, loop."""
+    from PIL import Image
+
+    rng = np.random.default_rng(1)
+    frames = [rng.random((20, 30, 4)).astype(np.float32) for _ in range(5)]
+    for f in frames:
+        f[..., 3] = 1
+    frames[2][3:6, 4:9, 3] = 0.5  # straight alpha survives
+    p = write_animation(tmp_path / "t.webp", frames, fps=8, loop=3)
+    with Image.open(p) as im:
+        assert (im.format, im.n_frames, im.is_animated, im.info["loop"]) == ("WEBP", 5, True, 3)
+        for k, f in enumerate(frames):
+            im.seek(k)
+            assert np.array_equal(np.asarray(im.convert("RGBA")), iio.encode8(f))
+            assert im.info["duration"] == 125
+    grey = [np.full((6, 7), v, np.float32) for v in (0.1, 0.9)]  # one channel: shown as grey RGB
+    write_animation(tmp_path / "g.webp", grey, fps=2)
+    with Image.open(tmp_path / "g.webp") as im:
+        im.seek(1)
+        a = np.asarray(im.convert("RGB"))
+        g = grey[1]
+        assert np.array_equal(a, iio.encode8(np.dstack([g, g, g, np.ones_like(g)]))[..., :3])
+    assert write_animation(tmp_path / "t.webp", frames[:2], fps=8).read_bytes() == \
+        write_animation(tmp_path / "u.webp", frames[:2], fps=8).read_bytes()  # deterministic
+
+
+def test_webp_container_errors():
+    from hierusd import _webp
+
+    for bad, why in ((b"nope", "not a WebP"), (b"RIFF\x20\0\0\0WEBPVP8L\x40\0\0\0ab", "truncated"),
+                     (b"RIFF\x0c\0\0\0WEBPJUNK\0\0\0\0", "no image chunk")):
+        with pytest.raises(ValueError, match=why):
+            _webp.image_chunks(bad)
+    with pytest.raises(ValueError, match="1..16384"):
+        _webp.animated([b""], 20000, 10, 100)
+    with pytest.raises(ValueError, match="duration"):
+        _webp.animated([b""], 10, 10, 0)
+    assert _webp.chunk(b"ABCD", b"xyz") == b"ABCD\x03\0\0\0xyz\0"
+
+
+def test_still_webp_is_lossless_unless_a_quality_is_given(tmp_path):
+    rng = np.random.default_rng(2)
+    img = rng.random((12, 16, 4)).astype(np.float32)
+    img[..., 3] = 1
+    write_image(tmp_path / "a.webp", img)
+    assert np.array_equal(read_image(tmp_path / "a.webp"), read_image(write_image(tmp_path / "a.png", img))[..., :3])
+    write_image(tmp_path / "b.webp", img, quality=50)
+    assert not np.array_equal(read_image(tmp_path / "b.webp"), read_image(tmp_path / "a.webp"))
 
 
 def test_contact_sheet_layout_and_labels():

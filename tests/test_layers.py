@@ -10,7 +10,7 @@ ROOT = Path(__file__).resolve().parent.parent
 PKG = ROOT / "hierusd"
 
 LAYERS = {
-    0: {"errors", "_optional", "_types", "_fs", "_inputs", "__init__", "_teapot"},
+    0: {"errors", "_optional", "_types", "_fs", "_inputs", "__init__", "_teapot", "_webp"},
     1: {"xforms", "tables", "arrays", "primitives", "camera", "drawlist", "tessellate", "model", "meshes",
         "tablevalues", "jsondocs", "modelfile"},
     2: {"raster", "imageio"},
