@@ -15,7 +15,8 @@ LAYERS = {
         "tablevalues", "jsondocs", "modelfile"},
     2: {"raster", "imageio"},
     3: {"usdmath", "schema", "stageio", "symbols", "clones", "convert", "hierarchy", "articulation",
-        "traversal", "extract", "inspection", "xformops", "stagetools", "explain", "stagequery", "samples_build", "overlay"},
+        "traversal", "extract", "inspection", "xformops", "stagetools", "explain", "stagequery", "samples_build", "overlay",
+        "extractor"},
     4: {"render", "turntable", "batch", "poser", "poser_http", "distributed", "golden", "workers"},
 }
 LAYER_OF = {m: k for k, mods in LAYERS.items() for m in mods}
