@@ -18,11 +18,19 @@ ORDER = ["convert", "table", "build", "pose", "animate", "tree", "xforms", "flat
          "render", "turntable", "diff", "poser"]
 
 
-def _command_modules():
+def _command_names() -> list[str]:
+    """Every subcommand's name (cli/<name>.py), in --help order; nothing is imported."""
     import hierusd.cli as pkg
 
     names = [m.name for m in pkgutil.iter_modules(pkg.__path__) if not m.name.startswith("_") and m.name != "main"]
     names.sort(key=lambda n: (ORDER.index(n) if n in ORDER else len(ORDER), n))
+    return names
+
+
+def _command_modules(only: str | None = None):
+    names = _command_names()
+    if only is not None:
+        names = [n for n in names if n == only]
     return [(n, importlib.import_module(f"hierusd.cli.{n}")) for n in names]
 
 
@@ -33,7 +41,14 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message} (see '{self.prog} --help')\n")
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(command: str | None = None) -> argparse.ArgumentParser:
+    """
+    The ``hierusd`` parser with every subcommand, or only `command` (when it names one).
+
+    Running a command needs only its own module: ``hierusd turntable ...`` does not import
+    the other commands' modules (and what they import), which is most of a short run's
+    start-up. Help, usage errors and unknown commands build the full parser.
+    """
     parser = _Parser(
         prog="hierusd",
         description="Symbol/instance tables and articulated models to USD; inspect composed transforms; "
@@ -41,7 +56,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--version", action="version", version=f"hierusd {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
-    for name, mod in _command_modules():
+    for name, mod in _command_modules(command):
         p = mod.register(sub)
         p.set_defaults(_run=mod.run, _name=name, _parser=p)
         p.add_argument("-q", "--quiet", action="count", default=0, help="only errors on stderr")
@@ -57,7 +72,13 @@ def main(argv: list[str] | None = None, out=None, err=None) -> int:
     """
     out = out if out is not None else sys.stdout
     err = err if err is not None else sys.stderr
-    parser = build_parser()
+    argv = list(sys.argv[1:] if argv is None else argv)
+    command = argv[0] if argv and argv[0] in _command_names() else None
+    try:
+        parser = build_parser(command)
+    except KeyboardInterrupt:  # Ctrl-C while the command's modules load
+        err.write("hierusd: error: interrupted\n")
+        return 130
     old_out, old_err = sys.stdout, sys.stderr
     try:
         sys.stdout, sys.stderr = out, err  # argparse writes help/usage to these
