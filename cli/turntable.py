@@ -112,6 +112,13 @@ def register(sub):
 
 
 def run(args, console) -> int:
+    scheduler = args.scheduler or os.environ.get("HIERUSD_SCHEDULER") or None
+    if scheduler is None and (args.jobs > 1 or args.timeout is not None):
+        from hierusd import start_worker_server
+
+        # first thing: the workers' fork server loads on another core while this process
+        # reads the options and opens and extracts the stages
+        start_worker_server(args.threads, args.jobs)
     from hierusd import TurntableOptions, Thresholds, batch_turntables, collect_stages, parse_shard
 
     shard = parse_shard(args.shard) if args.shard else None
@@ -153,7 +160,6 @@ def run(args, console) -> int:
             status = f"FAILED {rep.name}: {rep.error}"
         console.step(done, total, "turntable", status=status)
 
-    scheduler = args.scheduler or os.environ.get("HIERUSD_SCHEDULER") or None
     report = batch_turntables(stages, args.output, options=options, jobs=args.jobs, shard=shard,
                               resume=args.resume, threads=args.threads, progress=progress,
                               scheduler=scheduler, collect=args.collect, retries=args.retries,

@@ -90,6 +90,7 @@ _API = {
     "parse_shard": "batch",
     "select_shard": "batch",
     "run_unit": "batch",
+    "start_worker_server": "workers",  # the batch workers' fork server, started early (hierusd turntable --jobs N)
     "run_units": "distributed",  # the same units on a Dask cluster (pip install hierusd[dask])
     "cluster_slots": "distributed",
     "TurntableOptions": "turntable",

@@ -33,7 +33,7 @@ from ._fs import write_text_atomic
 from ._types import PathLike
 from .errors import InputError
 from .turntable import (CAMERA_SUFFIX, TurntableOptions, check_golden, check_out_folder, finish_turntable,  # noqa: F401
-                        plan_turntable, render_frames)
+                        camera_layer_bytes, plan_turntable, prepare_turntable, render_frames)
 
 GLOB_CHARS = set("*?[")
 
@@ -174,7 +174,9 @@ def run_unit(unit: dict, on_frame: Callable[[int, str], None] | None = None) -> 
     unit : dict
       Plain values: ``kind`` (``"frames"`` or ``"finish"``), ``asset``, ``stage``, ``out_dir``,
       ``options`` (:meth:`TurntableOptions.to_dict`), ``indices`` (frames), ``resume``,
-      and for ``finish`` the frame units' results (``results``).
+      and for ``finish`` the frame units' results (``results``). Optionally ``prepared``
+      (:func:`hierusd.turntable.prepare_turntable`, made by the sender): the unit then
+      does not open the stage.
     on_frame : callable, optional
       ``on_frame(index, status)`` after each frame (in-process use; not sent to workers).
 
@@ -201,9 +203,11 @@ def run_unit(unit: dict, on_frame: Callable[[int, str], None] | None = None) -> 
                     user_cb(i, status)
 
             res = render_frames(unit["stage"], plan, options, unit["indices"], resume=unit.get("resume", False),
-                                on_frame=frame_cb if (on_frame or os.environ.get("HIERUSD_FAULT")) else None)
+                                on_frame=frame_cb if (on_frame or os.environ.get("HIERUSD_FAULT")) else None,
+                                prepared=unit.get("prepared"))
         elif unit["kind"] == "finish":
-            res = {"outputs": finish_turntable(unit["stage"], plan, options, unit.get("results", []))}
+            res = {"outputs": finish_turntable(unit["stage"], plan, options, unit.get("results", []),
+                                               prepared=unit.get("prepared"))}
         else:
             raise ValueError(f"unknown unit kind {unit['kind']!r}")
         res["ok"] = True
@@ -215,6 +219,41 @@ def run_unit(unit: dict, on_frame: Callable[[int, str], None] | None = None) -> 
     res["unit_seconds"] = _time.perf_counter() - t0
     res["pid"] = os.getpid()
     return res
+
+
+class _Preparer:
+    """
+    The parent's share of a worker pool's work: each asset opened and extracted once, here.
+
+    ``prepare(unit)`` attaches the asset's :func:`~hierusd.turntable.prepare_turntable`
+    to the unit (the scene for frame units; for the finishing unit, the camera layer's
+    bytes), so that workers need no USD: the pool calls it for the first units while the
+    workers' fork server is still loading, and for the next unit while the workers render.
+    An asset that cannot be prepared here is sent as it is: its worker opens it and
+    reports why it fails, exactly as without preparation.
+    """
+
+    def __init__(self):
+        self.cache: dict[str, dict | None] = {}
+
+    def __call__(self, unit: dict) -> None:
+        name = unit["asset"]
+        if name not in self.cache:
+            self.cache[name] = self._prepare(unit)
+        prepared = self.cache[name]
+        if prepared is not None:
+            unit["prepared"] = prepared.get(unit["kind"])
+
+    @staticmethod
+    def _prepare(unit: dict) -> dict | None:
+        try:
+            options = TurntableOptions.from_dict(unit["options"])
+            plan = plan_turntable(unit["stage"], unit["out_dir"], options, unit["asset"])
+            prepared = prepare_turntable(unit["stage"], options)
+            layer = camera_layer_bytes(plan, options, prepared)
+        except Exception:  # the worker meets the same problem and reports it
+            return None
+        return {"frames": prepared, "finish": dict(prepared, scenes={}, camera_layer=layer)}
 
 
 # ---------------------------------------------------------------------------------------------
@@ -380,10 +419,6 @@ def _chunks(frames: int, n_assets: int, jobs: int) -> list[list[int]]:
         return [list(range(frames))]
     k = min(frames, math.ceil(2 * jobs / n_assets))
     return [list(range(frames))[j::k] for j in range(k)]
-
-
-def _default_threads(jobs: int) -> int:
-    return max(1, (os.cpu_count() or 1) // max(1, jobs))
 
 
 def batch_turntables(stages: Sequence[PathLike], out_dir: PathLike, *, options: TurntableOptions | None = None,
@@ -563,9 +598,10 @@ def batch_turntables(stages: Sequence[PathLike], out_dir: PathLike, *, options: 
 
         _SCENES.clear()  # the extracted scenes of this process are not needed after the batch
     else:
-        from .workers import WorkerPool
+        from .workers import WorkerPool, default_threads
 
-        WorkerPool(jobs, threads or _default_threads(jobs), timeout, fn=run_unit).run(units, on_done)
+        pool = WorkerPool(jobs, threads or default_threads(jobs), timeout, fn=run_unit)
+        pool.run(units, on_done, prepare=_Preparer())
     return BatchReport(assets=[reports[n] for n in names], skipped=skipped, jobs=jobs, shard=shard,
                        seconds=_time.perf_counter() - t0)
 

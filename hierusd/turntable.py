@@ -31,7 +31,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from hierusd import __version__
-from ._fs import write_text_atomic
+from ._fs import write_bytes_atomic, write_text_atomic
 from ._types import PathLike
 from .errors import InputError
 from .golden import FrameCheck, Thresholds, compare_frames, write_difference  # noqa: F401  (public here too)
@@ -454,9 +454,61 @@ def _existing_key(path: Path) -> str | None:
     return str(value) if value is not None else None
 
 
+def prepare_turntable(stage_path: PathLike, options: TurntableOptions, *, scene: bool = True,
+                      stage=None) -> dict:
+    """
+    Everything :func:`render_frames` and :func:`finish_turntable` read from the stage, as plain values.
+
+    One process (the batch's parent) can open and extract the stage once and ship the
+    result to the processes that render and finish (they then need no USD at all):
+    ``render_frames(..., prepared=p)``, ``finish_turntable(..., prepared=p)`` give the same
+    bytes as without it.
+
+    Parameters
+    ----------
+    stage_path : path
+    options : TurntableOptions
+    scene : bool
+      Also extract the scene (the DrawList) at the time every frame shows; never with
+      ``options.animate`` (frames show different times, and are extracted where they render).
+    stage : Usd.Stage, optional
+      The stage, already open.
+
+    Returns
+    -------
+    prepared : dict
+      Plain, picklable values: ``stage``, ``key``, ``times``, ``up_axis``, ``meters_per_unit``,
+      ``default_prim``, ``bounds`` (2, 3), ``cameras`` (one per frame), the record's
+      ``options``, ``time``, ``time_source``, and ``scenes`` ({time: DrawList}).
+
+    Raises
+    ------
+    InputError
+      The stage cannot be read, or has nothing to frame.
+    """
+    from .stageio import open_stage
+
+    stage_path = str(stage_path)
+    if stage is None:
+        stage = open_stage(stage_path)
+    key = stage_key(stage, options)
+    times = frame_times(stage, options, stage_path)
+    up_axis, meters_per_unit, default_prim = stage_metrics(stage)
+    bounds = world_bound(stage, times, stage_path)
+    prepared = {"stage": stage_path, "key": key, "times": times, "up_axis": up_axis,
+                "meters_per_unit": meters_per_unit, "default_prim": default_prim, "bounds": bounds,
+                "cameras": orbit(bounds, up_axis, options), "options": resolved_render_dict(stage, options),
+                "time": shown_time(stage, options), "time_source": time_source(stage, options), "scenes": {}}
+    if scene and not options.animate:
+        from . import extract as _extract
+
+        prepared["scenes"][times[0]] = _extract.extract_scene(stage, time=times[0])
+    return prepared
+
+
 def render_frames(stage_path: PathLike, plan: TurntablePlan, options: TurntableOptions,
                   indices: Sequence[int] | None = None, *, resume: bool = False,
-                  on_frame=None) -> dict:
+                  on_frame=None, prepared: dict | None = None) -> dict:
     """
     Render some frames of a turntable to disk (and check them against goldens).
 
@@ -474,6 +526,9 @@ def render_frames(stage_path: PathLike, plan: TurntablePlan, options: TurntableO
       Keep a frame that exists with the same key instead of rendering it.
     on_frame : callable, optional
       Called as ``on_frame(index, status)`` after each frame (status ``"rendered"``/``"kept"``).
+    prepared : dict, optional
+      :func:`prepare_turntable` of this stage and options, made elsewhere: the stage is then
+      not opened here (unless a frame's scene is not in it).
 
     Returns
     -------
@@ -486,14 +541,14 @@ def render_frames(stage_path: PathLike, plan: TurntablePlan, options: TurntableO
     t0 = _time.perf_counter()
     stage_path = str(stage_path)
     indices = list(range(options.frames)) if indices is None else [int(i) for i in indices]
-    stage = open_stage(stage_path)  # a stage that cannot be read fails before the rasteriser is even loaded
+    stage = None
+    if prepared is None:
+        # a stage that cannot be read fails before the rasteriser is even loaded
+        stage = open_stage(stage_path)
+        prepared = prepare_turntable(stage_path, options, scene=False, stage=stage)
     from . import imageio as _imageio
     from . import raster as _raster
-    key = stage_key(stage, options)
-    times = frame_times(stage, options, stage_path)
-    up_axis = stage_metrics(stage)[0]
-    bounds = world_bound(stage, times, stage_path)
-    cameras = orbit(bounds, up_axis, options)
+    key, times, cameras = prepared["key"], prepared["times"], prepared["cameras"]
     out_dir = Path(plan.out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     w, h = options.size
@@ -510,7 +565,11 @@ def render_frames(stage_path: PathLike, plan: TurntablePlan, options: TurntableO
                 on_frame(i, "kept")
             continue
         te = _time.perf_counter()
-        dl = _scene(stage, stage_path, key, times[i])
+        dl = prepared["scenes"].get(times[i])
+        if dl is None:
+            if stage is None:
+                stage = open_stage(stage_path)
+            dl = _scene(stage, stage_path, key, times[i])
         extract_s += _time.perf_counter() - te
         frame = _raster.render(dl, cameras[i], w, h, **kwargs)
         _imageio.write_image(path, frame, metadata={KEY_ATTRIBUTE: key,
@@ -521,7 +580,7 @@ def render_frames(stage_path: PathLike, plan: TurntablePlan, options: TurntableO
     checks = [asdict(c) for c in check_golden(plan, options, indices)] if options.golden else []
     return {"key": key, "rendered": rendered, "kept": kept, "checks": checks,
             "seconds": _time.perf_counter() - t0, "extract_seconds": extract_s,
-            "up_axis": up_axis, "bounds": bounds.tolist()}
+            "up_axis": prepared["up_axis"], "bounds": np.asarray(prepared["bounds"]).tolist()}
 
 
 # ---------------------------------------------------------------------------------------------
@@ -560,13 +619,60 @@ def _load_frame(path: Path) -> np.ndarray:
     return a
 
 
+def camera_sample_times(plan: TurntablePlan, options: TurntableOptions, times: Sequence) -> list:
+    """The camera layer's time code of each frame: the frame number, or with ``animate`` the time it shows."""
+    return list(times) if options.animate else [float(n) for n in plan.frame_numbers]
+
+
+def write_turntable_camera(path: PathLike, plan: TurntablePlan, options: TurntableOptions,
+                           prepared: dict) -> Path:
+    """
+    Write the camera overlay of `plan` (see :func:`hierusd.overlay.write_camera_layer`) to `path`.
+
+    `path` is ``plan.camera_path``, or a file in the same folder (:func:`camera_layer_bytes`):
+    the layer refers to the asset by a path relative to its folder.
+    """
+    return write_camera_layer(
+        path, prepared["stage"], prepared["cameras"], camera_sample_times(plan, options, prepared["times"]),
+        up_axis=prepared["up_axis"], meters_per_unit=prepared["meters_per_unit"],
+        frame_numbers=plan.frame_numbers, asset_times=prepared["times"], default_prim=prepared["default_prim"])
+
+
+def camera_layer_bytes(plan: TurntablePlan, options: TurntableOptions, prepared: dict) -> bytes:
+    """
+    The bytes :func:`write_turntable_camera` writes to ``plan.camera_path``, without leaving it there.
+
+    Written beside it (the layer names the asset by a path relative to its folder), read
+    back and removed: a batch's parent makes them while its workers load, and the
+    finishing step writes them, so that process needs no USD.
+    """
+    tmp = Path(plan.out_dir) / f".{plan.name}.camera.{os.getpid()}{CAMERA_SUFFIX}"
+    try:
+        write_turntable_camera(tmp, plan, options, prepared)
+        return tmp.read_bytes()
+    finally:
+        tmp.unlink(missing_ok=True)
+
+
 def finish_turntable(stage_path: PathLike, plan: TurntablePlan, options: TurntableOptions,
-                     frame_results: Sequence[dict]) -> dict:
+                     frame_results: Sequence[dict], prepared: dict | None = None) -> dict:
     """
     Assemble the per-asset outputs once every frame is on disk.
 
     Writes the GIF and contact sheet when asked (from the frame files), the camera
     overlay ``NAME.turntable.usda`` and the record ``NAME.turntable.json``.
+
+    Parameters
+    ----------
+    stage_path : path
+    plan : TurntablePlan
+    options : TurntableOptions
+    frame_results : sequence of dict
+      The :func:`render_frames` results (their ``key`` and ``checks``).
+    prepared : dict, optional
+      :func:`prepare_turntable` of this stage, made elsewhere: the stage is then not
+      opened here. With ``prepared["camera_layer"]`` (:func:`camera_layer_bytes`) those
+      bytes are written as the camera layer (no USD needed).
 
     Returns
     -------
@@ -574,20 +680,18 @@ def finish_turntable(stage_path: PathLike, plan: TurntablePlan, options: Turntab
       Plain values: paths written (``gif``, ``sheet``, ``camera``, ``record``).
     """
     from . import imageio as _imageio
-    from .stageio import open_stage
 
-    stage = open_stage(stage_path)
-    times = frame_times(stage, options, str(stage_path))
-    up_axis, meters_per_unit, default_prim = stage_metrics(stage)
-    bounds = world_bound(stage, times, str(stage_path))
-    cameras = orbit(bounds, up_axis, options)
+    if prepared is None:
+        prepared = prepare_turntable(stage_path, options, scene=False)
+    times, up_axis, bounds = prepared["times"], prepared["up_axis"], np.asarray(prepared["bounds"])
     out_dir = Path(plan.out_dir)
     outputs: dict[str, Any] = {}
-    sample_times = times if options.animate else [float(n) for n in plan.frame_numbers]
-    outputs["camera"] = str(write_camera_layer(
-        plan.camera_path, stage_path, cameras, sample_times, up_axis=up_axis,
-        meters_per_unit=meters_per_unit, frame_numbers=plan.frame_numbers,
-        asset_times=times, default_prim=default_prim))
+    sample_times = camera_sample_times(plan, options, times)
+    if prepared.get("camera_layer") is not None:
+        write_bytes_atomic(plan.camera_path, prepared["camera_layer"])
+        outputs["camera"] = str(plan.camera_path)
+    else:
+        outputs["camera"] = str(write_turntable_camera(plan.camera_path, plan, options, prepared))
     if options.gif or options.sheet:
         images = [_load_frame(plan.frame_path(i)) for i in range(options.frames)]
         if options.gif:
@@ -609,9 +713,9 @@ def finish_turntable(stage_path: PathLike, plan: TurntablePlan, options: Turntab
         "asset": plan.name,
         "stage": str(stage_path),
         "key": sorted(keys)[0] if len(keys) == 1 else sorted(keys),
-        "options": resolved_render_dict(stage, options),
-        "time": shown_time(stage, options),
-        "time_source": time_source(stage, options),
+        "options": prepared["options"],
+        "time": prepared["time"],
+        "time_source": prepared["time_source"],
         "frames": [str(plan.frame_path(i)) for i in range(options.frames)],
         "up_axis": up_axis,
         "bounds": bounds.tolist(),
@@ -714,8 +818,9 @@ def render_turntable(stage_path: PathLike, out_dir: PathLike, *, frames: int = 3
                               warnpercent=warnpercent))
     check_out_folder(out_dir)
     plan = plan_turntable(stage_path, out_dir, options, name)
-    res = render_frames(stage_path, plan, options, resume=resume)
-    outputs = finish_turntable(stage_path, plan, options, [res])
+    prepared = prepare_turntable(stage_path, options)  # opened and extracted once for frames and finishing
+    res = render_frames(stage_path, plan, options, resume=resume, prepared=prepared)
+    outputs = finish_turntable(stage_path, plan, options, [res], prepared=prepared)
     return TurntableResult(
         name=plan.name, stage=str(stage_path), frames=tuple(str(plan.frame_path(i)) for i in range(frames)),
         rendered=len(res["rendered"]), kept=len(res["kept"]), outputs=outputs,

@@ -1,8 +1,14 @@
 """
 Worker processes for batch work: one unit at a time each, crash and timeout isolation. L4.
 
-Started from a fork server (a clean process: no threads of ours, no OpenImageIO or
-numba thread pools), so forking is safe whatever the parent has done.
+Workers are forked from a fork server: a clean process that has loaded, and run once,
+everything a turntable worker needs (numpy, numba with the rasteriser's kernels loaded
+from numba's cache, OpenImageIO's PNG writer, the turntable code), but has started no
+thread (no OpenImageIO, TBB or numba pool: its warm-up render runs the rasteriser's
+serial twins). So forking is safe whatever the parent has done, and a worker starts
+in milliseconds instead of paying the imports and the kernel loads itself. pxr is not
+preloaded: the parent ships each asset's extracted scene with its units
+(:func:`hierusd.batch.batch_turntables`), and a worker that still needs USD imports it.
 """
 from __future__ import annotations
 
@@ -12,6 +18,127 @@ import time as _time
 from collections import deque
 from typing import Callable, Iterable
 
+#: what the fork server imports (and so warms: see `warm`) before it forks any worker
+PRELOAD = ["hierusd._forkserver_preload", "hierusd.cli.main"]
+#: the fork server's environment, so that loading its libraries starts no thread: OpenBLAS starts its
+#: pool when numpy loads, USD's Work (TBB) when `import hierusd` registers the schema (the alert off:
+#: USD would print a banner about the override)
+SERVER_ENVIRONMENT = {"OPENBLAS_NUM_THREADS": "1", "PXR_WORK_THREAD_LIMIT": "1", "TF_ENV_SETTING_ALERTS_ENABLED": "0"}
+# environment variables that this process's preloaded imports set (see `warm`)
+_IMPORTS_ENV: dict = {}
+# the fork server this process started: its pid and the NUMBA_NUM_THREADS its numba was imported with
+_SERVER = {"pid": None, "numba_threads": None}
+
+
+def warm() -> None:
+    """
+    Import and run once, on this thread only, what a turntable worker runs.
+
+    A tiny render (two batches: with and without normals and colours, instanced) through
+    the rasteriser's serial twins loads every kernel from numba's cache (compiling it
+    when the cache is cold), and a PNG write loads OpenImageIO's writer. No thread pool
+    is started, so the process stays safe to fork. Called in the fork server (its
+    preload, :mod:`hierusd._forkserver_preload`).
+    """
+    import tempfile
+
+    before = dict(os.environ)
+    import numpy as np
+
+    from . import batch  # noqa: F401  (the units' code: turntable, golden, overlay)
+    from . import imageio, raster
+    from .camera import Camera, look_at
+    from .drawlist import DrawList, MeshBatch
+
+    pts = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], np.float32)
+    tris = np.array([[0, 1, 3], [0, 3, 2], [4, 6, 7], [4, 7, 5], [0, 4, 5], [0, 5, 1],
+                     [2, 3, 7], [2, 7, 6], [0, 2, 6], [0, 6, 4], [1, 5, 7], [1, 7, 3]], np.int32)
+    inst = np.stack([np.eye(4), np.eye(4)])
+    inst[1, :3, 3] = (2.5, 0.0, 0.0)
+    nrm = pts / np.linalg.norm(pts, axis=1, keepdims=True)
+    batches = (MeshBatch(points=pts, triangles=tris, instances=inst, normals=nrm.astype(np.float32),
+                         colors=np.abs(nrm).astype(np.float32), name="warm_a"),
+               MeshBatch(points=pts, triangles=tris, instances=inst[:1], prim_id=1, name="warm_b"))
+    scene = DrawList(batches=batches, prim_paths=("/a", "/b"))
+    cam = Camera(to_world=look_at((6.0, 4.0, 9.0), (1.2, 0.0, 0.0)), near=0.5, far=100.0)
+    raster.set_serial(True)
+    try:
+        frame = raster.render(scene, cam, 24, 16)
+        with tempfile.TemporaryDirectory(prefix="hierusd-warm.") as tmp:
+            imageio.write_image(os.path.join(tmp, "warm.png"), frame, metadata={"hierusd:warm": "1"})
+    finally:
+        raster.set_serial(False)  # each worker chooses (worker_main)
+    # what the imports put in the environment for themselves (OpenImageIO_ROOT: where OpenImageIO's
+    # fonts are; OMP_WAIT_POLICY): the workers keep it under the caller's environment
+    _IMPORTS_ENV.update({k: v for k, v in os.environ.items() if before.get(k) != v})
+
+
+def _numba_threads(environ) -> int:
+    value = environ.get("NUMBA_NUM_THREADS")
+    try:
+        return max(1, int(value)) if value else max(1, len(os.sched_getaffinity(0)))
+    except (ValueError, AttributeError):
+        return max(1, os.cpu_count() or 1)
+
+
+def default_threads(jobs: int) -> int:
+    """Rasteriser threads per worker when not given: the cores shared out, at least 1."""
+    return max(1, (os.cpu_count() or 1) // max(1, jobs))
+
+
+def start_worker_server(threads: int | None = None, jobs: int = 1) -> None:
+    """
+    Start the workers' fork server now, if it is not running (it then loads in the background).
+
+    Call it as early as possible: the server boots on another core while this process
+    does its own part (parsing, opening and extracting the stages). With ``threads > 1``
+    its numba is imported with ``NUMBA_NUM_THREADS=threads`` (a running server started
+    with another count is replaced); one-thread workers use the serial kernels and take
+    any server.
+
+    Parameters
+    ----------
+    threads : int, optional
+      Rasteriser threads per worker (default: `default_threads` of `jobs`).
+    jobs : int
+      Worker processes that will be started.
+    """
+    import multiprocessing as mp
+    from multiprocessing import forkserver
+
+    threads = threads or default_threads(jobs)
+    want = _numba_threads(os.environ) if threads == 1 else int(threads)
+    server = forkserver._forkserver
+    ours = server._forkserver_pid is not None and server._forkserver_pid == _SERVER["pid"]
+    if ours and threads > 1 and _SERVER["numba_threads"] != want:
+        try:
+            server._stop()  # its numba has another thread count, and numba reads it once, at import
+        except Exception:  # pragma: no cover - then the workers run with the server's count
+            pass
+    mp.get_context("forkserver").set_forkserver_preload(PRELOAD)
+    # the server's own environment (its libraries read it once, as they load); workers get the caller's
+    server_env = dict(SERVER_ENVIRONMENT, NUMBA_NUM_THREADS=str(want))
+    saved = {k: os.environ.get(k) for k in server_env}
+    os.environ.update(server_env)
+    # started with Ctrl-C ignored (an ignored signal stays ignored across exec, and Python keeps it so):
+    # the server and the resource tracker leave Ctrl-C to this process even while they start up
+    import threading
+
+    old_int = signal.signal(signal.SIGINT, signal.SIG_IGN) if threading.current_thread() is threading.main_thread() \
+        else None
+    try:
+        forkserver.ensure_running()
+    finally:
+        if old_int is not None:
+            signal.signal(signal.SIGINT, old_int)
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+    if server._forkserver_pid != _SERVER["pid"]:
+        _SERVER.update(pid=server._forkserver_pid, numba_threads=want)
+
 
 def worker_main(conn, threads: int | None, environ: dict, fn: Callable[[dict], dict]) -> None:
     """A worker process: run `fn` on each unit received on `conn`, send back its result; None ends it."""
@@ -19,8 +146,14 @@ def worker_main(conn, threads: int | None, environ: dict, fn: Callable[[dict], d
     # a fork-server child inherits the server's environment, which may be older than the parent's
     os.environ.clear()
     os.environ.update(environ)
+    for k, v in _IMPORTS_ENV.items():  # as if this process had imported them itself
+        os.environ.setdefault(k, v)
     if threads:
-        os.environ["NUMBA_NUM_THREADS"] = str(threads)
+        os.environ["NUMBA_NUM_THREADS"] = str(threads)  # for a numba not imported yet
+    if threads == 1:
+        from . import raster
+
+        raster.set_serial(True)  # the serial twins: no thread pool, no hand-offs
     while True:
         try:
             unit = conn.recv()
@@ -46,10 +179,7 @@ class WorkerPool:
         import multiprocessing as mp
 
         self.ctx = mp.get_context("forkserver")
-        try:
-            self.ctx.set_forkserver_preload(["hierusd.workers", "hierusd.batch", "pxr.Usd", "pxr.UsdGeom", "numpy"])
-        except Exception:  # pragma: no cover - preload is an optimisation
-            pass
+        start_worker_server(threads)  # usually already booting (the CLI starts it first thing)
         self.jobs = jobs
         self.threads = threads
         self.timeout = timeout
@@ -64,16 +194,24 @@ class WorkerPool:
         child.close()
         return [proc, parent]
 
-    def run(self, units: Iterable[dict], on_done: Callable[[dict, dict], list]) -> None:
+    def run(self, units: Iterable[dict], on_done: Callable[[dict, dict], list],
+            prepare: Callable[[dict], None] | None = None) -> None:
         """
         Run every unit; ``on_done(unit, result)`` is called as each finishes (in this process)
         and returns further units to run (e.g. an asset's finishing step once its frames are done).
         A dead or timed-out worker's unit gets a result with ``ok`` False and ``kind``
         ``"crash"`` / ``"timeout"``. The workers are stopped on return.
+
+        ``prepare(unit)``, when given, completes a unit in this process before it is sent
+        (it must be cheap to call again): for the first units while the fork server is still
+        loading, then for the next unit while the workers are busy.
         """
         from multiprocessing.connection import wait
 
         pending = deque(units)
+        if prepare is not None:
+            for u in list(pending)[:self.jobs]:  # while the fork server loads, on another core
+                prepare(u)
         idle = [self._spawn() for _ in range(min(self.jobs, max(1, len(pending))))]
         self.workers = list(idle)
         busy: dict[int, tuple] = {}  # id(worker) -> (worker, unit)
@@ -82,6 +220,8 @@ class WorkerPool:
                 while pending and idle:
                     w = idle.pop()
                     u = pending.popleft()
+                    if prepare is not None:
+                        prepare(u)
                     try:
                         w[1].send(u)
                     except (BrokenPipeError, OSError):
@@ -92,6 +232,8 @@ class WorkerPool:
                     busy[id(w)] = (w, u, _time.monotonic())
                 if not busy:
                     continue
+                if prepare is not None and pending:
+                    prepare(pending[0])  # the next one, while the workers render
                 waitables = {}
                 for w, _, _ in busy.values():
                     waitables[w[1]] = w

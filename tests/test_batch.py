@@ -160,6 +160,11 @@ def test_crashing_worker_fails_only_its_asset(cli, assets, tmp_path, monkeypatch
     assert by["bolt"]["error"].startswith("the worker process died (signal 9)")
     assert by["apple"]["status"] == by["crate"]["status"] == "ok"
     assert by["apple"]["rendered"] == by["crate"]["rendered"] == 4
+    # the failed asset got no camera layer (the parent prepared it, the finishing step never ran), and
+    # nothing hidden is left behind
+    assert not (tmp_path / "o" / "bolt" / "bolt.turntable.usda").exists()
+    assert (tmp_path / "o" / "apple" / "apple.turntable.usda").exists()
+    assert not list((tmp_path / "o").rglob(".*"))
 
 
 def test_resume_renders_only_what_is_missing(cli, assets, tmp_path):

@@ -17,7 +17,8 @@ LAYERS = {
     3: {"usdmath", "schema", "stageio", "symbols", "clones", "convert", "hierarchy", "articulation",
         "traversal", "extract", "inspection", "xformops", "stagetools", "explain", "stagequery", "samples_build", "overlay",
         "extractor"},
-    4: {"render", "turntable", "batch", "poser", "poser_http", "distributed", "golden", "workers"},
+    4: {"render", "turntable", "batch", "poser", "poser_http", "distributed", "golden", "workers",
+        "_forkserver_preload"},
 }
 LAYER_OF = {m: k for k, mods in LAYERS.items() for m in mods}
 THIRD_PARTY = {"pxr": 3, "numba": 2, "OpenImageIO": 2, "trimesh": 1}

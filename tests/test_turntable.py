@@ -413,3 +413,23 @@ def test_output_is_spelled_output_and_the_old_out_still_works(cli, tmp_path):
     assert (code, so) == (2, "")
     assert se == ("hierusd turntable: error: the following arguments are required: -o/--output "
                   "(see 'hierusd turntable --help')\n")
+
+
+def test_a_command_loads_only_its_own_module():
+    """``hierusd turntable`` imports cli/turntable.py only (start-up time); ``hierusd --help`` lists every command."""
+    import subprocess
+    import sys
+
+    code = ("import io, sys\n"
+            "from hierusd.cli.main import _command_names, main\n"
+            "rc = main(['turntable', '--help'], out=io.StringIO(), err=io.StringIO())\n"
+            "print(rc, sorted(m for m in sys.modules if m.startswith('hierusd.cli.')))\n"
+            "out = io.StringIO()\n"
+            "main(['--help'], out=out, err=io.StringIO())\n"
+            "print(all(f'    {n} ' in out.getvalue() or f'    {n}\\n' in out.getvalue() for n in _command_names()),"
+            " len(_command_names()))\n")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0, r.stderr
+    first, second = r.stdout.splitlines()
+    assert first == "0 ['hierusd.cli._args', 'hierusd.cli._console', 'hierusd.cli.main', 'hierusd.cli.turntable']"
+    assert second.startswith("True ") and int(second.split()[1]) >= 13
