@@ -20,7 +20,7 @@ from .vertex import _serial, instance_matrices, serial_only, transform_vertices
 
 # serial twins (same code, same bytes): below SMALL elements, waking the worker threads
 # costs more than the work, and on a loaded machine a wake-up can take milliseconds
-SMALL = 1 << 16
+SMALL = 1 << 13
 _transform_serial = _serial(transform_vertices)
 _setup_serial = _serial(setup_and_count)
 _bin_write_serial = _serial(bin_write)
