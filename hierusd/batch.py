@@ -235,14 +235,21 @@ class _Preparer:
 
     def __init__(self):
         self.cache: dict[str, dict | None] = {}
+        self.finished: set[str] = set()  # assets whose finishing unit has its share (their data is let go)
 
     def __call__(self, unit: dict) -> None:
-        name = unit["asset"]
+        name, kind = unit["asset"], unit["kind"]
+        if (unit.get("prepared") or {}).get("for") == kind or name in self.finished:
+            return  # done already (the pool asks again before sending), or let go
         if name not in self.cache:
             self.cache[name] = self._prepare(unit)
         prepared = self.cache[name]
-        if prepared is not None:
-            unit["prepared"] = prepared.get(unit["kind"])
+        unit.pop("prepared", None)  # a finishing unit starts as a copy of a frame unit
+        if prepared is not None and kind in prepared:
+            unit["prepared"] = prepared[kind]
+        if kind == "finish":
+            self.finished.add(name)
+            self.cache.pop(name, None)
 
     @staticmethod
     def _prepare(unit: dict) -> dict | None:
@@ -253,7 +260,8 @@ class _Preparer:
             layer = camera_layer_bytes(plan, options, prepared)
         except Exception:  # the worker meets the same problem and reports it
             return None
-        return {"frames": prepared, "finish": dict(prepared, scenes={}, camera_layer=layer)}
+        return {"frames": dict(prepared, **{"for": "frames"}),
+                "finish": dict(prepared, scenes={}, camera_layer=layer, **{"for": "finish"})}
 
 
 # ---------------------------------------------------------------------------------------------

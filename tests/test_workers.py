@@ -96,6 +96,9 @@ def test_prepared_units_render_the_same_bytes_without_usd_in_the_worker(tmp_path
     fin = dict(fin, results=[{"key": w["result"]["key"], "checks": []}])
     prep(fin)
     assert fin["prepared"]["camera_layer"].startswith(b"#usda 1.0") and fin["prepared"]["scenes"] == {}
+    assert prep.cache == {}  # the asset's data is let go once its last unit has it
+    prep(fin)  # asked again before sending: unchanged, nothing opened again
+    assert fin["prepared"]["for"] == "finish" and prep.cache == {}
     (w,) = _run([{"unit": fin}])
     assert w["result"]["ok"] and not w["usd_after"], w
     a = {p.name: p.read_bytes() for p in (tmp_path / "here").iterdir()}
