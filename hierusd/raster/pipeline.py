@@ -10,6 +10,7 @@ import threading
 from typing import Sequence
 
 import numpy as np
+from numba import set_parallel_chunksize
 
 from ..camera import Camera, projection_matrix
 from ..drawlist import DrawList
@@ -27,6 +28,8 @@ _bin_write_serial = _serial(bin_write)
 _raster_serial = _serial(raster_tiles)
 #: below this many (tile, piece) entries a chunk is drawn on the calling thread
 SMALL_RASTER = 1024
+#: tiles handed to a raster thread at a time (dynamic scheduling)
+TILE_CHUNK = 2
 
 #: Tile edge in samples.
 TILE = 32
@@ -183,11 +186,19 @@ def render(drawlist: DrawList, camera: Camera, width: int, height: int, *, aa: i
             pos = tile_start[:-1][None, :] + np.cumsum(counts, axis=0) - counts
             items = _scratch("items", (total,), np.int32 if 2 * nitems < 2**31 else np.int64)
             (bin_write if par and nitems > SMALL else _bin_write_serial)(*args, np.ascontiguousarray(pos), items)
-            (raster_tiles if par and total >= SMALL_RASTER else _raster_serial)(
+            parallel = par and total >= SMALL_RASTER
+            # tiles differ wildly in work (empty sky, a dense silhouette): hand them to the
+            # threads a few at a time instead of one fixed half each (the bytes do not depend on it)
+            prev = set_parallel_chunksize(TILE_CHUNK) if parallel else None
+            try:
+                (raster_tiles if parallel else _raster_serial)(
                          tile_start, items, slots, ntx, TILE, W, H,
                          vs, vc, batch.points, batch.triangles, normals, colors, opacity, icol, color,
                          nmat, flips, bool(batch.double_sided), bool(batch.left_handed), shading == "smooth",
                          i0, int(batch.prim_id), near, far, ldirs, lint, float(lights.ambient), bg,
                          bool(wireframe), float(wire_width) * aa, wire_color,
                          zbuf, rgba, nrm, pid, iid)
+            finally:
+                if prev is not None:
+                    set_parallel_chunksize(prev)
     return finish(aa, zbuf, rgba, nrm, pid, iid, par)
