@@ -19,10 +19,9 @@ def _status(pid: int) -> dict:
 
 def report_worker(unit: dict) -> dict:
     """Runs in a worker: what it inherited from the fork server, before and after rendering a frame."""
-    import numba.np.ufunc.parallel as par  # noqa: F401  (numba itself is already loaded: see 'inherited')
-
     inherited = {"numba": "numba" in sys.modules, "usd": "pxr.Usd" in sys.modules,
-                 "raster": "hierusd.raster" in sys.modules}
+                 "raster": "hierusd.raster" in sys.modules}  # before this function imports anything
+    import numba.np.ufunc.parallel as par
     from numba.core.registry import CPUDispatcher
 
     loaded = sum(len(v.overloads) for name, mod in list(sys.modules.items()) if name.startswith("hierusd.raster")
@@ -41,7 +40,9 @@ def report_worker(unit: dict) -> dict:
 
 
 def _run(units, threads=1, jobs=1):
-    sys.path.insert(0, str(Path(__file__).parent))  # the workers import report_worker from this file
+    here = str(Path(__file__).parent)
+    if here not in sys.path:
+        sys.path.insert(0, here)  # the workers import report_worker from this file
     import test_workers
 
     got = []
