@@ -15,5 +15,8 @@ signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle
 
 from .workers import warm  # noqa: E402
 
-warm()
+try:
+    warm()
+except Exception:  # pragma: no cover - an optimisation: a worker then loads what it needs itself
+    pass           # (and its unit reports what is missing, e.g. OpenImageIO); the server must start
 atexit.register(os._exit, 0)  # registered last, so it runs first at exit
