@@ -18,7 +18,7 @@ outputs (per asset NAME, in DIR/NAME/):
                         the asset itself is never modified
   NAME.turntable.json   what was rendered, from what (the asset time shown: time, time_source),
                         and the golden results
-  NAME.gif NAME.sheet.png   with --gif, --sheet (frame numbers on the tiles)
+  NAME.gif NAME.webp NAME.sheet.png   with --gif, --webp (lossless), --sheet (frame numbers on the tiles)
   NAME.0001.diff.png    the difference image of a frame that failed its golden check
 
 exit codes: 0 all ok; 1 a golden check failed or a render crashed; 2 bad input
@@ -62,14 +62,13 @@ def register(sub):
     g = p.add_argument_group("extra outputs")
     g.add_argument("--gif", action="store_true", help="also write NAME.gif")
     g.add_argument("--webp", action="store_true",
-                   help="animated WebP: refused with an explanation (the OpenImageIO wheel has no animated WebP "
-                        "writer); use --gif")
+                   help="also write NAME.webp: animated, lossless, full colour (the GIF has 256 colours)")
     g.add_argument("--sheet", action="store_true", help="also write NAME.sheet.png, frame numbers on the tiles")
     g.add_argument("--sheet-tile", type=positive_int, default=256, metavar="PX",
                    help="largest side of a contact-sheet tile; bigger frames are scaled down by a whole factor "
                         "(default: 256)")
     g.add_argument("--fps", type=finite_float, default=12.0, metavar="FPS",
-                   help="frames per second of the GIF (default: 12)")
+                   help="frames per second of the GIF and WebP (default: 12)")
     g = p.add_argument_group("golden images (idiff semantics; differences are on 0..1 channel values)")
     g.add_argument("--golden", metavar="DIR", help="compare every frame with DIR/NAME/<frame file>")
     g.add_argument("--update-golden", action="store_true", help="write the frames into --golden DIR instead")

@@ -87,9 +87,9 @@ class TurntableOptions:
     gif, sheet : bool
       Also write the animated ``NAME.gif`` and the labelled contact sheet ``NAME.sheet.png``.
     webp : bool
-      Refused (InputError): the OpenImageIO wheel cannot write animated WebP.
+      Also write the animated ``NAME.webp`` (lossless, full colour: the GIF has 256 colours).
     fps : float
-      Frames per second of the GIF.
+      Frames per second of the GIF and WebP.
     sheet_tile : int
       Largest side of a contact-sheet tile in pixels: bigger frames are box-filtered down
       by a whole factor (in linear light) so a 36-frame sheet stays small (default 256).
@@ -165,9 +165,6 @@ class TurntableOptions:
             raise InputError(None, None, "--update-golden needs --golden DIR")
         if isinstance(self.thresholds, dict):
             object.__setattr__(self, "thresholds", Thresholds(**self.thresholds))
-        if self.webp:
-            raise InputError(None, "--webp", "animated WebP cannot be written: the OpenImageIO wheel's WebP writer "
-                                             "has no multi-image support; use --gif")
         if not isinstance(self.sheet_tile, int) or self.sheet_tile < 8:
             raise InputError(None, None, f"--sheet-tile must be a whole number >= 8, got {self.sheet_tile!r}")
         if self.sheet_columns is not None and self.sheet_columns < 1:
@@ -677,7 +674,7 @@ def finish_turntable(stage_path: PathLike, plan: TurntablePlan, options: Turntab
     Returns
     -------
     outputs : dict
-      Plain values: paths written (``gif``, ``sheet``, ``camera``, ``record``).
+      Plain values: paths written (``gif``, ``webp``, ``sheet``, ``camera``, ``record``).
     """
     from . import imageio as _imageio
 
@@ -692,12 +689,13 @@ def finish_turntable(stage_path: PathLike, plan: TurntablePlan, options: Turntab
         outputs["camera"] = str(plan.camera_path)
     else:
         outputs["camera"] = str(write_turntable_camera(plan.camera_path, plan, options, prepared))
-    if options.gif or options.sheet:
+    if options.gif or options.webp or options.sheet:
         images = [_load_frame(plan.frame_path(i)) for i in range(options.frames)]
-        if options.gif:
-            p = out_dir / f"{plan.name}.gif"
-            _imageio.write_animation(p, images, options.fps)
-            outputs["gif"] = str(p)
+        for kind in ("gif", "webp"):
+            if getattr(options, kind):
+                p = out_dir / f"{plan.name}.{kind}"
+                _imageio.write_animation(p, images, options.fps)
+                outputs[kind] = str(p)
         if options.sheet:
             p = out_dir / f"{plan.name}.sheet.png"
             cols = options.sheet_columns or max(1, math.ceil(math.sqrt(options.frames)))
@@ -748,7 +746,7 @@ class TurntableResult:
     rendered, kept : int
       Frames rendered now / reused by ``resume``.
     outputs : dict
-      Paths of ``camera``, ``record`` and (when asked) ``gif``, ``sheet``.
+      Paths of ``camera``, ``record`` and (when asked) ``gif``, ``webp``, ``sheet``.
     checks : tuple of FrameCheck
       Golden comparisons (empty without ``golden``).
     seconds : float

@@ -65,11 +65,11 @@ def main(argv=None) -> int:
           "--set", "leftLowerArm=-30", "--set", "rightUpperLeg=160", "--set", "rightLowerLeg=30", "--set", "head2=30",
           "-o", str(out / "humanoid.usda")])
     _run(["turntable", str(out / "humanoid.usda"), "-o", str(out / "turntable"), "--frames", str(args.frames),
-          "--size", "256x256", "--aa", "2", "--gif", "--sheet"])
+          "--size", "256x256", "--aa", "2", "--gif", "--webp", "--sheet"])
 
     print("\nWritten:")
     for p in sorted(out.rglob("*")):
-        if p.is_file() and p.suffix in (".usda", ".csv", ".png", ".gif", ".json", ".xml"):
+        if p.is_file() and p.suffix in (".usda", ".csv", ".png", ".gif", ".webp", ".json", ".xml"):
             if p.parent.name == "turntable" or "humanoid" in p.parts and p.suffix == ".png" and ".sheet" not in p.name:
                 continue
             print(f"  {p}")

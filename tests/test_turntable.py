@@ -43,8 +43,6 @@ def test_options_validate_before_rendering():
         TurntableOptions(elevation=90)
     with pytest.raises(InputError, match="--time and --animate exclude each other"):
         TurntableOptions(time=3, animate=True)
-    with pytest.raises(InputError, match="animated WebP cannot be written"):
-        TurntableOptions(webp=True)
     with pytest.raises(InputError, match="--update-golden needs --golden"):
         TurntableOptions(update_golden=True)
     o = TurntableOptions(frames=4, size=(64, 32), fmt="exr")
@@ -163,7 +161,7 @@ def test_turntable_outputs_gif_sheet_record(tmp_path):
     from hierusd.turntable import render_turntable
 
     asset = make_stage(tmp_path / "toy.usda", "Y")
-    res = render_turntable(asset, tmp_path / "tt", frames=4, size=(64, 48), gif=True, sheet=True)
+    res = render_turntable(asset, tmp_path / "tt", frames=4, size=(64, 48), gif=True, webp=True, sheet=True)
     assert res.rendered == 4 and res.kept == 0 and res.passed
     assert [Path(p).name for p in res.frames] == [f"toy.000{i}.png" for i in range(1, 5)]
     frames = [read_image(p) for p in res.frames]
@@ -187,6 +185,14 @@ def test_turntable_outputs_gif_sheet_record(tmp_path):
         n += 1
     gif.close()
     assert n == 4
+    # the WebP holds the very frames, lossless (decoded by libwebp through Pillow)
+    from PIL import Image
+
+    with Image.open(res.outputs["webp"]) as im:
+        assert im.n_frames == 4
+        for k, p in enumerate(res.frames):
+            im.seek(k)
+            assert np.array_equal(np.asarray(im.convert("RGBA")), np.round(read_image(p) * 255).astype(np.uint8))
     sheet = read_image(res.outputs["sheet"])
     assert sheet.shape == (2 * 48 + 3 * 4, 2 * 64 + 3 * 4, 4)
     small = render_turntable(asset, tmp_path / "tt2", frames=4, size=(64, 48), sheet=True, sheet_tile=32)
