@@ -130,9 +130,10 @@ def _register_usd_schemas() -> None:
     Register the DOF schema plugin with USD now, where USD is installed.
 
     USD builds its schema registry once, on first use; a plugin registered after that is
-    never seen. So the registration happens on ``import hierusd`` (about 50 ms), before any
-    stage this process opens, and not later in whichever module first needs it. Without
-    pxr (``hierusd.raster`` on its own) nothing is imported.
+    never seen. So the registration happens on ``import hierusd``, before any stage this
+    process opens, and not later in whichever module first needs it: through
+    ``PXR_PLUGINPATH_NAME`` while USD is not loaded yet (nothing imported), else with the
+    running plugin registry. Without pxr (``hierusd.raster`` on its own) nothing is done.
     """
     import importlib.util
 

@@ -97,24 +97,32 @@ _TABLES: tuple | None = None
 def _srgb_tables() -> tuple[np.ndarray, np.ndarray]:
     """
     Per bucket of float32 bit patterns: the encoded value at its start, and the first pattern
-    inside it that encodes one higher (found by bisection against ``imageio.srgb_encode``).
+    inside it that encodes one higher.
+
+    The encoding is monotone in the bit pattern (for floats >= 0), so it is fixed by its 255
+    steps: the first pattern of each output value 1..255, found by bisection against
+    ``imageio.srgb_encode`` (32 rounds over 255 values, not the 2**17 buckets).
     """
     global _TABLES
     if _TABLES is None:
         def enc(bits):
             return srgb_encode(np.asarray(bits, np.int64).astype(np.int32).view(np.float32)).astype(np.int16)
 
+        want = np.arange(1, 256, dtype=np.int16)
+        lo = np.zeros(255, np.int64)  # invariant: enc(lo) < want <= enc(hi)
+        hi = np.full(255, _ONE_BITS, np.int64)
+        while np.any(hi - lo > 1):
+            mid = (lo + hi) // 2
+            up = enc(mid) >= want
+            hi, lo = np.where(up, mid, hi), np.where(up, lo, mid)
+        steps = hi  # steps[k - 1]: the first pattern encoding to k
         starts = np.arange((_ONE_BITS >> _SHIFT) + 1, dtype=np.int64) << _SHIFT
         ends = np.minimum(starts + (1 << _SHIFT) - 1, _ONE_BITS)
-        base, top = enc(np.minimum(starts, _ONE_BITS)), enc(ends)
-        if np.any(top - base > 1):  # never: the steepest bucket moves less than one step
+        if np.any(np.diff(steps >> _SHIFT) < 1):  # never: the steepest bucket moves less than one step
             raise AssertionError("sRGB table: a bucket spans two output steps")
-        lo, hi = starts.copy(), ends + 1
-        for _ in range(_SHIFT + 1):  # invariant: enc(lo) == base, enc(hi) > base (or hi past the end)
-            mid = (lo + hi) // 2
-            up = enc(np.minimum(mid, _ONE_BITS)) > base
-            hi, lo = np.where(up, mid, hi), np.where(up, lo, mid)
-        thr = np.where(top > base, hi, np.iinfo(np.int32).max).astype(np.int32)
+        base = np.searchsorted(steps, starts, side="right")  # the value at each bucket's start
+        nxt = steps[np.minimum(base, 254)]
+        thr = np.where((base < 255) & (nxt <= ends), nxt, np.iinfo(np.int32).max).astype(np.int32)
         _TABLES = (base.astype(np.uint8), thr)
     return _TABLES
 

@@ -6,9 +6,12 @@ through ``PXR_PLUGINPATH_NAME`` pointing at ``hierusd.schemas``'s folder.
 """
 from __future__ import annotations
 
+import os
+import sys
 from pathlib import Path
 
 _REGISTERED = False
+_PATH_VAR = "PXR_PLUGINPATH_NAME"
 
 
 def schema_folder() -> Path:
@@ -19,15 +22,27 @@ def schema_folder() -> Path:
 
 
 def register() -> None:
-    """Register the plugin with USD's plugin registry (idempotent)."""
+    """
+    Register the plugin with USD (idempotent).
+
+    Before USD is loaded in this process, the folder joins ``PXR_PLUGINPATH_NAME``, which
+    USD reads when its plugin registry starts: nothing of USD is imported now (a process
+    that never opens a stage, like a render worker, does not pay for loading it). Once
+    USD is loaded, the plugin is registered with the running registry.
+    """
     global _REGISTERED
     if _REGISTERED:
         return
     folder = schema_folder()
     if (folder / "plugInfo.json").exists():
-        from pxr import Plug
+        if "pxr.Plug" in sys.modules or "pxr.Tf" in sys.modules:
+            from pxr import Plug
 
-        Plug.Registry().RegisterPlugins(str(folder))
+            Plug.Registry().RegisterPlugins(str(folder))
+        else:
+            paths = [p for p in os.environ.get(_PATH_VAR, "").split(os.pathsep) if p]
+            if str(folder) not in paths:
+                os.environ[_PATH_VAR] = os.pathsep.join([str(folder)] + paths)
     _REGISTERED = True
 
 

@@ -95,12 +95,24 @@ def test_import_hierusd_registers_before_any_stage_and_late_use_says_how_to_fix(
     first = ("import hierusd\nfrom pxr import Usd, UsdGeom\n"
              "s = Usd.Stage.CreateInMemory(); UsdGeom.Xform.Define(s, '/a')\n"
              "print(Usd.SchemaRegistry().FindAppliedAPIPrimDefinition('HierusdDofAPI') is not None)\n")
-    r = subprocess.run([sys.executable, "-c", first], capture_output=True, text=True)
-    assert r.returncode == 0 and r.stdout.strip() == "True", r.stderr
+    import os
+
+    clean = {k: v for k, v in os.environ.items() if k != "PXR_PLUGINPATH_NAME"}
+    r = subprocess.run([sys.executable, "-c", first + "import sys\nprint('pxr.Plug' in sys.modules)\n"],
+                       capture_output=True, text=True, env=clean)
+    assert r.returncode == 0 and r.stdout.split() == ["True", "True"], r.stderr
+    # `import hierusd` alone loads nothing of USD (render workers never do): the plugin path waits for it
+    r = subprocess.run([sys.executable, "-c", "import sys, os, hierusd\nprint('pxr' in sys.modules, "
+                        "os.environ['PXR_PLUGINPATH_NAME'] == str(hierusd.schema.schema_folder()))"],
+                       capture_output=True, text=True, env=clean)
+    assert r.stdout.split() == ["False", "True"], r.stderr
     late = ("from pxr import Usd, UsdGeom\ns = Usd.Stage.CreateInMemory(); UsdGeom.Xform.Define(s, '/a')\n"
             "import hierusd\nfrom hierusd.errors import HierusdError\n"
             "try:\n    hierusd.build_model({'nodes': [{'name': 'a'}]})\n"
             "except HierusdError as e:\n    print(e)\n")
-    r = subprocess.run([sys.executable, "-c", late], capture_output=True, text=True)
+    import os
+
+    clean = {k: v for k, v in os.environ.items() if k != "PXR_PLUGINPATH_NAME"}  # as a fresh shell has it
+    r = subprocess.run([sys.executable, "-c", late], capture_output=True, text=True, env=clean)
     assert r.returncode == 0, r.stderr
     assert r.stdout.startswith("USD does not know hierusd's DOF schema") and "PXR_PLUGINPATH_NAME=" in r.stdout
