@@ -165,8 +165,9 @@ def encode8(rgba) -> np.ndarray:
     if not len(flat):
         return np.empty(a.shape, np.uint8)
     # compare bit patterns: exact, and NaN or -0.0 never pass for the background by accident
-    ints = flat.view(np.int32)
-    rest = np.flatnonzero(np.any(ints != ints[0], axis=1))
+    # (a pixel as two int64 words: two flat comparisons, where any() along rows of 4 was 3x slower)
+    words = flat.view(np.int64)
+    rest = np.flatnonzero((words[:, 0] != words[0, 0]) | (words[:, 1] != words[0, 1]))
     if len(rest) > len(flat) // 2:
         return _encode_pixels(flat).reshape(a.shape)
     out = np.empty(flat.shape, np.uint8)
