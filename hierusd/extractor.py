@@ -88,6 +88,7 @@ class _Extractor:
         self.pi_targets: set = set()
         self.geoms: dict = {}
         self.implicit_cache: dict = {}
+        self.material_cache: dict = {}
         self._pred = Usd.PrimDefaultPredicate
         self._invisible = UsdGeom.Tokens.invisible
 
@@ -150,8 +151,11 @@ class _Extractor:
         if not parts:
             return
         w = self.rel(prim, root)
-        color = self.inherited_constant(prim, "displayColor", stop)
-        opac = self.inherited_constant(prim, "displayOpacity", stop)
+        mat = self.material(prim)  # bound on the instance or above it: reaches the prototype's gprims
+        color = mat[0] if mat is not None and mat[0] is not None else \
+            self.inherited_constant(prim, "displayColor", stop)
+        opac = mat[1] if mat is not None and mat[1] is not None else \
+            self.inherited_constant(prim, "displayOpacity", stop)
         ppath, ipath = str(proto.GetPath()), str(prim.GetPath())
         for p in parts:
             cols = p.colors
@@ -325,9 +329,18 @@ class _Extractor:
         return g
 
     def shading(self, prim, stop, counts: dict):
-        """Colours and opacity of a gprim: own primvars checked against `counts`, else inherited."""
+        """
+        Colours and opacity of a gprim: its bound material's UsdPreviewSurface values where
+        they are constants, else its own primvars checked against `counts`, else inherited.
+        """
+        mat = self.material(prim)
         out = {}
         for name, width in (("displayColor", 3), ("displayOpacity", 1)):
+            value = mat[0 if width == 3 else 1] if mat is not None else None
+            if value is not None:
+                out[name] = ("constant", np.asarray(value, dtype=np.float64).reshape(1, -1) if width > 1
+                             else np.array([value], dtype=np.float64))
+                continue
             own = self.own_primvar(prim, name)
             if own is not None:
                 interp, a = own
@@ -348,6 +361,60 @@ class _Extractor:
                            else np.array([c], dtype=np.float64))
             out[name] = own
         return out["displayColor"], out["displayOpacity"]
+
+    # materials
+    def material(self, prim):
+        """
+        ``(colour, opacity)`` of the UsdPreviewSurface bound to `prim` (material binding
+        inherited down namespace, per UsdShade), each None where the material does not fix it
+        as a constant; None without a bound material.
+        """
+        from pxr import UsdShade
+
+        mat, _rel = UsdShade.MaterialBindingAPI(prim).ComputeBoundMaterial()
+        if not mat:
+            return None
+        key = str(mat.GetPath())
+        if key not in self.material_cache:
+            self.material_cache[key] = self._preview_surface(mat)
+        return self.material_cache[key]
+
+    def _preview_surface(self, mat):
+        from pxr import UsdShade
+
+        shader = mat.ComputeSurfaceSource()[0]
+        if not shader:
+            return None
+        sid = shader.GetShaderId()
+        if sid != "UsdPreviewSurface":
+            self.warn(mat.GetPath(), f"surface shader {sid or shader.GetPath()} is not a UsdPreviewSurface; "
+                                     "its prims are drawn with their displayColor")
+            return None
+        found = []
+        for name, default in (("diffuseColor", (0.18, 0.18, 0.18)), ("opacity", 1.0)):
+            inp = shader.GetInput(name)
+            attrs = inp.GetValueProducingAttributes() if inp else []
+            if not attrs:
+                found.append(default)  # the shader's own fallback
+                continue
+            a = attrs[0]
+            if UsdShade.Output.IsOutput(a):  # computed by another shader: a texture, a primvar reader
+                src = UsdShade.Shader(a.GetPrim())
+                if src and src.GetShaderId() != "UsdPrimvarReader_float3" and name == "diffuseColor":
+                    self.warn(mat.GetPath(), f"diffuseColor comes from {src.GetShaderId() or src.GetPath()}, "
+                                             "which the rasteriser does not evaluate; drawn with displayColor")
+                found.append(None)
+                continue
+            v = a.Get(self.time)
+            if v is None:
+                found.append(default)
+            else:
+                v = np.asarray(v, dtype=np.float64).ravel()
+                found.append(tuple(float(x) for x in v[:3]) if name == "diffuseColor" and v.size >= 3
+                             else float(v[0]) if v.size else default)
+        if all(f is None for f in found):
+            return None
+        return found[0], found[1]
 
     def mesh(self, prim, stop) -> _Geom:
         from pxr import UsdGeom

@@ -573,3 +573,145 @@ def Xform "C" (
     assert half.instance_colors.tolist() == [[1, 0, 0], [0, 0, 1]]
     assert len(opaque.instances) == 1 and opaque.opacity is None and opaque.color == (0.0, 1.0, 0.0)
     assert np.shares_memory(half.points, opaque.points)  # one tessellation of the prototype
+
+
+# --------------------------------------------------------------------------- materials
+
+_LOOKS = '''
+def Scope "Looks"
+{
+    def Material "Red"
+    {
+        token outputs:surface.connect = </Looks/Red/S.outputs:surface>
+        def Shader "S"
+        {
+            uniform token info:id = "UsdPreviewSurface"
+            color3f inputs:diffuseColor = (0.8, 0.1, 0.05)
+            float inputs:opacity = 0.5
+            token outputs:surface
+        }
+    }
+    def Material "Iface"
+    {
+        color3f inputs:tint = (0.1, 0.6, 0.2)
+        token outputs:surface.connect = </Looks/Iface/S.outputs:surface>
+        def Shader "S"
+        {
+            uniform token info:id = "UsdPreviewSurface"
+            color3f inputs:diffuseColor.connect = </Looks/Iface.inputs:tint>
+            token outputs:surface
+        }
+    }
+    def Material "Plain"
+    {
+        token outputs:surface.connect = </Looks/Plain/S.outputs:surface>
+        def Shader "S"
+        {
+            uniform token info:id = "UsdPreviewSurface"
+            token outputs:surface
+        }
+    }
+    def Material "FromPrimvar"
+    {
+        token outputs:surface.connect = </Looks/FromPrimvar/S.outputs:surface>
+        def Shader "S"
+        {
+            uniform token info:id = "UsdPreviewSurface"
+            color3f inputs:diffuseColor.connect = </Looks/FromPrimvar/P.outputs:result>
+            token outputs:surface
+        }
+        def Shader "P"
+        {
+            uniform token info:id = "UsdPrimvarReader_float3"
+            string inputs:varname = "displayColor"
+            float3 outputs:result
+        }
+    }
+    def Material "Textured"
+    {
+        token outputs:surface.connect = </Looks/Textured/S.outputs:surface>
+        def Shader "S"
+        {
+            uniform token info:id = "UsdPreviewSurface"
+            color3f inputs:diffuseColor.connect = </Looks/Textured/T.outputs:rgb>
+            token outputs:surface
+        }
+        def Shader "T"
+        {
+            uniform token info:id = "UsdUVTexture"
+            asset inputs:file = @wood.png@
+            float3 outputs:rgb
+        }
+    }
+}
+'''
+
+
+def _bound(name, material, extra=""):
+    return (f'    def Cube "{name}" (prepend apiSchemas = ["MaterialBindingAPI"])\n    {{\n'
+            f'        rel material:binding = </Looks/{material}>\n{extra}    }}\n')
+
+
+def _looks(batches):
+    """{prim name: (constant colour, first vertex opacity or None)}"""
+    return {b.name.rsplit("/", 1)[-1]: (tuple(round(float(x), 6) for x in b.color),
+                                        None if b.opacity is None else round(float(b.opacity[0]), 6))
+            for b in batches}
+
+
+def test_bound_preview_surface_gives_the_colour_and_opacity():
+    """UsdPreviewSurface constants win over displayColor (as in usdview); an interface input is followed;
+    the shader's fallback is 0.18 grey; a primvar reader or a texture leaves displayColor (a texture warns)."""
+    dc = "        color3f[] primvars:displayColor = [(0.3, 0.3, 0.9)]\n"
+    s = _stage("#usda 1.0\n" + _LOOKS + 'def Xform "W"\n{\n'
+               + _bound("Red", "Red", dc) + _bound("Iface", "Iface") + _bound("Plain", "Plain", dc)
+               + _bound("Reader", "FromPrimvar", dc) + _bound("Tex", "Textured", dc)
+               + '    def Xform "G" (prepend apiSchemas = ["MaterialBindingAPI"])\n    {\n'
+                 '        rel material:binding = </Looks/Iface>\n        def Sphere "Kid" {\n        }\n    }\n'
+               + "}\n")
+    dl = extract_scene(s, warnings=(warn := []))
+    got = _looks(dl.batches)
+    assert got["Red"] == ((0.8, 0.1, 0.05), 0.5)
+    assert got["Iface"][0] == (0.1, 0.6, 0.2) and got["Kid"][0] == (0.1, 0.6, 0.2)  # inherited binding
+    assert got["Plain"][0] == (0.18, 0.18, 0.18)
+    assert got["Reader"][0] == (0.3, 0.3, 0.9) and got["Tex"][0] == (0.3, 0.3, 0.9)
+    assert [w for w in warn if "Textured" in w] and not [w for w in warn if "FromPrimvar" in w]
+    assert all("UsdUVTexture" in w for w in warn), warn
+
+
+def test_a_material_bound_on_an_instance_colours_its_prototype_per_instance():
+    """Two instances of one prototype, bound to different materials: one tessellation, two colours."""
+    s = _stage(_LOOKS + 'class Xform "Proto"\n{\n    def Cube "Box" {\n    }\n}\n'
+               + "".join(f'def Xform "I{k}" (instanceable = true\n    prepend references = </Proto>\n'
+                         f'    prepend apiSchemas = ["MaterialBindingAPI"])\n{{\n'
+                         f'    rel material:binding = </Looks/{m}>\n    double3 xformOp:translate = ({3 * k}, 0, 0)\n'
+                         f'    uniform token[] xformOpOrder = ["xformOp:translate"]\n}}\n'
+                         for k, m in enumerate(("Red", "Iface"))))
+    dl = extract_scene(s)
+    got = {b.name: b for b in dl.batches}
+    assert sorted(got) == ["/I0/Box", "/I1/Box"]
+    assert got["/I0/Box"].points is got["/I1/Box"].points  # the prototype, tessellated once
+    assert _looks([got["/I0/Box"]])["Box"] == ((0.8, 0.1, 0.05), 0.5)
+    assert _looks([got["/I1/Box"]])["Box"] == ((0.1, 0.6, 0.2), None)
+
+
+def test_material_colours_render_as_the_same_display_colours(tmp_path):
+    """Oracle: a stage coloured by materials renders to the very pixels of the same stage coloured by
+    displayColor/displayOpacity with the materials' values."""
+    from hierusd.camera import frame_bounds
+    from hierusd.raster import render
+
+    with_mat = _stage(_LOOKS + 'def Xform "W"\n{\n' + _bound("Red", "Red") + _bound("Iface", "Iface",
+                      "        double3 xformOp:translate = (1.5, 0, 0)\n"
+                      '        uniform token[] xformOpOrder = ["xformOp:translate"]\n') + "}\n")
+    plain = _stage('def Xform "W"\n{\n    def Cube "Red"\n    {\n'
+                   "        color3f[] primvars:displayColor = [(0.8, 0.1, 0.05)]\n"
+                   "        float[] primvars:displayOpacity = [0.5]\n    }\n"
+                   '    def Cube "Iface"\n    {\n        color3f[] primvars:displayColor = [(0.1, 0.6, 0.2)]\n'
+                   "        double3 xformOp:translate = (1.5, 0, 0)\n"
+                   '        uniform token[] xformOpOrder = ["xformOp:translate"]\n    }\n}\n')
+    a, b = extract_scene(with_mat), extract_scene(plain)
+    cam = frame_bounds(b.bounds, "Y", 30, 20)
+    fa, fb = render(a, cam, 96, 64), render(b, cam, 96, 64)
+    assert (fa.prim_id >= 0).mean() > 0.1
+    assert np.array_equal(fa.rgba, fb.rgba)
