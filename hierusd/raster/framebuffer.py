@@ -156,25 +156,30 @@ def release_buffers() -> None:
     _POOL.sets = None
 
 
+@njit(cache=True)
+def _clear_row(y, x0, x1, zbuf, rgba, nrm, pid, iid, bg):
+    """The clear values into row `y`, columns ``x0 .. x1 - 1``."""
+    want_n = nrm.shape[0] > 0
+    for x in range(x0, x1):
+        zbuf[y, x] = np.inf
+        rgba[y, x, 0] = bg[0]
+        rgba[y, x, 1] = bg[1]
+        rgba[y, x, 2] = bg[2]
+        rgba[y, x, 3] = bg[3]
+        pid[y, x] = -1
+        iid[y, x] = -1
+        if want_n:
+            nrm[y, x, 0] = 0.0
+            nrm[y, x, 1] = 0.0
+            nrm[y, x, 2] = 0.0
+
+
 @njit(parallel=True, cache=True)
 def clear(zbuf, rgba, nrm, pid, iid, bg):
     """Depth +inf, colour `bg`, normal 0, ids -1 (row-parallel: first touch of big buffers is the cost)."""
-    h = zbuf.shape[0]
     w = zbuf.shape[1]
-    want_n = nrm.shape[0] > 0
-    for y in prange(h):
-        for x in range(w):
-            zbuf[y, x] = np.inf
-            rgba[y, x, 0] = bg[0]
-            rgba[y, x, 1] = bg[1]
-            rgba[y, x, 2] = bg[2]
-            rgba[y, x, 3] = bg[3]
-            pid[y, x] = -1
-            iid[y, x] = -1
-            if want_n:
-                nrm[y, x, 0] = 0.0
-                nrm[y, x, 1] = 0.0
-                nrm[y, x, 2] = 0.0
+    for y in prange(zbuf.shape[0]):
+        _clear_row(y, 0, w, zbuf, rgba, nrm, pid, iid, bg)
 
 
 _clear_serial = _serial(clear)
@@ -186,24 +191,12 @@ def clear_tiles(tiles, tile, zbuf, rgba, nrm, pid, iid, bg):
     h = zbuf.shape[0]
     w = zbuf.shape[1]
     ntx = (w + tile - 1) // tile
-    want_n = nrm.shape[0] > 0
     for k in prange(tiles.shape[0]):
         t = tiles[k]
         x0 = (t % ntx) * tile
         y0 = (t // ntx) * tile
         for y in range(y0, min(y0 + tile, h)):
-            for x in range(x0, min(x0 + tile, w)):
-                zbuf[y, x] = np.inf
-                rgba[y, x, 0] = bg[0]
-                rgba[y, x, 1] = bg[1]
-                rgba[y, x, 2] = bg[2]
-                rgba[y, x, 3] = bg[3]
-                pid[y, x] = -1
-                iid[y, x] = -1
-                if want_n:
-                    nrm[y, x, 0] = 0.0
-                    nrm[y, x, 1] = 0.0
-                    nrm[y, x, 2] = 0.0
+            _clear_row(y, x0, min(x0 + tile, w), zbuf, rgba, nrm, pid, iid, bg)
 
 
 _clear_tiles_serial = _serial(clear_tiles)
