@@ -150,13 +150,18 @@ def select_shard(names: Sequence[str], shard: tuple[int, int] | None) -> list[st
 # units
 
 
-def _fault(stage: str, frames_done: int = 0) -> None:
+def _fault(stage: str, frames_done: int = 0, where: str = "unit") -> None:
     """Fault injection for tests: ``HIERUSD_FAULT=crash:NAME`` kills the worker on asset NAME,
-    ``hang:NAME`` makes it hang there, ``exit-after:N`` kills the process after N frames."""
+    ``hang:NAME`` makes it hang there, ``exit-after:N`` kills the process after N frames,
+    ``crash-prepare:NAME`` kills the process preparing NAME (opening and extracting it)."""
     spec = os.environ.get("HIERUSD_FAULT", "")
     if not spec:
         return
     kind, _, arg = spec.partition(":")
+    if where == "prepare":
+        if kind == "crash-prepare" and Path(stage).stem == arg:
+            os.kill(os.getpid(), signal.SIGKILL)
+        return
     if kind == "crash" and Path(stage).stem == arg:
         os.kill(os.getpid(), signal.SIGKILL)
     if kind == "hang" and Path(stage).stem == arg:
@@ -223,19 +228,26 @@ def run_unit(unit: dict, on_frame: Callable[[int, str], None] | None = None) -> 
 
 class _Preparer:
     """
-    The parent's share of a worker pool's work: each asset opened and extracted once, here.
+    The parent's share of a worker pool's work: each asset opened and extracted once, for the workers.
 
     ``prepare(unit)`` attaches the asset's :func:`~hierusd.turntable.prepare_turntable`
     to the unit (the scene for frame units; for the finishing unit, the camera layer's
     bytes), so that workers need no USD: the pool calls it for the first units while the
     workers' fork server is still loading, and for the next unit while the workers render.
-    An asset that cannot be prepared here is sent as it is: its worker opens it and
-    reports why it fails, exactly as without preparation.
+
+    The opening happens in a child process forked from this one (which has not loaded USD,
+    so it has no USD threads to fork), so that a stage that crashes or hangs USD costs only
+    the preparation, as it cost only a worker before: an asset that cannot be prepared is
+    sent as it is, and its worker opens it and reports why it fails (a crash, a timeout,
+    the error). Where USD is loaded here already (a Python caller), the preparation runs
+    in this process.
     """
 
-    def __init__(self):
+    def __init__(self, timeout: float | None = None):
         self.cache: dict[str, dict | None] = {}
         self.finished: set[str] = set()  # assets whose finishing unit has its share (their data is let go)
+        self.timeout = timeout
+        self._child: tuple | None = None  # (pid, connection) of the preparing process
 
     def __call__(self, unit: dict) -> None:
         name, kind = unit["asset"], unit["kind"]
@@ -251,17 +263,92 @@ class _Preparer:
             self.finished.add(name)
             self.cache.pop(name, None)
 
-    @staticmethod
-    def _prepare(unit: dict) -> dict | None:
+    def _prepare(self, unit: dict) -> dict | None:
+        import sys
+
+        job = {k: unit[k] for k in ("stage", "out_dir", "options", "asset")}
+        if "pxr" in sys.modules or not hasattr(os, "fork"):
+            return _prepare_unit(job)
+        if self._child is None:
+            self._child = _fork_preparer()
+        pid, conn = self._child
         try:
-            options = TurntableOptions.from_dict(unit["options"])
-            plan = plan_turntable(unit["stage"], unit["out_dir"], options, unit["asset"])
-            prepared = prepare_turntable(unit["stage"], options)
-            layer = camera_layer_bytes(plan, options, prepared)
-        except Exception:  # the worker meets the same problem and reports it
+            _send(conn, job)
+            if not conn.poll(self.timeout):
+                raise TimeoutError
+            return conn.recv()
+        except (EOFError, OSError, TimeoutError):  # it died or hangs on this asset: the worker will say why
+            self.close()
             return None
-        return {"frames": dict(prepared, **{"for": "frames"}),
-                "finish": dict(prepared, scenes={}, camera_layer=layer, **{"for": "finish"})}
+
+    def close(self) -> None:
+        """Stop the preparing process (idempotent)."""
+        if self._child is None:
+            return
+        pid, conn = self._child
+        self._child = None
+        try:
+            _send(conn, None)
+        except (BrokenPipeError, OSError):
+            pass
+        conn.close()
+        deadline = _time.monotonic() + 2.0
+        while True:
+            done, _status = os.waitpid(pid, os.WNOHANG)
+            if done:
+                return
+            if _time.monotonic() > deadline:
+                os.kill(pid, signal.SIGKILL)
+                os.waitpid(pid, 0)
+                return
+            _time.sleep(0.005)
+
+
+def _send(conn, obj) -> None:
+    """`conn.send` that raises BrokenPipeError when the other end is gone (the CLI restores the
+    default SIGPIPE, which would otherwise end this process)."""
+    old = signal.signal(signal.SIGPIPE, signal.SIG_IGN)
+    try:
+        conn.send(obj)
+    finally:
+        signal.signal(signal.SIGPIPE, old)
+
+
+def _prepare_unit(job: dict) -> dict | None:
+    """An asset's prepared data for its frame and finishing units, or None when it cannot be read here."""
+    _fault(job["stage"], where="prepare")  # wherever it runs: a crash here is what a USD crash would be
+    try:
+        options = TurntableOptions.from_dict(job["options"])
+        plan = plan_turntable(job["stage"], job["out_dir"], options, job["asset"])
+        prepared = prepare_turntable(job["stage"], options)
+        layer = camera_layer_bytes(plan, options, prepared)
+    except Exception:  # the worker meets the same problem and reports it
+        return None
+    return {"frames": dict(prepared, **{"for": "frames"}),
+            "finish": dict(prepared, scenes={}, camera_layer=layer, **{"for": "finish"})}
+
+
+def _fork_preparer() -> tuple:
+    """A child of this process that prepares the jobs it receives, one at a time, until None."""
+    from multiprocessing import Pipe
+
+    ours, theirs = Pipe()
+    pid = os.fork()
+    if pid == 0:  # the child: never returns into the caller's stack
+        try:
+            ours.close()
+            signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle
+            while True:
+                job = theirs.recv()
+                if job is None:
+                    break
+                theirs.send(_prepare_unit(job))
+        except BaseException:  # noqa: BLE001 - a child must not unwind into the parent's code
+            pass
+        finally:
+            os._exit(0)
+    theirs.close()
+    return pid, ours
 
 
 # ---------------------------------------------------------------------------------------------
@@ -609,7 +696,11 @@ def batch_turntables(stages: Sequence[PathLike], out_dir: PathLike, *, options: 
         from .workers import WorkerPool, default_threads
 
         pool = WorkerPool(jobs, threads or default_threads(jobs), timeout, fn=run_unit)
-        pool.run(units, on_done, prepare=_Preparer())
+        preparer = _Preparer(timeout)
+        try:
+            pool.run(units, on_done, prepare=preparer)
+        finally:
+            preparer.close()
     return BatchReport(assets=[reports[n] for n in names], skipped=skipped, jobs=jobs, shard=shard,
                        seconds=_time.perf_counter() - t0)
 

@@ -167,6 +167,28 @@ def test_crashing_worker_fails_only_its_asset(cli, assets, tmp_path, monkeypatch
     assert not list((tmp_path / "o").rglob(".*"))
 
 
+def test_a_stage_that_crashes_its_preparation_costs_only_the_preparation(assets, tmp_path):
+    """With --jobs, the parent opens and extracts each stage in a child process (the CLI has no USD
+    loaded): a stage that kills that process (as a USD crash would) is opened by its worker instead,
+    and the batch goes on; then, crashing in the worker too, it fails alone."""
+    def run(fault):
+        env = dict(os.environ, HIERUSD_FAULT=fault, CI="1")
+        env.pop("PXR_PLUGINPATH_NAME", None)
+        cmd = [sys.executable, "-m", "hierusd.cli.main", "turntable", str(assets / "*.usda"), "-o",
+               str(tmp_path / fault), *SMALL, "--jobs", "2", "--json"]
+        r = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=120)
+        return r.returncode, {a["name"]: a for a in json.loads(r.stdout)["assets"]}, r.stderr
+
+    code, by, err = run("crash-prepare:bolt")
+    assert code == 0, err
+    assert {n: (a["status"], a["rendered"]) for n, a in by.items()} == \
+        {"apple": ("ok", 4), "bolt": ("ok", 4), "crate": ("ok", 4)}
+    assert run("none")[0] == 0
+    assert _frames(tmp_path / "crash-prepare:bolt") == _frames(tmp_path / "none")  # the same frames
+    code, by, err = run("crash:bolt")
+    assert code == 1 and by["bolt"]["error_kind"] == "crash" and by["apple"]["status"] == by["crate"]["status"] == "ok"
+
+
 def test_resume_renders_only_what_is_missing(cli, assets, tmp_path):
     out = tmp_path / "o"
     args = ("turntable", str(assets / "*.usda"), "-o", out, *SMALL, "--json")
