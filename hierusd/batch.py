@@ -239,8 +239,8 @@ class _Preparer:
     so it has no USD threads to fork), so that a stage that crashes or hangs USD costs only
     the preparation, as it cost only a worker before: an asset that cannot be prepared is
     sent as it is, and its worker opens it and reports why it fails (a crash, a timeout,
-    the error). Where USD is loaded here already (a Python caller), the preparation runs
-    in this process.
+    the error). Where USD is loaded here already (a Python caller), or off Linux, the
+    preparation runs in this process.
     """
 
     def __init__(self, timeout: float | None = None):
@@ -267,7 +267,7 @@ class _Preparer:
         import sys
 
         job = {k: unit[k] for k in ("stage", "out_dir", "options", "asset")}
-        if "pxr" in sys.modules or not hasattr(os, "fork"):
+        if "pxr" in sys.modules or not sys.platform.startswith("linux"):  # (macOS frameworks dislike fork)
             return _prepare_unit(job)
         if self._child is None:
             self._child = _fork_preparer()
