@@ -93,10 +93,10 @@ _API = {
     "start_worker_server": "workers",  # the batch workers' fork server, started early (hierusd turntable --jobs N)
     "run_units": "distributed",  # the same units on a Dask cluster (pip install hierusd[dask])
     "cluster_slots": "distributed",
-    "TurntableOptions": "turntable",
+    "TurntableOptions": "turntableplan",
     "TurntableResult": "turntable",
     "Thresholds": "turntable",
-    "frame_names": "turntable",
+    "frame_names": "turntableplan",
     "write_difference": "golden",
     "write_image": "imageio",
     "read_image": "imageio",

@@ -32,8 +32,9 @@ from hierusd import __version__
 from ._fs import write_text_atomic
 from ._types import PathLike
 from .errors import InputError
-from .turntable import (CAMERA_SUFFIX, TurntableOptions, check_golden, check_out_folder, finish_turntable,  # noqa: F401
-                        camera_layer_bytes, plan_turntable, prepare_turntable, render_frames)
+from .turntable import (check_golden, finish_turntable, camera_layer_bytes, prepare_turntable,  # noqa: F401
+                        render_frames)
+from .turntableplan import CAMERA_SUFFIX, TurntableOptions, check_out_folder, plan_turntable
 
 GLOB_CHARS = set("*?[")
 
@@ -577,7 +578,7 @@ def batch_turntables(stages: Sequence[PathLike], out_dir: PathLike, *, options: 
     stages = [os.fspath(s) for s in stages]
     if not stages:
         raise InputError(None, None, "no stages to render")
-    from .turntable import asset_name
+    from .turntableplan import asset_name
 
     by_name: dict[str, str] = {}
     for s in stages:

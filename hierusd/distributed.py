@@ -285,7 +285,8 @@ def remote_unit(unit: dict, *, collect: bool = False, existing: dict | None = No
 
 def _collect_unit(unit: dict, existing: dict, run_unit) -> dict:
     from .stageio import open_stage
-    from .turntable import TurntableOptions, plan_turntable, stage_key
+    from .turntable import stage_key
+    from .turntableplan import TurntableOptions, plan_turntable
 
     indices = list(unit["indices"])
     kept: list[int] = []
@@ -348,7 +349,8 @@ def _relocate(obj, back):
 def _existing_keys(unit: dict) -> dict:
     """Frame index -> resume key of the unit's frames already in the client's output folder."""
     from .imageio import read_metadata
-    from .turntable import KEY_ATTRIBUTE, TurntableOptions, plan_turntable
+    from .turntable import KEY_ATTRIBUTE
+    from .turntableplan import TurntableOptions, plan_turntable
 
     plan = plan_turntable(unit["stage"], unit["out_dir"], TurntableOptions.from_dict(unit["options"]), unit["asset"])
     out = {}
@@ -380,7 +382,8 @@ def _store(unit: dict, result: dict) -> dict:
     from the worker's: that is reported, not papered over.
     """
     from ._fs import write_bytes_atomic
-    from .turntable import TurntableOptions, plan_turntable, render_frames
+    from .turntable import render_frames
+    from .turntableplan import TurntableOptions, plan_turntable
 
     files = result.pop("files", {}) or {}
     if not result.get("ok"):

@@ -18,7 +18,7 @@ LAYERS = {
         "traversal", "extract", "inspection", "xformops", "stagetools", "explain", "stagequery", "samples_build", "overlay",
         "extractor"},
     4: {"render", "turntable", "batch", "poser", "poser_http", "distributed", "golden", "workers",
-        "_forkserver_preload"},
+        "_forkserver_preload", "turntableplan"},
 }
 LAYER_OF = {m: k for k, mods in LAYERS.items() for m in mods}
 THIRD_PARTY = {"pxr": 3, "numba": 2, "OpenImageIO": 2, "trimesh": 1}
@@ -32,6 +32,8 @@ SAME_LAYER_REASONS = {
     ("modelfile", "jsondocs"),  # a model file's errors get their JSON line the way tables' do (json_lines)
     ("modelfile", "model"),  # model files are read into these values
     ("primitives", "meshes"),  # the builders weld their polygon soup into a MeshData
+    ("turntableplan", "golden"),  # the options carry the golden thresholds
+    ("turntableplan", "render"),  # the options' time "auto" is render's AUTO_TIME
 }
 # modules allowed to import these (besides their layer rule)
 ONLY_IN = {"numba": {"raster"}, "OpenImageIO": {"imageio"}}
