@@ -85,10 +85,10 @@ _API = {
     "render_time": "render",
     "render_turntable": "turntable",
     "batch_turntables": "batch",
-    "BatchReport": "batch",
-    "collect_stages": "batch",
-    "parse_shard": "batch",
-    "select_shard": "batch",
+    "BatchReport": "batchreport",
+    "collect_stages": "batchinputs",
+    "parse_shard": "batchinputs",
+    "select_shard": "batchinputs",
     "run_unit": "batch",
     "start_worker_server": "workers",  # the batch workers' fork server, started early (hierusd turntable --jobs N)
     "run_units": "distributed",  # the same units on a Dask cluster (pip install hierusd[dask])

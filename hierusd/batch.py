@@ -13,139 +13,28 @@ With ``jobs > 1`` (or a ``timeout``) units run in :class:`hierusd.workers.Worker
 processes started from a clean fork server; a worker that dies (segfault, SIGKILL, out
 of memory) or overruns the timeout fails only the unit it was running, and a fresh
 worker takes its place. With ``jobs == 1`` they run in this process.
+
+The stage list and its shards come from :mod:`hierusd.batchinputs` (:func:`collect_stages`,
+:func:`select_shard`); the outcome is a :class:`hierusd.batchreport.BatchReport`.
 """
 from __future__ import annotations
 
-import glob as _glob
-import json
 import math
 import os
 import signal
 import time as _time
 import traceback
 from collections import deque
-from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Iterable, Sequence
+from typing import Callable, Sequence
 
-from hierusd import __version__
-from ._fs import write_text_atomic
 from ._types import PathLike
+from .batchinputs import collect_stages, parse_shard, select_shard  # noqa: F401  (public here too)
+from .batchreport import AssetReport, BatchReport
 from .errors import InputError
 from .turntable import (check_golden, finish_turntable, camera_layer_bytes, prepare_turntable,  # noqa: F401
                         render_frames)
-from .turntableplan import CAMERA_SUFFIX, TurntableOptions, check_out_folder, plan_turntable
-
-GLOB_CHARS = set("*?[")
-
-# ---------------------------------------------------------------------------------------------
-# inputs: paths, globs, manifests; shards
-
-
-def collect_stages(inputs: Iterable[PathLike] = (), manifests: Iterable[PathLike] = ()) -> list[str]:
-    """
-    Expand stage arguments into a sorted, de-duplicated list of stage paths.
-
-    Parameters
-    ----------
-    inputs : iterable of path
-      Stage paths or glob patterns (``assets/*.usda``, ``assets/**/*.usd*``). A plain path is
-      kept even if it does not exist, so that it fails alone at render time. Globs skip
-      turntable camera layers (``*.turntable.usda``) that an earlier run wrote.
-    manifests : iterable of path
-      Text files with one path or glob per line; blank lines and ``#`` comments are skipped;
-      relative entries are relative to the manifest's folder.
-
-    Returns
-    -------
-    stages : list of str
-
-    Raises
-    ------
-    InputError
-      A manifest that cannot be read, or a glob that matches no file (naming the manifest line).
-    """
-    found: list[str] = []
-
-    def add(entry: str, source, where):
-        if GLOB_CHARS & set(entry):
-            hits = sorted(p for p in _glob.glob(entry, recursive=True)
-                          if os.path.isfile(p) and not p.endswith(CAMERA_SUFFIX))  # not our own camera layers
-            if not hits:
-                raise InputError(source, where, f"{entry}: the pattern matches no file")
-            found.extend(hits)
-        else:
-            found.append(entry)
-
-    for item in inputs:
-        add(os.fspath(item), None, None)
-    for man in manifests:
-        man = Path(man)
-        text = _manifest_text(man)
-        for lineno, line in enumerate(text.splitlines(), 1):
-            line = line.split("#", 1)[0].strip() if not line.lstrip().startswith("#") else ""
-            if not line:
-                continue
-            entry = line if os.path.isabs(line) else os.path.join(man.parent, line)
-            add(os.path.normpath(entry), man, lineno)
-    seen, out = set(), []
-    for p in found:
-        k = os.path.normpath(os.path.abspath(p))
-        if k not in seen:
-            seen.add(k)
-            out.append(os.path.normpath(p))
-    return sorted(out)
-
-
-def _manifest_text(man: Path) -> str:
-    """A manifest's text; every way it cannot be read is one InputError naming it."""
-    try:
-        data = man.read_bytes()
-    except FileNotFoundError:
-        raise InputError(man, None, "no such manifest file") from None
-    except IsADirectoryError:
-        raise InputError(man, None, "is a folder, not a manifest file") from None
-    except PermissionError:
-        raise InputError(man, None, "cannot read the manifest: permission denied") from None
-    except OSError as exc:
-        raise InputError(man, None, f"cannot read the manifest: {exc.strerror or exc}") from None
-    bad = data.find(b"\0")
-    try:
-        text = data.decode("utf-8")
-    except UnicodeDecodeError as exc:
-        bad = exc.start if bad < 0 else min(bad, exc.start)
-    if bad >= 0:
-        raise InputError(man, None, f"not a text manifest (byte 0x{data[bad]:02x} at offset {bad} is not UTF-8 "
-                                    f"text); a manifest lists one stage path or glob per line") from None
-    return text
-
-
-def parse_shard(text: str) -> tuple[int, int]:
-    """``"2/3"`` -> (2, 3); K counts from 1. Raises InputError for anything else."""
-    try:
-        k_s, n_s = str(text).split("/")
-        k, n = int(k_s), int(n_s)
-    except ValueError:
-        raise InputError(None, "--shard", f"shard must be K/N with whole numbers, e.g. 2/3, got {text!r}") from None
-    if n < 1 or not 1 <= k <= n:
-        raise InputError(None, "--shard", f"shard K/N needs 1 <= K <= N, got {text!r}")
-    return k, n
-
-
-def select_shard(names: Sequence[str], shard: tuple[int, int] | None) -> list[str]:
-    """
-    The deterministic share of `names` for shard ``(K, N)``.
-
-    Names are sorted, then dealt round-robin: shard K gets positions K-1, K-1+N, ...
-    The shards of one N partition the set (their union is all names, with no overlap)
-    and differ in size by at most one.
-    """
-    ordered = sorted(names)
-    if shard is None:
-        return ordered
-    k, n = shard
-    return ordered[k - 1::n]
-
+from .turntableplan import TurntableOptions, check_out_folder, plan_turntable
 
 # ---------------------------------------------------------------------------------------------
 # units
@@ -350,159 +239,6 @@ def _fork_preparer() -> tuple:
             os._exit(0)
     theirs.close()
     return pid, ours
-
-
-# ---------------------------------------------------------------------------------------------
-# reports
-
-
-@dataclass
-class AssetReport:
-    """
-    One asset's outcome.
-
-    Attributes
-    ----------
-    name, stage, out_dir : str
-    status : {"ok", "failed", "golden-failed"}
-    frames : int
-      Frames in the turntable.
-    rendered, kept : int
-      Frames rendered in this run / reused by resume.
-    outputs : dict
-      Paths of the camera layer, record, GIF, contact sheet.
-    checks : list of dict
-      Golden checks (see :class:`hierusd.turntable.FrameCheck`).
-    error, error_kind, traceback : str
-      Why it failed (``error_kind`` is ``input``, ``internal`` or ``crash``).
-    seconds : float
-      Sum of the asset's unit times.
-    """
-
-    name: str
-    stage: str
-    out_dir: str
-    frames: int
-    status: str = "ok"
-    rendered: int = 0
-    kept: int = 0
-    outputs: dict = field(default_factory=dict)
-    checks: list = field(default_factory=list)
-    error: str = ""
-    error_kind: str = ""
-    traceback: str = ""
-    seconds: float = 0.0
-
-    @property
-    def failed_checks(self) -> list:
-        return [c for c in self.checks if c["status"] in ("fail", "missing")]
-
-
-@dataclass
-class BatchReport:
-    """
-    The outcome of :func:`batch_turntables`.
-
-    Attributes
-    ----------
-    assets : list of AssetReport
-      In name order.
-    skipped : list of str
-      Stages outside this shard.
-    jobs : int
-    shard : (int, int) or None
-    seconds : float
-      Wall time.
-    """
-
-    assets: list
-    skipped: list = field(default_factory=list)
-    jobs: int = 1
-    shard: tuple | None = None
-    seconds: float = 0.0
-
-    @property
-    def failed(self) -> list:
-        return [a for a in self.assets if a.status != "ok"]
-
-    @property
-    def exit_code(self) -> int:
-        """0 all ok; 2 some stage was bad input; otherwise 1 if a render crashed or a golden check failed."""
-        if any(a.error_kind == "input" for a in self.assets):
-            return 2
-        return 1 if self.failed else 0
-
-    @property
-    def frames_rendered(self) -> int:
-        return sum(a.rendered for a in self.assets)
-
-    def to_dict(self) -> dict:
-        return {
-            "hierusd": __version__,
-            "jobs": self.jobs,
-            "shard": None if self.shard is None else f"{self.shard[0]}/{self.shard[1]}",
-            "seconds": round(self.seconds, 3),
-            "summary": {
-                "assets": len(self.assets),
-                "ok": sum(a.status == "ok" for a in self.assets),
-                "failed": len(self.failed),
-                "frames": sum(a.frames for a in self.assets),
-                "rendered": self.frames_rendered,
-                "kept": sum(a.kept for a in self.assets),
-                "golden_checks": sum(len(a.checks) for a in self.assets),
-                "golden_failed": sum(len(a.failed_checks) for a in self.assets),
-                "skipped_by_shard": len(self.skipped),
-            },
-            "assets": [{
-                "name": a.name, "stage": a.stage, "out_dir": a.out_dir, "status": a.status,
-                "frames": a.frames, "rendered": a.rendered, "kept": a.kept, "outputs": a.outputs,
-                "golden": a.checks, "error": a.error or None, "error_kind": a.error_kind or None,
-                "seconds": round(a.seconds, 3),
-            } for a in self.assets],
-        }
-
-    def write_junit(self, path: PathLike) -> Path:
-        """
-        A JUnit XML report: one test case per asset render, one per frame golden check.
-
-        Failed renders are ``<error>`` (crash, internal) or ``<failure>`` (bad input), failed
-        golden checks ``<failure>``; written atomically.
-        """
-        import xml.etree.ElementTree as ET
-
-        cases = []
-        for a in self.assets:
-            cls = f"hierusd.turntable.{a.name}"
-            c = ET.Element("testcase", classname=cls, name="render", time=f"{a.seconds:.3f}")
-            c.set("file", a.stage)
-            if a.error:
-                tag = "failure" if a.error_kind == "input" else "error"
-                e = ET.SubElement(c, tag, message=a.error, type=a.error_kind)
-                e.text = a.traceback or a.error
-            else:
-                out = ET.SubElement(c, "system-out")
-                out.text = f"{a.frames} frames ({a.rendered} rendered, {a.kept} kept) in {a.out_dir}"
-            cases.append(c)
-            for chk in a.checks:
-                cc = ET.Element("testcase", classname=cls, name=f"golden frame {chk['frame']}", time="0")
-                cc.set("file", chk["path"])
-                if chk["status"] in ("fail", "missing"):
-                    e = ET.SubElement(cc, "failure", message=chk["message"] or chk["status"], type=chk["status"])
-                    e.text = f"{chk['path']} vs {chk['golden']}: {chk['message']}" + (
-                        f"\ndiff image: {chk['diff']}" if chk.get("diff") else "")
-                cases.append(cc)
-        failures = sum(1 for c in cases if c.find("failure") is not None)
-        errors = sum(1 for c in cases if c.find("error") is not None)
-        suite = ET.Element("testsuite", name="hierusd turntable", tests=str(len(cases)), failures=str(failures),
-                           errors=str(errors), skipped="0", time=f"{self.seconds:.3f}")
-        suite.extend(cases)
-        root = ET.Element("testsuites", name="hierusd", tests=str(len(cases)), failures=str(failures),
-                          errors=str(errors), time=f"{self.seconds:.3f}")
-        root.append(suite)
-        ET.indent(root)
-        text = '<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="unicode") + "\n"
-        write_text_atomic(path, text)
-        return Path(path)
 
 
 # ---------------------------------------------------------------------------------------------

@@ -18,7 +18,7 @@ LAYERS = {
         "traversal", "extract", "inspection", "xformops", "stagetools", "explain", "stagequery", "samples_build", "overlay",
         "extractor"},
     4: {"render", "turntable", "batch", "poser", "poser_http", "distributed", "golden", "workers",
-        "_forkserver_preload", "turntableplan"},
+        "_forkserver_preload", "turntableplan", "batchinputs", "batchreport"},
 }
 LAYER_OF = {m: k for k, mods in LAYERS.items() for m in mods}
 THIRD_PARTY = {"pxr": 3, "numba": 2, "OpenImageIO": 2, "trimesh": 1}
@@ -34,6 +34,7 @@ SAME_LAYER_REASONS = {
     ("primitives", "meshes"),  # the builders weld their polygon soup into a MeshData
     ("turntableplan", "golden"),  # the options carry the golden thresholds
     ("turntableplan", "render"),  # the options' time "auto" is render's AUTO_TIME
+    ("batchinputs", "turntableplan"),  # globs skip the turntable camera layers (CAMERA_SUFFIX)
 }
 # modules allowed to import these (besides their layer rule)
 ONLY_IN = {"numba": {"raster"}, "OpenImageIO": {"imageio"}}
