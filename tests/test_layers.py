@@ -13,7 +13,7 @@ LAYERS = {
     0: {"errors", "_optional", "_types", "_fs", "_inputs", "__init__", "_teapot", "_webp"},
     1: {"xforms", "tables", "arrays", "primitives", "camera", "drawlist", "tessellate", "model", "meshes",
         "tablevalues", "jsondocs", "modelfile"},
-    2: {"raster", "imageio"},
+    2: {"raster", "imageio", "srgb"},
     3: {"usdmath", "schema", "stageio", "symbols", "clones", "convert", "hierarchy", "articulation",
         "traversal", "extract", "inspection", "xformops", "stagetools", "explain", "stagequery", "samples_build", "overlay",
         "extractor"},
@@ -35,6 +35,7 @@ SAME_LAYER_REASONS = {
     ("turntableplan", "golden"),  # the options carry the golden thresholds
     ("turntableplan", "render"),  # the options' time "auto" is render's AUTO_TIME
     ("batchinputs", "turntableplan"),  # globs skip the turntable camera layers (CAMERA_SUFFIX)
+    ("imageio", "srgb"),  # 8-bit files store sRGB-encoded values
 }
 # modules allowed to import these (besides their layer rule)
 ONLY_IN = {"numba": {"raster"}, "OpenImageIO": {"imageio"}}
