@@ -17,7 +17,7 @@ from ..drawlist import DrawList
 from .framebuffer import DEFAULT_BACKGROUND, Frame, allocate, finish, release_buffers
 from .kernels import bin_write, raster_tiles, setup_and_count
 from .shading import Lights
-from .vertex import _serial, instance_matrices, serial_only, transform_vertices
+from .vertex import _serial, camera_matrices, normal_matrices, serial_only, transform_vertices
 
 # serial twins (same code, same bytes): below SMALL elements, waking the worker threads
 # costs more than the work, and on a loaded machine a wake-up can take milliseconds
@@ -70,6 +70,16 @@ def _scratch(name: str, shape, dtype) -> np.ndarray:
     if buf is None or buf.nbytes < need:
         buf = pool[name] = np.empty(max(need, 1), np.uint8)
     return buf[:need].view(dtype).reshape(shape)
+
+
+def _normal_data(batch):
+    """`normal_matrices` of a batch's (read-only) instance stack, kept on the batch: a turntable or
+    the poser draws one DrawList from many cameras, and these do not depend on the camera."""
+    got = batch.__dict__.get("_hierusd_normal_data")
+    if got is None or got[0] is not batch.instances:
+        got = (batch.instances, *normal_matrices(batch.instances))
+        object.__setattr__(batch, "_hierusd_normal_data", got)
+    return got[1], got[2]
 
 
 def release_scratch() -> None:
@@ -157,10 +167,12 @@ def render(drawlist: DrawList, camera: Camera, width: int, height: int, *, aa: i
         icol = batch.instance_colors if batch.instance_colors is not None else _E3
         color = np.asarray(batch.color, dtype=np.float64)
         per = max(1, min(CHUNK_INSTANCES, CHUNK_TRIANGLES // m))
+        nmat_all, mir_all = _normal_data(batch)
         for i0 in range(0, k, per):
             inst = batch.instances[i0:i0 + per]
             kc = len(inst)
-            pvm, vm, nmat, mirrored = instance_matrices(inst, view, proj)
+            pvm, vm = camera_matrices(inst, view, proj)
+            nmat, mirrored = nmat_all[i0:i0 + per], mir_all[i0:i0 + per]
             flips = (mirrored ^ np.int8(bool(batch.left_handed))).astype(np.int8)
             vs = _scratch("vs", (kc * n, 4), np.float32)
             vc = _scratch("vc", (kc * n, 2), np.float64)

@@ -46,9 +46,22 @@ def instance_matrices(instances: np.ndarray, view: np.ndarray, proj: np.ndarray)
     mirrored : (k,) int8
       1 where det < 0 (winding flips on screen).
     """
+    pvm, vm = camera_matrices(instances, view, proj)
+    nmat, mirrored = normal_matrices(instances)
+    return pvm, vm, nmat, mirrored
+
+
+def camera_matrices(instances: np.ndarray, view: np.ndarray, proj: np.ndarray):
+    """``P V M`` and ``V M`` of each instance: the part of `instance_matrices` that follows the camera."""
     inst = np.ascontiguousarray(instances, dtype=np.float64)
     vm = np.matmul(view, inst)
     pvm = np.matmul(proj, vm)
+    return np.ascontiguousarray(pvm), np.ascontiguousarray(vm)
+
+
+def normal_matrices(instances: np.ndarray):
+    """Normal matrices and mirror flags of `instance_matrices`: they do not depend on the camera."""
+    inst = np.ascontiguousarray(instances, dtype=np.float64)
     lin = inst[:, :3, :3]
     det = np.linalg.det(lin)
     ok = np.isfinite(det) & (np.abs(det) > 1e-300)
@@ -56,7 +69,7 @@ def instance_matrices(instances: np.ndarray, view: np.ndarray, proj: np.ndarray)
     if ok.any():
         nmat[ok] = np.transpose(np.linalg.inv(lin[ok]), (0, 2, 1))
     mirrored = (det < 0).astype(np.int8)
-    return np.ascontiguousarray(pvm), np.ascontiguousarray(vm), nmat, mirrored
+    return nmat, mirrored
 
 
 @njit(parallel=True, cache=True)
