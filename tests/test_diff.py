@@ -104,7 +104,8 @@ def test_diff_help_and_output_spelling(cli, pairs, tmp_path):
     code, out, err = cli("diff", "--help")
     assert code == 0 and "%%" not in out
     assert "FAIL when more than --failpercent % of the pixels" in " ".join(out.split())
-    assert "-o DIFF, --output DIFF" in out and "--out " not in out
+    # argparse spells it "-o DIFF, --output DIFF" before Python 3.13, "-o, --output DIFF" since
+    assert ("-o DIFF, --output DIFF" in out or "-o, --output DIFF" in out) and "--out " not in out
     for flag in ("--output", "--out"):  # --out: the old spelling, hidden
         d = tmp_path / f"d{flag}.png"
         code, out, err = cli("diff", pairs["base"], pairs["one_pixel"], flag, d)

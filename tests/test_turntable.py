@@ -410,7 +410,8 @@ def test_output_that_is_a_file_is_one_line_before_rendering(cli, tmp_path):
 def test_output_is_spelled_output_and_the_old_out_still_works(cli, tmp_path):
     asset = make_stage(tmp_path / "toy.usda")
     code, so, _ = cli("turntable", "--help")
-    assert code == 0 and "-o DIR, --output DIR" in so and "--out " not in so and "--out," not in so
+    assert code == 0 and ("-o DIR, --output DIR" in so or "-o, --output DIR" in so)  # argparse < / >= 3.13
+    assert "--out " not in so and "--out," not in so
     code, so, se = cli("turntable", asset, "--output", tmp_path / "a", "--frames", "1", "--size", "16x16", "-q")
     assert (code, se) == (0, "") and (tmp_path / "a" / "toy" / "toy.0001.png").exists()
     code, so, se = cli("turntable", asset, "--out", tmp_path / "b", "--frames", "1", "--size", "16x16", "-q")
