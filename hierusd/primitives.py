@@ -417,7 +417,8 @@ def cylinder_mesh(radius_bottom: float = 1.0, radius_top: float | None = None, h
     ----------
     radius_bottom, radius_top : float
       Radii at the -axis and +axis ends, >= 0, not both 0 (radius_top defaults to
-      radius_bottom). A zero radius is an apex (USD Cone: radius_top = 0).
+      radius_bottom). A zero radius is an apex (USD Cone: radius_top = 0); so is one under
+      1e-5 of the largest of height and radii, opposite a larger one.
     height : float
       Length along the axis, > 0.
     sides : int
@@ -443,6 +444,16 @@ def cylinder_mesh(radius_bottom: float = 1.0, radius_top: float | None = None, h
     sides = _check_count("sides", sides, 3)
     hs = _check_count("height_segments", height_segments, 1)
     cs = _check_count("cap_segments", cap_segments, 1)
+    # an end radius under 1e-5 of the size: its cap rings would come closer together than the
+    # welding tolerance (1e-9 of the size) and weld into a torn surface. Opposite a real radius
+    # it is an apex; if both are that thin (a hair-like cylinder), each cap is one ring
+    tiny = 1e-5 * max(1.0, h, rb, rt)
+    if rb >= tiny > rt:
+        rt = 0.0
+    elif rt >= tiny > rb:
+        rb = 0.0
+    elif rb < tiny and rt < tiny:
+        cs = 1
     z0, z1 = (-h / 2, h / 2) if centred else (0.0, h)
     slope = math.hypot(h, rb - rt)
     nr, nz = h / slope, (rb - rt) / slope

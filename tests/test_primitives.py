@@ -431,6 +431,24 @@ _PARAM_STRATEGIES = {
 }
 
 
+def test_a_nearly_zero_cone_radius_is_an_apex():
+    """Found by the property test below: radius2 = 1.2e-7 on a 54-high cone left cap rings closer
+    than the welding tolerance, and the mesh tore. Under 1e-5 of the size, a radius is an apex."""
+    tiny = build_primitive("cone", {"radius1": 1.0, "radius2": 1.192092896e-07, "height": 54.0, "sides": 14,
+                                    "height_segments": 1, "cap_segments": 3})
+    apex = build_primitive("cone", {"radius1": 1.0, "radius2": 0.0, "height": 54.0, "sides": 14,
+                                    "height_segments": 1, "cap_segments": 3})
+    t = to_trimesh(tiny)
+    assert t.is_watertight and t.is_winding_consistent and t.volume > 0
+    assert np.array_equal(tiny.points, apex.points) and np.array_equal(tiny.face_vertex_indices, apex.face_vertex_indices)
+    small = build_primitive("cone", {"radius1": 1.0, "radius2": 1e-3, "height": 54.0, "cap_segments": 3})
+    assert to_trimesh(small).is_watertight and len(small.points) > len(apex.points)  # a real (small) top cap
+    from hierusd.primitives import cylinder_mesh
+    hair = cylinder_mesh(2e-6, 2e-6, height=1.0, cap_segments=4)  # both ends thin: one cap ring each
+    t = to_trimesh(hair)
+    assert t.is_watertight and t.volume > 0
+
+
 @settings(max_examples=15, deadline=None)
 @given(data=st.data())
 def test_any_valid_parameters_give_a_closed_outward_mesh(data):
