@@ -8,7 +8,7 @@ like ``points``; face-varying data is unwelded by the extractor.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
