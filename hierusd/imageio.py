@@ -141,12 +141,7 @@ def write_image(path: PathLike, frame_or_rgba, *, aovs: Sequence[str] = (),
         pixels = np.concatenate([base] + planes, axis=-1) if planes else base
         names += extra
     with atomic_path(path) as tmp:
-        if ext == ".png":
-            # our own PNG writer: 3-4x faster than OpenImageIO's (adaptive row filters, gAMA/cHRM/EXIF
-            # chunks), smaller on renders, the same pixels; metadata as UTF-8 iTXt chunks
-            tmp.write_bytes(encode_png(pixels, level=6, text=metadata))
-        else:
-            _write_array(path, tmp, pixels, names, metadata, quality)
+        _write_array(path, tmp, pixels, names, metadata, quality)
     return path
 
 

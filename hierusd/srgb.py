@@ -9,8 +9,6 @@ themselves are :mod:`hierusd.imageio`'s.
 """
 from __future__ import annotations
 
-from typing import Mapping
-
 import numpy as np
 
 
@@ -160,13 +158,12 @@ def encode8(rgba) -> np.ndarray:
     return out.reshape(a.shape)
 
 
-def encode_png(frame_or_rgba, *, level: int = 1, text: Mapping[str, str] | None = None) -> bytes:
+def encode_png(frame_or_rgba, *, level: int = 1) -> bytes:
     """
     A PNG of `frame_or_rgba` in memory: the pixels :func:`hierusd.imageio.write_image` writes to a .png, as bytes.
 
     Encoded with the standard library's zlib (no file is written anywhere), unfiltered
-    rows, an ``sRGB`` chunk and one UTF-8 ``iTXt`` chunk per `text` entry; ``level`` 1
-    favours speed over size. ``hierusd poser`` sends these; ``write_image`` writes them.
+    rows, an ``sRGB`` chunk; ``level`` 1 favours speed over size. Used by ``hierusd poser``.
 
     Parameters
     ----------
@@ -174,8 +171,6 @@ def encode_png(frame_or_rgba, *, level: int = 1, text: Mapping[str, str] | None 
       Float arrays are linear (sRGB-encoded here); uint8 arrays are already encoded.
     level : int
       zlib compression level, 0-9.
-    text : mapping of str to str, optional
-      Keywords (1-79 printable Latin-1 characters) and their texts, in this order.
 
     Returns
     -------
@@ -194,15 +189,6 @@ def encode_png(frame_or_rgba, *, level: int = 1, text: Mapping[str, str] | None 
     def chunk(kind: bytes, data: bytes) -> bytes:
         return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data) & 0xFFFFFFFF)
 
-    notes = []
-    for key, value in (text or {}).items():
-        key = str(key)
-        if not (1 <= len(key) <= 79 and key == key.strip() and all(32 <= ord(c) <= 126 or 161 <= ord(c) <= 255
-                                                                    for c in key)):
-            raise ValueError(f"PNG text keyword {key!r}: 1-79 printable Latin-1 characters, no outer spaces")
-        # keyword, no compression, no language, no translated keyword, the text in UTF-8
-        notes.append(chunk(b"iTXt", key.encode("latin-1") + b"\0\0\0\0\0" + str(value).encode("utf-8")))
     colour_type = {1: 0, 2: 4, 3: 2, 4: 6}[nc]
     return (b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, 8, colour_type, 0, 0, 0))
-            + chunk(b"sRGB", b"\x00") + b"".join(notes) + chunk(b"IDAT", zlib.compress(rows.tobytes(), level))
-            + chunk(b"IEND", b""))
+            + chunk(b"sRGB", b"\x00") + chunk(b"IDAT", zlib.compress(rows.tobytes(), level)) + chunk(b"IEND", b""))

@@ -110,26 +110,14 @@ def test_atomic_write_leaves_nothing_on_failure(tmp_path, monkeypatch):
         Path(tmp).write_bytes(b"\x89PNG half")
         raise OSError("disk full")
 
-    def broken_png(*a, **k):
-        raise OSError("disk full")
-
-    monkeypatch.setattr(iio, "encode_png", broken_png)  # PNGs are encoded here, not by OpenImageIO
+    monkeypatch.setattr(iio, "_write_array", broken)
     with pytest.raises(OSError, match="disk full"):
         write_image(target, np.ones((4, 4, 3), np.float32))
     assert target.read_bytes() == before
-    monkeypatch.setattr(iio, "_write_array", broken)  # every other format goes through OpenImageIO
-    tif = tmp_path / "out.tif"
-    monkeypatch.undo()
-    write_image(tif, np.zeros((4, 4, 3), np.float32))
-    tif_before = tif.read_bytes()
-    monkeypatch.setattr(iio, "_write_array", broken)
-    with pytest.raises(OSError, match="disk full"):
-        write_image(tif, np.ones((4, 4, 3), np.float32))
-    assert tif.read_bytes() == tif_before
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["out.png", "out.tif"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out.png"]
     with pytest.raises(OSError):
         write_image(tmp_path / "new.exr", np.ones((4, 4, 3), np.float32))
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["out.png", "out.tif"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out.png"]
 
 
 def _idiff(a, b, *flags):
@@ -250,24 +238,6 @@ def test_webp_container_errors():
     with pytest.raises(ValueError, match="duration"):
         _webp.animated([b""], 10, 10, 0)
     assert _webp.chunk(b"ABCD", b"xyz") == b"ABCD\x03\0\0\0xyz\0"
-
-
-def test_png_is_ours_read_back_by_openimageio(tmp_path):
-    """PNGs are written by encode_png (not OpenImageIO): OpenImageIO reads back the encoded values
-    exactly, straight alpha kept, and the metadata as strings, UTF-8 included; same input, same bytes."""
-    rng = np.random.default_rng(3)
-    img = rng.random((9, 13, 4)).astype(np.float32)
-    img[2:4, 3:7, 3] = 0.25
-    md = {"hierusd:stage": "/tmp/ünï/a.usda", "hierusd:frame": "3"}
-    p = write_image(tmp_path / "a.png", img, metadata=md)
-    assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    assert np.array_equal(np.round(read_image(p) * 255).astype(np.uint8), iio.encode8(img))
-    got = read_metadata(p)
-    assert {k: got[k] for k in md} == md
-    assert write_image(tmp_path / "b.png", img, metadata=md).read_bytes() == p.read_bytes()
-    with pytest.raises(ValueError, match="PNG text keyword"):
-        write_image(tmp_path / "c.png", img, metadata={"": "x"})
-    assert sorted(x.name for x in tmp_path.iterdir()) == ["a.png", "b.png"]
 
 
 def test_still_webp_is_lossless_unless_a_quality_is_given(tmp_path):
