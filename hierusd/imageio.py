@@ -73,6 +73,10 @@ def _write_array(path: Path, tmp: Path, pixels: np.ndarray, names, metadata, qua
         spec.attribute("oiio:UnassociatedAlpha", 1)
     if path.suffix.lower() == ".exr":
         spec.attribute("compression", "zip")
+    if path.suffix.lower() == ".png":
+        # libpng's row filter "none" (PNG_FILTER_NONE): renders are flat colour, so trying every filter
+        # per row (the default) costs twice the time for larger files
+        spec.attribute("png:filter", 8)
     if path.suffix.lower() == ".webp":
         # lossless unless a quality asks for lossy (WebP's lossy mode smears render edges)
         spec.attribute("compression", "lossless" if quality is None else f"webp:{int(quality)}")

@@ -240,6 +240,20 @@ def test_webp_container_errors():
     assert _webp.chunk(b"ABCD", b"xyz") == b"ABCD\x03\0\0\0xyz\0"
 
 
+def test_png_metadata_and_pixels_round_trip(tmp_path):
+    """PNGs (OpenImageIO, unfiltered rows): the encoded values exactly, straight alpha kept, the
+    metadata as strings, UTF-8 included; same input, same bytes."""
+    rng = np.random.default_rng(3)
+    img = rng.random((9, 13, 4)).astype(np.float32)
+    img[2:4, 3:7, 3] = 0.25
+    md = {"hierusd:stage": "/tmp/ünï/a.usda", "hierusd:frame": "3"}
+    p = write_image(tmp_path / "a.png", img, metadata=md)
+    assert np.array_equal(np.round(read_image(p) * 255).astype(np.uint8), iio.encode8(img))
+    got = read_metadata(p)
+    assert {k: got[k] for k in md} == md
+    assert write_image(tmp_path / "b.png", img, metadata=md).read_bytes() == p.read_bytes()
+
+
 def test_still_webp_is_lossless_unless_a_quality_is_given(tmp_path):
     rng = np.random.default_rng(2)
     img = rng.random((12, 16, 4)).astype(np.float32)
