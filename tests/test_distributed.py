@@ -15,6 +15,7 @@ import pytest
 
 pytest.importorskip("distributed", reason="dask[distributed] is not installed (pip install hierusd[dask])")
 
+from test_batch import assets  # noqa: E402,F401  (the same three assets as the local batch tests)
 from test_turntable import make_stage  # noqa: E402
 
 SMALL = ("--frames", "4", "--size", "64x64")
@@ -66,16 +67,6 @@ def cluster(tmp_path_factory):
             os.environ.pop("HIERUSD_FAULT", None)
         else:
             os.environ["HIERUSD_FAULT"] = old_env
-
-
-@pytest.fixture
-def assets(tmp_path):
-    d = tmp_path / "assets"
-    d.mkdir()
-    make_stage(d / "apple.usda", "Y")
-    make_stage(d / "bolt.usda", "Z", offset=(-1.0, 0.5, 2.0))
-    make_stage(d / "crate.usda", "Y", animated=True)
-    return d
 
 
 def _bytes(folder: Path, skip_json=True) -> dict:
