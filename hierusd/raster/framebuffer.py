@@ -62,7 +62,6 @@ class Frame:
 
 
 _POOL = threading.local()
-_LAST = threading.local()  # the set `allocate` handed out last on this thread (for `finish`)
 #: frame-buffer sets kept per thread for reuse (two: the caller may still hold the last frame)
 POOL_SETS = 2
 #: larger sets (4K, heavy supersampling) are not kept
@@ -117,6 +116,8 @@ def allocate(width: int, height: int, background, want_normal: bool, parallel: b
     zbuf, rgba, nrm, pid, iid : arrays
     drawn : (ntiles,) bool
       All False on return; tiles row-major, ``ceil(width / tile)`` per row.
+    ro : tuple of 5 arrays
+      The read-only bases of the five buffers, for :func:`finish`.
     """
     key = (height, width, bool(want_normal))
     pool = getattr(_POOL, "sets", None)
@@ -147,8 +148,7 @@ def allocate(width: int, height: int, background, want_normal: bool, parallel: b
         (clear if parallel and width * height > (1 << 18) else _clear_serial)(zbuf, rgba, nrm, pid, iid, bg)
         entry.dirty = np.zeros(ntiles, np.bool_)
         entry.bg = bg.tobytes()
-    _LAST.entry = entry
-    return zbuf, rgba, nrm, pid, iid, entry.dirty
+    return zbuf, rgba, nrm, pid, iid, entry.dirty, entry.ro
 
 
 def release_buffers() -> None:
@@ -257,12 +257,15 @@ def resolve(aa, zbuf, rgba, nrm, pid, iid, o_z, o_rgba, o_n, o_pid, o_iid):
 _resolve_serial = _serial(resolve)
 
 
-def finish(aa: int, zbuf, rgba, nrm, pid, iid, parallel: bool = True) -> Frame:
-    """Resolve the sample buffers into a `Frame` (a no-op copy-free wrap when ``aa == 1``)."""
+def finish(aa: int, zbuf, rgba, nrm, pid, iid, parallel: bool = True, ro=None) -> Frame:
+    """
+    Resolve the sample buffers into a `Frame` (a no-op copy-free wrap when ``aa == 1``).
+
+    `ro` is `allocate`'s read-only bases of the buffers: the frame's arrays are views of them.
+    """
     if aa == 1:
         # the pool's buffers, handed out read-only: a reused set is cleared only where it was drawn
-        entry = getattr(_LAST, "entry", None)
-        ro = entry.ro if entry is not None and entry.bufs[0] is zbuf else (None,) * 5
+        ro = (None,) * 5 if ro is None else ro
         return Frame(rgba=frozen(rgba, ro[1]), depth=frozen(zbuf, ro[0]),
                      normal=frozen(nrm, ro[2]) if nrm.shape[0] else None,
                      prim_id=frozen(pid, ro[3]), instance_id=frozen(iid, ro[4]))

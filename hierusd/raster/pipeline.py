@@ -149,7 +149,7 @@ def render(drawlist: DrawList, camera: Camera, width: int, height: int, *, aa: i
     proj = projection_matrix(camera, width / height, fit)
     ldirs, lint = lights.world(camera.to_world)
     par = not serial_only()
-    zbuf, rgba, nrm, pid, iid, drawn = allocate(W, H, bg, "normal" in aovs, par, TILE)
+    zbuf, rgba, nrm, pid, iid, drawn, ro = allocate(W, H, bg, "normal" in aovs, par, TILE)
     ntx = (W + TILE - 1) // TILE
     nty = (H + TILE - 1) // TILE
     ntiles = ntx * nty
@@ -213,4 +213,4 @@ def render(drawlist: DrawList, camera: Camera, width: int, height: int, *, aa: i
             finally:
                 if prev is not None:
                     set_parallel_chunksize(prev)
-    return finish(aa, zbuf, rgba, nrm, pid, iid, par)
+    return finish(aa, zbuf, rgba, nrm, pid, iid, par, ro)
