@@ -16,6 +16,10 @@ from .framebuffer import DEFAULT_BACKGROUND, Frame  # noqa: E402
 from .pipeline import AOVS, render  # noqa: E402
 from .shading import Lights  # noqa: E402
 from .vertex import set_serial  # noqa: E402
+from . import _jitcache, framebuffer, kernels, pipeline, shading, vertex  # noqa: E402
+
+# before any kernel is loaded: cached kernels made from another version of any of these files go
+_jitcache.check([framebuffer, kernels, pipeline, shading, vertex])
 
 #: ``hierusd.rasterize``: the same function under an unambiguous top-level name.
 rasterize = render
