@@ -342,6 +342,33 @@ def test_a_reused_set_is_cleared_where_the_last_frame_drew():
         del f
 
 
+def test_a_frame_that_failed_half_way_leaves_no_stale_tile(monkeypatch):
+    """Tiles are cleared as they are first drawn: a render that raises after its first batch has
+    drawn must not leave those tiles marked clean for the next frame in the same buffers."""
+    from hierusd.raster import pipeline
+    s = trimesh.creation.icosphere(3)
+    cam = Camera(look_at((0, 0, 5), (0, 0, 0)), near=0.1, far=100)
+    small = DrawList([MeshBatch(points=s.vertices * 0.2 + [0.5, 0.3, 0], triangles=s.faces,
+                                normals=s.vertex_normals, instances=np.eye(4)[None], prim_id=3)])
+    pipeline.release_scratch()
+    want = np.array(render(small, cam, 96, 80).rgba)
+    two = DrawList([batch(s), MeshBatch(points=s.vertices, triangles=s.faces, instances=np.eye(4)[None], name="b")])
+    real = pipeline._normal_data
+    calls = []
+
+    def failing(b):
+        calls.append(b.name)
+        if len(calls) == 2:
+            raise RuntimeError("injected")
+        return real(b)
+
+    monkeypatch.setattr(pipeline, "_normal_data", failing)
+    with pytest.raises(RuntimeError, match="injected"):
+        render(two, cam, 96, 80)  # the first batch drew the big sphere, then the second one failed
+    monkeypatch.setattr(pipeline, "_normal_data", real)
+    assert np.array_equal(render(small, cam, 96, 80).rgba, want)
+
+
 def test_frames_are_read_only():
     f = render(DrawList([batch(trimesh.creation.icosphere(1))]), Camera(look_at((0, 0, 5), (0, 0, 0))), 16, 16)
     for a in (f.rgba, f.depth, f.prim_id, f.instance_id):

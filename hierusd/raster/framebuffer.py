@@ -71,7 +71,7 @@ POOL_MAX_BYTES = 128 << 20
 class _Set:
     """
     A pooled buffer set: the writable arrays the kernels fill, their read-only twins that
-    frames hand out, and which tiles the last frame drew into (the rest hold the clear values).
+    frames hand out, and which tiles do not hold the clear values (the last frame drew there).
     """
 
     __slots__ = ("bufs", "ro", "dirty", "bg")
@@ -79,7 +79,7 @@ class _Set:
     def __init__(self, bufs):
         self.bufs = bufs
         self.ro = tuple(_frozen_base(b) for b in bufs)
-        self.dirty = None  # (ntiles,) bool for the tile size of the last frame, None: not known to be clear
+        self.dirty = None  # (ntiles,) bool: tiles not known to be clear (None: no tile size yet)
         self.bg = None
 
     def free(self) -> bool:
@@ -103,19 +103,22 @@ def frozen(a: np.ndarray, base: np.ndarray | None = None) -> np.ndarray:
 
 def allocate(width: int, height: int, background, want_normal: bool, parallel: bool = True, tile: int = 32):
     """
-    Cleared buffers at raster (supersampled) size: zbuf, rgba, normal, prim id, instance id, and `drawn`.
+    Buffers at raster (supersampled) size: zbuf, rgba, normal, prim id, instance id, and which
+    `tile` x `tile` tiles still have to be cleared.
 
     A set that no caller references any more (its Frame was dropped) is reused instead of
-    allocating, which spares a page fault per 4 KiB of fresh memory on every frame; and
-    only its `tile` x `tile` tiles that the last frame drew into are cleared again (the
-    rest still hold the clear values: frames hand the buffers out read-only). The caller
-    sets ``drawn[t]`` for every tile t it writes.
+    allocating, which spares a page fault per 4 KiB of fresh memory on every frame. Only
+    the tiles that the last frame drew into need clearing again (the rest still hold the
+    clear values: frames hand the buffers out read-only), and they are cleared late: the
+    raster kernel clears a pending tile when it first draws into it (in parallel, and the
+    tile is then in cache for its own drawing), and :func:`finish` clears the others.
 
     Returns
     -------
     zbuf, rgba, nrm, pid, iid : arrays
-    drawn : (ntiles,) bool
-      All False on return; tiles row-major, ``ceil(width / tile)`` per row.
+    pending : (ntiles,) bool
+      Tiles (row-major, ``ceil(width / tile)`` per row) that hold stale values: whoever
+      writes into tile t first clears it when ``pending[t]`` and resets the flag.
     ro : tuple of 5 arrays
       The read-only bases of the five buffers, for :func:`finish`.
     """
@@ -138,17 +141,24 @@ def allocate(width: int, height: int, background, want_normal: bool, parallel: b
     zbuf, rgba, nrm, pid, iid = entry.bufs
     bg = np.asarray(background, dtype=np.float32)
     ntiles = ((width + tile - 1) // tile) * ((height + tile - 1) // tile)
-    if entry.dirty is not None and entry.dirty.shape == (ntiles,) and entry.bg == bg.tobytes():
-        tiles = np.flatnonzero(entry.dirty).astype(np.int64)
-        if len(tiles):
-            (clear_tiles if parallel and len(tiles) * tile * tile > (1 << 18) else _clear_tiles_serial)(
-                tiles, tile, zbuf, rgba, nrm, pid, iid, bg)
-        entry.dirty[:] = False
-    else:
-        (clear if parallel and width * height > (1 << 18) else _clear_serial)(zbuf, rgba, nrm, pid, iid, bg)
-        entry.dirty = np.zeros(ntiles, np.bool_)
+    if entry.dirty is None or entry.dirty.shape != (ntiles,) or entry.bg != bg.tobytes():
+        entry.dirty = np.ones(ntiles, np.bool_)  # fresh memory, or cleared to another background
         entry.bg = bg.tobytes()
     return zbuf, rgba, nrm, pid, iid, entry.dirty, entry.ro
+
+
+def clear_pending(pending: np.ndarray, drawn: np.ndarray, zbuf, rgba, nrm, pid, iid, background,
+                  parallel: bool = True, tile: int = 32) -> None:
+    """
+    After the last draw of a frame: clear the tiles still `pending`, then mark the tiles it
+    `drawn` as the ones the next frame must clear (`pending` is `allocate`'s array, updated in place).
+    """
+    tiles = np.flatnonzero(pending).astype(np.int64)
+    if len(tiles):
+        bg = np.asarray(background, dtype=np.float32)
+        (clear_tiles if parallel and len(tiles) * tile * tile > (1 << 18) else _clear_tiles_serial)(
+            tiles, tile, zbuf, rgba, nrm, pid, iid, bg)
+    np.copyto(pending, drawn)
 
 
 def release_buffers() -> None:
@@ -157,7 +167,7 @@ def release_buffers() -> None:
 
 
 @njit(cache=True)
-def _clear_row(y, x0, x1, zbuf, rgba, nrm, pid, iid, bg):
+def clear_row(y, x0, x1, zbuf, rgba, nrm, pid, iid, bg):
     """The clear values into row `y`, columns ``x0 .. x1 - 1``."""
     want_n = nrm.shape[0] > 0
     for x in range(x0, x1):
@@ -175,19 +185,8 @@ def _clear_row(y, x0, x1, zbuf, rgba, nrm, pid, iid, bg):
 
 
 @njit(parallel=True, cache=True)
-def clear(zbuf, rgba, nrm, pid, iid, bg):
-    """Depth +inf, colour `bg`, normal 0, ids -1 (row-parallel: first touch of big buffers is the cost)."""
-    w = zbuf.shape[1]
-    for y in prange(zbuf.shape[0]):
-        _clear_row(y, 0, w, zbuf, rgba, nrm, pid, iid, bg)
-
-
-_clear_serial = _serial(clear)
-
-
-@njit(parallel=True, cache=True)
 def clear_tiles(tiles, tile, zbuf, rgba, nrm, pid, iid, bg):
-    """`clear` restricted to the listed `tile` x `tile` tiles (row-major tile numbers)."""
+    """Depth +inf, colour `bg`, normal 0, ids -1 in the listed `tile` x `tile` tiles (row-major tile numbers)."""
     h = zbuf.shape[0]
     w = zbuf.shape[1]
     ntx = (w + tile - 1) // tile
@@ -196,7 +195,7 @@ def clear_tiles(tiles, tile, zbuf, rgba, nrm, pid, iid, bg):
         x0 = (t % ntx) * tile
         y0 = (t // ntx) * tile
         for y in range(y0, min(y0 + tile, h)):
-            _clear_row(y, x0, min(x0 + tile, w), zbuf, rgba, nrm, pid, iid, bg)
+            clear_row(y, x0, min(x0 + tile, w), zbuf, rgba, nrm, pid, iid, bg)
 
 
 _clear_tiles_serial = _serial(clear_tiles)

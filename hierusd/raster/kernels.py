@@ -11,8 +11,9 @@ A chunk (one batch, a range of its instances) is drawn in three passes:
    z-test against the shared depth buffer (no two threads touch the same pixel),
    then shades the pixels this chunk won.
 
-A piece id is ``2 * slot + piece``; a slot holds ``f = instance_in_chunk * m + triangle``
-and its pixel box. Pieces of near-clipped triangles are recomputed where needed (cheap)
+A piece id is ``2 * slot + piece``; a slot holds the triangle, its pixel box and the
+instance in the chunk (kept, not recomputed: an integer division per pixel run costs more
+than the column). Pieces of near-clipped triangles are recomputed where needed (cheap)
 instead of being stored.
 """
 from __future__ import annotations
@@ -22,6 +23,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
+from .framebuffer import clear_row
 from .shading import lambert
 from .vertex import CD, CW, PB0, PQ, PX, PY, PZQ, SX, SY, cull6, cull_bbox, edge4, signed_area, tight_box, triangle_piece
 
@@ -40,9 +42,7 @@ def _shift(tile):
 
 
 @njit(cache=True)
-def _item(vs, vc, tris, m, n, f, piece, near, far, width, height, flips, double_sided, poly, out):
-    i = f // m
-    t = f - i * m
+def _item(vs, vc, tris, n, i, t, piece, near, far, width, height, flips, double_sided, poly, out):
     base = i * n
     if not triangle_piece(vs, vc, base + tris[t, 0], base + tris[t, 1], base + tris[t, 2], piece,
                           near, far, width, height, poly, out):
@@ -61,9 +61,10 @@ def setup_and_count(vs, vc, tris, n, nitems, near, far, width, height, flips, do
 
     Parameters
     ----------
-    slots : (nitems, 5) int32
+    slots : (nitems, 6) int32
       Uninitialised on entry; slot ``s`` in ``[f0, f0 + nslots[b])`` of block b gets
-      ``f, px0, px1, py0, py1`` (``px0 = CLIPPED`` for a triangle crossing the near plane).
+      ``t, px0, px1, py0, py1, i`` for triangle t of instance i (``f = i * m + t``;
+      ``px0 = CLIPPED`` for a triangle crossing the near plane).
     nslots : (nblocks,) int64
       Slots used per block.
     counts : (nblocks, ntiles) int64
@@ -102,11 +103,12 @@ def setup_and_count(vs, vc, tris, n, nitems, near, far, width, height, flips, do
                         x0, x1, y0, y1 = tight_box(ax, ay, bx, by, cx, cy, x0, x1, y0, y1)
                         ok = x1 >= x0
                     if ok:
-                        slots[k, 0] = f
+                        slots[k, 0] = t
                         slots[k, 1] = x0
                         slots[k, 2] = x1
                         slots[k, 3] = y0
                         slots[k, 4] = y1
+                        slots[k, 5] = i
                         k += 1
                         for ty in range((y0 >> tsh), (y1 >> tsh) + 1):
                             for tx in range((x0 >> tsh), (x1 >> tsh) + 1):
@@ -114,7 +116,7 @@ def setup_and_count(vs, vc, tris, n, nitems, near, far, width, height, flips, do
             elif da >= near or db >= near or dc >= near:
                 any_piece = False
                 for piece in range(2):
-                    ok, back, x0, x1, y0, y1 = _item(vs, vc, tris, m, n, f, piece, near, far, width, height,
+                    ok, back, x0, x1, y0, y1 = _item(vs, vc, tris, n, i, t, piece, near, far, width, height,
                                                      flips, double_sided, poly, out)
                     if ok:
                         any_piece = True
@@ -122,8 +124,9 @@ def setup_and_count(vs, vc, tris, n, nitems, near, far, width, height, flips, do
                             for tx in range((x0 >> tsh), (x1 >> tsh) + 1):
                                 counts[blk, ty * ntx + tx] += 1
                 if any_piece:
-                    slots[k, 0] = f
+                    slots[k, 0] = t
                     slots[k, 1] = CLIPPED
+                    slots[k, 5] = i
                     k += 1
             t += 1
             if t == m:
@@ -139,7 +142,6 @@ def bin_write(slots, nslots, nitems, vs, vc, tris, n, near, far, width, height, 
     """
     Write piece ids (``2 * slot + piece``) into `items` at the per-(block, tile) cursors `pos` (advanced in place).
     """
-    m = tris.shape[0]
     nblocks = pos.shape[0]
     tsh = _shift(tile)
     for blk in prange(nblocks):
@@ -155,10 +157,9 @@ def bin_write(slots, nslots, nitems, vs, vc, tris, n, near, far, width, height, 
                         items[pos[blk, t]] = 2 * sl
                         pos[blk, t] += 1
                 continue
-            f = slots[sl, 0]
             for piece in range(2):
-                ok, back, x0, x1, y0, y1 = _item(vs, vc, tris, m, n, f, piece, near, far, width, height,
-                                                 flips, double_sided, poly, out)
+                ok, back, x0, x1, y0, y1 = _item(vs, vc, tris, n, slots[sl, 5], slots[sl, 0], piece, near, far,
+                                                 width, height, flips, double_sided, poly, out)
                 if not ok:
                     continue
                 for ty in range((y0 >> tsh), (y1 >> tsh) + 1):
@@ -200,7 +201,7 @@ def raster_tiles(tile_start, items, slots, ntx, tile, width, height,
                  nmat, flips, double_sided, left_handed, smooth, inst_base, prim_id,
                  near, far, light_dirs, light_int, ambient, background,
                  wire, wire_width, wire_color,
-                 zbuf, rgba, nrm, pid, iid):
+                 zbuf, rgba, nrm, pid, iid, pending):
     """
     Draw the binned pieces of one chunk into the frame buffers, tile by tile.
 
@@ -208,8 +209,8 @@ def raster_tiles(tile_start, items, slots, ntx, tile, width, height,
     ----------
     tile_start : (ntiles + 1,) int64
       ``items[tile_start[t]:tile_start[t + 1]]`` are tile t's piece ids, in order.
-    slots : (nitems, 5) int32
-      From `setup_and_count`: triangle and pixel box per slot (a piece id is ``2 * slot + piece``).
+    slots : (nitems, 6) int32
+      From `setup_and_count`: triangle, pixel box and instance per slot (a piece id is ``2 * slot + piece``).
     vs, vc : (k * n, 4), (k * n, 2) float64
       Transformed vertices of the chunk.
     points, normals, colors, opacity :
@@ -226,8 +227,10 @@ def raster_tiles(tile_start, items, slots, ntx, tile, width, height,
       View depth, +inf where empty; updated in place.
     rgba, nrm, pid, iid :
       Output buffers (``nrm`` may be (0, 0, 3) when the normal AOV is not wanted).
+    pending : (ntiles,) bool
+      Tiles holding another frame's values: cleared here (to `background`) before this
+      chunk draws into them, and their flag reset (see `framebuffer.allocate`).
     """
-    m = tris.shape[0]
     n = points.shape[0]
     ntiles = tile_start.shape[0] - 1
     has_n = normals.shape[0] > 0 and smooth
@@ -245,6 +248,10 @@ def raster_tiles(tile_start, items, slots, ntx, tile, width, height,
         Y1 = min(Y0 + tile, height) - 1
         if s == e:
             continue
+        if pending[tl]:
+            for y in range(Y0, Y1 + 1):
+                clear_row(y, X0, X1 + 1, zbuf, rgba, nrm, pid, iid, background)
+            pending[tl] = False
         # per-tile scratch: only `tid` needs clearing (the others are read where tid >= 0)
         tid = np.full(tile * tile, -1, np.int32)
         ob0 = np.empty(tile * tile)
@@ -256,9 +263,8 @@ def raster_tiles(tile_start, items, slots, ntx, tile, width, height,
         for it in range(s, e):
             item = items[it]
             sl = item >> 1
-            f = slots[sl, 0]
-            ci = f // m
-            ct = f - ci * m
+            ct = slots[sl, 0]
+            ci = slots[sl, 5]
             code = slots[sl, 1]
             if code >= 0:
                 # unclipped: straight from the vertex buffer, box from setup_and_count
@@ -288,7 +294,7 @@ def raster_tiles(tile_start, items, slots, ntx, tile, width, height,
                 back = (area > 0.0) != (flips[ci] != 0)
                 clipped = False
             else:
-                ok, back, x0, x1, y0, y1 = _item(vs, vc, tris, m, n, f, item & 1, near, far, width, height,
+                ok, back, x0, x1, y0, y1 = _item(vs, vc, tris, n, ci, ct, item & 1, near, far, width, height,
                                                  flips, double_sided, poly, out)
                 if not ok:
                     continue
@@ -389,9 +395,8 @@ def raster_tiles(tile_start, items, slots, ntx, tile, width, height,
                     continue
                 if (item >> 1) != last:
                     last = item >> 1
-                    f = slots[last, 0]
-                    i = f // m
-                    t = f - i * m
+                    t = slots[last, 0]
+                    i = slots[last, 5]
                     a = tris[t, 0]
                     b = tris[t, 1]
                     c = tris[t, 2]

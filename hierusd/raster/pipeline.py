@@ -14,7 +14,7 @@ from numba import set_parallel_chunksize
 
 from ..camera import Camera, projection_matrix
 from ..drawlist import DrawList
-from .framebuffer import DEFAULT_BACKGROUND, Frame, allocate, finish, release_buffers
+from .framebuffer import DEFAULT_BACKGROUND, Frame, allocate, clear_pending, finish, release_buffers
 from .kernels import bin_write, raster_tiles, setup_and_count
 from .shading import Lights
 from .vertex import _serial, camera_matrices, normal_matrices, serial_only, transform_vertices
@@ -149,10 +149,24 @@ def render(drawlist: DrawList, camera: Camera, width: int, height: int, *, aa: i
     proj = projection_matrix(camera, width / height, fit)
     ldirs, lint = lights.world(camera.to_world)
     par = not serial_only()
-    zbuf, rgba, nrm, pid, iid, drawn, ro = allocate(W, H, bg, "normal" in aovs, par, TILE)
+    zbuf, rgba, nrm, pid, iid, pending, ro = allocate(W, H, bg, "normal" in aovs, par, TILE)
     ntx = (W + TILE - 1) // TILE
     nty = (H + TILE - 1) // TILE
     ntiles = ntx * nty
+    drawn = np.zeros(ntiles, np.bool_)
+    try:
+        _draw(drawlist, view, proj, camera, W, H, ntx, ntiles, par, bg, lights, ldirs, lint, shading, wireframe,
+              wire_width * aa, wire_color, zbuf, rgba, nrm, pid, iid, pending, drawn)
+    except BaseException:
+        pending[:] = True  # drawn into but maybe not all flagged: the next frame clears everything
+        raise
+    clear_pending(pending, drawn, zbuf, rgba, nrm, pid, iid, bg, par, TILE)
+    return finish(aa, zbuf, rgba, nrm, pid, iid, par, ro)
+
+
+def _draw(drawlist, view, proj, camera, W, H, ntx, ntiles, par, bg, lights, ldirs, lint, shading, wireframe,
+          wire_width, wire_color, zbuf, rgba, nrm, pid, iid, pending, drawn):
+    """Every batch of `drawlist` into the sample buffers (`render`'s loop); sets `drawn` per tile."""
     near, far = float(camera.near), float(camera.far)
     wire_color = np.asarray(wire_color, dtype=np.float64)
     for batch in drawlist.batches:
@@ -181,7 +195,7 @@ def render(drawlist: DrawList, camera: Camera, width: int, height: int, *, aa: i
             nitems = kc * m
             ds = bool(batch.double_sided)
             nblocks = int(min(BIN_BLOCKS, max(1, nitems // 2048)))
-            slots = _scratch("slots", (nitems, 5), np.int32)  # only survivors' rows are written
+            slots = _scratch("slots", (nitems, 6), np.int32)  # only survivors' rows are written
             nslots = np.zeros(nblocks, np.int64)
             counts = np.zeros((nblocks, ntiles), np.int64)
             (setup_and_count if par and nitems > SMALL else _setup_serial)(
@@ -208,9 +222,8 @@ def render(drawlist: DrawList, camera: Camera, width: int, height: int, *, aa: i
                          vs, vc, batch.points, batch.triangles, normals, colors, opacity, icol, color,
                          nmat, flips, bool(batch.double_sided), bool(batch.left_handed), shading == "smooth",
                          i0, int(batch.prim_id), near, far, ldirs, lint, float(lights.ambient), bg,
-                         bool(wireframe), float(wire_width) * aa, wire_color,
-                         zbuf, rgba, nrm, pid, iid)
+                         bool(wireframe), float(wire_width), wire_color,
+                         zbuf, rgba, nrm, pid, iid, pending)
             finally:
                 if prev is not None:
                     set_parallel_chunksize(prev)
-    return finish(aa, zbuf, rgba, nrm, pid, iid, par, ro)
