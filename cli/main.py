@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import pkgutil
 import signal
 import sys
@@ -117,7 +118,33 @@ def entry() -> None:
     """Console-script entry: restores SIGPIPE so ``hierusd xforms big.usda | head`` is quiet."""
     if hasattr(signal, "SIGPIPE"):
         signal.signal(signal.SIGPIPE, signal.SIG_DFL)
-    sys.exit(main())
+    leave(main())
+
+
+def leave(code: int) -> None:
+    """
+    End the process with `code` once the command's work is written, without the interpreter's teardown.
+
+    After a render, the teardown is numba's and USD's registries freeing themselves: about
+    0.15 s of a 0.9 s command, which every script and CI job waits for. The exit handlers
+    still run (temporary folders, multiprocessing), and output is flushed; only the
+    freeing of modules is skipped. With another non-daemon thread still running, the
+    ordinary exit waits for it, as Python does.
+    """
+    import atexit
+    import threading
+
+    if any(t.is_alive() and not t.daemon for t in threading.enumerate() if t is not threading.main_thread()):
+        sys.exit(code)
+    try:
+        atexit._run_exitfuncs()
+    finally:
+        for stream in (sys.stdout, sys.stderr):
+            try:
+                stream.flush()
+            except (OSError, ValueError):  # a closed pipe or stream: nothing more to say there
+                pass
+        os._exit(code)
 
 
 if __name__ == "__main__":

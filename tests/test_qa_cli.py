@@ -1,5 +1,8 @@
 """QA pass: user mistakes found by hand, each one line on stderr, exit 2, nothing written."""
+import json
 import os
+import sys
+from pathlib import Path
 
 import pytest
 
@@ -318,3 +321,42 @@ def test_xforms_prim_paths_may_follow_options(cli, tmp_path):
 def test_usage_mistakes_are_one_line_naming_the_subcommand(cli, argv, message):
     code, out, err = cli(*argv)
     assert (code, out, err) == (2, "", message)
+
+
+LEAVE = """
+import atexit, sys, threading, time
+from hierusd.cli.main import leave
+atexit.register(lambda: print("handler ran", flush=True))
+print("out")
+sys.stderr.write("err\\n")
+if sys.argv[1] == "thread":
+    threading.Thread(target=lambda: (time.sleep(0.3), print("thread done", flush=True))).start()
+leave(3)
+"""
+
+
+@pytest.mark.parametrize("mode", ["plain", "thread"])
+def test_leave_runs_exit_handlers_flushes_and_keeps_the_code(mode):
+    """`leave` skips the interpreter's teardown only: output, exit handlers, the code, running threads stay."""
+    import subprocess
+    import sys
+
+    r = subprocess.run([sys.executable, "-c", LEAVE, mode], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 3
+    assert r.stderr == "err\n"
+    want = ["out", "thread done", "handler ran"] if mode == "thread" else ["out", "handler ran"]
+    assert r.stdout.split("\n")[:-1] == want
+
+
+def test_console_script_output_is_complete_through_a_pipe(tmp_path):
+    """The installed command leaves early: everything it printed still reaches a pipe, with its exit code."""
+    import shutil
+    import subprocess
+
+    exe = shutil.which("hierusd") or str(Path(sys.executable).parent / "hierusd")
+    stage = Path(__file__).resolve().parent.parent / "samples" / "stages" / "gprims.usda"
+    r = subprocess.run([exe, "xforms", str(stage), "--json"], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    json.loads(r.stdout)  # the whole document arrived
+    bad = subprocess.run([exe, "xforms", str(tmp_path / "missing.usda")], capture_output=True, text=True, timeout=120)
+    assert bad.returncode == 2 and "missing.usda" in bad.stderr
