@@ -133,8 +133,9 @@ class _Preparer:
     preparation runs in this process.
     """
 
-    def __init__(self, timeout: float | None = None):
+    def __init__(self, timeout: float | None = None, in_process: bool = False):
         self.cache: dict[str, dict | None] = {}
+        self.in_process = in_process  # jobs=1: the units run here too, so the preparation does
         self.finished: set[str] = set()  # assets whose finishing unit has its share (their data is let go)
         self.timeout = timeout
         self._child: tuple | None = None  # (pid, connection) of the preparing process
@@ -157,7 +158,7 @@ class _Preparer:
         import sys
 
         job = {k: unit[k] for k in ("stage", "out_dir", "options", "asset")}
-        if "pxr" in sys.modules or not sys.platform.startswith("linux"):  # (macOS frameworks dislike fork)
+        if self.in_process or "pxr" in sys.modules or not sys.platform.startswith("linux"):  # (macOS: fork)
             return _prepare_unit(job)
         if self._child is None:
             self._child = _fork_preparer()
@@ -418,8 +419,11 @@ def batch_turntables(stages: Sequence[PathLike], out_dir: PathLike, *, options: 
         run_units(units, on_done, scheduler=scheduler, collect=collect, retries=retries, threads=threads)
     elif jobs == 1 and timeout is None:
         queue = deque(units)
+        # each asset opened and extracted once for its frames and its finishing step (as for a pool)
+        preparer = _Preparer(in_process=True)
         while queue:
             u = queue.popleft()
+            preparer(u)
             if u["kind"] == "frames" and frame_progress:
                 u["_ticked"] = True  # in this process the frames report one by one
                 res = run_unit(u, on_frame=lambda i, status: frame_tick(1))
