@@ -11,6 +11,9 @@ $(BIN)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet -e '.[test]'
+	@# byte-code now, as pip does for a regular install: an editable one is compiled on every
+	@# start where PYTHONDONTWRITEBYTECODE is set (~20 ms of each command and worker start)
+	$(BIN)/python -m compileall -q hierusd cli > /dev/null
 	touch $@
 
 demo: $(BIN)/.installed
