@@ -296,7 +296,10 @@ def test_worker_that_always_dies_is_reported_the_rest_finishes(cli, cluster, ass
 
 def test_workers_with_another_hierusd_version_are_refused(cli, cluster, assets, tmp_path, monkeypatch):
     import hierusd
+    from hierusd.distributed import get_client
 
+    # the test above killed workers: let the nannies bring them back before the client asks them
+    get_client(cluster.scheduler_address).wait_for_workers(2, timeout=60)
     real = hierusd.__version__  # what the workers run
     monkeypatch.setattr(hierusd, "__version__", "9.9.9")  # this client "upgraded", the workers did not
     code, out, err = cli("turntable", assets / "apple.usda", "-o", tmp_path / "o", *SMALL,
