@@ -22,8 +22,12 @@ def test_sync_drops_only_this_packages_files_of_a_stale_folder(tmp_path):
     assert (tmp_path / names[0]).exists()
     # another digest (an upgrade): dropped again
     assert _jitcache.sync([str(tmp_path)], "d2", ["kernels", "vertex"]) == [names[0]]
-    # a folder that is not there is skipped
-    assert _jitcache.sync([str(tmp_path / "missing")], "d2", ["kernels"]) == []
+    # a folder that is not there yet (numba creates it when it first caches) is made and stamped, so
+    # that the kernels cached into it next are not taken for stale ones by the run after
+    assert _jitcache.sync([str(tmp_path / "new")], "d2", ["kernels"]) == []
+    assert (tmp_path / "new" / _jitcache.STAMP).read_text().strip() == "d2"
+    (tmp_path / "new" / names[0]).write_bytes(b"z")
+    assert _jitcache.sync([str(tmp_path / "new")], "d2", ["kernels"]) == []
 
 
 def test_digest_covers_every_source_file(tmp_path):

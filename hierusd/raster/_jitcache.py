@@ -59,6 +59,12 @@ def sync(folders: Iterable[str], digest: str, stems: Iterable[str]) -> list[str]
             pass
         try:
             names = os.listdir(folder)
+        except FileNotFoundError:  # nothing cached yet: stamp the folder numba is about to fill
+            try:
+                os.makedirs(folder, exist_ok=True)
+            except OSError:
+                continue
+            names = []
         except OSError:
             continue
         for name in names:
