@@ -63,6 +63,8 @@ def warm() -> None:
     cam = Camera(to_world=look_at((6.0, 4.0, 9.0), (1.2, 0.0, 0.0)), near=0.5, far=100.0)
     raster.set_serial(True)
     try:
+        # wide enough that some tiles stay empty: their clearing is a kernel of its own
+        raster.render(scene, cam, 192, 16)
         frame = raster.render(scene, cam, 24, 16)
         with tempfile.TemporaryDirectory(prefix="hierusd-warm.") as tmp:
             imageio.write_image(os.path.join(tmp, "warm.png"), frame, metadata={"hierusd:warm": "1"})

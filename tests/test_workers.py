@@ -121,3 +121,31 @@ def test_a_stage_the_parent_cannot_prepare_is_sent_as_it_is(tmp_path):
     assert "prepared" not in unit  # its worker opens it and reports the error, as without preparation
     r = run_unit(unit)
     assert not r["ok"] and r["kind"] == "input" and "cannot open as USD" in r["error"]
+
+
+WARM_COVERAGE = """
+import sys
+from hierusd import extract_scene, open_stage, raster, workers
+from hierusd.camera import frame_bounds
+from hierusd.raster import framebuffer, kernels, pipeline, vertex
+
+workers.warm()
+disp = [v for m in (framebuffer, kernels, pipeline, vertex) for v in vars(m).values() if hasattr(v, "overloads")]
+before = {id(d): set(d.signatures) for d in disp}
+dl = extract_scene(open_stage(sys.argv[1]))
+cam = frame_bounds(dl.computed_bounds(), "Y", 30, 20, aspect=4 / 3)
+raster.set_serial(True)  # as a one-thread worker renders
+raster.render(dl, cam, 128, 96)
+raster.render(dl, cam, 64, 48)
+print(sum(len(set(d.signatures) - before[id(d)]) for d in disp))
+"""
+
+
+def test_the_servers_warm_up_loads_every_kernel_a_turntable_frame_calls():
+    """A worker's first frame must not load kernels the fork server did not (about 15 ms each, per worker)."""
+    import subprocess
+
+    stage = Path(__file__).resolve().parent.parent / "samples" / "stages" / "gprims.usda"
+    r = subprocess.run([sys.executable, "-c", WARM_COVERAGE, str(stage)], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.split()[-1] == "0"
