@@ -13,6 +13,8 @@ start included) for:
 - ``jobs 1, 1 thread``: ``hierusd turntable --jobs 1`` with ``NUMBA_NUM_THREADS=1``;
 - ``jobs 2, 1 thread each``: ``--jobs 2 --threads 1`` (the 1 -> 2 jobs scaling);
 - ``jobs 1, default threads``: ``--jobs 1`` with the rasteriser's own thread count;
+- the three turntable rows for one command over all the assets (``humanoid+hotel``): what a CI
+  job does, with twice the frames for the same process start (``--no-batch`` skips them);
 - the three turntable rows again with ``--aa 4`` (``--heavy-aa``): 16x the samples per
   frame, so that the 1 -> 2 jobs scaling is measured on frames that cost more than the
   process start (at 512x512 without supersampling a frame takes ~15 ms on one core).
@@ -71,11 +73,14 @@ def machine_scaling() -> float:
     return 2 * one / two
 
 
-def bench_asset(stage: Path, work: Path, frames: int, size: str, repeat: int, aa: int = 1,
+def bench_asset(stage, work: Path, frames: int, size: str, repeat: int, aa: int = 1,
                 peer: bool = True) -> list[dict]:
-    name = stage.stem
+    """The rows of one asset (a Path), or of one command for several assets (a list of Paths: no peer)."""
+    stages = list(stage) if isinstance(stage, (list, tuple)) else [stage]
+    name = "+".join(s.stem for s in stages)
+    frames_total = frames * len(stages)
     rows = []
-    common = [str(BIN), "turntable", str(stage), "--frames", str(frames), "--size", size, "--aa", str(aa), "-q"]
+    common = [str(BIN), "turntable", *map(str, stages), "--frames", str(frames), "--size", size, "--aa", str(aa), "-q"]
     tag = "" if aa == 1 else f", aa {aa}"
     configs = [
         (f"jobs 1, 1 thread{tag}", ["--jobs", "1"], _env(NUMBA_NUM_THREADS=1)),
@@ -97,9 +102,9 @@ def bench_asset(stage: Path, work: Path, frames: int, size: str, repeat: int, aa
             d1 = _run(common + ["-o", str(out) + "_one"] + extra + ["--frames", "1"], env)
             one = d1 if one is None else min(one, d1)
         ours[label] = best[2] / name
-        marginal = (frames - 1) / (best[0] - one) if best[0] > one else float("nan")
-        rows.append({"asset": name, "config": label, "seconds": best[0], "fps": frames / best[0], "load": best[1],
-                     "one_frame_seconds": one, "marginal_fps": marginal})
+        marginal = (frames_total - len(stages)) / (best[0] - one) if best[0] > one else float("nan")
+        rows.append({"asset": name, "config": label, "seconds": best[0], "fps": frames_total / best[0],
+                     "load": best[1], "one_frame_seconds": one, "marginal_fps": marginal})
     if not peer:
         return rows
     # the peer: one process per frame through the camera layer the turntable wrote
@@ -141,6 +146,8 @@ def main(argv=None) -> int:
                     help="also time the turntable rows with --aa N (16x the pixels at 4), where frames cost "
                          "enough for the process start to stop dominating (0: skip; default: 4)")
     ap.add_argument("--no-peer", action="store_true", help="skip the one-process-per-frame peer")
+    ap.add_argument("--no-batch", action="store_true",
+                    help="skip the rows of one command for all the assets together")
     ap.add_argument("--json", default=None, help="also write the rows there")
     ap.add_argument("--dask", action="store_true",
                     help="also the batch of all assets on a 2-worker Dask LocalCluster vs --jobs 2 "
@@ -157,6 +164,10 @@ def main(argv=None) -> int:
         for name in args.assets.split(","):
             rows += bench_asset(stages[name], work / name, args.frames, args.size, args.repeat,
                                 peer=not args.no_peer)
+        names = args.assets.split(",")
+        if not args.no_batch and len(names) > 1:  # what a CI job does: one command for all its assets
+            rows += bench_asset([stages[n] for n in names], work / "batch", args.frames, args.size, args.repeat,
+                                peer=False)
         if args.heavy_aa > 1:
             for name in args.assets.split(","):
                 rows += bench_asset(stages[name], work / f"{name}_aa", args.frames, args.size, args.repeat,
@@ -186,14 +197,15 @@ def main(argv=None) -> int:
           "throughput once processes are up)\n")
     print(f"machine: two CPU-bound processes run {scaling[0]:.2f}x (before) and {scaling[1]:.2f}x (after) "
           f"as fast as one: the ceiling for 1 -> 2 jobs on this shared machine\n")
-    for name in args.assets.split(","):
+    batch = ["+".join(args.assets.split(","))] if any("+" in r["asset"] for r in rows) else []
+    for name in args.assets.split(",") + batch:
         by = {r["config"]: r for r in rows if r["asset"] == name}
         j1, j2 = by["jobs 1, 1 thread"], by["jobs 2, 1 thread each"]
         vs = "" if j1["vs_peer"] is None else \
             f"; jobs 2 vs peer {j2['vs_peer']:.1f}x, jobs 1 vs peer {j1['vs_peer']:.1f}x"
         print(f"{name}: 1 -> 2 jobs speed-up {j2['fps'] / j1['fps']:.2f}x wall, "
               f"{j2['marginal_fps'] / j1['marginal_fps']:.2f}x marginal{vs}")
-        if args.heavy_aa > 1:
+        if args.heavy_aa > 1 and name not in batch:
             tag = f", aa {args.heavy_aa}"
             h1, h2 = by[f"jobs 1, 1 thread{tag}"], by[f"jobs 2, 1 thread each{tag}"]
             print(f"{name} with --aa {args.heavy_aa}: 1 -> 2 jobs speed-up {h2['fps'] / h1['fps']:.2f}x wall, "
