@@ -11,9 +11,10 @@ A chunk (one batch, a range of its instances) is drawn in three passes:
    z-test against the shared depth buffer (no two threads touch the same pixel),
    then shades the pixels this chunk won.
 
-A piece id is ``2 * slot + piece``; a slot holds the triangle, its pixel box and the
+A piece id is ``2 * slot + piece``; a slot holds the triangle, its pixel box, the
 instance in the chunk (kept, not recomputed: an integer division per pixel run costs more
-than the column). Pieces of near-clipped triangles are recomputed where needed (cheap)
+than the column) and, for a small box, the pixels `tight_box` found covered (the raster
+pass then visits just those, instead of testing every pixel of the box again). Pieces of near-clipped triangles are recomputed where needed (cheap)
 instead of being stored.
 """
 from __future__ import annotations
@@ -30,6 +31,15 @@ from .vertex import CD, CW, PB0, PQ, PX, PY, PZQ, SX, SY, cull6, cull_bbox, edge
 
 #: ``slots[s, 1]`` of a triangle crossing the near plane (its pieces are recomputed where needed)
 CLIPPED = -2
+
+#: columns of a slot: ``t, px0, px1, py0, py1, i, cov`` (`cov`: the covered pixels of a small box, see `tight_box`)
+SLOT_COLS = 7
+
+# lowest set bit -> its index (de Bruijn), and bit index -> (row, column) in a box of width 1..16
+_DEBRUIJN = np.array([0, 1, 28, 2, 29, 14, 24, 3, 30, 22, 20, 15, 25, 17, 4, 8,
+                      31, 27, 13, 23, 21, 19, 16, 7, 26, 12, 18, 6, 11, 5, 10, 9], np.int64)
+_BIT_ROW = np.array([[b // w if w > 0 else 0 for b in range(16)] for w in range(17)], np.int64)
+_BIT_COL = np.array([[b % w if w > 0 else 0 for b in range(16)] for w in range(17)], np.int64)
 
 
 @njit(cache=True)
@@ -61,10 +71,11 @@ def setup_and_count(vs, vc, tris, n, nitems, near, far, width, height, flips, do
 
     Parameters
     ----------
-    slots : (nitems, 6) int32
+    slots : (nitems, SLOT_COLS) int32
       Uninitialised on entry; slot ``s`` in ``[f0, f0 + nslots[b])`` of block b gets
-      ``t, px0, px1, py0, py1, i`` for triangle t of instance i (``f = i * m + t``;
-      ``px0 = CLIPPED`` for a triangle crossing the near plane).
+      ``t, px0, px1, py0, py1, i, cov`` for triangle t of instance i (``f = i * m + t``;
+      ``px0 = CLIPPED`` for a triangle crossing the near plane, and then `cov` is not written;
+      `cov` from `tight_box`: the covered pixels of a small box, 0 when not known).
     nslots : (nblocks,) int64
       Slots used per block.
     counts : (nblocks, ntiles) int64
@@ -100,7 +111,7 @@ def setup_and_count(vs, vc, tris, n, nitems, near, far, width, height, flips, do
                     cy = np.float64(vs[c, SY])
                     ok, back, x0, x1, y0, y1 = cull6(ax, ay, bx, by, cx, cy, flips[i] != 0, double_sided, width, height)
                     if ok:
-                        x0, x1, y0, y1 = tight_box(ax, ay, bx, by, cx, cy, x0, x1, y0, y1)
+                        x0, x1, y0, y1, cov = tight_box(ax, ay, bx, by, cx, cy, x0, x1, y0, y1)
                         ok = x1 >= x0
                     if ok:
                         slots[k, 0] = t
@@ -109,6 +120,7 @@ def setup_and_count(vs, vc, tris, n, nitems, near, far, width, height, flips, do
                         slots[k, 3] = y0
                         slots[k, 4] = y1
                         slots[k, 5] = i
+                        slots[k, 6] = cov
                         k += 1
                         for ty in range((y0 >> tsh), (y1 >> tsh) + 1):
                             for tx in range((x0 >> tsh), (x1 >> tsh) + 1):
@@ -178,6 +190,22 @@ def _is_orig_edge(out, i, j):
 
 
 @njit(cache=True)
+def _edge_distance(l0, l1, l2, area, il0, il1, il2):
+    """Pixels from a point with barycentrics (l0, l1, l2) to the nearest drawn edge (``il > 0``: 1 / edge length)."""
+    dmin = np.inf
+    dd = abs(l0 * area) * il0
+    if il0 > 0.0 and dd < dmin:
+        dmin = dd
+    dd = abs(l1 * area) * il1
+    if il1 > 0.0 and dd < dmin:
+        dmin = dd
+    dd = abs(l2 * area) * il2
+    if il2 > 0.0 and dd < dmin:
+        dmin = dd
+    return dmin
+
+
+@njit(cache=True)
 def _mat3(nmat, i, x, y, z):
     """Row-major 3x3 matrix `nmat[i]` times (x, y, z)."""
     return (nmat[i, 0, 0] * x + nmat[i, 0, 1] * y + nmat[i, 0, 2] * z,
@@ -209,8 +237,9 @@ def raster_tiles(tile_start, items, slots, ntx, tile, width, height,
     ----------
     tile_start : (ntiles + 1,) int64
       ``items[tile_start[t]:tile_start[t + 1]]`` are tile t's piece ids, in order.
-    slots : (nitems, 6) int32
-      From `setup_and_count`: triangle, pixel box and instance per slot (a piece id is ``2 * slot + piece``).
+    slots : (nitems, SLOT_COLS) int32
+      From `setup_and_count`: triangle, pixel box, instance and covered pixels per slot (a piece id is
+      ``2 * slot + piece``).
     vs, vc : (k * n, 4), (k * n, 2) float64
       Transformed vertices of the chunk.
     points, normals, colors, opacity :
@@ -293,6 +322,7 @@ def raster_tiles(tile_start, items, slots, ntx, tile, width, height,
                 area = (bx - ax) * (cy - ay) - (cx - ax) * (by - ay)
                 back = (area > 0.0) != (flips[ci] != 0)
                 clipped = False
+                cov = np.int64(slots[sl, 6])  # int64 (as without the JIT): bit arithmetic below
             else:
                 ok, back, x0, x1, y0, y1 = _item(vs, vc, tris, n, ci, ct, item & 1, near, far, width, height,
                                                  flips, double_sided, poly, out)
@@ -318,6 +348,7 @@ def raster_tiles(tile_start, items, slots, ntx, tile, width, height,
                 z2 = out[2, PZQ]
                 area = signed_area(out)
                 clipped = True
+                cov = np.int64(0)
             ra = -1.0 / area
             a0x, a0y, e0x, e0y, s0 = edge4(bx, by, cx, cy)
             a1x, a1y, e1x, e1y, s1 = edge4(cx, cy, ax, ay)
@@ -332,6 +363,45 @@ def raster_tiles(tile_start, items, slots, ntx, tile, width, height,
                     il1 = 1.0 / math.sqrt(e1x * e1x + e1y * e1y)
                 if not clipped or _is_orig_edge(out, 0, 1):
                     il2 = 1.0 / math.sqrt(e2x * e2x + e2y * e2y)
+            if cov != 0:
+                # an unclipped small box whose covered pixels setup_and_count found (by the same
+                # test as the loop below, so the same verdicts): visit just those, the set bits of
+                # cov, with no branch on coverage
+                bw = cov >> 16
+                bits = cov & 0xFFFF
+                bx0 = code
+                by0 = slots[sl, 3]
+                while bits != 0:
+                    low = bits & -bits
+                    bits ^= low
+                    bit = _DEBRUIJN[((low * 0x077CB531) & 0xFFFFFFFF) >> 27]
+                    py = by0 + _BIT_ROW[bw, bit]
+                    px = bx0 + _BIT_COL[bw, bit]
+                    if px > x1 or py > y1 or px < x0 or py < y0:
+                        continue  # in a neighbouring tile
+                    yc = py + 0.5
+                    xc = px + 0.5
+                    t0 = (yc - a0y) * e0x
+                    t1 = (yc - a1y) * e1x
+                    t2 = (yc - a2y) * e2x
+                    l0 = s0 * ((xc - a0x) * e0y - t0) * ra
+                    l1 = s1 * ((xc - a1x) * e1y - t1) * ra
+                    l2 = s2 * ((xc - a2x) * e2y - t2) * ra
+                    riq = 1.0 / (l0 * q0 + l1 * q1 + l2 * q2)
+                    z = (l0 * z0 + l1 * z1 + l2 * z2) * riq
+                    if not (z <= far):
+                        continue
+                    z32 = np.float32(z)
+                    if z32 < zbuf[py, px]:
+                        zbuf[py, px] = z32
+                        loc = (py - Y0) * tile + (px - X0)
+                        tid[loc] = item
+                        ob0[loc] = l0 * q0 * riq  # unclipped: the barycentrics themselves
+                        ob1[loc] = l1 * q1 * riq
+                        bk[loc] = back
+                        if wire:
+                            ed[loc] = _edge_distance(l0, l1, l2, area, il0, il1, il2)
+                continue
             for py in range(y0, y1 + 1):
                 yc = py + 0.5
                 t0 = (yc - a0y) * e0x
@@ -364,17 +434,7 @@ def raster_tiles(tile_start, items, slots, ntx, tile, width, height,
                             ob1[loc] = p1
                         bk[loc] = back
                         if wire:
-                            dmin = np.inf
-                            dd = abs(l0 * area) * il0
-                            if il0 > 0.0 and dd < dmin:
-                                dmin = dd
-                            dd = abs(l1 * area) * il1
-                            if il1 > 0.0 and dd < dmin:
-                                dmin = dd
-                            dd = abs(l2 * area) * il2
-                            if il2 > 0.0 and dd < dmin:
-                                dmin = dd
-                            ed[loc] = dmin
+                            ed[loc] = _edge_distance(l0, l1, l2, area, il0, il1, il2)
         # shade the pixels this chunk won (neighbouring pixels mostly share a triangle:
         # its indices are looked up, and the integer division done, once per run)
         last = -1

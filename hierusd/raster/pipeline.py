@@ -15,7 +15,7 @@ from numba import set_parallel_chunksize
 from ..camera import Camera, projection_matrix
 from ..drawlist import DrawList
 from .framebuffer import DEFAULT_BACKGROUND, Frame, allocate, clear_pending, finish, release_buffers
-from .kernels import bin_write, raster_tiles, setup_and_count
+from .kernels import SLOT_COLS, bin_write, raster_tiles, setup_and_count
 from .shading import Lights
 from .vertex import _serial, camera_matrices, normal_matrices, serial_only, transform_vertices
 
@@ -195,7 +195,7 @@ def _draw(drawlist, view, proj, camera, W, H, ntx, ntiles, par, bg, lights, ldir
             nitems = kc * m
             ds = bool(batch.double_sided)
             nblocks = int(min(BIN_BLOCKS, max(1, nitems // 2048)))
-            slots = _scratch("slots", (nitems, 6), np.int32)  # only survivors' rows are written
+            slots = _scratch("slots", (nitems, SLOT_COLS), np.int32)  # only survivors' rows are written
             nslots = np.zeros(nblocks, np.int64)
             counts = np.zeros((nblocks, ntiles), np.int64)
             (setup_and_count if par and nitems > SMALL else _setup_serial)(

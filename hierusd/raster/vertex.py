@@ -377,7 +377,7 @@ def edge4(xi, yi, xj, yj):
 TIGHT_MAX = 16
 
 
-@njit(cache=True)
+@njit(cache=True, inline='always')
 def tight_box(ax, ay, bx, by, cx, cy, px0, px1, py0, py1):
     """
     The box of the pixel centres a small screen triangle covers, by the rasteriser's own test.
@@ -391,9 +391,30 @@ def tight_box(ax, ay, bx, by, cx, cy, px0, px1, py0, py1):
     -------
     px0, px1, py0, py1 : int
       The shrunk inclusive box; ``px1 < px0`` when no centre is covered.
+    cov : int
+      0 when not known (a box larger than `TIGHT_MAX`, or nothing covered); else the covered
+      centres as bits ``(py - py0) * w + (px - px0)`` of the shrunk box, where ``w`` (the
+      width of the box before shrinking, at most 16) is in ``cov >> 16``: `raster_tiles`
+      then visits exactly those pixels.
     """
-    if (px1 - px0 + 1) * (py1 - py0 + 1) > TIGHT_MAX:
-        return px0, px1, py0, py1
+    w = px1 - px0 + 1
+    h = py1 - py0 + 1
+    # fixed lanes, no branch on coverage: two for one or two pixels (most boxes of a dense
+    # mesh at a low resolution), sixteen (vector code) for the rest of 4 x 4; else a loop.
+    # Inlined (numba IR) into setup_and_count: LLVM did not, and the call cost ~5 % of it
+    if w * h <= 2:
+        return _tight_2(ax, ay, bx, by, cx, cy, px0, px1, py0, py1)
+    if w <= 4 and h <= 4:
+        return _tight_4x4(ax, ay, bx, by, cx, cy, px0, py0, w, h)
+    return _tight_loop(ax, ay, bx, by, cx, cy, px0, px1, py0, py1)
+
+
+@njit(cache=True)
+def _tight_loop(ax, ay, bx, by, cx, cy, px0, px1, py0, py1):
+    """`tight_box` for any box, one pixel centre at a time."""
+    w = px1 - px0 + 1
+    if w * (py1 - py0 + 1) > TIGHT_MAX:
+        return px0, px1, py0, py1, 0
     area = (bx - ax) * (cy - ay) - (cx - ax) * (by - ay)
     ra = -1.0 / area
     a0x, a0y, e0x, e0y, s0 = edge4(bx, by, cx, cy)
@@ -403,6 +424,8 @@ def tight_box(ax, ay, bx, by, cx, cy, px0, px1, py0, py1):
     nx1 = px0 - 1
     ny0 = py1 + 1
     ny1 = py0 - 1
+    mk = 0
+    bit = 0
     for py in range(py0, py1 + 1):
         yc = py + 0.5
         t0 = (yc - a0y) * e0x
@@ -418,4 +441,76 @@ def tight_box(ax, ay, bx, by, cx, cy, px0, px1, py0, py1):
             nx1 = max(nx1, px) if inside else nx1
             ny0 = min(ny0, py) if inside else ny0
             ny1 = max(ny1, py) if inside else ny1
-    return nx0, nx1, ny0, ny1
+            mk |= np.int64(inside) << bit
+            bit += 1
+    if mk == 0:
+        return nx0, nx1, ny0, ny1, 0
+    mk >>= (ny0 - py0) * w + (nx0 - px0)
+    return nx0, nx1, ny0, ny1, mk | (w << 16)
+
+
+@njit(cache=True, inline='always')
+def _tight_4x4(ax, ay, bx, by, cx, cy, px0, py0, w, h):
+    """`tight_box` for a box of at most 4 x 4 pixels: 16 fixed lanes, those outside the box masked off."""
+    area = (bx - ax) * (cy - ay) - (cx - ax) * (by - ay)
+    ra = -1.0 / area
+    a0x, a0y, e0x, e0y, s0 = edge4(bx, by, cx, cy)
+    a1x, a1y, e1x, e1y, s1 = edge4(cx, cy, ax, ay)
+    a2x, a2y, e2x, e2y, s2 = edge4(ax, ay, bx, by)
+    nx0 = px0 + w
+    nx1 = px0 - 1
+    ny0 = py0 + h
+    ny1 = py0 - 1
+    mk = 0
+    for k in range(16):
+        c = k & 3
+        r = k >> 2
+        px = px0 + c
+        py = py0 + r
+        yc = py + 0.5
+        xc = px + 0.5
+        # the operands and order of raster_tiles' edge test (t0 = (yc - a0y) * e0x there)
+        l0 = s0 * ((xc - a0x) * e0y - (yc - a0y) * e0x) * ra
+        l1 = s1 * ((xc - a1x) * e1y - (yc - a1y) * e1x) * ra
+        l2 = s2 * ((xc - a2x) * e2y - (yc - a2y) * e2x) * ra
+        inside = (l0 >= 0.0) & (l1 >= 0.0) & (l2 >= 0.0) & (c < w) & (r < h)
+        nx0 = min(nx0, px) if inside else nx0
+        nx1 = max(nx1, px) if inside else nx1
+        ny0 = min(ny0, py) if inside else ny0
+        ny1 = max(ny1, py) if inside else ny1
+        mk |= np.int64(inside) << (r * w + c)
+    if mk == 0:
+        return nx0, nx1, ny0, ny1, 0
+    mk >>= (ny0 - py0) * w + (nx0 - px0)
+    return nx0, nx1, ny0, ny1, mk | (w << 16)
+
+
+@njit(cache=True, inline='always')
+def _tight_2(ax, ay, bx, by, cx, cy, px0, px1, py0, py1):
+    """`tight_box` for a box of one or two pixels: its first and last pixel as two lanes (the same one for one pixel)."""
+    area = (bx - ax) * (cy - ay) - (cx - ax) * (by - ay)
+    ra = -1.0 / area
+    a0x, a0y, e0x, e0y, s0 = edge4(bx, by, cx, cy)
+    a1x, a1y, e1x, e1y, s1 = edge4(cx, cy, ax, ay)
+    a2x, a2y, e2x, e2y, s2 = edge4(ax, ay, bx, by)
+    yc = py0 + 0.5
+    xc = px0 + 0.5
+    l0 = s0 * ((xc - a0x) * e0y - (yc - a0y) * e0x) * ra
+    l1 = s1 * ((xc - a1x) * e1y - (yc - a1y) * e1x) * ra
+    l2 = s2 * ((xc - a2x) * e2y - (yc - a2y) * e2x) * ra
+    in0 = (l0 >= 0.0) & (l1 >= 0.0) & (l2 >= 0.0)
+    yc = py1 + 0.5
+    xc = px1 + 0.5
+    l0 = s0 * ((xc - a0x) * e0y - (yc - a0y) * e0x) * ra
+    l1 = s1 * ((xc - a1x) * e1y - (yc - a1y) * e1x) * ra
+    l2 = s2 * ((xc - a2x) * e2y - (yc - a2y) * e2x) * ra
+    in1 = (l0 >= 0.0) & (l1 >= 0.0) & (l2 >= 0.0)
+    if not (in0 | in1):
+        return px1 + 1, px0 - 1, py1 + 1, py0 - 1, 0
+    two = in0 & in1 & ((px1 != px0) | (py1 != py0))
+    mk = 1 + np.int64(two) * 2
+    nx0 = px0 if in0 else px1
+    nx1 = px1 if in1 else px0
+    ny0 = py0 if in0 else py1
+    ny1 = py1 if in1 else py0
+    return nx0, nx1, ny0, ny1, mk | ((px1 - px0 + 1) << 16)
