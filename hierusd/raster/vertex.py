@@ -373,6 +373,13 @@ def edge4(xi, yi, xj, yj):
     return ax, ay, bx - ax, by - ay, 1.0 if fw else -1.0
 
 
+@njit(cache=True, inline='always')
+def _edges(ax, ay, bx, by, cx, cy):
+    """``-1 / area`` and the three `edge4` of a screen triangle, as `raster_tiles` sets them up."""
+    area = (bx - ax) * (cy - ay) - (cx - ax) * (by - ay)
+    return (-1.0 / area, *edge4(bx, by, cx, cy), *edge4(cx, cy, ax, ay), *edge4(ax, ay, bx, by))
+
+
 #: `tight_box` looks at the pixel centres of boxes up to this many pixels
 TIGHT_MAX = 16
 
@@ -415,11 +422,7 @@ def _tight_loop(ax, ay, bx, by, cx, cy, px0, px1, py0, py1):
     w = px1 - px0 + 1
     if w * (py1 - py0 + 1) > TIGHT_MAX:
         return px0, px1, py0, py1, 0
-    area = (bx - ax) * (cy - ay) - (cx - ax) * (by - ay)
-    ra = -1.0 / area
-    a0x, a0y, e0x, e0y, s0 = edge4(bx, by, cx, cy)
-    a1x, a1y, e1x, e1y, s1 = edge4(cx, cy, ax, ay)
-    a2x, a2y, e2x, e2y, s2 = edge4(ax, ay, bx, by)
+    ra, a0x, a0y, e0x, e0y, s0, a1x, a1y, e1x, e1y, s1, a2x, a2y, e2x, e2y, s2 = _edges(ax, ay, bx, by, cx, cy)
     nx0 = px1 + 1
     nx1 = px0 - 1
     ny0 = py1 + 1
@@ -452,11 +455,7 @@ def _tight_loop(ax, ay, bx, by, cx, cy, px0, px1, py0, py1):
 @njit(cache=True, inline='always')
 def _tight_4x4(ax, ay, bx, by, cx, cy, px0, py0, w, h):
     """`tight_box` for a box of at most 4 x 4 pixels: 16 fixed lanes, those outside the box masked off."""
-    area = (bx - ax) * (cy - ay) - (cx - ax) * (by - ay)
-    ra = -1.0 / area
-    a0x, a0y, e0x, e0y, s0 = edge4(bx, by, cx, cy)
-    a1x, a1y, e1x, e1y, s1 = edge4(cx, cy, ax, ay)
-    a2x, a2y, e2x, e2y, s2 = edge4(ax, ay, bx, by)
+    ra, a0x, a0y, e0x, e0y, s0, a1x, a1y, e1x, e1y, s1, a2x, a2y, e2x, e2y, s2 = _edges(ax, ay, bx, by, cx, cy)
     nx0 = px0 + w
     nx1 = px0 - 1
     ny0 = py0 + h
@@ -488,11 +487,7 @@ def _tight_4x4(ax, ay, bx, by, cx, cy, px0, py0, w, h):
 @njit(cache=True, inline='always')
 def _tight_2(ax, ay, bx, by, cx, cy, px0, px1, py0, py1):
     """`tight_box` for a box of one or two pixels: its first and last pixel as two lanes (the same one for one pixel)."""
-    area = (bx - ax) * (cy - ay) - (cx - ax) * (by - ay)
-    ra = -1.0 / area
-    a0x, a0y, e0x, e0y, s0 = edge4(bx, by, cx, cy)
-    a1x, a1y, e1x, e1y, s1 = edge4(cx, cy, ax, ay)
-    a2x, a2y, e2x, e2y, s2 = edge4(ax, ay, bx, by)
+    ra, a0x, a0y, e0x, e0y, s0, a1x, a1y, e1x, e1y, s1, a2x, a2y, e2x, e2y, s2 = _edges(ax, ay, bx, by, cx, cy)
     yc = py0 + 0.5
     xc = px0 + 0.5
     l0 = s0 * ((xc - a0x) * e0y - (yc - a0y) * e0x) * ra
