@@ -380,6 +380,18 @@ def _edges(ax, ay, bx, by, cx, cy):
     return (-1.0 / area, *edge4(bx, by, cx, cy), *edge4(cx, cy, ax, ay), *edge4(ax, ay, bx, by))
 
 
+@njit(cache=True, inline='always')
+def _covers(px, py, edges):
+    """Whether pixel (px, py)'s centre is inside: `raster_tiles`' edge test, with its operands in its order."""
+    ra, a0x, a0y, e0x, e0y, s0, a1x, a1y, e1x, e1y, s1, a2x, a2y, e2x, e2y, s2 = edges
+    yc = py + 0.5
+    xc = px + 0.5
+    l0 = s0 * ((xc - a0x) * e0y - (yc - a0y) * e0x) * ra
+    l1 = s1 * ((xc - a1x) * e1y - (yc - a1y) * e1x) * ra
+    l2 = s2 * ((xc - a2x) * e2y - (yc - a2y) * e2x) * ra
+    return (l0 >= 0.0) & (l1 >= 0.0) & (l2 >= 0.0)
+
+
 #: `tight_box` looks at the pixel centres of boxes up to this many pixels
 TIGHT_MAX = 16
 
@@ -422,62 +434,38 @@ def _tight_loop(ax, ay, bx, by, cx, cy, px0, px1, py0, py1):
     w = px1 - px0 + 1
     if w * (py1 - py0 + 1) > TIGHT_MAX:
         return px0, px1, py0, py1, 0
-    ra, a0x, a0y, e0x, e0y, s0, a1x, a1y, e1x, e1y, s1, a2x, a2y, e2x, e2y, s2 = _edges(ax, ay, bx, by, cx, cy)
-    nx0 = px1 + 1
-    nx1 = px0 - 1
-    ny0 = py1 + 1
-    ny1 = py0 - 1
-    mk = 0
-    bit = 0
+    edges = _edges(ax, ay, bx, by, cx, cy)
+    box = (px1 + 1, px0 - 1, py1 + 1, py0 - 1, 0)
     for py in range(py0, py1 + 1):
-        yc = py + 0.5
-        t0 = (yc - a0y) * e0x
-        t1 = (yc - a1y) * e1x
-        t2 = (yc - a2y) * e2x
         for px in range(px0, px1 + 1):
-            xc = px + 0.5
-            l0 = s0 * ((xc - a0x) * e0y - t0) * ra
-            l1 = s1 * ((xc - a1x) * e1y - t1) * ra
-            l2 = s2 * ((xc - a2x) * e2y - t2) * ra
-            inside = (l0 >= 0.0) & (l1 >= 0.0) & (l2 >= 0.0)
-            nx0 = min(nx0, px) if inside else nx0
-            nx1 = max(nx1, px) if inside else nx1
-            ny0 = min(ny0, py) if inside else ny0
-            ny1 = max(ny1, py) if inside else ny1
-            mk |= np.int64(inside) << bit
-            bit += 1
-    if mk == 0:
-        return nx0, nx1, ny0, ny1, 0
-    mk >>= (ny0 - py0) * w + (nx0 - px0)
-    return nx0, nx1, ny0, ny1, mk | (w << 16)
+            box = _grow(box, _covers(px, py, edges), px, py, (py - py0) * w + (px - px0))
+    return _shrunk(box, px0, py0, w)
 
 
 @njit(cache=True, inline='always')
 def _tight_4x4(ax, ay, bx, by, cx, cy, px0, py0, w, h):
     """`tight_box` for a box of at most 4 x 4 pixels: 16 fixed lanes, those outside the box masked off."""
-    ra, a0x, a0y, e0x, e0y, s0, a1x, a1y, e1x, e1y, s1, a2x, a2y, e2x, e2y, s2 = _edges(ax, ay, bx, by, cx, cy)
-    nx0 = px0 + w
-    nx1 = px0 - 1
-    ny0 = py0 + h
-    ny1 = py0 - 1
-    mk = 0
+    edges = _edges(ax, ay, bx, by, cx, cy)
+    box = (px0 + w, px0 - 1, py0 + h, py0 - 1, 0)
     for k in range(16):
         c = k & 3
         r = k >> 2
-        px = px0 + c
-        py = py0 + r
-        yc = py + 0.5
-        xc = px + 0.5
-        # the operands and order of raster_tiles' edge test (t0 = (yc - a0y) * e0x there)
-        l0 = s0 * ((xc - a0x) * e0y - (yc - a0y) * e0x) * ra
-        l1 = s1 * ((xc - a1x) * e1y - (yc - a1y) * e1x) * ra
-        l2 = s2 * ((xc - a2x) * e2y - (yc - a2y) * e2x) * ra
-        inside = (l0 >= 0.0) & (l1 >= 0.0) & (l2 >= 0.0) & (c < w) & (r < h)
-        nx0 = min(nx0, px) if inside else nx0
-        nx1 = max(nx1, px) if inside else nx1
-        ny0 = min(ny0, py) if inside else ny0
-        ny1 = max(ny1, py) if inside else ny1
-        mk |= np.int64(inside) << (r * w + c)
+        box = _grow(box, _covers(px0 + c, py0 + r, edges) & (c < w) & (r < h), px0 + c, py0 + r, r * w + c)
+    return _shrunk(box, px0, py0, w)
+
+
+@njit(cache=True, inline='always')
+def _grow(box, inside, px, py, bit):
+    """The covered box and bits ``(nx0, nx1, ny0, ny1, bits)`` with pixel (px, py) added when `inside` (selects, not branches)."""
+    nx0, nx1, ny0, ny1, mk = box
+    return (min(nx0, px) if inside else nx0, max(nx1, px) if inside else nx1,
+            min(ny0, py) if inside else ny0, max(ny1, py) if inside else ny1, mk | (np.int64(inside) << bit))
+
+
+@njit(cache=True, inline='always')
+def _shrunk(box, px0, py0, w):
+    """`tight_box`'s result from a grown box: bits re-based on the shrunk box's corner, its row stride `w` on top."""
+    nx0, nx1, ny0, ny1, mk = box
     if mk == 0:
         return nx0, nx1, ny0, ny1, 0
     mk >>= (ny0 - py0) * w + (nx0 - px0)
@@ -487,19 +475,9 @@ def _tight_4x4(ax, ay, bx, by, cx, cy, px0, py0, w, h):
 @njit(cache=True, inline='always')
 def _tight_2(ax, ay, bx, by, cx, cy, px0, px1, py0, py1):
     """`tight_box` for a box of one or two pixels: its first and last pixel as two lanes (the same one for one pixel)."""
-    ra, a0x, a0y, e0x, e0y, s0, a1x, a1y, e1x, e1y, s1, a2x, a2y, e2x, e2y, s2 = _edges(ax, ay, bx, by, cx, cy)
-    yc = py0 + 0.5
-    xc = px0 + 0.5
-    l0 = s0 * ((xc - a0x) * e0y - (yc - a0y) * e0x) * ra
-    l1 = s1 * ((xc - a1x) * e1y - (yc - a1y) * e1x) * ra
-    l2 = s2 * ((xc - a2x) * e2y - (yc - a2y) * e2x) * ra
-    in0 = (l0 >= 0.0) & (l1 >= 0.0) & (l2 >= 0.0)
-    yc = py1 + 0.5
-    xc = px1 + 0.5
-    l0 = s0 * ((xc - a0x) * e0y - (yc - a0y) * e0x) * ra
-    l1 = s1 * ((xc - a1x) * e1y - (yc - a1y) * e1x) * ra
-    l2 = s2 * ((xc - a2x) * e2y - (yc - a2y) * e2x) * ra
-    in1 = (l0 >= 0.0) & (l1 >= 0.0) & (l2 >= 0.0)
+    edges = _edges(ax, ay, bx, by, cx, cy)
+    in0 = _covers(px0, py0, edges)
+    in1 = _covers(px1, py1, edges)
     if not (in0 | in1):
         return px1 + 1, px0 - 1, py1 + 1, py0 - 1, 0
     two = in0 & in1 & ((px1 != px0) | (py1 != py0))
