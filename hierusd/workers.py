@@ -71,7 +71,7 @@ def warm() -> None:
     finally:
         raster.set_serial(False)  # each worker chooses (worker_main)
     # what the imports put in the environment for themselves (OpenImageIO_ROOT: where OpenImageIO's
-    # fonts are; OMP_WAIT_POLICY): the workers keep it under the caller's environment
+    # fonts are; GOMP_SPINCOUNT): the workers keep it under the caller's environment
     _IMPORTS_ENV.update({k: v for k, v in os.environ.items() if before.get(k) != v})
 
 

@@ -5,6 +5,7 @@ import subprocess
 import sys
 
 import numpy as np
+import pytest
 
 SCRIPT = r"""
 import hashlib, os, sys
@@ -60,3 +61,16 @@ def test_serial_mode_is_the_same_bytes_and_starts_no_thread_pool():
     two = _run((400, 1, 4), NUMBA_NUM_THREADS="2")
     out = _run((400, 1, 4), NUMBA_NUM_THREADS="2", SERIAL="1").splitlines()
     assert out == [two, "no pool"]
+
+
+@pytest.mark.parametrize("env, want", [({}, "3000"), ({"OMP_WAIT_POLICY": "PASSIVE"}, None),
+                                       ({"GOMP_SPINCOUNT": "7"}, "7")])
+def test_openmp_spins_briefly_between_kernels_unless_told_otherwise(env, want):
+    """A short spin (not GNU OpenMP's ~5 ms default, not a wake-up per kernel); the user's setting wins."""
+    import subprocess
+
+    base = {k: v for k, v in os.environ.items() if k not in ("OMP_WAIT_POLICY", "GOMP_SPINCOUNT")}
+    code = "import os, hierusd.raster; print(os.environ.get('GOMP_SPINCOUNT'))"
+    r = subprocess.run([sys.executable, "-c", code], env={**base, **env}, capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.split()[-1] == str(want)

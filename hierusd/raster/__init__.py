@@ -7,10 +7,14 @@ tile-binned and parallel over tiles, byte-identical for any thread count.
 import os
 
 # GNU OpenMP (numba's default threading layer here) spin-waits between parallel
-# regions; on a shared, oversubscribed machine that made a 15 ms frame take 90 ms.
-# Passive waiting costs nothing measurable when the machine is idle. Set before the
-# OpenMP runtime loads (at the first parallel kernel); an explicit setting wins.
-os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+# regions: by default for about 300k spins, which on a shared, oversubscribed machine
+# made a 15 ms frame take 90 ms. Not spinning at all costs a thread wake-up at every
+# kernel of a frame instead (four or more per batch): 0.6-0.8 ms of a 2.7 ms frame.
+# A short spin covers the gaps between the kernels of one frame and gives the core
+# back soon after. Set before the OpenMP runtime loads (at the first parallel kernel);
+# an explicit OMP_WAIT_POLICY or GOMP_SPINCOUNT wins.
+if "OMP_WAIT_POLICY" not in os.environ and "GOMP_SPINCOUNT" not in os.environ:
+    os.environ["GOMP_SPINCOUNT"] = "3000"  # about 0.1 ms of spinning here (the default 300000: about 5 ms)
 
 from .framebuffer import DEFAULT_BACKGROUND, Frame  # noqa: E402
 from .pipeline import AOVS, render  # noqa: E402
