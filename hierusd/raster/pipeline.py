@@ -6,6 +6,7 @@ camera matrices -> per chunk of instances: vertex transform -> bin (clip, cull, 
 """
 from __future__ import annotations
 
+import math
 import threading
 from typing import Sequence
 
@@ -52,6 +53,8 @@ _E1.flags.writeable = False
 
 
 _SCRATCH = threading.local()
+#: the default rig (a frozen dataclass: one instance serves every frame)
+_DEFAULT_LIGHTS = Lights()
 
 
 def _scratch(name: str, shape, dtype) -> np.ndarray:
@@ -62,7 +65,7 @@ def _scratch(name: str, shape, dtype) -> np.ndarray:
     keeps that out of the frame time. Contents are garbage: every kernel writes before it reads.
     """
     dtype = np.dtype(dtype)
-    need = int(np.prod(shape)) * dtype.itemsize
+    need = math.prod(shape) * dtype.itemsize
     pool = getattr(_SCRATCH, "pool", None)
     if pool is None:
         pool = _SCRATCH.pool = {}
@@ -143,7 +146,7 @@ def render(drawlist: DrawList, camera: Camera, width: int, height: int, *, aa: i
     """
     bg = _check(width, height, aa, background, aovs, shading)
     width, height, aa = int(width), int(height), int(aa)
-    lights = Lights() if lights is None else lights
+    lights = _DEFAULT_LIGHTS if lights is None else lights
     W, H = width * aa, height * aa
     view = camera.view
     proj = projection_matrix(camera, width / height, fit)
