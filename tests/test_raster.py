@@ -137,7 +137,15 @@ def test_chunked_instances_equal_unchunked(monkeypatch):
     a = render(dl, cam, 64, 48)
     monkeypatch.setattr(pl, "CHUNK_TRIANGLES", 100)  # 5 instances per chunk
     b = render(dl, cam, 64, 48)
-    for x, y in ((a.rgba, b.rgba), (a.depth, b.depth), (a.instance_id, b.instance_id)):
+    # a stack of more than CHUNK_INSTANCES: normal matrices per chunk, not kept on the batch
+    monkeypatch.setattr(pl, "CHUNK_INSTANCES", 7)
+    dl2 = DrawList([batch(tet, mats, normals=tet.vertex_normals)])
+    c = render(dl2, cam, 64, 48)
+    assert "_hierusd_normal_data" not in dl2.batches[0].__dict__
+    monkeypatch.setattr(pl, "CHUNK_INSTANCES", 1 << 16)
+    d = render(dl2, cam, 64, 48)
+    assert "_hierusd_normal_data" in dl2.batches[0].__dict__
+    for x, y in ((a.rgba, b.rgba), (a.depth, b.depth), (a.instance_id, b.instance_id), (c.rgba, d.rgba)):
         assert np.array_equal(x, y)
 
 

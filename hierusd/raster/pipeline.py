@@ -35,7 +35,7 @@ TILE_CHUNK = 2
 #: Tile edge in samples.
 TILE = 32
 #: Triangles (instances x triangles) transformed and binned at once; bounds the working memory.
-CHUNK_TRIANGLES = 1 << 20
+CHUNK_TRIANGLES = 1 << 21
 #: Instances per chunk at most (their matrices are expanded to P V M, V M, normal matrix).
 CHUNK_INSTANCES = 1 << 16
 #: Blocks of the binning passes (fixed, so bins do not depend on the thread count).
@@ -76,8 +76,15 @@ def _scratch(name: str, shape, dtype) -> np.ndarray:
 
 
 def _normal_data(batch):
-    """`normal_matrices` of a batch's (read-only) instance stack, kept on the batch: a turntable or
-    the poser draws one DrawList from many cameras, and these do not depend on the camera."""
+    """
+    `normal_matrices` of a batch's (read-only) instance stack, kept on the batch: a turntable or
+    the poser draws one DrawList from many cameras, and these do not depend on the camera.
+
+    None for a stack of more than `CHUNK_INSTANCES` (a point instancer): its chunks compute
+    their own, so that drawing it needs no memory in proportion to it beyond its matrices.
+    """
+    if len(batch.instances) > CHUNK_INSTANCES:
+        return None
     got = batch.__dict__.get("_hierusd_normal_data")
     if got is None or got[0] is not batch.instances:
         got = (batch.instances, *normal_matrices(batch.instances))
@@ -184,12 +191,12 @@ def _draw(drawlist, view, proj, camera, W, H, ntx, ntiles, par, bg, lights, ldir
         icol = batch.instance_colors if batch.instance_colors is not None else _E3
         color = np.asarray(batch.color, dtype=np.float64)
         per = max(1, min(CHUNK_INSTANCES, CHUNK_TRIANGLES // m))
-        nmat_all, mir_all = _normal_data(batch)
+        kept = _normal_data(batch)
         for i0 in range(0, k, per):
             inst = batch.instances[i0:i0 + per]
             kc = len(inst)
             pvm, vm = camera_matrices(inst, view, proj)
-            nmat, mirrored = nmat_all[i0:i0 + per], mir_all[i0:i0 + per]
+            nmat, mirrored = normal_matrices(inst) if kept is None else (kept[0][i0:i0 + per], kept[1][i0:i0 + per])
             flips = (mirrored ^ np.int8(bool(batch.left_handed))).astype(np.int8)
             vs = _scratch("vs", (kc * n, 4), np.float32)
             vc = _scratch("vc", (kc * n, 2), np.float64)
