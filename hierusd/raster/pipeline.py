@@ -163,77 +163,74 @@ def render(drawlist: DrawList, camera: Camera, width: int, height: int, *, aa: i
     ntx = (W + TILE - 1) // TILE
     nty = (H + TILE - 1) // TILE
     ntiles = ntx * nty
-    drawn = np.zeros(ntiles, np.bool_)
+    drawn = np.zeros(ntiles, np.bool_)  # tiles this frame draws into: the next frame's to clear
+    near, far = float(camera.near), float(camera.far)
+    wire_color = np.asarray(wire_color, dtype=np.float64)
+    wire_width = wire_width * aa
     try:
-        _draw(drawlist, view, proj, camera, W, H, ntx, ntiles, par, bg, lights, ldirs, lint, shading, wireframe,
-              wire_width * aa, wire_color, zbuf, rgba, nrm, pid, iid, pending, drawn)
+        for batch in drawlist.batches:
+            m = len(batch.triangles)
+            n = len(batch.points)
+            k = len(batch.instances)
+            if m == 0 or k == 0:
+                continue
+            normals = batch.normals if batch.normals is not None else _E3
+            colors = batch.colors if batch.colors is not None else _E3
+            opacity = batch.opacity if batch.opacity is not None else _E1
+            icol = batch.instance_colors if batch.instance_colors is not None else _E3
+            color = np.asarray(batch.color, dtype=np.float64)
+            per = max(1, min(CHUNK_INSTANCES, CHUNK_TRIANGLES // m))
+            kept = _normal_data(batch)
+            for i0 in range(0, k, per):
+                inst = batch.instances[i0:i0 + per]
+                kc = len(inst)
+                pvm, vm = camera_matrices(inst, view, proj)
+                if kept is None:
+                    nmat, mirrored = normal_matrices(inst)
+                else:
+                    nmat, mirrored = kept[0][i0:i0 + per], kept[1][i0:i0 + per]
+                flips = (mirrored ^ np.int8(bool(batch.left_handed))).astype(np.int8)
+                vs = _scratch("vs", (kc * n, 4), np.float32)
+                vc = _scratch("vc", (kc * n, 2), np.float64)
+                (transform_vertices if par and kc * n > SMALL else _transform_serial)(
+                    batch.points, pvm, vm, near, W, H, vs, vc)
+                nitems = kc * m
+                ds = bool(batch.double_sided)
+                nblocks = int(min(BIN_BLOCKS, max(1, nitems // 2048)))
+                slots = _scratch("slots", (nitems, SLOT_COLS), np.int32)  # only survivors' rows are written
+                nslots = np.zeros(nblocks, np.int64)
+                counts = np.zeros((nblocks, ntiles), np.int64)
+                (setup_and_count if par and nitems > SMALL else _setup_serial)(
+                    vs, vc, batch.triangles, n, nitems, near, far, W, H, flips, ds, TILE, ntx, slots, nslots, counts)
+                args = (slots, nslots, nitems, vs, vc, batch.triangles, n, near, far, W, H, flips, ds, TILE, ntx)
+                per_tile = counts.sum(axis=0)
+                tile_start = np.zeros(ntiles + 1, np.int64)
+                np.cumsum(per_tile, out=tile_start[1:])
+                total = int(tile_start[-1])
+                if total == 0:
+                    continue
+                drawn |= per_tile > 0
+                # cursor of block b in tile t: tile start + pieces of earlier blocks in that tile
+                pos = tile_start[:-1][None, :] + np.cumsum(counts, axis=0) - counts
+                items = _scratch("items", (total,), np.int32 if 2 * nitems < 2**31 else np.int64)
+                (bin_write if par and nitems > SMALL else _bin_write_serial)(*args, np.ascontiguousarray(pos), items)
+                parallel = par and total >= SMALL_RASTER
+                # tiles differ wildly in work (empty sky, a dense silhouette): hand them to the
+                # threads a few at a time instead of one fixed half each (the bytes do not depend on it)
+                prev = set_parallel_chunksize(TILE_CHUNK) if parallel else None
+                try:
+                    (raster_tiles if parallel else _raster_serial)(
+                             tile_start, items, slots, ntx, TILE, W, H,
+                             vs, vc, batch.points, batch.triangles, normals, colors, opacity, icol, color,
+                             nmat, flips, bool(batch.double_sided), bool(batch.left_handed), shading == "smooth",
+                             i0, int(batch.prim_id), near, far, ldirs, lint, float(lights.ambient), bg,
+                             bool(wireframe), float(wire_width), wire_color,
+                             zbuf, rgba, nrm, pid, iid, pending)
+                finally:
+                    if prev is not None:
+                        set_parallel_chunksize(prev)
     except BaseException:
         pending[:] = True  # drawn into but maybe not all flagged: the next frame clears everything
         raise
     clear_pending(pending, drawn, zbuf, rgba, nrm, pid, iid, bg, par, TILE)
     return finish(aa, zbuf, rgba, nrm, pid, iid, par, ro)
-
-
-def _draw(drawlist, view, proj, camera, W, H, ntx, ntiles, par, bg, lights, ldirs, lint, shading, wireframe,
-          wire_width, wire_color, zbuf, rgba, nrm, pid, iid, pending, drawn):
-    """Every batch of `drawlist` into the sample buffers (`render`'s loop); sets `drawn` per tile."""
-    near, far = float(camera.near), float(camera.far)
-    wire_color = np.asarray(wire_color, dtype=np.float64)
-    for batch in drawlist.batches:
-        m = len(batch.triangles)
-        n = len(batch.points)
-        k = len(batch.instances)
-        if m == 0 or k == 0:
-            continue
-        normals = batch.normals if batch.normals is not None else _E3
-        colors = batch.colors if batch.colors is not None else _E3
-        opacity = batch.opacity if batch.opacity is not None else _E1
-        icol = batch.instance_colors if batch.instance_colors is not None else _E3
-        color = np.asarray(batch.color, dtype=np.float64)
-        per = max(1, min(CHUNK_INSTANCES, CHUNK_TRIANGLES // m))
-        kept = _normal_data(batch)
-        for i0 in range(0, k, per):
-            inst = batch.instances[i0:i0 + per]
-            kc = len(inst)
-            pvm, vm = camera_matrices(inst, view, proj)
-            nmat, mirrored = normal_matrices(inst) if kept is None else (kept[0][i0:i0 + per], kept[1][i0:i0 + per])
-            flips = (mirrored ^ np.int8(bool(batch.left_handed))).astype(np.int8)
-            vs = _scratch("vs", (kc * n, 4), np.float32)
-            vc = _scratch("vc", (kc * n, 2), np.float64)
-            (transform_vertices if par and kc * n > SMALL else _transform_serial)(
-                batch.points, pvm, vm, near, W, H, vs, vc)
-            nitems = kc * m
-            ds = bool(batch.double_sided)
-            nblocks = int(min(BIN_BLOCKS, max(1, nitems // 2048)))
-            slots = _scratch("slots", (nitems, SLOT_COLS), np.int32)  # only survivors' rows are written
-            nslots = np.zeros(nblocks, np.int64)
-            counts = np.zeros((nblocks, ntiles), np.int64)
-            (setup_and_count if par and nitems > SMALL else _setup_serial)(
-                vs, vc, batch.triangles, n, nitems, near, far, W, H, flips, ds, TILE, ntx, slots, nslots, counts)
-            args = (slots, nslots, nitems, vs, vc, batch.triangles, n, near, far, W, H, flips, ds, TILE, ntx)
-            per_tile = counts.sum(axis=0)
-            tile_start = np.zeros(ntiles + 1, np.int64)
-            np.cumsum(per_tile, out=tile_start[1:])
-            total = int(tile_start[-1])
-            if total == 0:
-                continue
-            drawn |= per_tile > 0
-            # cursor of block b in tile t: tile start + pieces of earlier blocks in that tile
-            pos = tile_start[:-1][None, :] + np.cumsum(counts, axis=0) - counts
-            items = _scratch("items", (total,), np.int32 if 2 * nitems < 2**31 else np.int64)
-            (bin_write if par and nitems > SMALL else _bin_write_serial)(*args, np.ascontiguousarray(pos), items)
-            parallel = par and total >= SMALL_RASTER
-            # tiles differ wildly in work (empty sky, a dense silhouette): hand them to the
-            # threads a few at a time instead of one fixed half each (the bytes do not depend on it)
-            prev = set_parallel_chunksize(TILE_CHUNK) if parallel else None
-            try:
-                (raster_tiles if parallel else _raster_serial)(
-                         tile_start, items, slots, ntx, TILE, W, H,
-                         vs, vc, batch.points, batch.triangles, normals, colors, opacity, icol, color,
-                         nmat, flips, bool(batch.double_sided), bool(batch.left_handed), shading == "smooth",
-                         i0, int(batch.prim_id), near, far, ldirs, lint, float(lights.ambient), bg,
-                         bool(wireframe), float(wire_width), wire_color,
-                         zbuf, rgba, nrm, pid, iid, pending)
-            finally:
-                if prev is not None:
-                    set_parallel_chunksize(prev)

@@ -456,7 +456,8 @@ def _tight_4x4(ax, ay, bx, by, cx, cy, px0, py0, w, h):
 
 @njit(cache=True, inline='always')
 def _grow(box, inside, px, py, bit):
-    """The covered box and bits ``(nx0, nx1, ny0, ny1, bits)`` with pixel (px, py) added when `inside` (selects, not branches)."""
+    """The covered box and bits ``(nx0, nx1, ny0, ny1, bits)``, with pixel (px, py) added when
+    `inside` (selects, not branches)."""
     nx0, nx1, ny0, ny1, mk = box
     return (min(nx0, px) if inside else nx0, max(nx1, px) if inside else nx1,
             min(ny0, py) if inside else ny0, max(ny1, py) if inside else ny1, mk | (np.int64(inside) << bit))
@@ -474,7 +475,8 @@ def _shrunk(box, px0, py0, w):
 
 @njit(cache=True, inline='always')
 def _tight_2(ax, ay, bx, by, cx, cy, px0, px1, py0, py1):
-    """`tight_box` for a box of one or two pixels: its first and last pixel as two lanes (the same one for one pixel)."""
+    """`tight_box` for a box of one or two pixels: its first and last pixel as two lanes (the same
+    one for one pixel)."""
     edges = _edges(ax, ay, bx, by, cx, cy)
     in0 = _covers(px0, py0, edges)
     in1 = _covers(px1, py1, edges)
