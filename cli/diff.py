@@ -8,6 +8,7 @@ import os
 import stat
 
 from hierusd import InputError
+from hierusd._inputs import check_input_file
 
 from ._args import add_hidden_alias, add_json_arg, finite_float
 
@@ -113,20 +114,9 @@ def run(args, console) -> int:
 
 def _check_image_file(path: str) -> None:
     """InputError (one line naming `path`) unless it is a regular file this process can read."""
-    try:
-        st = os.stat(path)
-        if stat.S_ISDIR(st.st_mode):
-            raise InputError(path, None, "is a folder, not an image file")
-        if not stat.S_ISREG(st.st_mode):
-            raise InputError(path, None, "not a regular file")
-        with open(path, "rb"):
-            pass
-    except FileNotFoundError:
-        raise InputError(path, None, "no such file") from None
-    except PermissionError:
-        raise InputError(path, None, "cannot read: permission denied") from None
-    except OSError as exc:
-        raise InputError(path, None, f"cannot read: {exc.strerror or exc}") from None
+    check_input_file(path, "an image file", denied="cannot read: permission denied")
+    if not stat.S_ISREG(os.stat(path).st_mode):
+        raise InputError(path, None, "not a regular file")
 
 
 def _unreadable(exc: ValueError, paths) -> InputError:

@@ -2,10 +2,56 @@
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
 
 from ._types import PathLike
 from .errors import InputError
+
+
+def check_input_file(path: PathLike, kind: str, denied: str = "permission denied") -> Path:
+    """
+    `path`, once it is known to be an existing file, not a folder, that this process may read.
+
+    For inputs that a library (USD, trimesh, OpenImageIO) opens next: its own error would
+    not say which of these is wrong. `kind` names what a folder is not (``"a USD file"``);
+    `denied` is the message for an unreadable file.
+
+    Raises
+    ------
+    InputError
+      Naming `path`: missing, a folder, or not readable.
+    """
+    path = Path(path)
+    if not path.exists():
+        raise InputError(path, None, "no such file")
+    if path.is_dir():
+        raise InputError(path, None, f"is a folder, not {kind}")
+    if not os.access(path, os.R_OK):
+        raise InputError(path, None, denied)
+    return path
+
+
+def read_input_bytes(path: PathLike, what: str, cannot: str = "cannot read") -> bytes:
+    """
+    The bytes of a user's `what` file (``"table"``, ``"manifest"``…).
+
+    Raises
+    ------
+    InputError
+      Naming `path`: ``no such WHAT file``, ``is a folder, not a WHAT file``, or
+      ``CANNOT: permission denied`` / ``CANNOT: <the system's reason>``.
+    """
+    try:
+        return Path(path).read_bytes()
+    except FileNotFoundError:
+        raise InputError(path, None, f"no such {what} file") from None
+    except IsADirectoryError:
+        raise InputError(path, None, f"is a folder, not a {what} file") from None
+    except PermissionError:
+        raise InputError(path, None, f"{cannot}: permission denied") from None
+    except OSError as exc:
+        raise InputError(path, None, f"{cannot}: {exc.strerror or exc}") from None
 
 
 def read_text(path: PathLike, what: str) -> str:
@@ -15,17 +61,9 @@ def read_text(path: PathLike, what: str) -> str:
     Raises
     ------
     InputError
-      Missing, a folder, unreadable, or not UTF-8 text.
+      Missing, a folder, unreadable (:func:`read_input_bytes`), or not UTF-8 text.
     """
-    path = Path(path)
-    if not path.exists():
-        raise InputError(path, None, f"no such {what} file")
-    if path.is_dir():
-        raise InputError(path, None, f"is a folder, not a {what} file")
-    try:
-        data = path.read_bytes()
-    except OSError as exc:
-        raise InputError(path, None, f"cannot read: {exc.strerror or exc}") from None
+    data = read_input_bytes(path, what)
     try:
         return data.decode("utf-8-sig")
     except UnicodeDecodeError as exc:

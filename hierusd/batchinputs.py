@@ -14,6 +14,7 @@ import os
 from pathlib import Path
 from typing import Iterable, Sequence
 
+from ._inputs import read_input_bytes
 from ._types import PathLike
 from .errors import InputError
 from .turntableplan import CAMERA_SUFFIX
@@ -81,16 +82,7 @@ def collect_stages(inputs: Iterable[PathLike] = (), manifests: Iterable[PathLike
 
 def _manifest_text(man: Path) -> str:
     """A manifest's text; every way it cannot be read is one InputError naming it."""
-    try:
-        data = man.read_bytes()
-    except FileNotFoundError:
-        raise InputError(man, None, "no such manifest file") from None
-    except IsADirectoryError:
-        raise InputError(man, None, "is a folder, not a manifest file") from None
-    except PermissionError:
-        raise InputError(man, None, "cannot read the manifest: permission denied") from None
-    except OSError as exc:
-        raise InputError(man, None, f"cannot read the manifest: {exc.strerror or exc}") from None
+    data = read_input_bytes(man, "manifest", "cannot read the manifest")
     bad = data.find(b"\0")
     try:
         text = data.decode("utf-8")

@@ -16,12 +16,12 @@ Conventions
 """
 from __future__ import annotations
 
-import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
+from ._inputs import check_input_file
 from .errors import STRICT, InputError
 
 __all__ = ["MeshData", "MESH_EXTENSIONS", "load_mesh_file", "to_trimesh"]
@@ -323,12 +323,7 @@ def load_mesh_file(path) -> MeshData:
     p = Path(path)
     if p.suffix.lower() not in MESH_EXTENSIONS:
         raise InputError(p, None, f"not a mesh file (known types: {', '.join(MESH_EXTENSIONS)})")
-    if not p.exists():
-        raise InputError(p, None, "no such file")
-    if p.is_dir():
-        raise InputError(p, None, "is a folder, not a mesh file")
-    if not os.access(p, os.R_OK):
-        raise InputError(p, None, "permission denied")
+    check_input_file(p, "a mesh file")
     import trimesh
 
     try:

@@ -7,6 +7,7 @@ from pathlib import Path
 
 from . import schema as _schema  # noqa: F401  (registers the hierusd schemas with USD)
 from ._fs import atomic_path
+from ._inputs import check_input_file
 from ._types import PathLike
 from .errors import InputError
 
@@ -62,13 +63,7 @@ def open_stage(path: PathLike, *, load_all: bool = True):
     """
     from pxr import Tf, Usd
 
-    path = Path(path)
-    if not path.exists():
-        raise InputError(path, None, "no such file")
-    if path.is_dir():
-        raise InputError(path, None, "is a folder, not a USD file")
-    if not os.access(path, os.R_OK):
-        raise InputError(path, None, "permission denied")
+    path = check_input_file(path, "a USD file")
     from pxr import UsdUtils
 
     # USD prints composition problems (a reference that cannot be opened...) as C++ warnings
