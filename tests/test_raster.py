@@ -336,8 +336,11 @@ def test_a_reused_set_is_cleared_where_the_last_frame_drew():
     s = trimesh.creation.icosphere(3)
     cam = Camera(look_at((0, 0, 5), (0, 0, 0)), near=0.1, far=100)
     big = DrawList([batch(s)])
+    # two batches: the first to draw into a stale tile clears it, the second must not
     small = DrawList([MeshBatch(points=s.vertices * 0.2 + [0.5, 0.3, 0], triangles=s.faces,
-                                normals=s.vertex_normals, instances=np.eye(4)[None], prim_id=3)])
+                                normals=s.vertex_normals, instances=np.eye(4)[None], prim_id=3),
+                      MeshBatch(points=s.vertices * 0.15 + [0.2, 0.3, 0.4], triangles=s.faces,
+                                instances=np.eye(4)[None], prim_id=4, color=(0.1, 0.9, 0.2))])
     for size in ((96, 80), (161, 67)):
         release_scratch()
         fresh = render(small, cam, *size, aovs=("normal",))

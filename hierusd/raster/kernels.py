@@ -257,8 +257,10 @@ def raster_tiles(tile_start, items, slots, ntx, tile, width, height,
     rgba, nrm, pid, iid :
       Output buffers (``nrm`` may be (0, 0, 3) when the normal AOV is not wanted).
     pending : (ntiles,) bool
-      Tiles holding another frame's values: cleared here (to `background`) before this
-      chunk draws into them, and their flag reset (see `framebuffer.allocate`).
+      Tiles holding another frame's values: cleared here (to `background`) as this chunk
+      draws into them — depth first, the other buffers by the shading pass wherever the
+      chunk drew nothing, so each pixel is written once — and their flag reset (see
+      `framebuffer.allocate`).
     """
     n = points.shape[0]
     ntiles = tile_start.shape[0] - 1
@@ -277,9 +279,13 @@ def raster_tiles(tile_start, items, slots, ntx, tile, width, height,
         Y1 = min(Y0 + tile, height) - 1
         if s == e:
             continue
-        if pending[tl]:
+        # a tile holding another frame's values: its depth is cleared now, its other buffers
+        # by the shading pass below (which visits every pixel anyway), each pixel written once
+        fresh = pending[tl]
+        if fresh:
             for y in range(Y0, Y1 + 1):
-                clear_row(y, X0, X1 + 1, zbuf, rgba, nrm, pid, iid, background)
+                for x in range(X0, X1 + 1):
+                    zbuf[y, x] = np.inf
             pending[tl] = False
         # per-tile scratch: only `tid` needs clearing (the others are read where tid >= 0)
         tid = np.full(tile * tile, -1, np.int32)
@@ -452,6 +458,8 @@ def raster_tiles(tile_start, items, slots, ntx, tile, width, height,
                 loc = (py - Y0) * tile + (px - X0)
                 item = tid[loc]
                 if item < 0:
+                    if fresh:
+                        clear_row(py, px, px + 1, zbuf, rgba, nrm, pid, iid, background)
                     continue
                 if (item >> 1) != last:
                     last = item >> 1
