@@ -388,3 +388,24 @@ def test_frames_are_read_only():
         with pytest.raises(ValueError):
             a.flags.writeable = True
     assert np.array(f.rgba).flags.writeable
+
+
+def test_frame_constants_follow_the_camera_lights_and_aspect():
+    """The view, projection and lights kept from the last frame are reused only for the same camera,
+    lights, aspect and fit (and camera matrix contents)."""
+    from hierusd.camera import projection_matrix
+    from hierusd.raster import Lights
+    from hierusd.raster.pipeline import _camera_constants
+    a = Camera(look_at((0, 0, 5), (0, 0, 0)), near=0.1, far=100)
+    b = Camera(look_at((3, 1, 5), (0, 0, 0)), near=0.1, far=100)
+    lights, other = Lights(), Lights(key=0.9)
+    for cam, aspect, fit, lt in ((a, 1.0, "vertical", lights), (a, 1.0, "vertical", lights), (b, 1.0, "vertical", lights),
+                                 (b, 2.0, "vertical", lights), (b, 2.0, "horizontal", lights), (b, 2.0, "horizontal", other),
+                                 (a, 1.0, "vertical", lights)):
+        view, proj, dirs, ints = _camera_constants(cam, aspect, fit, lt)
+        want_dirs, want_ints = lt.world(cam.to_world)
+        assert np.array_equal(view, cam.view) and np.array_equal(proj, projection_matrix(cam, aspect, fit))
+        assert np.array_equal(dirs, want_dirs) and np.array_equal(ints, want_ints)
+    a.to_world.flags.writeable = True  # a caller going behind the frozen camera's back
+    a.to_world[0, 3] = 2.0
+    assert np.array_equal(_camera_constants(a, 1.0, "vertical", lights)[0], np.linalg.inv(a.to_world))

@@ -148,6 +148,40 @@ def setup_and_count(vs, vc, tris, n, nitems, near, far, width, height, flips, do
         nslots[blk] = k - f0
 
 
+@njit(cache=True)
+def bin_cursors(counts, tile_start, pos, drawn):
+    """
+    Where each (block, tile) writes its piece ids: the bins laid out tile-major, then block.
+
+    Parameters
+    ----------
+    counts : (nblocks, ntiles) int64
+      From `setup_and_count`.
+    tile_start : (ntiles + 1,) int64
+      Filled: tile t's pieces are ``items[tile_start[t]:tile_start[t + 1]]``.
+    pos : (nblocks, ntiles) int64
+      Filled: the first slot of block b's pieces in tile t (`bin_write`'s cursors).
+    drawn : (ntiles,) bool
+      Set where a tile gets any piece (left as is elsewhere).
+
+    Returns
+    -------
+    total : int
+      Pieces in all.
+    """
+    nb, nt = counts.shape
+    acc = 0
+    for t in range(nt):
+        tile_start[t] = acc
+        for b in range(nb):
+            pos[b, t] = acc
+            acc += counts[b, t]
+        if acc > tile_start[t]:
+            drawn[t] = True
+    tile_start[nt] = acc
+    return acc
+
+
 @njit(parallel=True, cache=True)
 def bin_write(slots, nslots, nitems, vs, vc, tris, n, near, far, width, height, flips, double_sided, tile, ntx,
               pos, items):

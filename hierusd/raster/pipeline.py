@@ -16,7 +16,7 @@ from numba import set_parallel_chunksize
 from ..camera import Camera, projection_matrix
 from ..drawlist import DrawList
 from .framebuffer import DEFAULT_BACKGROUND, Frame, allocate, clear_pending, finish, release_buffers
-from .kernels import SLOT_COLS, bin_write, raster_tiles, setup_and_count
+from .kernels import SLOT_COLS, bin_cursors, bin_write, raster_tiles, setup_and_count
 from .shading import Lights
 from .vertex import _serial, camera_matrices, normal_matrices, serial_only, transform_vertices
 
@@ -92,6 +92,25 @@ def _normal_data(batch):
     return got[1], got[2]
 
 
+_CONSTANTS = threading.local()
+
+
+def _camera_constants(camera: Camera, aspect: float, fit: str, lights: Lights):
+    """
+    View and projection matrices and world-space lights of a frame, kept for the next frame
+    through the same `camera` and `lights` (both frozen: the poser and benchmarks redraw
+    one view; ~0.1 ms of small numpy calls per frame otherwise).
+    """
+    key = (camera, aspect, fit, lights, camera.to_world.tobytes())
+    got = getattr(_CONSTANTS, "last", None)
+    if got is not None and got[0][0] is camera and got[0][3] is lights and got[0][1:3] == key[1:3] \
+            and got[0][4] == key[4]:
+        return got[1]
+    value = (camera.view, projection_matrix(camera, aspect, fit), *lights.world(camera.to_world))
+    _CONSTANTS.last = (key, value)
+    return value
+
+
 def release_scratch() -> None:
     """Drop this thread's reusable working arrays and frame buffers (kept between frames)."""
     _SCRATCH.pool = {}
@@ -155,9 +174,7 @@ def render(drawlist: DrawList, camera: Camera, width: int, height: int, *, aa: i
     width, height, aa = int(width), int(height), int(aa)
     lights = _DEFAULT_LIGHTS if lights is None else lights
     W, H = width * aa, height * aa
-    view = camera.view
-    proj = projection_matrix(camera, width / height, fit)
-    ldirs, lint = lights.world(camera.to_world)
+    view, proj, ldirs, lint = _camera_constants(camera, width / height, fit, lights)
     par = not serial_only()
     zbuf, rgba, nrm, pid, iid, pending, ro = allocate(W, H, bg, "normal" in aovs, par, TILE)
     ntx = (W + TILE - 1) // TILE
@@ -199,21 +216,18 @@ def render(drawlist: DrawList, camera: Camera, width: int, height: int, *, aa: i
                 nblocks = int(min(BIN_BLOCKS, max(1, nitems // 2048)))
                 slots = _scratch("slots", (nitems, SLOT_COLS), np.int32)  # only survivors' rows are written
                 nslots = np.zeros(nblocks, np.int64)
-                counts = np.zeros((nblocks, ntiles), np.int64)
+                counts = _scratch("counts", (nblocks, ntiles), np.int64)
+                counts.fill(0)
                 (setup_and_count if par and nitems > SMALL else _setup_serial)(
                     vs, vc, batch.triangles, n, nitems, near, far, W, H, flips, ds, TILE, ntx, slots, nslots, counts)
                 args = (slots, nslots, nitems, vs, vc, batch.triangles, n, near, far, W, H, flips, ds, TILE, ntx)
-                per_tile = counts.sum(axis=0)
-                tile_start = np.zeros(ntiles + 1, np.int64)
-                np.cumsum(per_tile, out=tile_start[1:])
-                total = int(tile_start[-1])
+                tile_start = _scratch("tile_start", (ntiles + 1,), np.int64)
+                pos = _scratch("pos", (nblocks, ntiles), np.int64)
+                total = bin_cursors(counts, tile_start, pos, drawn)
                 if total == 0:
                     continue
-                drawn |= per_tile > 0
-                # cursor of block b in tile t: tile start + pieces of earlier blocks in that tile
-                pos = tile_start[:-1][None, :] + np.cumsum(counts, axis=0) - counts
                 items = _scratch("items", (total,), np.int32 if 2 * nitems < 2**31 else np.int64)
-                (bin_write if par and nitems > SMALL else _bin_write_serial)(*args, np.ascontiguousarray(pos), items)
+                (bin_write if par and nitems > SMALL else _bin_write_serial)(*args, pos, items)
                 parallel = par and total >= SMALL_RASTER
                 # tiles differ wildly in work (empty sky, a dense silhouette): hand them to the
                 # threads a few at a time instead of one fixed half each (the bytes do not depend on it)
