@@ -6,14 +6,17 @@ Render benchmark: hierusd's rasteriser vs Mesa llvmpipe (moderngl, headless EGL)
 Same meshes (trimesh icospheres, a 2k-triangle torus x 1000 instances), same camera,
 same resolution, same shading (Lambert headlight + key light, smooth normals), readback
 included (peer: float RGBA + depth copied out of the framebuffer; hierusd: the Frame's
-float RGBA + depth + ids, numpy arrays in host memory already, so nothing to copy). Each (workload, size, renderer) runs in its own process so peak
-memory (ru_maxrss above the process's baseline after the meshes are loaded) is its own.
+float RGBA + depth + ids, numpy arrays in host memory already, so nothing to copy). Each
+(workload, size, renderer) runs in processes of its own, so that peak memory (ru_maxrss
+above the process's baseline after the meshes are loaded) is its own: `--rounds` (3)
+processes per renderer, the two renderers taking turns, 9 frames each after the first;
+the medians are over all the frames of a renderer's rounds.
 
 Peer set-up: apt-get install -y libegl1 libegl-mesa0 libgl1-mesa-dri; pip install moderngl
 (the ``bench`` extra).
 
 Columns: median and best wall ms/frame over the repetitions (first frame excluded), the
-median CPU ms/frame of the process (all its threads: on a shared machine this is the
+median CPU ms/frame of the processes (all its threads: on a shared machine this is the
 steadier number) and the speed-up by CPU time, the first frame in a fresh process (hierusd: loading the cached JIT
 kernels; llvmpipe: context, shader compile, upload), peak RSS growth in MB, and the
 covered fraction of the image for both (they must agree), and the 1-minute load average
@@ -196,9 +199,25 @@ def child(args):
     else:
         times, cpu, mem, cov, renderer = run_llvmpipe(v, f, n, inst, size, args.reps)
         extra = {"renderer": renderer}
-    print(json.dumps(dict(first_ms=times[0] * 1e3, median_ms=statistics.median(times[1:]) * 1e3,
-                          cpu_ms=statistics.median(cpu[1:]) * 1e3, min_ms=min(times[1:]) * 1e3,
+    print(json.dumps(dict(first_ms=times[0] * 1e3, times_ms=[t * 1e3 for t in times[1:]],
+                          cpu_list_ms=[c * 1e3 for c in cpu[1:]],
                           peak_mb=mem, coverage=cov, triangles=int(len(f) * len(inst)), **extra)))
+
+
+def _pooled(runs: list) -> dict:
+    """One renderer's rounds of a row: medians over all their frames, the first frame and peak memory per process (median, max)."""
+    bad = [r for r in runs if "error" in r]
+    if bad:
+        return bad[0]
+    times = [t for r in runs for t in r["times_ms"]]
+    cpu = [c for r in runs for c in r["cpu_list_ms"]]
+    out = dict(runs[0])
+    for k in ("times_ms", "cpu_list_ms"):
+        out.pop(k)
+    out.update(median_ms=statistics.median(times), min_ms=min(times), cpu_ms=statistics.median(cpu),
+               first_ms=statistics.median(r["first_ms"] for r in runs), peak_mb=max(r["peak_mb"] for r in runs),
+               frames=len(times), processes=len(runs))
+    return out
 
 
 def start_to_png(cache_dir: str | None) -> float:
@@ -219,6 +238,8 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--quick", action="store_true", help="fewer repetitions, 512x512 only")
     ap.add_argument("--json", help="also write the results here")
+    ap.add_argument("--rounds", type=int, default=3,
+                    help="processes per renderer and row, taking turns with the other renderer (default 3)")
     ap.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
     ap.add_argument("--workload", help=argparse.SUPPRESS)
     ap.add_argument("--renderer", help=argparse.SUPPRESS)
@@ -231,21 +252,25 @@ def main(argv=None):
     cache = Path(tempfile.gettempdir()) / "hierusd-bench-meshes"
     cache.mkdir(exist_ok=True)
     sizes = SIZES[:1] if args.quick else SIZES
-    reps = 3 if args.quick else 7
+    reps = 3 if args.quick else 9
     load0 = os.getloadavg()
     rows, results = [], []
     print(f"# cores: {os.cpu_count()}, load average at start: {load0[0]:.2f} {load0[1]:.2f} {load0[2]:.2f}")
     for wl in WORKLOADS:
         for size in sizes:
-            res = {}
-            for r in ("hierusd", "llvmpipe"):
-                cmd = [sys.executable, __file__, "--child", "--workload", wl, "--renderer", r,
-                       "--size", str(size[0]), str(size[1]), "--reps", str(reps), "--cache", str(cache)]
-                p = subprocess.run(cmd, capture_output=True, text=True)
-                if p.returncode != 0:
-                    res[r] = {"error": (p.stderr.strip().splitlines() or ["?"])[-1]}
-                else:
-                    res[r] = json.loads(p.stdout.strip().splitlines()[-1])
+            runs = {"hierusd": [], "llvmpipe": []}
+            # the renderers take turns, a fresh process each time: both sample the same stretch of
+            # this shared machine's time (its load comes in bursts of seconds)
+            for _ in range(args.rounds):
+                for r in runs:
+                    cmd = [sys.executable, __file__, "--child", "--workload", wl, "--renderer", r,
+                           "--size", str(size[0]), str(size[1]), "--reps", str(reps), "--cache", str(cache)]
+                    p = subprocess.run(cmd, capture_output=True, text=True)
+                    if p.returncode != 0:
+                        runs[r].append({"error": (p.stderr.strip().splitlines() or ["?"])[-1]})
+                    else:
+                        runs[r].append(json.loads(p.stdout.strip().splitlines()[-1]))
+            res = {r: _pooled(got) for r, got in runs.items()}
             load = os.getloadavg()[0]
             results.append({"workload": wl, "size": f"{size[0]}x{size[1]}", "load1": load, **res})
             h, l = res["hierusd"], res["llvmpipe"]
