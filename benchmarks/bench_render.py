@@ -123,12 +123,11 @@ def run_hierusd(v, f, n, inst, size, reps):
 VS = """
 #version 330
 uniform mat4 VP;
-in vec3 in_pos; in vec3 in_nrm; in mat4 in_model;
+in vec3 in_pos; in vec3 in_nrm; in mat4 in_model; in mat3 in_nmat;
 out vec3 v_n;
 void main() {
-    mat4 M = in_model;
-    v_n = transpose(inverse(mat3(M))) * in_nrm;
-    gl_Position = VP * M * vec4(in_pos, 1.0);
+    v_n = in_nmat * in_nrm;
+    gl_Position = VP * in_model * vec4(in_pos, 1.0);
 }
 """
 FS = """
@@ -148,6 +147,7 @@ def run_llvmpipe(v, f, n, inst, size, reps):
     import numpy as np
     from hierusd.camera import projection_matrix
     from hierusd.raster import Lights
+    from hierusd.raster.vertex import normal_matrices
     cam = camera_for(inst, size)
     base = rss_mb()
     times = []
@@ -165,7 +165,11 @@ def run_llvmpipe(v, f, n, inst, size, reps):
     vbo = ctx.buffer(np.hstack([v, n]).astype("f4").tobytes())
     ibo = ctx.buffer(f.astype("i4").tobytes())
     mbo = ctx.buffer(np.ascontiguousarray(np.transpose(inst, (0, 2, 1))).astype("f4").tobytes())
-    vao = ctx.vertex_array(prog, [(vbo, "3f 3f", "in_pos", "in_nrm"), (mbo, "16f/i", "in_model")],
+    # per-instance normal matrices computed once, as hierusd keeps them with the batch (not per vertex)
+    nmat, _ = normal_matrices(inst)
+    nbo = ctx.buffer(np.ascontiguousarray(np.transpose(nmat, (0, 2, 1))).astype("f4").tobytes())
+    vao = ctx.vertex_array(prog, [(vbo, "3f 3f", "in_pos", "in_nrm"), (mbo, "16f/i", "in_model"),
+                                  (nbo, "9f/i", "in_nmat")],
                            index_buffer=ibo, index_element_size=4)
     fbo = ctx.framebuffer(color_attachments=[ctx.renderbuffer(size, components=4, dtype="f4")],
                           depth_attachment=ctx.depth_renderbuffer(size))
