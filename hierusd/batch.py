@@ -158,6 +158,7 @@ class _Preparer:
         import sys
 
         job = {k: unit[k] for k in ("stage", "out_dir", "options", "asset")}
+        job["resume"] = bool(unit.get("resume"))
         if self.in_process or "pxr" in sys.modules or not sys.platform.startswith("linux"):  # (macOS: fork)
             return _prepare_unit(job)
         if self._child is None:
@@ -211,7 +212,8 @@ def _prepare_unit(job: dict) -> dict | None:
     try:
         options = TurntableOptions.from_dict(job["options"])
         plan = plan_turntable(job["stage"], job["out_dir"], options, job["asset"])
-        prepared = prepare_turntable(job["stage"], options)
+        # a resumed asset whose frames are all there is not extracted (its frames are kept)
+        prepared = prepare_turntable(job["stage"], options, resume_plan=plan if job.get("resume") else None)
         layer = camera_layer_bytes(plan, options, prepared)
     except Exception:  # the worker meets the same problem and reports it
         return None

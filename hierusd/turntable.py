@@ -161,8 +161,13 @@ def _existing_key(path: Path) -> str | None:
     return str(value) if value is not None else None
 
 
+def _all_kept(plan, key: str, frames: int) -> bool:
+    """Whether every frame of `plan` exists with resume key `key` (``--resume`` would render none)."""
+    return all(plan.frame_path(i).exists() and _existing_key(plan.frame_path(i)) == key for i in range(frames))
+
+
 def prepare_turntable(stage_path: PathLike, options: TurntableOptions, *, scene: bool = True,
-                      stage=None) -> dict:
+                      stage=None, resume_plan=None) -> dict:
     """
     Everything :func:`render_frames` and :func:`finish_turntable` read from the stage, as plain values.
 
@@ -180,6 +185,9 @@ def prepare_turntable(stage_path: PathLike, options: TurntableOptions, *, scene:
       ``options.animate`` (frames show different times, and are extracted where they render).
     stage : Usd.Stage, optional
       The stage, already open.
+    resume_plan : TurntablePlan, optional
+      The plan of a ``--resume`` run: when every one of its frames exists with this stage's
+      key, the scene is not extracted (no frame will be rendered).
 
     Returns
     -------
@@ -206,7 +214,7 @@ def prepare_turntable(stage_path: PathLike, options: TurntableOptions, *, scene:
                 "meters_per_unit": meters_per_unit, "default_prim": default_prim, "bounds": bounds,
                 "cameras": orbit(bounds, up_axis, options), "options": resolved_render_dict(stage, options),
                 "time": shown_time(stage, options), "time_source": time_source(stage, options), "scenes": {}}
-    if scene and not options.animate:
+    if scene and not options.animate and not (resume_plan is not None and _all_kept(resume_plan, key, options.frames)):
         from . import extract as _extract
 
         prepared["scenes"][times[0]] = _extract.extract_scene(stage, time=times[0])
@@ -521,7 +529,8 @@ def render_turntable(stage_path: PathLike, out_dir: PathLike, *, frames: int = 3
                               warnpercent=warnpercent))
     check_out_folder(out_dir)
     plan = plan_turntable(stage_path, out_dir, options, name)
-    prepared = prepare_turntable(stage_path, options)  # opened and extracted once for frames and finishing
+    # opened and extracted once for frames and finishing (not extracted when resuming finds every frame)
+    prepared = prepare_turntable(stage_path, options, resume_plan=plan if resume else None)
     res = render_frames(stage_path, plan, options, resume=resume, prepared=prepared)
     outputs = finish_turntable(stage_path, plan, options, [res], prepared=prepared)
     return TurntableResult(

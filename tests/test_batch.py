@@ -361,3 +361,30 @@ def test_unreadable_inputs_are_one_line_and_write_nothing(cli, tmp_path):
     assert written == ["locked.txt", "locked.usda"]
     assert not out.exists()
     shutil.rmtree(folder_stage)
+
+
+def test_a_resumed_asset_with_every_frame_kept_is_not_extracted(cli, assets, tmp_path, monkeypatch):
+    """--resume that keeps every frame of an asset never extracts its scene (in this process: --jobs 1),
+    and the outputs are the same; an asset missing one frame is extracted again."""
+    from hierusd import extract, turntable
+    out = tmp_path / "o"
+    args = ("turntable", str(assets / "*.usda"), "-o", out, *SMALL, "--json")
+    assert cli(*args)[0] == 0
+    full = _frames(out)
+    (out / "bolt/bolt.0003.png").unlink()
+    seen = []
+    real = extract.extract_scene
+
+    def counting(stage, *a, **k):
+        seen.append(stage.GetRootLayer().identifier)
+        return real(stage, *a, **k)
+
+    monkeypatch.setattr(extract, "extract_scene", counting)
+    turntable._SCENES.clear()
+    code, so, se = cli(*args, "--resume")
+    assert code == 0, se
+    doc = json.loads(so)
+    assert {a["name"]: (a["rendered"], a["kept"]) for a in doc["assets"]} == \
+        {"apple": (0, 4), "bolt": (1, 3), "crate": (0, 4)}
+    assert [Path(p).name for p in seen] == ["bolt.usda"]
+    assert _frames(out) == full
