@@ -304,6 +304,8 @@ def raster_tiles(tile_start, items, slots, ntx, tile, width, height,
     has_ic = inst_colors.shape[0] > 0
     want_n = nrm.shape[0] > 0
     hw = 0.5 * wire_width
+    # indices known to be >= 0 are made unsigned where they index arrays in the hot loops: numba
+    # then emits no negative-index wrap-around (a compare and select per index; ~10 % of this kernel)
     for tl in prange(ntiles):
         s = tile_start[tl]
         e = tile_start[tl + 1]
@@ -332,19 +334,21 @@ def raster_tiles(tile_start, items, slots, ntx, tile, width, height,
         for it in range(s, e):
             item = items[it]
             sl = item >> 1
-            ct = slots[sl, 0]
-            ci = slots[sl, 5]
-            code = slots[sl, 1]
+            su = np.uint64(sl)
+            ct = slots[su, 0]
+            ci = slots[su, 5]
+            code = slots[su, 1]
             if code >= 0:
                 # unclipped: straight from the vertex buffer, box from setup_and_count
                 base = ci * n
-                va = base + tris[ct, 0]
-                vb_ = base + tris[ct, 1]
-                vcc = base + tris[ct, 2]
+                ctu = np.uint64(ct)
+                va = np.uint64(base + tris[ctu, 0])
+                vb_ = np.uint64(base + tris[ctu, 1])
+                vcc = np.uint64(base + tris[ctu, 2])
                 x0 = max(code, X0)
-                x1 = min(slots[sl, 2], X1)
-                y0 = max(slots[sl, 3], Y0)
-                y1 = min(slots[sl, 4], Y1)
+                x1 = min(slots[su, 2], X1)
+                y0 = max(slots[su, 3], Y0)
+                y1 = min(slots[su, 4], Y1)
                 if x1 < x0 or y1 < y0:
                     continue
                 ax = np.float64(vs[va, SX])
@@ -360,9 +364,9 @@ def raster_tiles(tile_start, items, slots, ntx, tile, width, height,
                 z1 = np.float64(vs[vb_, CD]) * q1
                 z2 = np.float64(vs[vcc, CD]) * q2
                 area = (bx - ax) * (cy - ay) - (cx - ax) * (by - ay)
-                back = (area > 0.0) != (flips[ci] != 0)
+                back = (area > 0.0) != (flips[np.uint64(ci)] != 0)
                 clipped = False
-                cov = np.int64(slots[sl, 6])  # int64 (as without the JIT): bit arithmetic below
+                cov = np.int64(slots[su, 6])  # int64 (as without the JIT): bit arithmetic below
             else:
                 ok, back, x0, x1, y0, y1 = _item(vs, vc, tris, n, ci, ct, item & 1, near, far, width, height,
                                                  flips, double_sided, poly, out)
@@ -414,9 +418,9 @@ def raster_tiles(tile_start, items, slots, ntx, tile, width, height,
                 while bits != 0:
                     low = bits & -bits
                     bits ^= low
-                    bit = _DEBRUIJN[((low * 0x077CB531) & 0xFFFFFFFF) >> 27]
-                    py = by0 + _BIT_ROW[bw, bit]
-                    px = bx0 + _BIT_COL[bw, bit]
+                    bit = np.uint64(_DEBRUIJN[np.uint64(((low * 0x077CB531) & 0xFFFFFFFF) >> 27)])
+                    py = by0 + _BIT_ROW[np.uint64(bw), bit]
+                    px = bx0 + _BIT_COL[np.uint64(bw), bit]
                     if px > x1 or py > y1 or px < x0 or py < y0:
                         continue  # in a neighbouring tile
                     yc = py + 0.5
@@ -432,9 +436,11 @@ def raster_tiles(tile_start, items, slots, ntx, tile, width, height,
                     if not (z <= far):
                         continue
                     z32 = np.float32(z)
-                    if z32 < zbuf[py, px]:
-                        zbuf[py, px] = z32
-                        loc = (py - Y0) * tile + (px - X0)
+                    pyu = np.uint64(py)
+                    pxu = np.uint64(px)
+                    if z32 < zbuf[pyu, pxu]:
+                        zbuf[pyu, pxu] = z32
+                        loc = np.uint64((py - Y0) * tile + (px - X0))
                         tid[loc] = item
                         ob0[loc] = l0 * q0 * riq  # unclipped: the barycentrics themselves
                         ob1[loc] = l1 * q1 * riq
@@ -459,9 +465,11 @@ def raster_tiles(tile_start, items, slots, ntx, tile, width, height,
                     if not (z <= far):
                         continue
                     z32 = np.float32(z)
-                    if z32 < zbuf[py, px]:
-                        zbuf[py, px] = z32
-                        loc = (py - Y0) * tile + (px - X0)
+                    pyu = np.uint64(py)
+                    pxu = np.uint64(px)
+                    if z32 < zbuf[pyu, pxu]:
+                        zbuf[pyu, pxu] = z32
+                        loc = np.uint64((py - Y0) * tile + (px - X0))
                         tid[loc] = item
                         p0 = l0 * q0 * riq
                         p1 = l1 * q1 * riq
@@ -478,18 +486,20 @@ def raster_tiles(tile_start, items, slots, ntx, tile, width, height,
         # shade the pixels this chunk won (neighbouring pixels mostly share a triangle:
         # its indices are looked up, and the integer division done, once per run)
         last = -1
-        i = 0
-        a = 0
-        b = 0
-        c = 0
+        i = np.uint64(0)
+        a = np.uint64(0)
+        b = np.uint64(0)
+        c = np.uint64(0)
         # per triangle (looked up once per run of pixels): world normals at its corners, or its
         # unit face normal; its albedo when constant
         n0x = n0y = n0z = n1x = n1y = n1z = n2x = n2y = n2z = 0.0
         fx = fy = fz = 0.0
         ar = ag = ab = 0.0
         for py in range(Y0, Y1 + 1):
+            pyu = np.uint64(py)
             for px in range(X0, X1 + 1):
-                loc = (py - Y0) * tile + (px - X0)
+                loc = np.uint64((py - Y0) * tile + (px - X0))
+                pxu = np.uint64(px)
                 item = tid[loc]
                 if item < 0:
                     if fresh:
@@ -497,11 +507,12 @@ def raster_tiles(tile_start, items, slots, ntx, tile, width, height,
                     continue
                 if (item >> 1) != last:
                     last = item >> 1
-                    t = slots[last, 0]
-                    i = slots[last, 5]
-                    a = tris[t, 0]
-                    b = tris[t, 1]
-                    c = tris[t, 2]
+                    lu = np.uint64(last)
+                    t = np.uint64(slots[lu, 0])
+                    i = np.uint64(slots[lu, 5])
+                    a = np.uint64(tris[t, 0])
+                    b = np.uint64(tris[t, 1])
+                    c = np.uint64(tris[t, 2])
                     if has_n:
                         n0x, n0y, n0z = _mat3(nmat, i, normals[a, 0], normals[a, 1], normals[a, 2])
                         n1x, n1y, n1z = _mat3(nmat, i, normals[b, 0], normals[b, 1], normals[b, 2])
@@ -520,9 +531,9 @@ def raster_tiles(tile_start, items, slots, ntx, tile, width, height,
                             nx, ny, nz = -nx, -ny, -nz
                         fx, fy, fz = _unit(*_mat3(nmat, i, nx, ny, nz))
                     if has_ic:
-                        ar = np.float64(inst_colors[inst_base + i, 0])
-                        ag = np.float64(inst_colors[inst_base + i, 1])
-                        ab = np.float64(inst_colors[inst_base + i, 2])
+                        ar = np.float64(inst_colors[np.uint64(inst_base) + i, 0])
+                        ag = np.float64(inst_colors[np.uint64(inst_base) + i, 1])
+                        ab = np.float64(inst_colors[np.uint64(inst_base) + i, 2])
                     elif not has_c:
                         ar = color[0]
                         ag = color[1]
@@ -565,13 +576,13 @@ def raster_tiles(tile_start, items, slots, ntx, tile, width, height,
                     r = 0.0
                     g = 0.0
                     bl = 0.0
-                rgba[py, px, 0] = r
-                rgba[py, px, 1] = g
-                rgba[py, px, 2] = bl
-                rgba[py, px, 3] = alpha
+                rgba[pyu, pxu, 0] = r
+                rgba[pyu, pxu, 1] = g
+                rgba[pyu, pxu, 2] = bl
+                rgba[pyu, pxu, 3] = alpha
                 if want_n:
-                    nrm[py, px, 0] = wx
-                    nrm[py, px, 1] = wy
-                    nrm[py, px, 2] = wz
-                pid[py, px] = prim_id
-                iid[py, px] = inst_base + i
+                    nrm[pyu, pxu, 0] = wx
+                    nrm[pyu, pxu, 1] = wy
+                    nrm[pyu, pxu, 2] = wz
+                pid[pyu, pxu] = prim_id
+                iid[pyu, pxu] = inst_base + np.int64(i)
