@@ -22,7 +22,12 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit, prange
+from numba import config, njit, prange
+
+try:
+    from numba.cpython.unsafe.numbers import trailing_zeros as _trailing_zeros
+except ImportError:  # pragma: no cover - a numba without it: the table below
+    _trailing_zeros = None
 
 from .framebuffer import clear_row
 from .shading import lambert
@@ -35,11 +40,21 @@ CLIPPED = -2
 #: columns of a slot: ``t, px0, px1, py0, py1, i, cov`` (`cov`: the covered pixels of a small box, see `tight_box`)
 SLOT_COLS = 7
 
-# lowest set bit -> its index (de Bruijn), and bit index -> (row, column) in a box of width 1..16
+# lowest set bit -> its index (de Bruijn; without the JIT), and bit index -> (row, column) in a box of width 1..16
 _DEBRUIJN = np.array([0, 1, 28, 2, 29, 14, 24, 3, 30, 22, 20, 15, 25, 17, 4, 8,
                       31, 27, 13, 23, 21, 19, 16, 7, 26, 12, 18, 6, 11, 5, 10, 9], np.int64)
 _BIT_ROW = np.array([[b // w if w > 0 else 0 for b in range(16)] for w in range(17)], np.int64)
 _BIT_COL = np.array([[b % w if w > 0 else 0 for b in range(16)] for w in range(17)], np.int64)
+
+
+if config.DISABLE_JIT or _trailing_zeros is None:
+    @njit(cache=True)
+    def _lowest_bit(bits):
+        """Index of the lowest set bit of `bits` (> 0, at most 32 bits), by a de Bruijn table."""
+        low = bits & -bits
+        return _DEBRUIJN[((low * 0x077CB531) & 0xFFFFFFFF) >> 27]
+else:
+    _lowest_bit = _trailing_zeros  # one tzcnt instruction
 
 
 @njit(cache=True)
@@ -416,9 +431,8 @@ def raster_tiles(tile_start, items, slots, ntx, tile, width, height,
                 bx0 = code
                 by0 = slots[sl, 3]
                 while bits != 0:
-                    low = bits & -bits
-                    bits ^= low
-                    bit = np.uint64(_DEBRUIJN[np.uint64(((low * 0x077CB531) & 0xFFFFFFFF) >> 27)])
+                    bit = np.uint64(_lowest_bit(bits))
+                    bits &= bits - 1
                     py = by0 + _BIT_ROW[np.uint64(bw), bit]
                     px = bx0 + _BIT_COL[np.uint64(bw), bit]
                     if px > x1 or py > y1 or px < x0 or py < y0:
