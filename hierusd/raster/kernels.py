@@ -110,9 +110,12 @@ def setup_and_count(vs, vc, tris, n, nitems, near, far, width, height, flips, do
         base = i * n
         k = f0
         for f in range(f0, f1):
-            a = base + tris[t, 0]
-            b = base + tris[t, 1]
-            c = base + tris[t, 2]
+            # unsigned indices (all >= 0: MeshBatch checks the triangles): numba emits no
+            # negative-index wraparound code for them on the hot loads and stores
+            tu = np.uint64(t)
+            a = np.uint64(base + tris[tu, 0])
+            b = np.uint64(base + tris[tu, 1])
+            c = np.uint64(base + tris[tu, 2])
             da = np.float64(vs[a, CD])
             db = np.float64(vs[b, CD])
             dc = np.float64(vs[c, CD])
@@ -124,22 +127,32 @@ def setup_and_count(vs, vc, tris, n, nitems, near, far, width, height, flips, do
                     by = np.float64(vs[b, SY])
                     cx = np.float64(vs[c, SX])
                     cy = np.float64(vs[c, SY])
-                    ok, back, x0, x1, y0, y1 = cull6(ax, ay, bx, by, cx, cy, flips[i] != 0, double_sided, width, height)
+                    ok, back, x0, x1, y0, y1 = cull6(ax, ay, bx, by, cx, cy, flips[np.uint64(i)] != 0, double_sided,
+                                                     width, height)
                     if ok:
                         x0, x1, y0, y1, cov = tight_box(ax, ay, bx, by, cx, cy, x0, x1, y0, y1)
                         ok = x1 >= x0
                     if ok:
-                        slots[k, 0] = t
-                        slots[k, 1] = x0
-                        slots[k, 2] = x1
-                        slots[k, 3] = y0
-                        slots[k, 4] = y1
-                        slots[k, 5] = i
-                        slots[k, 6] = cov
+                        ku = np.uint64(k)
+                        slots[ku, 0] = t
+                        slots[ku, 1] = x0
+                        slots[ku, 2] = x1
+                        slots[ku, 3] = y0
+                        slots[ku, 4] = y1
+                        slots[ku, 5] = i
+                        slots[ku, 6] = cov
                         k += 1
-                        for ty in range((y0 >> tsh), (y1 >> tsh) + 1):
-                            for tx in range((x0 >> tsh), (x1 >> tsh) + 1):
-                                counts[blk, ty * ntx + tx] += 1
+                        tx0 = x0 >> tsh
+                        ty0 = y0 >> tsh
+                        tx1 = x1 >> tsh
+                        ty1 = y1 >> tsh
+                        if tx0 == tx1 and ty0 == ty1:
+                            # most boxes: inside one tile
+                            counts[blk, np.uint64(ty0 * ntx + tx0)] += 1
+                        else:
+                            for ty in range(ty0, ty1 + 1):
+                                for tx in range(tx0, tx1 + 1):
+                                    counts[blk, np.uint64(ty * ntx + tx)] += 1
             elif da >= near or db >= near or dc >= near:
                 any_piece = False
                 for piece in range(2):

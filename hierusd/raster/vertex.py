@@ -375,20 +375,27 @@ def edge4(xi, yi, xj, yj):
 
 @njit(cache=True, inline='always')
 def _edges(ax, ay, bx, by, cx, cy):
-    """``-1 / area`` and the three `edge4` of a screen triangle, as `raster_tiles` sets them up."""
+    """The three `edge4` of a screen triangle, as `raster_tiles` sets them up, each with its sign
+    folded into ``-1 / area``: ``s * e * ra == e * (s * ra)`` bit for bit (``s = +-1``: both are
+    the exact product ``+-e * ra``, rounded once), one multiply less per pixel and edge."""
     area = (bx - ax) * (cy - ay) - (cx - ax) * (by - ay)
-    return (-1.0 / area, *edge4(bx, by, cx, cy), *edge4(cx, cy, ax, ay), *edge4(ax, ay, bx, by))
+    ra = -1.0 / area
+    a0x, a0y, e0x, e0y, s0 = edge4(bx, by, cx, cy)
+    a1x, a1y, e1x, e1y, s1 = edge4(cx, cy, ax, ay)
+    a2x, a2y, e2x, e2y, s2 = edge4(ax, ay, bx, by)
+    return (a0x, a0y, e0x, e0y, s0 * ra, a1x, a1y, e1x, e1y, s1 * ra, a2x, a2y, e2x, e2y, s2 * ra)
 
 
 @njit(cache=True, inline='always')
 def _covers(px, py, edges):
-    """Whether pixel (px, py)'s centre is inside: `raster_tiles`' edge test, with its operands in its order."""
-    ra, a0x, a0y, e0x, e0y, s0, a1x, a1y, e1x, e1y, s1, a2x, a2y, e2x, e2y, s2 = edges
+    """Whether pixel (px, py)'s centre is inside: `raster_tiles`' edge test, with its operands in its
+    order (``l = s * e * ra`` there, the same value as ``e * (s * ra)`` here)."""
+    a0x, a0y, e0x, e0y, r0, a1x, a1y, e1x, e1y, r1, a2x, a2y, e2x, e2y, r2 = edges
     yc = py + 0.5
     xc = px + 0.5
-    l0 = s0 * ((xc - a0x) * e0y - (yc - a0y) * e0x) * ra
-    l1 = s1 * ((xc - a1x) * e1y - (yc - a1y) * e1x) * ra
-    l2 = s2 * ((xc - a2x) * e2y - (yc - a2y) * e2x) * ra
+    l0 = ((xc - a0x) * e0y - (yc - a0y) * e0x) * r0
+    l1 = ((xc - a1x) * e1y - (yc - a1y) * e1x) * r1
+    l2 = ((xc - a2x) * e2y - (yc - a2y) * e2x) * r2
     return (l0 >= 0.0) & (l1 >= 0.0) & (l2 >= 0.0)
 
 
@@ -419,12 +426,24 @@ def tight_box(ax, ay, bx, by, cx, cy, px0, px1, py0, py1):
     w = px1 - px0 + 1
     h = py1 - py0 + 1
     # fixed lanes, no branch on coverage: two for one or two pixels (most boxes of a dense
-    # mesh at a low resolution), sixteen (vector code) for the rest of 4 x 4; else a loop.
+    # mesh at a low resolution), sixteen (vector code) for the rest of 4 x 4 and for the
+    # thin shapes 16 x 1, 8 x 2, 1 x 16, 2 x 8; the loop for 3 x 5 and 5 x 3 only.
     # Inlined (numba IR) into setup_and_count: LLVM did not, and the call cost ~5 % of it
-    if w * h <= 2:
+    n = w * h
+    if n <= 2:
         return _tight_2(ax, ay, bx, by, cx, cy, px0, px1, py0, py1)
     if w <= 4 and h <= 4:
-        return _tight_4x4(ax, ay, bx, by, cx, cy, px0, py0, w, h)
+        return _tight_16(ax, ay, bx, by, cx, cy, px0, py0, w, h, 2)
+    if n > TIGHT_MAX:
+        return px0, px1, py0, py1, 0
+    if h == 1:
+        return _tight_16(ax, ay, bx, by, cx, cy, px0, py0, w, h, 4)
+    if h == 2:
+        return _tight_16(ax, ay, bx, by, cx, cy, px0, py0, w, h, 3)
+    if w == 1:
+        return _tight_16(ax, ay, bx, by, cx, cy, px0, py0, w, h, 0)
+    if w == 2:
+        return _tight_16(ax, ay, bx, by, cx, cy, px0, py0, w, h, 1)
     return _tight_loop(ax, ay, bx, by, cx, cy, px0, px1, py0, py1)
 
 
@@ -443,13 +462,15 @@ def _tight_loop(ax, ay, bx, by, cx, cy, px0, px1, py0, py1):
 
 
 @njit(cache=True, inline='always')
-def _tight_4x4(ax, ay, bx, by, cx, cy, px0, py0, w, h):
-    """`tight_box` for a box of at most 4 x 4 pixels: 16 fixed lanes, those outside the box masked off."""
+def _tight_16(ax, ay, bx, by, cx, cy, px0, py0, w, h, cl):
+    """`tight_box` for a box of at most ``2**cl`` columns and ``16 >> cl`` rows: 16 fixed lanes
+    (lane k at column ``k & (2**cl - 1)``, row ``k >> cl``), those outside the box masked off."""
     edges = _edges(ax, ay, bx, by, cx, cy)
     box = (px0 + w, px0 - 1, py0 + h, py0 - 1, 0)
+    cm = (1 << cl) - 1
     for k in range(16):
-        c = k & 3
-        r = k >> 2
+        c = k & cm
+        r = k >> cl
         box = _grow(box, _covers(px0 + c, py0 + r, edges) & (c < w) & (r < h), px0 + c, py0 + r, r * w + c)
     return _shrunk(box, px0, py0, w)
 
