@@ -353,6 +353,14 @@ def raster_tiles(tile_start, items, slots, ntx, tile, width, height,
             pending[tl] = False
         # per-tile scratch: only `tid` needs clearing (the others are read where tid >= 0)
         tid = np.full(tile * tile, -1, np.int32)
+        # per piece of this tile (``it - s``, what tid holds): what shading needs of its triangle
+        # (columns: instance, corners a b c, albedo, world normals at the corners or the face
+        # normal), looked up once per piece by the depth pass instead of once per run of pixels
+        # by the shading pass (a mispredicted branch and a chain of dependent loads per run);
+        # a tile of more pieces than pixels (a dense mesh: most never seen) keeps the lookup per run
+        npc = e - s
+        eager = npc <= tile * tile
+        pd = np.empty((npc if eager else 0, 16))
         ob0 = np.empty(tile * tile)
         ob1 = np.empty(tile * tile)
         bk = np.empty(tile * tile, np.bool_)
@@ -421,6 +429,52 @@ def raster_tiles(tile_start, items, slots, ntx, tile, width, height,
                 area = signed_area(out)
                 clipped = True
                 cov = np.int64(0)
+            if eager:
+                ku = np.uint64(it - s)
+                ctu = np.uint64(ct)
+                i = np.uint64(ci)
+                a = np.uint64(tris[ctu, 0])
+                b = np.uint64(tris[ctu, 1])
+                c = np.uint64(tris[ctu, 2])
+                pd[ku, 0] = ci
+                if has_c or has_o:
+                    pd[ku, 1] = a
+                    pd[ku, 2] = b
+                    pd[ku, 3] = c
+                if has_n:
+                    n0x, n0y, n0z = _mat3(nmat, i, normals[a, 0], normals[a, 1], normals[a, 2])
+                    n1x, n1y, n1z = _mat3(nmat, i, normals[b, 0], normals[b, 1], normals[b, 2])
+                    n2x, n2y, n2z = _mat3(nmat, i, normals[c, 0], normals[c, 1], normals[c, 2])
+                    pd[ku, 7] = n0x
+                    pd[ku, 8] = n0y
+                    pd[ku, 9] = n0z
+                    pd[ku, 10] = n1x
+                    pd[ku, 11] = n1y
+                    pd[ku, 12] = n1z
+                    pd[ku, 13] = n2x
+                    pd[ku, 14] = n2y
+                    pd[ku, 15] = n2z
+                else:
+                    ux = np.float64(points[b, 0]) - points[a, 0]
+                    uy = np.float64(points[b, 1]) - points[a, 1]
+                    uz = np.float64(points[b, 2]) - points[a, 2]
+                    vx = np.float64(points[c, 0]) - points[a, 0]
+                    vy = np.float64(points[c, 1]) - points[a, 1]
+                    vz = np.float64(points[c, 2]) - points[a, 2]
+                    nx = uy * vz - uz * vy
+                    ny = uz * vx - ux * vz
+                    nz = ux * vy - uy * vx
+                    if left_handed:
+                        nx, ny, nz = -nx, -ny, -nz
+                    fx, fy, fz = _unit(*_mat3(nmat, i, nx, ny, nz))
+                    pd[ku, 7] = fx
+                    pd[ku, 8] = fy
+                    pd[ku, 9] = fz
+                if has_ic:
+                    pd[ku, 4] = np.float64(inst_colors[np.uint64(inst_base) + i, 0])
+                    pd[ku, 5] = np.float64(inst_colors[np.uint64(inst_base) + i, 1])
+                    pd[ku, 6] = np.float64(inst_colors[np.uint64(inst_base) + i, 2])
+            kit = np.int32(it - s)
             ra = -1.0 / area
             a0x, a0y, e0x, e0y, s0 = edge4(bx, by, cx, cy)
             a1x, a1y, e1x, e1y, s1 = edge4(cx, cy, ax, ay)
@@ -468,12 +522,126 @@ def raster_tiles(tile_start, items, slots, ntx, tile, width, height,
                     if z32 < zbuf[pyu, pxu]:
                         zbuf[pyu, pxu] = z32
                         loc = np.uint64((py - Y0) * tile + (px - X0))
-                        tid[loc] = item
+                        tid[loc] = kit
                         ob0[loc] = l0 * q0 * riq  # unclipped: the barycentrics themselves
                         ob1[loc] = l1 * q1 * riq
                         bk[loc] = back
                         if wire:
                             ed[loc] = _edge_distance(l0, l1, l2, area, il0, il1, il2)
+                continue
+            bwid = x1 - x0 + 1
+            bht = y1 - y0 + 1
+            if not clipped and bwid <= 8 and bht <= (8 if bwid <= 4 else 7):
+                # a box of at most 4 x 8 or 8 x 7 pixels (in this tile): its coverage in fixed lanes
+                # (8 rows of 4 or 7 rows of 8, those outside the box masked off; no branch on coverage;
+                # the loop's own arithmetic, so the same verdicts), then the covered pixels visited
+                # as set bits ``(row << csh) + column``
+                rowmask = (np.int64(1) << bwid) - 1
+                m = np.int64(0)
+                if bwid <= 4:
+                    csh = 2
+                    for r in range(8):
+                        yc = (y0 + r) + 0.5
+                        t0 = (yc - a0y) * e0x
+                        t1 = (yc - a1y) * e1x
+                        t2 = (yc - a2y) * e2x
+                        rm = np.int64(0)
+                        for k in range(4):
+                            xc = (x0 + k) + 0.5
+                            l0 = s0 * ((xc - a0x) * e0y - t0) * ra
+                            l1 = s1 * ((xc - a1x) * e1y - t1) * ra
+                            l2 = s2 * ((xc - a2x) * e2y - t2) * ra
+                            rm |= np.int64((l0 >= 0.0) & (l1 >= 0.0) & (l2 >= 0.0)) << k
+                        m |= (rm & (rowmask if r < bht else 0)) << (4 * r)
+                else:
+                    csh = 3
+                    for r in range(7):
+                        yc = (y0 + r) + 0.5
+                        t0 = (yc - a0y) * e0x
+                        t1 = (yc - a1y) * e1x
+                        t2 = (yc - a2y) * e2x
+                        rm = np.int64(0)
+                        for k in range(8):
+                            xc = (x0 + k) + 0.5
+                            l0 = s0 * ((xc - a0x) * e0y - t0) * ra
+                            l1 = s1 * ((xc - a1x) * e1y - t1) * ra
+                            l2 = s2 * ((xc - a2x) * e2y - t2) * ra
+                            rm |= np.int64((l0 >= 0.0) & (l1 >= 0.0) & (l2 >= 0.0)) << k
+                        m |= (rm & (rowmask if r < bht else 0)) << (8 * r)
+                while m != 0:
+                    # (`_lowest_bit` takes 32 bits at most without the JIT; m < 2**56)
+                    low = m & 0xFFFFFFFF
+                    if low != 0:
+                        bit = _lowest_bit(low)
+                    else:
+                        bit = 32 + _lowest_bit(m >> 32)
+                    m &= m - 1
+                    py = y0 + (bit >> csh)
+                    px = x0 + (bit & ((1 << csh) - 1))
+                    yc = py + 0.5
+                    xc = px + 0.5
+                    t0 = (yc - a0y) * e0x
+                    t1 = (yc - a1y) * e1x
+                    t2 = (yc - a2y) * e2x
+                    l0 = s0 * ((xc - a0x) * e0y - t0) * ra
+                    l1 = s1 * ((xc - a1x) * e1y - t1) * ra
+                    l2 = s2 * ((xc - a2x) * e2y - t2) * ra
+                    riq = 1.0 / (l0 * q0 + l1 * q1 + l2 * q2)
+                    z = (l0 * z0 + l1 * z1 + l2 * z2) * riq
+                    if not (z <= far):
+                        continue
+                    z32 = np.float32(z)
+                    pyu = np.uint64(py)
+                    pxu = np.uint64(px)
+                    if z32 < zbuf[pyu, pxu]:
+                        zbuf[pyu, pxu] = z32
+                        loc = np.uint64((py - Y0) * tile + (px - X0))
+                        tid[loc] = kit
+                        ob0[loc] = l0 * q0 * riq  # unclipped: the barycentrics themselves
+                        ob1[loc] = l1 * q1 * riq
+                        bk[loc] = back
+                        if wire:
+                            ed[loc] = _edge_distance(l0, l1, l2, area, il0, il1, il2)
+                continue
+            if not clipped and bwid <= 16:
+                # wider boxes: each row's coverage in 16 fixed lanes, then its set bits
+                rowmask = (np.int64(1) << bwid) - 1
+                for py in range(y0, y1 + 1):
+                    yc = py + 0.5
+                    t0 = (yc - a0y) * e0x
+                    t1 = (yc - a1y) * e1x
+                    t2 = (yc - a2y) * e2x
+                    rm = np.int64(0)
+                    for k in range(16):
+                        xc = (x0 + k) + 0.5
+                        l0 = s0 * ((xc - a0x) * e0y - t0) * ra
+                        l1 = s1 * ((xc - a1x) * e1y - t1) * ra
+                        l2 = s2 * ((xc - a2x) * e2y - t2) * ra
+                        rm |= np.int64((l0 >= 0.0) & (l1 >= 0.0) & (l2 >= 0.0)) << k
+                    rm &= rowmask
+                    while rm != 0:
+                        px = x0 + _lowest_bit(rm)
+                        rm &= rm - 1
+                        xc = px + 0.5
+                        l0 = s0 * ((xc - a0x) * e0y - t0) * ra
+                        l1 = s1 * ((xc - a1x) * e1y - t1) * ra
+                        l2 = s2 * ((xc - a2x) * e2y - t2) * ra
+                        riq = 1.0 / (l0 * q0 + l1 * q1 + l2 * q2)
+                        z = (l0 * z0 + l1 * z1 + l2 * z2) * riq
+                        if not (z <= far):
+                            continue
+                        z32 = np.float32(z)
+                        pyu = np.uint64(py)
+                        pxu = np.uint64(px)
+                        if z32 < zbuf[pyu, pxu]:
+                            zbuf[pyu, pxu] = z32
+                            loc = np.uint64((py - Y0) * tile + (px - X0))
+                            tid[loc] = kit
+                            ob0[loc] = l0 * q0 * riq  # unclipped: the barycentrics themselves
+                            ob1[loc] = l1 * q1 * riq
+                            bk[loc] = back
+                            if wire:
+                                ed[loc] = _edge_distance(l0, l1, l2, area, il0, il1, il2)
                 continue
             for py in range(y0, y1 + 1):
                 yc = py + 0.5
@@ -497,7 +665,7 @@ def raster_tiles(tile_start, items, slots, ntx, tile, width, height,
                     if z32 < zbuf[pyu, pxu]:
                         zbuf[pyu, pxu] = z32
                         loc = np.uint64((py - Y0) * tile + (px - X0))
-                        tid[loc] = item
+                        tid[loc] = kit
                         p0 = l0 * q0 * riq
                         p1 = l1 * q1 * riq
                         if clipped:
@@ -510,18 +678,21 @@ def raster_tiles(tile_start, items, slots, ntx, tile, width, height,
                         bk[loc] = back
                         if wire:
                             ed[loc] = _edge_distance(l0, l1, l2, area, il0, il1, il2)
-        # shade the pixels this chunk won (neighbouring pixels mostly share a triangle:
-        # its indices are looked up, and the integer division done, once per run)
+        # shade the pixels this chunk won: the triangle of a pixel from `pd` (an `eager` tile), else
+        # looked up once per run (neighbouring pixels mostly share a triangle)
         last = -1
         i = np.uint64(0)
         a = np.uint64(0)
         b = np.uint64(0)
         c = np.uint64(0)
-        # per triangle (looked up once per run of pixels): world normals at its corners, or its
-        # unit face normal; its albedo when constant
+        # per triangle: world normals at its corners, or its unit face normal; its albedo when constant
         n0x = n0y = n0z = n1x = n1y = n1z = n2x = n2y = n2z = 0.0
         fx = fy = fz = 0.0
         ar = ag = ab = 0.0
+        if not has_ic and not has_c:
+            ar = color[0]
+            ag = color[1]
+            ab = color[2]
         for py in range(Y0, Y1 + 1):
             pyu = np.uint64(py)
             for px in range(X0, X1 + 1):
@@ -532,8 +703,33 @@ def raster_tiles(tile_start, items, slots, ntx, tile, width, height,
                     if fresh:
                         clear_row(py, px, px + 1, zbuf, rgba, nrm, pid, iid, background)
                     continue
-                if (item >> 1) != last:
-                    last = item >> 1
+                if eager:
+                    ku = np.uint64(item)
+                    i = np.uint64(pd[ku, 0])
+                    if has_c or has_o:
+                        a = np.uint64(pd[ku, 1])
+                        b = np.uint64(pd[ku, 2])
+                        c = np.uint64(pd[ku, 3])
+                    if has_n:
+                        n0x = pd[ku, 7]
+                        n0y = pd[ku, 8]
+                        n0z = pd[ku, 9]
+                        n1x = pd[ku, 10]
+                        n1y = pd[ku, 11]
+                        n1z = pd[ku, 12]
+                        n2x = pd[ku, 13]
+                        n2y = pd[ku, 14]
+                        n2z = pd[ku, 15]
+                    else:
+                        fx = pd[ku, 7]
+                        fy = pd[ku, 8]
+                        fz = pd[ku, 9]
+                    if has_ic:
+                        ar = pd[ku, 4]
+                        ag = pd[ku, 5]
+                        ab = pd[ku, 6]
+                elif items[np.uint64(s + item)] >> 1 != last:
+                    last = items[np.uint64(s + item)] >> 1
                     lu = np.uint64(last)
                     t = np.uint64(slots[lu, 0])
                     i = np.uint64(slots[lu, 5])
