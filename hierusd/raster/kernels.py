@@ -285,6 +285,31 @@ def _unit(x, y, z):
     return x, y, z
 
 
+@njit(cache=True, inline='always')
+def _lane_mask(x0, y0, lw, lh, w, h, a0x, a0y, e0x, e0y, s0, a1x, a1y, e1x, e1y, s1, a2x, a2y, e2x, e2y, s2, ra):
+    """
+    The pixel centres of the ``w x h`` box at (x0, y0) that a triangle covers, as bits
+    ``lw * row + column``, from ``lw x lh`` fixed lanes (those outside the box masked off; no branch on
+    coverage): `raster_tiles`' own edge test, its operands in its order, so the same verdicts.
+    """
+    rowmask = (np.int64(1) << w) - 1
+    m = np.int64(0)
+    for r in range(lh):
+        yc = (y0 + r) + 0.5
+        t0 = (yc - a0y) * e0x
+        t1 = (yc - a1y) * e1x
+        t2 = (yc - a2y) * e2x
+        rm = np.int64(0)
+        for k in range(lw):
+            xc = (x0 + k) + 0.5
+            l0 = s0 * ((xc - a0x) * e0y - t0) * ra
+            l1 = s1 * ((xc - a1x) * e1y - t1) * ra
+            l2 = s2 * ((xc - a2x) * e2y - t2) * ra
+            rm |= np.int64((l0 >= 0.0) & (l1 >= 0.0) & (l2 >= 0.0)) << k
+        m |= (rm & (rowmask if r < h else 0)) << (lw * r)
+    return m
+
+
 @njit(parallel=True, cache=True)
 def raster_tiles(tile_start, items, slots, ntx, tile, width, height,
                  vs, vc, points, tris, normals, colors, opacity, inst_colors, color,
@@ -536,38 +561,14 @@ def raster_tiles(tile_start, items, slots, ntx, tile, width, height,
                 # (8 rows of 4 or 7 rows of 8, those outside the box masked off; no branch on coverage;
                 # the loop's own arithmetic, so the same verdicts), then the covered pixels visited
                 # as set bits ``(row << csh) + column``
-                rowmask = (np.int64(1) << bwid) - 1
-                m = np.int64(0)
                 if bwid <= 4:
                     csh = 2
-                    for r in range(8):
-                        yc = (y0 + r) + 0.5
-                        t0 = (yc - a0y) * e0x
-                        t1 = (yc - a1y) * e1x
-                        t2 = (yc - a2y) * e2x
-                        rm = np.int64(0)
-                        for k in range(4):
-                            xc = (x0 + k) + 0.5
-                            l0 = s0 * ((xc - a0x) * e0y - t0) * ra
-                            l1 = s1 * ((xc - a1x) * e1y - t1) * ra
-                            l2 = s2 * ((xc - a2x) * e2y - t2) * ra
-                            rm |= np.int64((l0 >= 0.0) & (l1 >= 0.0) & (l2 >= 0.0)) << k
-                        m |= (rm & (rowmask if r < bht else 0)) << (4 * r)
+                    m = _lane_mask(x0, y0, 4, 8, bwid, bht, a0x, a0y, e0x, e0y, s0, a1x, a1y, e1x, e1y, s1,
+                                   a2x, a2y, e2x, e2y, s2, ra)
                 else:
                     csh = 3
-                    for r in range(7):
-                        yc = (y0 + r) + 0.5
-                        t0 = (yc - a0y) * e0x
-                        t1 = (yc - a1y) * e1x
-                        t2 = (yc - a2y) * e2x
-                        rm = np.int64(0)
-                        for k in range(8):
-                            xc = (x0 + k) + 0.5
-                            l0 = s0 * ((xc - a0x) * e0y - t0) * ra
-                            l1 = s1 * ((xc - a1x) * e1y - t1) * ra
-                            l2 = s2 * ((xc - a2x) * e2y - t2) * ra
-                            rm |= np.int64((l0 >= 0.0) & (l1 >= 0.0) & (l2 >= 0.0)) << k
-                        m |= (rm & (rowmask if r < bht else 0)) << (8 * r)
+                    m = _lane_mask(x0, y0, 8, 7, bwid, bht, a0x, a0y, e0x, e0y, s0, a1x, a1y, e1x, e1y, s1,
+                                   a2x, a2y, e2x, e2y, s2, ra)
                 while m != 0:
                     # (`_lowest_bit` takes 32 bits at most without the JIT; m < 2**56)
                     low = m & 0xFFFFFFFF
@@ -605,20 +606,13 @@ def raster_tiles(tile_start, items, slots, ntx, tile, width, height,
                 continue
             if not clipped and bwid <= 16:
                 # wider boxes: each row's coverage in 16 fixed lanes, then its set bits
-                rowmask = (np.int64(1) << bwid) - 1
                 for py in range(y0, y1 + 1):
                     yc = py + 0.5
                     t0 = (yc - a0y) * e0x
                     t1 = (yc - a1y) * e1x
                     t2 = (yc - a2y) * e2x
-                    rm = np.int64(0)
-                    for k in range(16):
-                        xc = (x0 + k) + 0.5
-                        l0 = s0 * ((xc - a0x) * e0y - t0) * ra
-                        l1 = s1 * ((xc - a1x) * e1y - t1) * ra
-                        l2 = s2 * ((xc - a2x) * e2y - t2) * ra
-                        rm |= np.int64((l0 >= 0.0) & (l1 >= 0.0) & (l2 >= 0.0)) << k
-                    rm &= rowmask
+                    rm = _lane_mask(x0, py, 16, 1, bwid, 1, a0x, a0y, e0x, e0y, s0, a1x, a1y, e1x, e1y, s1,
+                                    a2x, a2y, e2x, e2y, s2, ra)
                     while rm != 0:
                         px = x0 + _lowest_bit(rm)
                         rm &= rm - 1
