@@ -409,3 +409,28 @@ def test_frame_constants_follow_the_camera_lights_and_aspect():
     a.to_world.flags.writeable = True  # a caller going behind the frozen camera's back
     a.to_world[0, 3] = 2.0
     assert np.array_equal(_camera_constants(a, 1.0, "vertical", lights)[0], np.linalg.inv(a.to_world))
+
+
+def test_lambert_shading_matches_the_formula_both_sides_of_each_terminator():
+    # rgb = albedo * (ambient + sum_i I_i max(0, n . l_i)), from the frame's own normal AOV and the
+    # rig's world-space lights; a key light from the side leaves part of the visible sphere unlit by it
+    s = trimesh.creation.icosphere(3)
+    cam = Camera(look_at((0, 0, 4), (0, 0, 0)), near=0.1, far=100)
+    lights = Lights(ambient=0.1, headlight=0.5, key=0.8, key_direction=(1.0, 0.2, -0.3))
+    albedo = np.array([0.7, 0.5, 0.3])
+    f = render(DrawList([batch(s, normals=s.vertex_normals, color=tuple(albedo))]), cam, 96, 96,
+               lights=lights, aovs=("normal",))
+    dirs, inten = lights.world(cam.to_world)
+    hit = f.prim_id >= 0
+    n = f.normal[hit].astype(np.float64)
+    d = n @ dirs.T
+    assert (d[:, 1] > 0.05).sum() > 200 and (d[:, 1] < -0.05).sum() > 200  # the key light's terminator is in view
+    want = albedo * (lights.ambient + np.maximum(d, 0.0) @ inten)[:, None]
+    assert np.abs(f.rgba[hit][:, :3] - want).max() < 1e-5
+    assert np.all(f.rgba[hit][:, 3] == 1.0)
+
+
+def test_lights_take_negative_zero_as_zero():
+    assert np.copysign(1.0, Lights(ambient=-0.0).ambient) == 1.0
+    with pytest.raises(ValueError, match="ambient"):
+        Lights(ambient=-0.1)

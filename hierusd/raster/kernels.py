@@ -339,6 +339,8 @@ def raster_tiles(tile_start, items, slots, ntx, tile, width, height,
       Normal matrices of the chunk's instances.
     smooth : bool
       Interpolate authored normals (when present); otherwise face normals.
+    light_dirs, light_int : (2, 3), (2,) float64
+      The rig's two lights in world space (`Lights.world`).
     zbuf : (H, W) float32
       View depth, +inf where empty; updated in place.
     rgba, nrm, pid, iid :
@@ -357,6 +359,15 @@ def raster_tiles(tile_start, items, slots, ntx, tile, width, height,
     has_ic = inst_colors.shape[0] > 0
     want_n = nrm.shape[0] > 0
     hw = 0.5 * wire_width
+    # the two lights of the rig (`Lights.world`), read once
+    l0x = light_dirs[0, 0]
+    l0y = light_dirs[0, 1]
+    l0z = light_dirs[0, 2]
+    l1x = light_dirs[1, 0]
+    l1y = light_dirs[1, 1]
+    l1z = light_dirs[1, 2]
+    i0 = light_int[0]
+    i1 = light_int[1]
     # indices known to be >= 0 are made unsigned where they index arrays in the hot loops: numba
     # then emits no negative-index wrap-around (a compare and select per index; ~10 % of this kernel)
     for tl in prange(ntiles):
@@ -775,7 +786,7 @@ def raster_tiles(tile_start, items, slots, ntx, tile, width, height,
                 if has_o:
                     op = w0 * opacity[a] + w1 * opacity[b] + w2 * opacity[c]
                     op = min(max(op, 0.0), 1.0)
-                r, g, bl = lambert(wx, wy, wz, ar, ag, ab, light_dirs, light_int, ambient)
+                r, g, bl = lambert(wx, wy, wz, ar, ag, ab, l0x, l0y, l0z, i0, l1x, l1y, l1z, i1, ambient)
                 if wire and ed[loc] < hw:
                     r = wire_color[0]
                     g = wire_color[1]
