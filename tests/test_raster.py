@@ -297,6 +297,14 @@ def test_empty_drawlist_and_bad_arguments():
     for w, h in ((0, 4), (16385, 4)):
         with pytest.raises(ValueError):
             render(DrawList(), CAM, w, h)
+    # checked arguments are remembered per value (a frame loop skips the checks): a bad value after
+    # good ones with the same other arguments is still refused, and a list or an array still works
+    for bg in ((0.1, 0.2, 0.3), [0.1, 0.2, 0.3], np.array([0.1, 0.2, 0.3, 1.0])):
+        got = render(DrawList(), CAM, 8, 4, background=bg).rgba
+        assert np.array_equal(got[0, 0], np.float32([0.1, 0.2, 0.3, 1.0]))
+    for bad in ((0.1, 0.2, np.nan), (0.1, 0.2, 0.3, 1.0, 0.0)):
+        with pytest.raises(ValueError, match="background"):
+            render(DrawList(), CAM, 8, 4, background=bad)
 
 
 def test_non_finite_geometry_is_skipped():

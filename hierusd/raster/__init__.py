@@ -11,10 +11,14 @@ import os
 # made a 15 ms frame take 90 ms. Not spinning at all costs a thread wake-up at every
 # kernel of a frame instead (four or more per batch): 0.6-0.8 ms of a 2.7 ms frame.
 # A short spin covers the gaps between the kernels of one frame and gives the core
-# back soon after. Set before the OpenMP runtime loads (at the first parallel kernel);
-# an explicit OMP_WAIT_POLICY or GOMP_SPINCOUNT wins.
+# back soon after: 3000 spins last 30-40 us here (a kernel launched 20 us after the
+# last one finds its threads awake; 60 us after, it waits ~40 us for a wake-up). Twice
+# that would also cover the gap between two back-to-back frames (2-5 % of a 512x512
+# frame of 20k triangles) but made two renders sharing the cores 10 % slower each.
+# Set before the OpenMP runtime loads (at the first parallel kernel); an explicit
+# OMP_WAIT_POLICY or GOMP_SPINCOUNT wins.
 if "OMP_WAIT_POLICY" not in os.environ and "GOMP_SPINCOUNT" not in os.environ:
-    os.environ["GOMP_SPINCOUNT"] = "3000"  # about 0.1 ms of spinning here (the default 300000: about 5 ms)
+    os.environ["GOMP_SPINCOUNT"] = "3000"  # the default, 300000, spins about 3-5 ms
 
 from .framebuffer import DEFAULT_BACKGROUND, Frame  # noqa: E402
 from .pipeline import AOVS, render  # noqa: E402

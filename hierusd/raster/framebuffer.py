@@ -153,7 +153,7 @@ def clear_pending(pending: np.ndarray, drawn: np.ndarray, zbuf, rgba, nrm, pid, 
     After the last draw of a frame: clear the tiles still `pending`, then mark the tiles it
     `drawn` as the ones the next frame must clear (`pending` is `allocate`'s array, updated in place).
     """
-    tiles = np.flatnonzero(pending).astype(np.int64)
+    tiles = pending.nonzero()[0].astype(np.int64, copy=False)
     if len(tiles):
         bg = np.asarray(background, dtype=np.float32)
         (clear_tiles if parallel and len(tiles) * tile * tile > (1 << 18) else _clear_tiles_serial)(

@@ -11,7 +11,7 @@ import threading
 from typing import Sequence
 
 import numpy as np
-from numba import set_parallel_chunksize
+from numba import set_parallel_chunksize as _numba_set_chunksize
 
 from ..camera import Camera, projection_matrix
 from ..drawlist import DrawList
@@ -52,9 +52,30 @@ _E3.flags.writeable = False
 _E1.flags.writeable = False
 
 
+def set_parallel_chunksize(n: int) -> int:
+    """
+    numba's `set_parallel_chunksize` (this thread's next parallel loops hand out `n` iterations at
+    a time; returns the previous value): once its thread pool is up, straight to the backend's
+    setter, as numba's own wrapper does after taking two locks and checking the pool (~5 us a call).
+    """
+    fast = _FAST_CHUNKSIZE[0]
+    if fast is not None:
+        return fast(n)
+    prev = _numba_set_chunksize(n)
+    from numba.np.ufunc import parallel as _par
+
+    fast = getattr(_par, "_set_parallel_chunksize", None)
+    if callable(fast) and getattr(_par, "_is_initialized", False):
+        _FAST_CHUNKSIZE[0] = fast
+    return prev
+
+
+_FAST_CHUNKSIZE = [None]
 _SCRATCH = threading.local()
 #: the default rig (a frozen dataclass: one instance serves every frame)
 _DEFAULT_LIGHTS = Lights()
+#: the default wire colour (writeable, as the kernels' signature has it; never written)
+_BLACK = np.zeros(3)
 
 
 def _scratch(name: str, shape, dtype) -> np.ndarray:
@@ -64,21 +85,30 @@ def _scratch(name: str, shape, dtype) -> np.ndarray:
     Fresh multi-megabyte arrays cost a page fault per 4 KiB on every frame; reusing them
     keeps that out of the frame time. Contents are garbage: every kernel writes before it reads.
     """
-    dtype = np.dtype(dtype)
-    need = math.prod(shape) * dtype.itemsize
     pool = getattr(_SCRATCH, "pool", None)
     if pool is None:
         pool = _SCRATCH.pool = {}
-    buf = pool.get(name)
-    if buf is None or buf.nbytes < need:
-        buf = pool[name] = np.empty(max(need, 1), np.uint8)
-    return buf[:need].view(dtype).reshape(shape)
+    got = pool.get(name)  # [buffer, {(shape, dtype): view of it}]
+    if got is not None:
+        view = got[1].get((shape, dtype))
+        if view is not None:
+            return view  # the same view as last frame (~1.5 us of numpy calls per array otherwise)
+    dtype = np.dtype(dtype)
+    need = math.prod(shape) * dtype.itemsize
+    if got is None or got[0].nbytes < need:
+        got = pool[name] = [np.empty(max(need, 1), np.uint8), {}]
+    views = got[1]
+    if len(views) >= 8:
+        views.clear()
+    view = views[(shape, dtype.type)] = got[0][:need].view(dtype).reshape(shape)
+    return view
 
 
 def _normal_data(batch):
     """
-    `normal_matrices` of a batch's (read-only) instance stack, kept on the batch: a turntable or
-    the poser draws one DrawList from many cameras, and these do not depend on the camera.
+    `normal_matrices` of a batch's (read-only) instance stack and each instance's winding flip
+    (mirrored xor `left_handed`, int8), kept on the batch: a turntable or the poser draws one
+    DrawList from many cameras, and these do not depend on the camera.
 
     None for a stack of more than `CHUNK_INSTANCES` (a point instancer): its chunks compute
     their own, so that drawing it needs no memory in proportion to it beyond its matrices.
@@ -87,9 +117,15 @@ def _normal_data(batch):
         return None
     got = batch.__dict__.get("_hierusd_normal_data")
     if got is None or got[0] is not batch.instances:
-        got = (batch.instances, *normal_matrices(batch.instances))
+        nmat, mirrored = normal_matrices(batch.instances)
+        got = (batch.instances, nmat, _flips(mirrored, batch))
         object.__setattr__(batch, "_hierusd_normal_data", got)
     return got[1], got[2]
+
+
+def _flips(mirrored, batch):
+    """Per instance: 1 where its triangles wind the other way (a mirroring matrix xor `left_handed`)."""
+    return (mirrored ^ np.int8(bool(batch.left_handed))).astype(np.int8)
 
 
 _CONSTANTS = threading.local()
@@ -117,7 +153,27 @@ def release_scratch() -> None:
     release_buffers()
 
 
+_CHECKED: dict = {}
+
+
 def _check(width, height, aa, background, aovs, shading):
+    """The background as (4,) float64 (shared between calls: never written), the arguments checked."""
+    try:
+        key = (width, height, aa, background, aovs, shading)
+        got = _CHECKED.get(key)  # arguments checked before: a frame loop pays ~10 us of numpy calls once
+    except TypeError:  # an array or list argument: not hashable
+        key = got = None
+    if got is not None:
+        return got
+    bg = _check_args(width, height, aa, background, aovs, shading)
+    if key is not None:
+        if len(_CHECKED) >= 64:
+            _CHECKED.clear()
+        _CHECKED[key] = bg
+    return bg
+
+
+def _check_args(width, height, aa, background, aovs, shading):
     for name, v in (("width", width), ("height", height)):
         if int(v) != v or not (1 <= v <= MAX_SIZE):
             raise ValueError(f"{name} must be an integer in 1..{MAX_SIZE}, got {v!r}")
@@ -182,7 +238,8 @@ def render(drawlist: DrawList, camera: Camera, width: int, height: int, *, aa: i
     ntiles = ntx * nty
     drawn = np.zeros(ntiles, np.bool_)  # tiles this frame draws into: the next frame's to clear
     near, far = float(camera.near), float(camera.far)
-    wire_color = np.asarray(wire_color, dtype=np.float64)
+    wire_color = _BLACK if isinstance(wire_color, tuple) and wire_color == (0.0, 0.0, 0.0) \
+        else np.asarray(wire_color, dtype=np.float64)
     wire_width = wire_width * aa
     try:
         for batch in drawlist.batches:
@@ -204,9 +261,11 @@ def render(drawlist: DrawList, camera: Camera, width: int, height: int, *, aa: i
                 pvm, vm = camera_matrices(inst, view, proj)
                 if kept is None:
                     nmat, mirrored = normal_matrices(inst)
+                    flips = _flips(mirrored, batch)
+                elif kc == k:
+                    nmat, flips = kept
                 else:
-                    nmat, mirrored = kept[0][i0:i0 + per], kept[1][i0:i0 + per]
-                flips = (mirrored ^ np.int8(bool(batch.left_handed))).astype(np.int8)
+                    nmat, flips = kept[0][i0:i0 + per], kept[1][i0:i0 + per]
                 vs = _scratch("vs", (kc * n, 4), np.float32)
                 vc = _scratch("vc", (kc * n, 2), np.float64)
                 (transform_vertices if par and kc * n > SMALL else _transform_serial)(

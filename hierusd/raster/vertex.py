@@ -18,7 +18,7 @@ import math
 import types
 
 import numpy as np
-from numba import njit, prange
+from numba import config as numba_config, njit, prange
 
 # column layout of the per-vertex buffers: vs (N, 4) = sx, sy, d, w; vc (N, 2) = clip x, y
 SX, SY, CD, CW = range(4)
@@ -124,11 +124,11 @@ def set_serial(flag: bool) -> None:
 
 def serial_only() -> bool:
     """True when `set_serial` asked for it or numba was started with ``NUMBA_NUM_THREADS=1``."""
-    if _SERIAL[0]:
-        return True
-    from numba import config
+    return _SERIAL[0] or _ONE_THREAD
 
-    return int(config.NUMBA_NUM_THREADS) == 1
+
+#: numba reads NUMBA_NUM_THREADS once, at import
+_ONE_THREAD = int(numba_config.NUMBA_NUM_THREADS) == 1
 
 
 def _serial(kernel):
