@@ -84,7 +84,7 @@ def transform_vertices(points, pvm, vm, near, width, height, vs, vc):
     near : float
     width, height : int
       Raster size in (super)samples.
-    vs : (k * n, 4) float64
+    vs : (k * n, 4) float32
       Filled with ``sx, sy, d, w``: screen position in pixels (only where ``d >= near``,
       else NaN), view depth, clip w.
     vc : (k * n, 2) float64
@@ -97,15 +97,53 @@ def transform_vertices(points, pvm, vm, near, width, height, vs, vc):
     for blk in prange(nblocks):
         i0 = blk * total // nblocks
         i1 = (blk + 1) * total // nblocks
-        i = i0 // n
-        v = i0 - i * n
-        for idx in range(i0, i1):
-            # unsigned: no negative-index wrap-around code on the loads and stores (~5 %)
-            _transform_one(points, pvm, vm, near, width, height, vs, vc, np.uint64(idx), np.uint64(i), np.uint64(v))
-            v += 1
-            if v == n:
-                v = 0
-                i += 1
+        idx = i0
+        while idx < i1:
+            # a run of one instance's vertices, its matrix rows held in registers (~15 % against
+            # loading them per vertex); unsigned indices: no negative-index wrap-around code
+            i = idx // n
+            v0 = idx - i * n
+            v1 = min(n, v0 + (i1 - idx))
+            iu = np.uint64(i)
+            a00 = pvm[iu, 0, 0]
+            a01 = pvm[iu, 0, 1]
+            a02 = pvm[iu, 0, 2]
+            a03 = pvm[iu, 0, 3]
+            a10 = pvm[iu, 1, 0]
+            a11 = pvm[iu, 1, 1]
+            a12 = pvm[iu, 1, 2]
+            a13 = pvm[iu, 1, 3]
+            a30 = pvm[iu, 3, 0]
+            a31 = pvm[iu, 3, 1]
+            a32 = pvm[iu, 3, 2]
+            a33 = pvm[iu, 3, 3]
+            b20 = vm[iu, 2, 0]
+            b21 = vm[iu, 2, 1]
+            b22 = vm[iu, 2, 2]
+            b23 = vm[iu, 2, 3]
+            base = idx - v0
+            for v in range(v0, v1):
+                vu = np.uint64(v)
+                ou = np.uint64(base + v)
+                x = np.float64(points[vu, 0])
+                y = np.float64(points[vu, 1])
+                z = np.float64(points[vu, 2])
+                cx = a00 * x + a01 * y + a02 * z + a03
+                cy = a10 * x + a11 * y + a12 * z + a13
+                cw = a30 * x + a31 * y + a32 * z + a33
+                d = -(b20 * x + b21 * y + b22 * z + b23)
+                vc[ou, CX] = cx
+                vc[ou, CY] = cy
+                vs[ou, CD] = d
+                vs[ou, CW] = cw
+                # decide on the stored (possibly float32) values, as every later stage sees them
+                if vs[ou, CD] >= near and vs[ou, CW] > 0.0:
+                    vs[ou, SX] = (cx / cw + 1.0) * 0.5 * width
+                    vs[ou, SY] = (1.0 - cy / cw) * 0.5 * height
+                else:
+                    vs[ou, SX] = np.nan
+                    vs[ou, SY] = np.nan
+            idx += v1 - v0
 
 
 _SERIAL = [False]
@@ -144,29 +182,6 @@ def _serial(kernel):
     g.__module__ = f.__module__
     g.__doc__ = f.__doc__
     return njit(cache=True)(g)
-
-
-@njit(cache=True)
-def _transform_one(points, pvm, vm, near, width, height, vs, vc, idx, i, v):
-    """Vertex `v` of instance `i` into row `idx` of the vertex buffers."""
-    x = np.float64(points[v, 0])
-    y = np.float64(points[v, 1])
-    z = np.float64(points[v, 2])
-    cx = pvm[i, 0, 0] * x + pvm[i, 0, 1] * y + pvm[i, 0, 2] * z + pvm[i, 0, 3]
-    cy = pvm[i, 1, 0] * x + pvm[i, 1, 1] * y + pvm[i, 1, 2] * z + pvm[i, 1, 3]
-    cw = pvm[i, 3, 0] * x + pvm[i, 3, 1] * y + pvm[i, 3, 2] * z + pvm[i, 3, 3]
-    d = -(vm[i, 2, 0] * x + vm[i, 2, 1] * y + vm[i, 2, 2] * z + vm[i, 2, 3])
-    vc[idx, CX] = cx
-    vc[idx, CY] = cy
-    vs[idx, CD] = d
-    vs[idx, CW] = cw
-    # decide on the stored (possibly float32) values, as every later stage sees them
-    if vs[idx, CD] >= near and vs[idx, CW] > 0.0:
-        vs[idx, SX] = (cx / cw + 1.0) * 0.5 * width
-        vs[idx, SY] = (1.0 - cy / cw) * 0.5 * height
-    else:
-        vs[idx, SX] = np.nan
-        vs[idx, SY] = np.nan
 
 
 @njit(cache=True)
