@@ -77,6 +77,9 @@ def _write_array(path: Path, tmp: Path, pixels: np.ndarray, names, metadata, qua
         # libpng's row filter "none" (PNG_FILTER_NONE): renders are flat colour, so trying every filter
         # per row (the default) costs twice the time for larger files
         spec.attribute("png:filter", 8)
+        # zlib level 3, not libpng's 6: a 512x512 turntable frame writes in 4.3 ms instead of 7.5 (the
+        # largest per-frame cost of a turntable) for a file about 1.6x the size (22 KB against 14 KB)
+        spec.attribute("png:compressionLevel", 3)
     if path.suffix.lower() == ".webp":
         # lossless unless a quality asks for lossy (WebP's lossy mode smears render edges)
         spec.attribute("compression", "lossless" if quality is None else f"webp:{int(quality)}")
