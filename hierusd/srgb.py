@@ -4,8 +4,9 @@
 :func:`srgb_encode` is the definition (IEC 61966-2-1, rounded to nearest); :func:`encode8`
 gives the same bytes for RGBA frames by table look-up (the largest per-frame cost of
 PNG frames otherwise); :func:`encode_png` wraps them in a PNG with the standard
-library's zlib (``hierusd poser``). numpy only: no OpenImageIO, no numba; the files
-themselves are :mod:`hierusd.imageio`'s.
+library's zlib (``hierusd poser``). numpy only: no OpenImageIO, no numba (once the
+rasteriser is loaded, it lends :func:`encode8` its compiled loop over the same tables,
+:func:`use_kernel`); the files themselves are :mod:`hierusd.imageio`'s.
 """
 from __future__ import annotations
 
@@ -126,6 +127,19 @@ def _encode_pixels(p: np.ndarray) -> np.ndarray:
     return out
 
 
+#: the compiled loop of `encode8` (`hierusd.raster.encode.encode8_pixels`), once the rasteriser has lent it
+_KERNEL: list = [None]
+
+
+def use_kernel(kernel) -> None:
+    """
+    Encode RGBA float32 frames with `kernel` (``kernel(px, bits, base, thr, one_bits, shift, out)``
+    over (n, 4) arrays: the same bytes, one pass), or with numpy again (None). The rasteriser
+    calls it when it loads.
+    """
+    _KERNEL[0] = kernel
+
+
 def encode8(rgba) -> np.ndarray:
     """
     Linear float RGBA -> 8-bit: colour sRGB-encoded, alpha quantised, equal to
@@ -146,6 +160,12 @@ def encode8(rgba) -> np.ndarray:
     flat = a.reshape(-1, 4)
     if not len(flat):
         return np.empty(a.shape, np.uint8)
+    kernel = _KERNEL[0]
+    if kernel is not None:
+        base, thr = _srgb_tables()
+        out = np.empty(a.shape, np.uint8)
+        kernel(flat, flat.view(np.int32), base, thr, _ONE_BITS, _SHIFT, out.reshape(-1, 4))
+        return out
     # compare bit patterns: exact, and NaN or -0.0 never pass for the background by accident
     # (a pixel as two int64 words: two flat comparisons, where any() along rows of 4 was 3x slower)
     words = flat.view(np.int64)

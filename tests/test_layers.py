@@ -36,6 +36,7 @@ SAME_LAYER_REASONS = {
     ("turntableplan", "render"),  # the options' time "auto" is render's AUTO_TIME
     ("batchinputs", "turntableplan"),  # globs skip the turntable camera layers (CAMERA_SUFFIX)
     ("imageio", "srgb"),  # 8-bit files store sRGB-encoded values
+    ("raster", "srgb"),  # the rasteriser lends srgb its compiled 8-bit encoding loop (numba lives in raster)
 }
 # modules allowed to import these (besides their layer rule)
 ONLY_IN = {"numba": {"raster"}, "OpenImageIO": {"imageio"}}

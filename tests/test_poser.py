@@ -242,7 +242,18 @@ def test_frames_are_the_pixels_write_image_writes(running, tmp_path):
         imageio.encode_png(frame, level=10)
 
 
-def test_table_srgb_encoding_equals_imageio():
+@pytest.fixture(params=["compiled", "numpy"])
+def encode_path(request):
+    """encode8 through the rasteriser's compiled loop, then through srgb's numpy path."""
+    from hierusd import raster, srgb
+
+    saved = srgb._KERNEL[0]
+    srgb.use_kernel(raster.encode.encode8_pixels if request.param == "compiled" else None)
+    yield request.param
+    srgb.use_kernel(saved)
+
+
+def test_table_srgb_encoding_equals_imageio(encode_path):
     from hierusd import imageio
     from hierusd.imageio import _srgb_tables, encode8
 

@@ -24,10 +24,16 @@ from .framebuffer import DEFAULT_BACKGROUND, Frame  # noqa: E402
 from .pipeline import AOVS, render  # noqa: E402
 from .shading import Lights  # noqa: E402
 from .vertex import set_serial  # noqa: E402
-from . import _jitcache, framebuffer, kernels, pipeline, shading, vertex  # noqa: E402
+from . import _jitcache, encode, framebuffer, kernels, pipeline, shading, vertex  # noqa: E402
+from .. import srgb as _srgb  # noqa: E402
+from numba import config as _numba_config  # noqa: E402
 
 # before any kernel is loaded: cached kernels made from another version of any of these files go
-_jitcache.check([framebuffer, kernels, pipeline, shading, vertex])
+_jitcache.check([encode, framebuffer, kernels, pipeline, shading, vertex])
+# 8-bit frames through the compiled loop from now on (the same bytes as srgb's numpy path; with the
+# JIT disabled the loop would run as Python, slower than numpy)
+if not _numba_config.DISABLE_JIT:
+    _srgb.use_kernel(encode.encode8_pixels)
 
 #: ``hierusd.rasterize``: the same function under an unambiguous top-level name.
 rasterize = render
