@@ -97,6 +97,19 @@ class MeshBatch:
                 raise ValueError(f"instance_colors must be ({len(inst)}, 3), got {ic.shape}")
             object.__setattr__(self, "instance_colors", _ro(ic))
 
+    def __getstate__(self):
+        # the fields only: what the rasteriser keeps on a batch (``_hierusd_*``) is made again where it is drawn
+        return {k: v for k, v in self.__dict__.items() if not k.startswith("_hierusd_")}
+
+    def __setstate__(self, state):
+        # a copy from another process (a batch worker's scene): read-only arrays, as `__post_init__`
+        # leaves them (pickle does not keep the flag), so the rasteriser's kernels meet the argument
+        # types they were compiled and cached for instead of compiling a writable twin of each
+        for k, v in state.items():
+            if isinstance(v, np.ndarray):
+                v.flags.writeable = False
+            object.__setattr__(self, k, v)
+
     @property
     def triangle_count(self) -> int:
         return int(len(self.triangles) * len(self.instances))

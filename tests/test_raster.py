@@ -442,3 +442,28 @@ def test_lights_take_negative_zero_as_zero():
     assert np.copysign(1.0, Lights(ambient=-0.0).ambient) == 1.0
     with pytest.raises(ValueError, match="ambient"):
         Lights(ambient=-0.1)
+
+
+def test_a_pickled_batch_draws_with_the_same_kernels_and_bytes():
+    # a batch worker gets its scene through pickle, which does not keep numpy's read-only flag: the
+    # copy's arrays must be read-only again (else every kernel compiles and loads a writable twin),
+    # and what the rasteriser kept on the batch is not shipped
+    import pickle
+
+    from hierusd.raster import pipeline
+
+    s = trimesh.creation.icosphere(2)
+    dl = DrawList([batch(s, np.stack([np.eye(4), translate((2.5, 0, 0))]), normals=s.vertex_normals,
+                         colors=np.abs(s.vertex_normals))])
+    cam = frame_bounds(dl.computed_bounds(), "Y", 30, 20, aspect=1.0)
+    kernels = (pipeline._transform_serial, pipeline._setup_serial, pipeline._bin_write_serial, pipeline._raster_serial)
+    want = render(dl, cam, 48, 48)  # small: the serial kernels
+    known = [len(k.signatures) for k in kernels]
+    assert "_hierusd_normal_data" in dl.batches[0].__dict__
+    copy = pickle.loads(pickle.dumps(dl))
+    b = copy.batches[0]
+    assert "_hierusd_normal_data" not in b.__dict__
+    assert not any(a.flags.writeable for a in (b.points, b.triangles, b.instances, b.normals, b.colors))
+    got = render(copy, cam, 48, 48)
+    assert [len(k.signatures) for k in kernels] == known
+    assert np.array_equal(got.rgba, want.rgba) and np.array_equal(got.prim_id, want.prim_id)
