@@ -47,7 +47,7 @@ def _as_image(img) -> np.ndarray:
     if a.ndim != 3 or a.shape[2] not in (1, 2, 3, 4) or a.shape[0] < 1 or a.shape[1] < 1:
         raise ValueError(f"image must be (h, w), (h, w, 3) or (h, w, 4), got {a.shape}")
     if a.dtype != np.uint8:
-        a = a.astype(np.float32)
+        a = a.astype(np.float32, copy=False)  # a frame's float32 pixels as they are (read, never written)
     return a
 
 
