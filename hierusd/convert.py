@@ -327,9 +327,13 @@ def _color_of(prim):
 
 
 def _tidy(x: float) -> float:
-    """Snap float noise (45.00000000000001 -> 45.0); moves a value by at most 1e-12 relative."""
+    """
+    Snap float noise (45.00000000000001 -> 45.0); moves a value by at most 1e-14 relative (a few
+    dozen ulps): 1e-12 let -178.5337108338614 degrees become -178.533710834, which a nested row's
+    lever of 140 units turned into 1e-9 of world-space error.
+    """
     r = round(x, 9)
-    if abs(r - x) <= 1e-12 * max(1.0, abs(x)):
+    if abs(r - x) <= 1e-14 * max(1.0, abs(x)):
         x = r
     return 0.0 if x == 0 else x  # no -0.0 in tables
 

@@ -4,7 +4,7 @@ import json
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from hierusd import convert_table, format_table, stage_symbols, stage_to_table
@@ -71,8 +71,21 @@ def tables(draw):
             "instances": rows, "arrays": arrays}
 
 
+def _row(name, parent=None, **kw):
+    row = dict({"symbol": "box", "name": name, "mode": "copy", "sx": 1.0, "sy": 1.0, "sz": 1.0,
+                "ux": 0.0, "uy": 0.0, "uz": 0.0, "dx": 0.0, "dy": 0.0, "dz": 0.0}, **kw)
+    return dict(row, parent=parent) if parent else row
+
+
+# found by hypothesis: the table's angles were snapped to 9 decimals up to 1e-12 relative (-178.5337108338614
+# -> -178.533710834), which the 46-unit offset under two scales of 3 turned into 1.0e-9 of world error
+GIMBAL_LEVER = {"symbols": {}, "arrays": [], "instances": [
+    _row("r1", sy=3.0), _row("r3", "r1", sz=3.0, uy=91.0, uz=1.4662891661386084), _row("r6", "r3", dz=46.0)]}
+
+
 @settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(doc=tables())
+@example(doc=GIMBAL_LEVER)
 def test_round_trip_reproduces_world_transforms(tmp_path, doc):
     import tempfile
     from pathlib import Path
