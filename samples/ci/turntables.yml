@@ -26,6 +26,10 @@ env:
   GOLDENS: "goldens"
   FRAMES: "36"
   SIZE: "512x512"
+  # numba's compiled rasteriser kernels, kept between runs (compiling them takes ~35 s per job;
+  # hierusd drops cached kernels made from another version of its source, numba those made for
+  # another CPU, so a stale cache costs only the compile it would have cost anyway)
+  NUMBA_CACHE_DIR: ${{ github.workspace }}/.numba-cache
 
 jobs:
   turntables:
@@ -43,6 +47,12 @@ jobs:
           cache: pip
       - name: Install hierusd
         run: python -m pip install "$HIERUSD"
+      - name: Restore the compiled kernels
+        uses: actions/cache@v4
+        with:
+          path: .numba-cache
+          key: hierusd-numba-${{ runner.os }}-py3.11-${{ env.HIERUSD }}-${{ github.run_id }}
+          restore-keys: hierusd-numba-${{ runner.os }}-py3.11-${{ env.HIERUSD }}-
       - name: Render turntables and compare with the goldens
         run: |
           mkdir -p out
@@ -75,6 +85,12 @@ jobs:
           cache: pip
       - name: Install hierusd
         run: python -m pip install "$HIERUSD"
+      - name: Restore the compiled kernels
+        uses: actions/cache@v4
+        with:
+          path: .numba-cache
+          key: hierusd-numba-${{ runner.os }}-py3.11-${{ env.HIERUSD }}-${{ github.run_id }}
+          restore-keys: hierusd-numba-${{ runner.os }}-py3.11-${{ env.HIERUSD }}-
       - name: Render new goldens
         run: |
           hierusd turntable "$ASSETS" -o out/turntables --frames "$FRAMES" --size "$SIZE" --sheet \
