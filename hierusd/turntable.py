@@ -27,6 +27,7 @@ import json
 import math
 import os
 import time as _time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any, Sequence
@@ -221,6 +222,11 @@ def prepare_turntable(stage_path: PathLike, options: TurntableOptions, *, scene:
     return prepared
 
 
+#: frames are written on a second thread while the next renders when rendering one takes at least this
+#: share of the time writing one takes (measured on the second and third frames)
+OVERLAP_RATIO = 0.5
+
+
 def render_frames(stage_path: PathLike, plan: TurntablePlan, options: TurntableOptions,
                   indices: Sequence[int] | None = None, *, resume: bool = False,
                   on_frame=None, prepared: dict | None = None) -> dict:
@@ -228,7 +234,11 @@ def render_frames(stage_path: PathLike, plan: TurntablePlan, options: TurntableO
     Render some frames of a turntable to disk (and check them against goldens).
 
     The stage is opened and extracted once (per time with ``animate``); each frame is
-    written atomically with the resume key in its metadata.
+    written atomically with the resume key in its metadata. When the rasteriser has more
+    than one thread and rendering a frame takes at least half as long as writing one, a
+    frame is encoded and written on a second thread while the next one renders (OpenImageIO
+    lets go of the GIL while it compresses; for cheaper frames the hand-offs cost more than
+    they save); frames are still reported and listed in order.
 
     Parameters
     ----------
@@ -272,26 +282,63 @@ def render_frames(stage_path: PathLike, plan: TurntablePlan, options: TurntableO
     kwargs: dict[str, Any] = {"aa": options.aa}
     if options.background is not None:
         kwargs["background"] = options.background
-    for i in indices:
-        path = plan.frame_path(i)
-        if resume and path.exists() and _existing_key(path) == key:
-            kept.append(i)
+    from .raster.vertex import serial_only
+
+    # one frame at a time in flight on the writer thread: the frame-buffer pool's two sets are then
+    # enough (the frame being written, the frame being rendered); decided on the best render and
+    # write times of the second and third frames rendered (the first also pays for the scene's first draw)
+    overlap = not serial_only() and len(indices) > 3
+    costs: list = []  # (render, write) seconds of the frames rendered before deciding
+    writer = None
+    pending: list = []  # [(future, index)] of the frame being written
+
+    def written():
+        while pending:
+            fut, j = pending.pop()
+            fut.result()  # a write error surfaces here, in this thread
+            rendered.append(j)
             if on_frame:
-                on_frame(i, "kept")
-            continue
-        te = _time.perf_counter()
-        dl = prepared["scenes"].get(times[i])
-        if dl is None:
-            if stage is None:
-                stage = open_stage(stage_path)
-            dl = _scene(stage, stage_path, key, times[i])
-        extract_s += _time.perf_counter() - te
-        frame = _raster.render(dl, cameras[i], w, h, **kwargs)
-        _imageio.write_image(path, frame, metadata={KEY_ATTRIBUTE: key,
-                                                    "hierusd:frame": str(plan.frame_numbers[i])})
-        rendered.append(i)
-        if on_frame:
-            on_frame(i, "rendered")
+                on_frame(j, "rendered")
+
+    try:
+        for i in indices:
+            path = plan.frame_path(i)
+            if resume and path.exists() and _existing_key(path) == key:
+                written()
+                kept.append(i)
+                if on_frame:
+                    on_frame(i, "kept")
+                continue
+            te = _time.perf_counter()
+            dl = prepared["scenes"].get(times[i])
+            if dl is None:
+                if stage is None:
+                    stage = open_stage(stage_path)
+                dl = _scene(stage, stage_path, key, times[i])
+            extract_s += _time.perf_counter() - te
+            tr = _time.perf_counter()
+            frame = _raster.render(dl, cameras[i], w, h, **kwargs)
+            meta = {KEY_ATTRIBUTE: key, "hierusd:frame": str(plan.frame_numbers[i])}
+            if writer is None:
+                tw = _time.perf_counter()
+                _imageio.write_image(path, frame, metadata=meta)
+                rendered.append(i)
+                if on_frame:
+                    on_frame(i, "rendered")
+                if overlap:
+                    costs.append((tw - tr, _time.perf_counter() - tw))
+                    if len(costs) == 3:
+                        overlap = False
+                        if min(c[0] for c in costs[1:]) >= OVERLAP_RATIO * min(c[1] for c in costs[1:]):
+                            writer = ThreadPoolExecutor(1, thread_name_prefix="hierusd-write")
+                continue
+            written()  # the previous frame first: one write in flight
+            pending.append((writer.submit(_imageio.write_image, path, frame, metadata=meta), i))
+            del frame  # the writer holds it; the next render takes the pool's other buffer set
+        written()
+    finally:
+        if writer is not None:
+            writer.shutdown(wait=True)
     checks = [asdict(c) for c in check_golden(plan, options, indices)] if options.golden else []
     return {"key": key, "rendered": rendered, "kept": kept, "checks": checks,
             "seconds": _time.perf_counter() - t0, "extract_seconds": extract_s,

@@ -440,3 +440,38 @@ def test_a_command_loads_only_its_own_module():
     first, second = r.stdout.splitlines()
     assert first == "0 ['hierusd.cli._args', 'hierusd.cli._console', 'hierusd.cli.main', 'hierusd.cli.turntable']"
     assert second.startswith("True ") and int(second.split()[1]) >= 13
+
+
+@pytest.mark.parametrize("ratio", [0.0, float("inf")])
+def test_frames_written_on_a_second_thread_are_the_same_files_in_the_same_order(tmp_path, monkeypatch, ratio):
+    # OVERLAP_RATIO 0: every frame after the third is written on the writer thread while the next
+    # renders; inf: never. The files, their order of report and a write error must not depend on it.
+    import hierusd.turntable as tt
+    from hierusd.raster.vertex import serial_only
+    from hierusd.turntable import render_turntable
+
+    if serial_only():
+        pytest.skip("one rasteriser thread: frames are always written inline")
+    asset = make_stage(tmp_path / "toy.usda", "Y")
+    ref = render_turntable(asset, tmp_path / "ref", frames=7, size=(40, 30))
+    monkeypatch.setattr(tt, "OVERLAP_RATIO", ratio)
+    made = []
+    real = tt.ThreadPoolExecutor
+    monkeypatch.setattr(tt, "ThreadPoolExecutor", lambda *a, **k: made.append(1) or real(*a, **k))
+    order = []
+    plan = tt.plan_turntable(asset, tmp_path / "got", TurntableOptions(frames=7, size=(40, 30)), "toy")
+    res = tt.render_frames(asset, plan, TurntableOptions(frames=7, size=(40, 30)),
+                           on_frame=lambda i, status: order.append((i, status)))
+    assert bool(made) == (ratio == 0.0)
+    assert res["rendered"] == list(range(7)) and order == [(i, "rendered") for i in range(7)]
+    for a, b in zip(ref.frames, [plan.frame_path(i) for i in range(7)]):
+        assert Path(a).read_bytes() == Path(b).read_bytes()
+    # a frame that cannot be written fails the call with the writer's error, after the frames before it
+    (tmp_path / "bad").mkdir()
+    plan = tt.plan_turntable(asset, tmp_path / "bad", TurntableOptions(frames=7, size=(40, 30)), "toy")
+    plan.frame_path(5).mkdir(parents=True)  # a folder where frame 6 goes
+    order.clear()
+    with pytest.raises(InputError, match="toy.0006.png: is a folder"):
+        tt.render_frames(asset, plan, TurntableOptions(frames=7, size=(40, 30)),
+                         on_frame=lambda i, status: order.append(i))
+    assert order == [0, 1, 2, 3, 4]

@@ -11,7 +11,7 @@ import numpy as np
 from numba import njit
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)  # a turntable encodes on its writer thread while the next frame renders
 def encode8_pixels(px, bits, base, thr, one_bits, shift, out):
     """
     (n, 4) float32 RGBA `px` (and `bits`, the same memory as int32) -> (n, 4) uint8 `out`.
