@@ -47,6 +47,10 @@ class MeshBatch:
       Clockwise triangles are front faces.
     prim_id : int
       Index into ``DrawList.prim_paths``; written to the ``id`` AOV.
+    instance_ids : (k, 2) int32 or None
+      Per instance, the prim id and instance id the ``id`` AOV gets for it, instead of
+      `prim_id` and the instance's index (the extractor merges copies of one shared
+      tessellation into one batch this way, each keeping its own ids).
     name : str
       The prim path, for messages.
     """
@@ -63,6 +67,7 @@ class MeshBatch:
     left_handed: bool = False
     prim_id: int = 0
     name: str = ""
+    instance_ids: np.ndarray | None = None
 
     def __post_init__(self):
         pts = np.ascontiguousarray(self.points, dtype=np.float32)
@@ -96,6 +101,11 @@ class MeshBatch:
             if ic.shape != (len(inst), 3):
                 raise ValueError(f"instance_colors must be ({len(inst)}, 3), got {ic.shape}")
             object.__setattr__(self, "instance_colors", _ro(ic))
+        if self.instance_ids is not None:
+            ids = np.ascontiguousarray(self.instance_ids, dtype=np.int32)
+            if ids.shape != (len(inst), 2):
+                raise ValueError(f"instance_ids must be ({len(inst)}, 2), got {ids.shape}")
+            object.__setattr__(self, "instance_ids", _ro(ids))
 
     def __getstate__(self):
         # the fields only: what the rasteriser keeps on a batch (``_hierusd_*``) is made again where it is drawn
@@ -135,6 +145,14 @@ class DrawList:
     prim_paths: tuple = ()
     bounds: np.ndarray | None = None
     up_axis: str = "Y"
+
+    def __getstate__(self):
+        # the fields only: what the rasteriser keeps on a DrawList (``_hierusd_*``) is made again where it is drawn
+        return {k: v for k, v in self.__dict__.items() if not k.startswith("_hierusd_")}
+
+    def __setstate__(self, state):
+        for k, v in state.items():
+            object.__setattr__(self, k, v)
 
     def __post_init__(self):
         object.__setattr__(self, "batches", tuple(self.batches))

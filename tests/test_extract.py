@@ -715,3 +715,34 @@ def test_material_colours_render_as_the_same_display_colours(tmp_path):
     fa, fb = render(a, cam, 96, 64), render(b, cam, 96, 64)
     assert (fa.prim_id >= 0).mean() > 0.1
     assert np.array_equal(fa.rgba, fb.rgba)
+
+
+@pytest.mark.parametrize("name", ["hotel_copies", "hotel", "gprims", "instancing", "pointinstancer", "displaycolor"])
+def test_copies_of_one_tessellation_draw_as_one_batch_with_their_own_ids(tmp_path, monkeypatch, name):
+    # copies of a gprim with the same parameters share the extractor's arrays: the rasteriser draws
+    # them as one instanced batch (one raster pass, not one per copy) whose instances keep their prim
+    # and instance ids; the frame, its depth, normals and both id AOVs are the same bytes as drawn apart
+    from pathlib import Path
+
+    from hierusd.camera import frame_bounds
+    from hierusd.raster import pipeline, render
+
+    root = Path(__file__).resolve().parent.parent / "samples"
+    if name.startswith("hotel"):
+        from hierusd.hierarchy import build_model
+
+        build_model(root / "models" / "hotel.json", tmp_path / "h.usda", instancing=name == "hotel")
+        path = tmp_path / "h.usda"
+    else:
+        path = root / "stages" / f"{name}.usda"
+    dl = extract_scene(Usd.Stage.Open(str(path)), time=1)
+    drawn = pipeline._drawn_batches(dl)
+    if name == "hotel_copies":
+        assert len(dl.batches) >= 1000 and len(drawn) <= 10
+    cam = frame_bounds(dl.bounds if dl.bounds is not None else dl.computed_bounds(), dl.up_axis, 30, 20, aspect=1.4)
+    b = render(dl, cam, 140, 100, aovs=("normal",))
+    monkeypatch.setattr(pipeline, "_drawn_batches", lambda drawlist: drawlist.batches)
+    a = render(dl, cam, 140, 100, aovs=("normal",))
+    for k in ("rgba", "depth", "normal", "prim_id", "instance_id"):
+        assert np.array_equal(getattr(a, k), getattr(b, k)), k
+    assert len(np.unique(a.prim_id[a.prim_id >= 0])) > 1

@@ -467,3 +467,17 @@ def test_a_pickled_batch_draws_with_the_same_kernels_and_bytes():
     got = render(copy, cam, 48, 48)
     assert [len(k.signatures) for k in kernels] == known
     assert np.array_equal(got.rgba, want.rgba) and np.array_equal(got.prim_id, want.prim_id)
+
+
+def test_instance_ids_name_each_instance_in_the_id_aovs():
+    s = trimesh.creation.icosphere(1)
+    inst = np.stack([translate((-1.2, 0, 0)), translate((1.2, 0, 0))])
+    dl = DrawList([batch(s, inst, instance_ids=[[5, 7], [9, 3]])], prim_paths=tuple(f"/p{i}" for i in range(10)))
+    cam = frame_bounds(dl.computed_bounds(), "Y", 0, 0, aspect=2.0)
+    f = render(dl, cam, 80, 40)
+    hit = f.prim_id >= 0
+    assert set(np.unique(f.prim_id[hit])) == {5, 9}
+    assert np.array_equal(f.prim_id[hit] == 5, f.instance_id[hit] == 7)  # each instance its own pair
+    assert set(np.unique(f.instance_id[hit])) == {7, 3}
+    with pytest.raises(ValueError, match="instance_ids must be"):
+        batch(s, inst, instance_ids=[[1, 2]])

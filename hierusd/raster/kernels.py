@@ -312,7 +312,7 @@ def _lane_mask(x0, y0, lw, lh, w, h, a0x, a0y, e0x, e0y, s0, a1x, a1y, e1x, e1y,
 
 @njit(parallel=True, cache=True)
 def raster_tiles(tile_start, items, slots, ntx, tile, width, height,
-                 vs, vc, points, tris, normals, colors, opacity, inst_colors, color,
+                 vs, vc, points, tris, normals, colors, opacity, inst_colors, inst_ids, color,
                  nmat, flips, double_sided, left_handed, smooth, inst_base, prim_id,
                  near, far, light_dirs, light_int, ambient, background,
                  wire, wire_width, wire_color,
@@ -333,6 +333,9 @@ def raster_tiles(tile_start, items, slots, ntx, tile, width, height,
       Object-space batch attributes; empty (0, ...) arrays mean absent.
     inst_colors : (K, 3) float32
       Per-instance colours for the whole batch (indexed by ``inst_base + i``), or empty.
+    inst_ids : (K, 2) int32
+      Per instance of the whole batch, the prim id and instance id written to `pid` and `iid`
+      (instead of `prim_id` and ``inst_base + i``), or empty.
     color : (3,) float64
       Fallback colour.
     nmat : (k, 3, 3) float64
@@ -357,6 +360,7 @@ def raster_tiles(tile_start, items, slots, ntx, tile, width, height,
     has_c = colors.shape[0] > 0
     has_o = opacity.shape[0] > 0
     has_ic = inst_colors.shape[0] > 0
+    has_ids = inst_ids.shape[0] > 0
     want_n = nrm.shape[0] > 0
     hw = 0.5 * wire_width
     # the two lights of the rig (`Lights.world`), read once
@@ -812,5 +816,10 @@ def raster_tiles(tile_start, items, slots, ntx, tile, width, height,
                     nrm[pyu, pxu, 0] = wx
                     nrm[pyu, pxu, 1] = wy
                     nrm[pyu, pxu, 2] = wz
-                pid[pyu, pxu] = prim_id
-                iid[pyu, pxu] = inst_base + np.int64(i)
+                if has_ids:
+                    gi = np.uint64(inst_base) + i
+                    pid[pyu, pxu] = inst_ids[gi, 0]
+                    iid[pyu, pxu] = inst_ids[gi, 1]
+                else:
+                    pid[pyu, pxu] = prim_id
+                    iid[pyu, pxu] = inst_base + np.int64(i)

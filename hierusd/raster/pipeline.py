@@ -14,7 +14,7 @@ import numpy as np
 from numba import set_parallel_chunksize as _numba_set_chunksize
 
 from ..camera import Camera, projection_matrix
-from ..drawlist import DrawList
+from ..drawlist import DrawList, MeshBatch
 from .framebuffer import DEFAULT_BACKGROUND, Frame, allocate, clear_pending, finish, release_buffers
 from .kernels import SLOT_COLS, bin_cursors, bin_write, raster_tiles, setup_and_count
 from .shading import Lights
@@ -48,8 +48,10 @@ SHADINGS = ("smooth", "flat")
 # same kernel signature (one compile, one cache entry, instead of one per combination)
 _E3 = np.zeros((0, 3), np.float32)
 _E1 = np.zeros((0,), np.float32)
+_EI2 = np.zeros((0, 2), np.int32)
 _E3.flags.writeable = False
 _E1.flags.writeable = False
+_EI2.flags.writeable = False
 
 
 def set_parallel_chunksize(n: int) -> int:
@@ -121,6 +123,43 @@ def _normal_data(batch):
         got = (batch.instances, nmat, _flips(mirrored, batch))
         object.__setattr__(batch, "_hierusd_normal_data", got)
     return got[1], got[2]
+
+
+def _drawn_batches(drawlist: DrawList) -> tuple:
+    """
+    The batches to draw: those that draw one shared tessellation the same way (copies of a gprim
+    with the same parameters, to which the extractor hands the same arrays) merged into one, each
+    instance keeping the prim id and instance id it had (`MeshBatch.instance_ids`). One raster pass
+    instead of one per copy (a stage of 1400 box copies: 30 -> 3 ms a 512x512 frame); every pixel
+    gets the same values. Kept on the (frozen) DrawList for its next frames.
+    """
+    got = drawlist.__dict__.get("_hierusd_drawn")
+    if got is not None and got[0] is drawlist.batches:
+        return got[1]
+    groups: dict = {}
+    for b in drawlist.batches:
+        plain = b.colors is None and b.instance_colors is None
+        key = (id(b.points), id(b.triangles), id(b.normals), id(b.colors), id(b.opacity), b.double_sided,
+               b.left_handed, b.color if plain else None, b.instance_colors is not None)
+        groups.setdefault(key, []).append(b)
+    out = []
+    for members in groups.values():
+        first = members[0]
+        if len(members) == 1:
+            out.append(first)
+            continue
+        ids = np.concatenate([b.instance_ids if b.instance_ids is not None else
+                              np.stack([np.full(len(b.instances), b.prim_id), np.arange(len(b.instances))], axis=1)
+                              for b in members]).astype(np.int32)
+        icol = None if first.instance_colors is None else np.concatenate([b.instance_colors for b in members])
+        out.append(MeshBatch(points=first.points, triangles=first.triangles,
+                             instances=np.concatenate([b.instances for b in members]), normals=first.normals,
+                             colors=first.colors, opacity=first.opacity, instance_colors=icol, color=first.color,
+                             double_sided=first.double_sided, left_handed=first.left_handed, prim_id=first.prim_id,
+                             name=first.name, instance_ids=ids))
+    out = tuple(out) if len(out) < len(drawlist.batches) else drawlist.batches
+    object.__setattr__(drawlist, "_hierusd_drawn", (drawlist.batches, out))
+    return out
 
 
 def _flips(mirrored, batch):
@@ -242,7 +281,7 @@ def render(drawlist: DrawList, camera: Camera, width: int, height: int, *, aa: i
         else np.asarray(wire_color, dtype=np.float64)
     wire_width = wire_width * aa
     try:
-        for batch in drawlist.batches:
+        for batch in _drawn_batches(drawlist):
             m = len(batch.triangles)
             n = len(batch.points)
             k = len(batch.instances)
@@ -252,6 +291,7 @@ def render(drawlist: DrawList, camera: Camera, width: int, height: int, *, aa: i
             colors = batch.colors if batch.colors is not None else _E3
             opacity = batch.opacity if batch.opacity is not None else _E1
             icol = batch.instance_colors if batch.instance_colors is not None else _E3
+            ids = batch.instance_ids if batch.instance_ids is not None else _EI2
             color = np.asarray(batch.color, dtype=np.float64)
             per = max(1, min(CHUNK_INSTANCES, CHUNK_TRIANGLES // m))
             kept = _normal_data(batch)
@@ -294,7 +334,7 @@ def render(drawlist: DrawList, camera: Camera, width: int, height: int, *, aa: i
                 try:
                     (raster_tiles if parallel else _raster_serial)(
                              tile_start, items, slots, ntx, TILE, W, H,
-                             vs, vc, batch.points, batch.triangles, normals, colors, opacity, icol, color,
+                             vs, vc, batch.points, batch.triangles, normals, colors, opacity, icol, ids, color,
                              nmat, flips, bool(batch.double_sided), bool(batch.left_handed), shading == "smooth",
                              i0, int(batch.prim_id), near, far, ldirs, lint, float(lights.ambient), bg,
                              bool(wireframe), float(wire_width), wire_color,
