@@ -481,3 +481,21 @@ def test_instance_ids_name_each_instance_in_the_id_aovs():
     assert set(np.unique(f.instance_id[hit])) == {7, 3}
     with pytest.raises(ValueError, match="instance_ids must be"):
         batch(s, inst, instance_ids=[[1, 2]])
+
+
+def test_instance_ids_follow_their_instances_across_chunks(monkeypatch):
+    from hierusd.raster import pipeline
+
+    s = trimesh.creation.icosphere(1)
+    inst = np.stack([translate((2.2 * (i % 4) - 3.3, 2.2 * (i // 4) - 1.1, 0)) for i in range(8)])
+    ids = np.stack([np.arange(8) + 20, (np.arange(8) * 7) % 5], axis=1)
+    cols = np.random.default_rng(3).random((8, 3))
+    dl = DrawList([batch(s, inst, instance_ids=ids, instance_colors=cols)])
+    cam = frame_bounds(dl.computed_bounds(), "Y", 0, 0, aspect=2.0)
+    whole = render(dl, cam, 96, 48)
+    monkeypatch.setattr(pipeline, "CHUNK_INSTANCES", 3)  # chunks of 3, 3 and 2 instances
+    dl2 = DrawList([batch(s, inst, instance_ids=ids, instance_colors=cols)])
+    parts = render(dl2, cam, 96, 48)
+    assert set(np.unique(whole.prim_id[whole.prim_id >= 0])) == set(range(20, 28))
+    for k in ("rgba", "depth", "prim_id", "instance_id"):
+        assert np.array_equal(getattr(whole, k), getattr(parts, k)), k
