@@ -499,3 +499,21 @@ def test_instance_ids_follow_their_instances_across_chunks(monkeypatch):
     assert set(np.unique(whole.prim_id[whole.prim_id >= 0])) == set(range(20, 28))
     for k in ("rgba", "depth", "prim_id", "instance_id"):
         assert np.array_equal(getattr(whole, k), getattr(parts, k)), k
+
+
+def test_batches_sharing_arrays_merge_whatever_their_colour_is_spelled_as():
+    from hierusd.raster import pipeline
+
+    s = trimesh.creation.icosphere(1)
+    pts, tri = s.vertices.astype(np.float32), s.faces.astype(np.int32)
+    spelled = [(0.2, 0.4, 0.6), [0.2, 0.4, 0.6], np.array([0.2, 0.4, 0.6]), (0.9, 0.1, 0.1)]
+    b = [MeshBatch(points=pts, triangles=tri, instances=translate((2.2 * i, 0, 0))[None], color=c, prim_id=i)
+         for i, c in enumerate(spelled)]
+    b = [b[0]] + [MeshBatch(points=b[0].points, triangles=b[0].triangles, instances=x.instances, color=x.color,
+                            prim_id=x.prim_id) for x in b[1:]]
+    dl = DrawList(b, prim_paths=("/a", "/b", "/c", "/d"))
+    drawn = pipeline._drawn_batches(dl)
+    assert [len(x.instances) for x in drawn] == [3, 1]  # the same colour three ways, and another colour
+    cam = frame_bounds(dl.computed_bounds(), "Y", 0, 0, aspect=3.0)
+    merged = render(dl, cam, 120, 40)
+    assert set(np.unique(merged.prim_id[merged.prim_id >= 0])) == {0, 1, 2, 3}

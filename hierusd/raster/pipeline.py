@@ -139,8 +139,9 @@ def _drawn_batches(drawlist: DrawList) -> tuple:
     groups: dict = {}
     for b in drawlist.batches:
         plain = b.colors is None and b.instance_colors is None
+        colour = tuple(np.asarray(b.color, dtype=np.float64).ravel().tolist()) if plain else None  # (a list, an array)
         key = (id(b.points), id(b.triangles), id(b.normals), id(b.colors), id(b.opacity), b.double_sided,
-               b.left_handed, b.color if plain else None, b.instance_colors is not None)
+               b.left_handed, colour, b.instance_colors is not None)
         groups.setdefault(key, []).append(b)
     out = []
     for members in groups.values():
