@@ -49,8 +49,8 @@ class MeshBatch:
       Index into ``DrawList.prim_paths``; written to the ``id`` AOV.
     instance_ids : (k, 2) int32 or None
       Per instance, the prim id and instance id the ``id`` AOV gets for it, instead of
-      `prim_id` and the instance's index (the extractor merges copies of one shared
-      tessellation into one batch this way, each keeping its own ids).
+      `prim_id` and the instance's index (the rasteriser draws copies of one shared
+      tessellation as one batch this way, each keeping its own ids).
     name : str
       The prim path, for messages.
     """
