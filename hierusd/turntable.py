@@ -282,12 +282,10 @@ def render_frames(stage_path: PathLike, plan: TurntablePlan, options: TurntableO
     kwargs: dict[str, Any] = {"aa": options.aa}
     if options.background is not None:
         kwargs["background"] = options.background
-    from .raster.vertex import serial_only
-
     # one frame at a time in flight on the writer thread: the frame-buffer pool's two sets are then
     # enough (the frame being written, the frame being rendered); decided on the best render and
     # write times of the second and third frames rendered (the first also pays for the scene's first draw)
-    overlap = not serial_only() and len(indices) > 3
+    overlap = not _raster.serial_only() and len(indices) > 3
     costs: list = []  # (render, write) seconds of the frames rendered before deciding
     writer = None
     pending: list = []  # [(future, index)] of the frame being written

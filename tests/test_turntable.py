@@ -447,7 +447,7 @@ def test_frames_written_on_a_second_thread_are_the_same_files_in_the_same_order(
     # OVERLAP_RATIO 0: every frame after the third is written on the writer thread while the next
     # renders; inf: never. The files, their order of report and a write error must not depend on it.
     import hierusd.turntable as tt
-    from hierusd.raster.vertex import serial_only
+    from hierusd.raster import serial_only
     from hierusd.turntable import render_turntable
 
     if serial_only():

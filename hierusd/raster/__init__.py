@@ -23,7 +23,7 @@ if "OMP_WAIT_POLICY" not in os.environ and "GOMP_SPINCOUNT" not in os.environ:
 from .framebuffer import DEFAULT_BACKGROUND, Frame  # noqa: E402
 from .pipeline import AOVS, render  # noqa: E402
 from .shading import Lights  # noqa: E402
-from .vertex import set_serial  # noqa: E402
+from .vertex import serial_only, set_serial  # noqa: E402
 from . import _jitcache, encode, framebuffer, kernels, pipeline, shading, vertex  # noqa: E402
 from .. import srgb as _srgb  # noqa: E402
 from numba import config as _numba_config  # noqa: E402
@@ -38,4 +38,4 @@ if not _numba_config.DISABLE_JIT:
 #: ``hierusd.rasterize``: the same function under an unambiguous top-level name.
 rasterize = render
 
-__all__ = ["render", "rasterize", "Frame", "Lights", "DEFAULT_BACKGROUND", "AOVS", "set_serial"]
+__all__ = ["render", "rasterize", "Frame", "Lights", "DEFAULT_BACKGROUND", "AOVS", "set_serial", "serial_only"]
