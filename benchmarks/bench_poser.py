@@ -51,9 +51,10 @@ def _stats(ms: list[float]) -> dict:
 
 def bench_model(name: str, model: Path, updates: int, size: tuple[int, int]) -> dict:
     from hierusd import build_model, make_poser
-    from hierusd import imageio, raster
-    from hierusd.extract import extract_scene
-    from hierusd.imageio import encode8
+    from hierusd.images import srgb
+    from hierusd import raster
+    from hierusd.render.extract import extract_scene
+    from hierusd.images.srgb import encode8
 
     w, h = size
     with tempfile.TemporaryDirectory() as tmp:
@@ -88,7 +89,7 @@ def bench_model(name: str, model: Path, updates: int, size: tuple[int, int]) -> 
             t3 = time.perf_counter()
             pixels = encode8(frame.rgba)
             t4 = time.perf_counter()
-            imageio.encode_png(pixels)
+            srgb.encode_png(pixels)
             t5 = time.perf_counter()
             for k, a, b in (("set_pose", t, t1), ("extract", t1, t2), ("raster", t2, t3), ("srgb", t3, t4),
                             ("png", t4, t5)):

@@ -73,7 +73,7 @@ def make_mesh(kind: str, level: int, cache: Path):
 
 def instances(count: int):
     import numpy as np
-    from hierusd.xforms import rotate_x, rotate_y, scale, translate
+    from hierusd.geometry.xforms import rotate_x, rotate_y, scale, translate
     if count == 1:
         return np.eye(4)[None]
     rng = np.random.default_rng(5)
@@ -88,7 +88,7 @@ def instances(count: int):
 
 def camera_for(inst, size):
     import numpy as np
-    from hierusd.camera import frame_bounds
+    from hierusd.geometry.camera import frame_bounds
     r = 1.0 if len(inst) == 1 else np.abs(inst[:, :3, 3]).max() + 1.4
     # the framing every table in this project was measured with (the bound's sphere, margin 1.05)
     return frame_bounds(np.array([[-r] * 3, [r] * 3]), "Y", 30, 20, aspect=size[0] / size[1],
@@ -102,7 +102,7 @@ def rss_mb():
 
 def run_hierusd(v, f, n, inst, size, reps):
     import numpy as np
-    from hierusd.drawlist import DrawList, MeshBatch
+    from hierusd.geometry.drawlist import DrawList, MeshBatch
     from hierusd.raster import render
     dl = DrawList([MeshBatch(points=v, triangles=f, normals=n, instances=inst, color=(0.7, 0.5, 0.3))])
     cam = camera_for(inst, size)
@@ -145,7 +145,7 @@ void main() {
 def run_llvmpipe(v, f, n, inst, size, reps):
     import moderngl
     import numpy as np
-    from hierusd.camera import projection_matrix
+    from hierusd.geometry.camera import projection_matrix
     from hierusd.raster import Lights
     from hierusd.raster.vertex import normal_matrices
     cam = camera_for(inst, size)

@@ -4,6 +4,8 @@ from __future__ import annotations
 import argparse
 import re
 
+from hierusd import DEFAULT_VIEW, MAX_SIZE
+
 
 def parse_size(text: str) -> tuple[int, int]:
     """``"1280x720"`` -> (1280, 720); a single number is a square."""
@@ -14,8 +16,8 @@ def parse_size(text: str) -> tuple[int, int]:
     h = int(m.group(2) or m.group(1))
     if w < 1 or h < 1:
         raise argparse.ArgumentTypeError(f"size must be at least 1x1, got {text!r}")
-    if w > 16384 or h > 16384:
-        raise argparse.ArgumentTypeError(f"size must be at most 16384 per side, got {text!r}")
+    if w > MAX_SIZE or h > MAX_SIZE:
+        raise argparse.ArgumentTypeError(f"size must be at most {MAX_SIZE} per side, got {text!r}")
     return w, h
 
 
@@ -141,17 +143,17 @@ def add_camera_args(parser: argparse.ArgumentParser, size: tuple[int, int] = (51
     """
     g = parser.add_argument_group("camera")
     g.add_argument("--size", default=f"{size[0]}x{size[1]}", metavar="WxH",
-                   help=f"image size in pixels, 1..16384 per side (default: {size[0]}x{size[1]})")
+                   help=f"image size in pixels, 1..{MAX_SIZE} per side (default: {size[0]}x{size[1]})")
     g.add_argument("--camera", default=None, metavar="PATH",
                    help="prim path of a UsdGeom.Camera on the stage (default: an automatic camera "
                         "framing the stage's world bound, around its up axis)")
-    g.add_argument("--fov", type=finite_float, default=40.0, metavar="DEG",
-                   help="vertical field of view of the automatic camera, in degrees (default: 40)")
+    g.add_argument("--fov", type=finite_float, default=DEFAULT_VIEW["fov"], metavar="DEG",
+                   help="vertical field of view of the automatic camera, in degrees (default: %(default)g)")
     if orbit:
-        g.add_argument("--azimuth", type=finite_float, default=30.0, metavar="DEG",
-                       help="automatic camera: degrees around the up axis from the front (default: 30)")
-        g.add_argument("--elevation", type=finite_float, default=20.0, metavar="DEG",
-                       help="automatic camera: degrees above the horizon, -90..90 (default: 20)")
+        g.add_argument("--azimuth", type=finite_float, default=DEFAULT_VIEW["azimuth"], metavar="DEG",
+                       help="automatic camera: degrees around the up axis from the front (default: %(default)g)")
+        g.add_argument("--elevation", type=finite_float, default=DEFAULT_VIEW["elevation"], metavar="DEG",
+                       help="automatic camera: degrees above the horizon, -90..90 (default: %(default)g)")
 
 
 def add_hidden_alias(parser: argparse.ArgumentParser, action: argparse.Action, *aliases: str) -> None:

@@ -5,10 +5,8 @@ import argparse
 import json
 import math
 import os
-import stat
 
 from hierusd import InputError
-from hierusd._inputs import check_input_file
 
 from ._args import add_hidden_alias, add_json_arg, finite_float
 
@@ -67,10 +65,10 @@ def register(sub):
 
 
 def run(args, console) -> int:
-    from hierusd import compare_images, write_difference
+    from hierusd import check_image_file, compare_images, write_difference
 
     for path in (args.a, args.b):
-        _check_image_file(path)
+        check_image_file(path)
     if args.output and os.path.splitext(args.output)[1].lower() not in (".png", ".exr"):
         raise InputError(args.output, None, "the difference image must be .png or .exr")
     if args.allowfailures < 0:
@@ -110,13 +108,6 @@ def run(args, console) -> int:
         if diff:
             console.info(f"difference image: {diff}")
     return 0 if res.passed else 1
-
-
-def _check_image_file(path: str) -> None:
-    """InputError (one line naming `path`) unless it is a regular file this process can read."""
-    check_input_file(path, "an image file", denied="cannot read: permission denied")
-    if not stat.S_ISREG(os.stat(path).st_mode):
-        raise InputError(path, None, "not a regular file")
 
 
 def _unreadable(exc: ValueError, paths) -> InputError:

@@ -1,10 +1,9 @@
-"""``hierusd`` entry point: subcommand discovery, error policy and exit codes. L5."""
+"""``hierusd`` entry point: the command table, error policy and exit codes. L5."""
 from __future__ import annotations
 
 import argparse
 import importlib
 import os
-import pkgutil
 import signal
 import sys
 import traceback
@@ -14,24 +13,17 @@ from hierusd.errors import HierusdError, InputError
 
 from ._console import Console
 
-# Listed first in --help, in this order; any other cli/<name>.py module follows.
-ORDER = ["convert", "table", "build", "pose", "animate", "tree", "xforms", "flatten", "check",
-         "render", "turntable", "diff", "poser"]
-
-
-def _command_names() -> list[str]:
-    """Every subcommand's name (cli/<name>.py), in --help order; nothing is imported."""
-    import hierusd.cli as pkg
-
-    names = [m.name for m in pkgutil.iter_modules(pkg.__path__) if not m.name.startswith("_") and m.name != "main"]
-    names.sort(key=lambda n: (ORDER.index(n) if n in ORDER else len(ORDER), n))
-    return names
+#: Every subcommand, in --help order: the command's name is its module, ``cli/<name>.py``.
+#: Listed here, not found by listing the folder, so that a command exists exactly when it is
+#: in this table (an unlistable folder cannot hide one) and a module that fails to import
+#: fails loudly instead of vanishing from --help.
+COMMANDS = ("convert", "table", "build", "pose", "animate", "tree", "xforms", "flatten", "check",
+            "render", "turntable", "diff", "poser")
 
 
 def _command_modules(only: str | None = None):
-    names = _command_names()
-    if only is not None:
-        names = [n for n in names if n == only]
+    """(name, module) of every command, or only `only`; an import failure propagates (it is a bug)."""
+    names = [n for n in COMMANDS if only is None or n == only]
     return [(n, importlib.import_module(f"hierusd.cli.{n}")) for n in names]
 
 
@@ -74,12 +66,16 @@ def main(argv: list[str] | None = None, out=None, err=None) -> int:
     out = out if out is not None else sys.stdout
     err = err if err is not None else sys.stderr
     argv = list(sys.argv[1:] if argv is None else argv)
-    command = argv[0] if argv and argv[0] in _command_names() else None
+    command = argv[0] if argv and argv[0] in COMMANDS else None
     try:
         parser = build_parser(command)
     except KeyboardInterrupt:  # Ctrl-C while the command's modules load
         err.write("hierusd: error: interrupted\n")
         return 130
+    except Exception:  # a command module that cannot be imported: a broken install or a bug
+        err.write(traceback.format_exc())
+        err.write("hierusd: error: internal error (a bug in hierusd; please report it with the traceback above)\n")
+        return 1
     old_out, old_err = sys.stdout, sys.stderr
     try:
         sys.stdout, sys.stderr = out, err  # argparse writes help/usage to these
@@ -125,8 +121,8 @@ def leave(code: int) -> None:
     """
     End the process with `code` once the command's work is written, without the interpreter's teardown.
 
-    After a render, the teardown is numba's and USD's registries freeing themselves: about
-    0.15 s of a 0.9 s command, which every script and CI job waits for. The exit handlers
+    After a render, the teardown is numba's and USD's registries freeing themselves, a
+    noticeable part of a short command that every script and CI job waits for. The exit handlers
     still run (temporary folders, multiprocessing), and output is flushed; only the
     freeing of modules is skipped. With another non-daemon thread still running, the
     ordinary exit waits for it, as Python does.

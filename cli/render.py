@@ -5,11 +5,10 @@ import argparse
 import json
 import time as _time
 
-from hierusd import InputError, open_stage, render_stage, render_time
+from hierusd import AOVS, DEFAULT_VIEW, InputError, open_stage, render_stage, render_time
 
 from ._args import add_camera_args, add_json_arg, background_value, size_value, time_value
 
-AOVS = ("depth", "normal", "id")
 EXTRA_PURPOSES = ("proxy", "guide")
 
 EPILOG = """\
@@ -81,8 +80,8 @@ def run(args, console) -> int:
     source = "--time" if args.time is not None else ("startTimeCode" if used is not None else "default")
     frame = render_stage(stage, args.output, size=size, camera=args.camera, time=used, aa=args.aa, aovs=aovs,
                          background=background, purposes=purposes, wireframe=args.wireframe,
-                         shading="flat" if args.flat else "smooth", azimuth=getattr(args, "azimuth", 30.0),
-                         elevation=getattr(args, "elevation", 20.0), fov=args.fov, warnings=warnings)
+                         shading="flat" if args.flat else "smooth", azimuth=getattr(args, "azimuth", DEFAULT_VIEW["azimuth"]),
+                         elevation=getattr(args, "elevation", DEFAULT_VIEW["elevation"]), fov=args.fov, warnings=warnings)
     seconds = _time.perf_counter() - t0
     for w in warnings:
         console.warn(w)

@@ -7,8 +7,7 @@ import os
 
 from hierusd import InputError
 
-from ._args import (add_frames_args, add_hidden_alias, add_json_arg, finite_float, parse_size, positive_int,
-                    time_value)
+from ._args import add_frames_args, add_hidden_alias, add_json_arg, finite_float, parse_size, positive_int, time_value
 
 EPILOG = """\
 outputs (per asset NAME, in DIR/NAME/):
@@ -118,7 +117,7 @@ def run(args, console) -> int:
         # first thing: the workers' fork server loads on another core while this process
         # reads the options and opens and extracts the stages
         start_worker_server(args.threads, args.jobs)
-    from hierusd import TurntableOptions, Thresholds, batch_turntables, collect_stages, parse_shard
+    from hierusd import Thresholds, TurntableOptions, batch_turntables, collect_stages, parse_shard
 
     shard = parse_shard(args.shard) if args.shard else None
     stages = collect_stages(args.stages, args.manifest)

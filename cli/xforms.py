@@ -4,6 +4,8 @@ from __future__ import annotations
 import argparse
 import json
 
+from ._args import time_value
+
 
 class _PrimsAnywhere:
     """PRIM paths may follow options (``xforms s.usda --time 1 /World``): argparse alone stops
@@ -47,24 +49,10 @@ def register(sub) -> argparse.ArgumentParser:
     return p
 
 
-def _time(text):
-    from hierusd import InputError
-
-    if text is None or text.strip().lower() == "default":
-        return None
-    try:
-        v = float(text)
-    except ValueError:
-        raise InputError(None, "--time", f"time must be a number or 'default', got {text!r}") from None
-    if v != v or v in (float("inf"), float("-inf")):
-        raise InputError(None, "--time", f"time must be finite, got {text!r}")
-    return v
-
-
 def run(args, console) -> int:
     import hierusd
 
-    time = _time(args.time)
+    time = time_value(args.time)
     stage = args.stage  # opened by the library, so messages name the file as given
     if args.explain is not None:
         if args.prims or args.instances:

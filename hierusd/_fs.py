@@ -1,4 +1,4 @@
-"""Atomic file output: write next to the target, then ``os.replace``. L0."""
+"""Atomic file output: write next to the target, then ``os.replace``; access checks as this process. L0."""
 from __future__ import annotations
 
 import contextlib
@@ -9,6 +9,16 @@ from typing import Iterator
 
 from ._types import PathLike
 from .errors import InputError
+
+_EFFECTIVE = os.access in os.supports_effective_ids
+
+
+def may_access(path: PathLike, mode: int) -> bool:
+    """
+    Whether this process may access `path` with `mode` (``os.R_OK``, ``os.W_OK``, ``os.X_OK``), judged by
+    its effective ids and capabilities -- what an ``open`` will meet -- rather than by the real user's.
+    """
+    return os.access(path, mode, effective_ids=_EFFECTIVE)
 
 
 @contextlib.contextmanager

@@ -5,6 +5,7 @@ import json
 import os
 from pathlib import Path
 
+from ._fs import may_access
 from ._types import PathLike
 from .errors import InputError
 
@@ -27,7 +28,7 @@ def check_input_file(path: PathLike, kind: str, denied: str = "permission denied
         raise InputError(path, None, "no such file")
     if path.is_dir():
         raise InputError(path, None, f"is a folder, not {kind}")
-    if not os.access(path, os.R_OK):
+    if not may_access(path, os.R_OK):
         raise InputError(path, None, denied)
     return path
 

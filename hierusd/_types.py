@@ -1,4 +1,4 @@
-"""Type aliases shared across layers. L0: numpy only."""
+"""Type aliases shared across layers, and the one way shared arrays are made read-only. L0: numpy only."""
 from __future__ import annotations
 
 import os
@@ -12,5 +12,9 @@ Matrix = npt.NDArray[np.float64]
 """(4, 4) float64, column-vector form: ``M = T @ R @ S``, translation in ``M[:3, 3]``."""
 Matrices = npt.NDArray[np.float64]
 """(n, 4, 4) float64 stack of column-form matrices."""
-Vec3 = npt.NDArray[np.float64]
-"""(3,) float64."""
+
+
+def read_only(a: np.ndarray) -> np.ndarray:
+    """`a` itself, flagged read-only (cached or shared arrays go out this way); returns `a`."""
+    a.flags.writeable = False
+    return a

@@ -47,8 +47,3 @@ class InputError(HierusdError, ValueError):
 
     def __reduce__(self):  # picklable across worker processes
         return (type(self), (self.source, self.where, self.message))
-
-
-
-class RenderError(HierusdError):
-    """A frame could not be rendered for a reason that is not the user's input."""

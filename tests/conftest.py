@@ -27,3 +27,16 @@ def cli():
 @pytest.fixture
 def samples() -> Path:
     return SAMPLES
+
+
+@pytest.fixture
+def assets(tmp_path):
+    """Three small assets (two Y-up, one Z-up; one animated) in ``tmp_path/assets``: the batch tests' inputs."""
+    from _stages import make_stage
+
+    d = tmp_path / "assets"
+    d.mkdir()
+    make_stage(d / "apple.usda", "Y")
+    make_stage(d / "bolt.usda", "Z", offset=(-1.0, 0.5, 2.0))
+    make_stage(d / "crate.usda", "Y", animated=True)
+    return d

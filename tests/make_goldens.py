@@ -7,7 +7,7 @@ every image before committing it:
     .venv/bin/python tests/make_goldens.py
 
 ``test_render.py::test_golden_images`` renders the same views and compares them with
-``hierusd.imageio.compare_images`` at `THRESHOLDS`.
+``hierusd.images.imageio.compare_images`` at `THRESHOLDS`.
 """
 from __future__ import annotations
 
@@ -37,7 +37,7 @@ THRESHOLDS = {"fail": 0.02, "failpercent": 0.5, "warn": 0.004}
 
 
 def render_golden(name: str, out: Path) -> None:
-    from hierusd.render import render_stage
+    from hierusd.render.stage import render_stage
 
     stage, camera, time, extra = GOLDENS[name]
     render_stage(STAGES / stage, out, size=SIZE, camera=camera, time=time, **extra)

@@ -1,4 +1,4 @@
-"""Linear and radial arrays: placements checked against hierusd.xforms (per clone) and USD's PointInstancer."""
+"""Linear and radial arrays: placements checked against hierusd.geometry.xforms (per clone) and USD's PointInstancer."""
 import math
 
 import numpy as np
@@ -6,8 +6,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from hierusd import arrays, xforms
-from hierusd.arrays import linear_array, radial_array
+from hierusd.geometry import arrays, xforms
+from hierusd.geometry.arrays import linear_array, radial_array
 
 
 def test_linear_incremental_positions_and_form():
@@ -101,16 +101,13 @@ angles = st.floats(-720, 720, allow_nan=False)
 
 @settings(max_examples=200, deadline=None)
 @given(st.lists(st.tuples(angles, angles, angles), min_size=1, max_size=5))
-def test_euler_and_quaternion_extraction_reproduce_rotation(rows):
+def test_euler_extraction_reproduces_rotation(rows):
     a = np.array(rows, dtype=float)
     r = arrays.euler_xyz_matrices(a)
     for i in range(len(a)):
         np.testing.assert_allclose(r[i], xforms.rotate_euler("XYZ", a[i])[:3, :3], atol=1e-12)
     back = arrays.euler_xyz_matrices(arrays.euler_xyz_from_matrices(r))
     np.testing.assert_allclose(back, r, atol=1e-12)
-    q = arrays.quaternions_from_matrices(r)
-    for i in range(len(a)):
-        np.testing.assert_allclose(xforms.quat_matrix(*q[i])[:3, :3], r[i], atol=1e-12)
 
 
 def test_gimbal_lock_extraction():
@@ -123,7 +120,7 @@ def test_pointinstancer_matches_usd_compute_instance_transforms(tmp_path):
     from pxr import Usd, UsdGeom
 
     from hierusd import convert_table
-    from hierusd.usdmath import from_gf_array
+    from hierusd.usd.gf import from_gf_array
 
     doc = {"arrays": [{"name": "ring", "symbol": "sphere", "type": "radial", "axis": [0.2, 1, 0.3], "radius": 40,
                        "count": 500, "rotate": [3, 7, 11], "scale": [1.001, 1, 0.999], "ux": 15, "sx": 2,

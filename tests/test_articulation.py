@@ -6,10 +6,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hierusd import xforms
-from hierusd.articulation import animate, load_pose, read_pose, save_pose, set_pose, stage_dofs
+from hierusd.geometry import xforms
+from hierusd.authoring.articulation import animate, load_pose, read_pose, save_pose, set_pose, stage_dofs
 from hierusd.errors import InputError
-from hierusd.hierarchy import build_model
+from hierusd.authoring.hierarchy import build_model
 
 MODELS = Path(__file__).resolve().parent.parent / "samples" / "models"
 

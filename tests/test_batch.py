@@ -9,7 +9,8 @@ from pathlib import Path
 import pytest
 
 from hierusd import InputError
-from hierusd.batch import collect_stages, parse_shard, select_shard
+from hierusd.batch.inputs import select_shard
+from hierusd.batch.inputs import collect_stages, parse_shard
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -63,19 +64,11 @@ def test_shards_partition_the_set():
 
 # ------------------------------------------------------------------------------ end to end
 
-from test_turntable import make_stage  # noqa: E402
+from _stages import make_stage  # noqa: E402
 
 SMALL = ("--frames", "4", "--size", "64x64")
 
 
-@pytest.fixture
-def assets(tmp_path):
-    d = tmp_path / "assets"
-    d.mkdir()
-    make_stage(d / "apple.usda", "Y")
-    make_stage(d / "bolt.usda", "Z", offset=(-1.0, 0.5, 2.0))
-    make_stage(d / "crate.usda", "Y", animated=True)
-    return d
 
 
 def _bytes(folder: Path) -> dict:
@@ -276,8 +269,8 @@ def test_ci_workflow_commands_run(cli, assets, tmp_path, monkeypatch):
 def test_run_unit_is_a_plain_picklable_function_that_never_raises(tmp_path):
     import pickle
 
-    from hierusd.batch import run_unit
-    from hierusd.turntable import TurntableOptions
+    from hierusd.batch.units import run_unit
+    from hierusd.turntable.plan import TurntableOptions
 
     make_stage(tmp_path / "cup.usda")
     unit = {"kind": "frames", "asset": "cup", "stage": str(tmp_path / "cup.usda"), "out_dir": str(tmp_path / "o"),
@@ -323,7 +316,7 @@ def test_timeout_stops_a_hung_asset_only(cli, assets, tmp_path, monkeypatch):
 def test_unreadable_inputs_are_one_line_and_write_nothing(cli, tmp_path):
     import shutil
 
-    from test_diff import unreadable_folder
+    from _perm import unreadable_folder
 
     out = tmp_path / "out"
     binary = tmp_path / "bin.txt"
@@ -366,7 +359,8 @@ def test_unreadable_inputs_are_one_line_and_write_nothing(cli, tmp_path):
 def test_a_resumed_asset_with_every_frame_kept_is_not_extracted(cli, assets, tmp_path, monkeypatch):
     """--resume that keeps every frame of an asset never extracts its scene (in this process: --jobs 1),
     and the outputs are the same; an asset missing one frame is extracted again."""
-    from hierusd import extract, turntable
+    from hierusd.render import extract
+    from hierusd.turntable import render as turntable
     out = tmp_path / "o"
     args = ("turntable", str(assets / "*.usda"), "-o", out, *SMALL, "--json")
     assert cli(*args)[0] == 0
@@ -380,7 +374,7 @@ def test_a_resumed_asset_with_every_frame_kept_is_not_extracted(cli, assets, tmp
         return real(stage, *a, **k)
 
     monkeypatch.setattr(extract, "extract_scene", counting)
-    turntable._SCENES.clear()
+    turntable.clear_scene_cache()
     code, so, se = cli(*args, "--resume")
     assert code == 0, se
     doc = json.loads(so)

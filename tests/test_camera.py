@@ -5,8 +5,8 @@ import numpy as np
 import pytest
 from pxr import Gf, Usd, UsdGeom
 
-from hierusd.camera import Camera, frame_bounds, look_at, orbit_cameras, orbit_direction, projection_matrix, window
-from hierusd.xforms import rotate_x, rotate_y, translate
+from hierusd.geometry.camera import Camera, frame_bounds, look_at, orbit_cameras, orbit_direction, projection_matrix, window
+from hierusd.geometry.xforms import rotate_x, rotate_y, translate
 
 
 def gf_camera(cam: Camera) -> Gf.Camera:

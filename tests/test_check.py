@@ -9,7 +9,7 @@ import sys
 import pytest
 
 import hierusd
-from hierusd.stagetools import CheckIssue, CheckReport
+from hierusd.inspection.check import CheckIssue, CheckReport
 
 from pxr import Sdf, Usd, UsdGeom, UsdShade, UsdValidation  # noqa: E402
 

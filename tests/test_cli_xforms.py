@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from _xfstages import build_big, write_features
-from test_inspection import robot_arm, usd_worlds
+from _stages import robot_arm, usd_worlds
 
 from pxr import Usd, UsdGeom  # noqa: E402
 

@@ -32,8 +32,8 @@ def test_tray_sample_structure_and_world_transforms(samples, tmp_path):
     assert stage.GetDefaultPrim().GetPath() == Sdf.Path("/World")
     assert len(stage.GetPrototypes()) == rep["prototypes"]
     cache = UsdGeom.XformCache(Usd.TimeCode.Default())
-    from hierusd import xforms
-    from hierusd.usdmath import from_gf
+    from hierusd.geometry import xforms
+    from hierusd.usd.gf import from_gf
 
     # cup2 sits on the tray (parent), rotated 45 about Y: world = tray · T·R·S
     cup2 = stage.GetPrimAtPath("/World/tray/cup2")
@@ -226,7 +226,7 @@ def test_no_output_created_on_error(cli, tmp_path):
 
 
 def test_force_lifts_the_clone_limit_check(tmp_path):
-    from hierusd.tables import check_clone_count
+    from hierusd.inputs.tables import check_clone_count
 
     t = read_table({"arrays": [{"symbol": "box", "type": "linear", "count": 10_000_001}]})
     with pytest.raises(InputError) as exc:
@@ -277,7 +277,7 @@ def test_usd_file_symbol_array_under_a_row_and_usdz(tmp_path, samples):
 
 
 def test_all_eight_primitives_by_name_validate(tmp_path):
-    from hierusd.tables import PRIMITIVES
+    from hierusd.inputs.tablevalues import PRIMITIVES
 
     rows = "\n".join(f"{p},1,1,1,0,0,0,{3 * i},0,0" for i, p in enumerate(PRIMITIVES))
     (tmp_path / "p.csv").write_text(f"{H}\n{rows}\n")

@@ -13,7 +13,7 @@ IDIFF_STATUS = {0: "PASS", 1: "WARNING", 2: "FAILURE", 3: "FAILURE"}  # idiff: 0
 
 
 def _png(path, a):
-    from hierusd.imageio import write_image
+    from hierusd.images.imageio import write_image
 
     write_image(path, np.ascontiguousarray(a, dtype=np.uint8))
     return path
@@ -68,7 +68,7 @@ def test_diff_agrees_with_idiff(cli, pairs, which, opts, tmp_path):
 
 
 def test_diff_image_is_the_absolute_difference(cli, pairs, tmp_path):
-    from hierusd.imageio import read_image
+    from hierusd.images.imageio import read_image
 
     d = tmp_path / "diff.png"
     code, out, err = cli("diff", pairs["base"], pairs["one_pixel"], "-o", d)
@@ -112,32 +112,10 @@ def test_diff_help_and_output_spelling(cli, pairs, tmp_path):
         assert (code, err) == (1, f"difference image: {d}\n") and d.exists()
 
 
-import contextlib  # noqa: E402
 import os  # noqa: E402
-import tempfile  # noqa: E402
 
+from _perm import unreadable_folder  # noqa: E402
 
-@contextlib.contextmanager
-def unreadable_folder():
-    """
-    A world-searchable folder in which chmod 000 files are unreadable to us: as root
-    (where chmod 000 does not stop reading) the block runs as uid 'nobody', with root kept
-    as the saved uid so that it is restored afterwards.
-    """
-    import shutil
-
-    d = Path(tempfile.mkdtemp(prefix="hierusd-perm-"))
-    os.chmod(d, 0o777)
-    uid = os.getuid()
-    try:
-        if uid == 0:
-            yield d, lambda: os.setresuid(65534, 65534, 0)
-        else:
-            yield d, lambda: None
-    finally:
-        if uid == 0:
-            os.setresuid(0, 0, 0)
-        shutil.rmtree(d, ignore_errors=True)
 
 
 def test_diff_unreadable_inputs_are_one_line(cli, pairs, tmp_path):

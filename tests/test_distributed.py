@@ -15,8 +15,7 @@ import pytest
 
 pytest.importorskip("distributed", reason="dask[distributed] is not installed (pip install hierusd[dask])")
 
-from test_batch import assets  # noqa: E402,F401  (the same three assets as the local batch tests)
-from test_turntable import make_stage  # noqa: E402
+from _stages import make_stage  # noqa: E402
 
 SMALL = ("--frames", "4", "--size", "64x64")
 LIMIT_S = 120  # no test of this module may hang: SIGALRM fails it
@@ -40,7 +39,7 @@ def cluster(tmp_path_factory):
     import dask
     from distributed import LocalCluster
 
-    from hierusd.distributed import close_clients
+    from hierusd.batch.distributed import close_clients
 
     marks = tmp_path_factory.mktemp("faults")
     old_env = os.environ.get("HIERUSD_FAULT")
@@ -100,7 +99,7 @@ def test_without_scheduler_dask_is_never_imported(assets, tmp_path):
     code = (
         "import sys\n"
         "from hierusd.cli.main import main\n"
-        "import hierusd.distributed\n"  # the module itself imports no dask either
+        "import hierusd.batch.distributed\n"  # the module itself imports no dask either
         f"rc = main(['turntable', {str(assets / 'apple.usda')!r}, '-o', {str(tmp_path / 'o')!r}, "
         "'--frames', '2', '--size', '32x32', '-q'])\n"
         "bad = sorted(m for m in sys.modules if m.split('.')[0] in ('dask', 'distributed'))\n"
@@ -113,7 +112,7 @@ def test_without_scheduler_dask_is_never_imported(assets, tmp_path):
 
 
 def test_collect_without_scheduler_and_unreachable_scheduler_are_input_errors(cli, assets, tmp_path, monkeypatch):
-    import hierusd.distributed as hd
+    import hierusd.batch.distributed as hd
 
     monkeypatch.delenv("HIERUSD_SCHEDULER", raising=False)
     code, out, err = cli("turntable", assets / "apple.usda", "-o", tmp_path / "o", *SMALL, "--collect")
@@ -135,7 +134,7 @@ def test_collect_without_scheduler_and_unreachable_scheduler_are_input_errors(cl
 def test_cluster_batch_equals_local_bytes_reports_and_progress(cli, cluster, assets, tmp_path, monkeypatch):
     from distributed import get_task_stream
 
-    from hierusd.distributed import get_client
+    from hierusd.batch.distributed import get_client
 
     monkeypatch.chdir(tmp_path)  # relative paths: workers get absolute ones, reports keep these
     monkeypatch.delenv("HIERUSD_SCHEDULER", raising=False)
@@ -223,7 +222,7 @@ def test_golden_checks_on_the_cluster_and_with_collect(cli, cluster, assets, tmp
 def test_worker_killed_mid_batch_the_batch_still_completes(cli, cluster, assets, tmp_path):
     import psutil
 
-    from hierusd.distributed import get_client
+    from hierusd.batch.distributed import get_client
 
     make_stage(assets / "anvil.usda", "Z", offset=(1.0, 1.0, 1.0))
     client = get_client(cluster.scheduler_address)
@@ -280,7 +279,7 @@ def test_bad_stage_fails_alone_with_the_local_message(cli, cluster, assets, tmp_
 
 
 def test_worker_that_always_dies_is_reported_the_rest_finishes(cli, cluster, assets, tmp_path):
-    from hierusd.distributed import get_client
+    from hierusd.batch.distributed import get_client
 
     get_client(cluster.scheduler_address).wait_for_workers(2, timeout=60)
     make_stage(assets / "doomed.usda", "Y")  # kills every worker it runs on (allowed-failures = 2)
@@ -295,13 +294,13 @@ def test_worker_that_always_dies_is_reported_the_rest_finishes(cli, cluster, ass
 
 
 def test_workers_with_another_hierusd_version_are_refused(cli, cluster, assets, tmp_path, monkeypatch):
-    import hierusd
-    from hierusd.distributed import get_client
+    from hierusd import _version
+    from hierusd.batch.distributed import get_client
 
     # the test above killed workers: let the nannies bring them back before the client asks them
     get_client(cluster.scheduler_address).wait_for_workers(2, timeout=60)
-    real = hierusd.__version__  # what the workers run
-    monkeypatch.setattr(hierusd, "__version__", "9.9.9")  # this client "upgraded", the workers did not
+    real = _version.__version__  # what the workers run
+    monkeypatch.setattr(_version, "__version__", "9.9.9")  # this client "upgraded", the workers did not
     code, out, err = cli("turntable", assets / "apple.usda", "-o", tmp_path / "o", *SMALL,
                          "--scheduler", cluster.scheduler_address)
     assert (code, out) == (2, "")

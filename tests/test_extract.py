@@ -6,9 +6,10 @@ import pytest
 from pxr import Gf, Sdf, Usd, UsdGeom
 
 from hierusd.errors import InputError
-from hierusd.extract import SEGMENTS, camera_from_usd, extract_scene
-from hierusd.tessellate import face_normals, smooth_normals, triangulate
-from hierusd.usdmath import from_gf, from_gf_array
+from hierusd.render.extract import camera_from_usd, extract_scene
+from hierusd.render._walker import SEGMENTS
+from hierusd.geometry.tessellate import face_normals, smooth_normals, triangulate
+from hierusd.usd.gf import from_gf, from_gf_array
 
 @pytest.fixture
 def stages(samples):
@@ -698,7 +699,7 @@ def test_a_material_bound_on_an_instance_colours_its_prototype_per_instance():
 def test_material_colours_render_as_the_same_display_colours(tmp_path):
     """Oracle: a stage coloured by materials renders to the very pixels of the same stage coloured by
     displayColor/displayOpacity with the materials' values."""
-    from hierusd.camera import frame_bounds
+    from hierusd.geometry.camera import frame_bounds
     from hierusd.raster import render
 
     with_mat = _stage(_LOOKS + 'def Xform "W"\n{\n' + _bound("Red", "Red") + _bound("Iface", "Iface",
@@ -724,12 +725,12 @@ def test_copies_of_one_tessellation_draw_as_one_batch_with_their_own_ids(tmp_pat
     # and instance ids; the frame, its depth, normals and both id AOVs are the same bytes as drawn apart
     from pathlib import Path
 
-    from hierusd.camera import frame_bounds
+    from hierusd.geometry.camera import frame_bounds
     from hierusd.raster import pipeline, render
 
     root = Path(__file__).resolve().parent.parent / "samples"
     if name.startswith("hotel"):
-        from hierusd.hierarchy import build_model
+        from hierusd.authoring.hierarchy import build_model
 
         build_model(root / "models" / "hotel.json", tmp_path / "h.usda", instancing=name == "hotel")
         path = tmp_path / "h.usda"

@@ -7,9 +7,10 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from hierusd import xforms
+from hierusd.geometry import xforms
 from hierusd.errors import InputError
-from hierusd.hierarchy import DOF, Geometry, Model, Node, Op, build_model, load_model
+from hierusd.authoring.hierarchy import build_model, load_model
+from hierusd.inputs.model import DOF, Geometry, Model, Node, Op
 
 MODELS = pytest.importorskip("pathlib").Path(__file__).resolve().parent.parent / "samples" / "models"
 
@@ -56,7 +57,7 @@ def test_arm_ops_are_the_notes_matrices(arm):
 
 
 def _set(stage, **values):
-    from hierusd.articulation import set_pose
+    from hierusd.authoring.articulation import set_pose
 
     set_pose(stage, values)
 
@@ -86,7 +87,7 @@ def test_arm_fk_random_poses(arm, theta, phi, psi):
     np.testing.assert_allclose(expect, by_hand, atol=1e-12)
     np.testing.assert_allclose(got, expect, atol=1e-9, rtol=0)
     # and our own traversal agrees with XformCache
-    from hierusd.traversal import traverse_dfs
+    from hierusd.inspection.traversal import traverse_dfs
 
     ours = {str(p.GetPath()): m for p, m in traverse_dfs(arm)}
     np.testing.assert_allclose(ours["/Arm/Lower/Upper"], got, atol=1e-9, rtol=0)
@@ -120,7 +121,7 @@ def test_humanoid_head_pivot_pattern(humanoid):
 
 
 def test_humanoid_defaults_and_limbs(humanoid):
-    from hierusd.articulation import read_pose
+    from hierusd.authoring.articulation import read_pose
 
     pose = read_pose(humanoid)
     assert len(pose) == 11

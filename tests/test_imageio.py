@@ -8,9 +8,11 @@ import numpy as np
 import OpenImageIO as oiio
 import pytest
 
-import hierusd.imageio as iio
-from hierusd.imageio import (compare_images, contact_sheet, read_channels, read_image, read_metadata,
-                             srgb_decode, srgb_encode, write_animation, write_image)
+import hierusd.images.imageio as iio
+from hierusd.images import srgb
+from hierusd.images.imageio import compare_images, contact_sheet, read_channels, read_image, read_metadata, write_animation, write_image
+from hierusd.images.srgb import srgb_decode
+from hierusd.images.srgb import srgb_encode
 from hierusd.raster import Frame
 
 IDIFF = Path(sys.executable).parent / "idiff"
@@ -213,7 +215,7 @@ def test_write_animation_webp_decodes_to_every_frame_exactly(tmp_path):
         assert (im.format, im.n_frames, im.is_animated, im.info["loop"]) == ("WEBP", 5, True, 3)
         for k, f in enumerate(frames):
             im.seek(k)
-            assert np.array_equal(np.asarray(im.convert("RGBA")), iio.encode8(f))
+            assert np.array_equal(np.asarray(im.convert("RGBA")), srgb.encode8(f))
             assert im.info["duration"] == 125
     grey = [np.full((6, 7), v, np.float32) for v in (0.1, 0.9)]  # one channel: shown as grey RGB
     write_animation(tmp_path / "g.webp", grey, fps=2)
@@ -221,13 +223,13 @@ def test_write_animation_webp_decodes_to_every_frame_exactly(tmp_path):
         im.seek(1)
         a = np.asarray(im.convert("RGB"))
         g = grey[1]
-        assert np.array_equal(a, iio.encode8(np.dstack([g, g, g, np.ones_like(g)]))[..., :3])
+        assert np.array_equal(a, srgb.encode8(np.dstack([g, g, g, np.ones_like(g)]))[..., :3])
     assert write_animation(tmp_path / "t.webp", frames[:2], fps=8).read_bytes() == \
         write_animation(tmp_path / "u.webp", frames[:2], fps=8).read_bytes()  # deterministic
 
 
 def test_webp_container_errors():
-    from hierusd import _webp
+    from hierusd.images import _webp
 
     for bad, why in ((b"nope", "not a WebP"), (b"RIFF\x20\0\0\0WEBPVP8L\x40\0\0\0ab", "truncated"),
                      (b"RIFF\x0c\0\0\0WEBPJUNK\0\0\0\0", "no image chunk")):
@@ -248,7 +250,7 @@ def test_png_metadata_and_pixels_round_trip(tmp_path):
     img[2:4, 3:7, 3] = 0.25
     md = {"hierusd:stage": "/tmp/ünï/a.usda", "hierusd:frame": "3"}
     p = write_image(tmp_path / "a.png", img, metadata=md)
-    assert np.array_equal(np.round(read_image(p) * 255).astype(np.uint8), iio.encode8(img))
+    assert np.array_equal(np.round(read_image(p) * 255).astype(np.uint8), srgb.encode8(img))
     got = read_metadata(p)
     assert {k: got[k] for k in md} == md
     assert write_image(tmp_path / "b.png", img, metadata=md).read_bytes() == p.read_bytes()

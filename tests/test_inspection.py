@@ -11,23 +11,18 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import hierusd
-from hierusd import inspection, xformops
+from hierusd.geometry import xforms
+from hierusd.inspection import xformops
+from hierusd.inspection._common import usd_number
 from hierusd.errors import InputError
 
+from _stages import robot_arm, usd_worlds
 from _xfstages import TIMES, build_big, write_features
 
 pxr = pytest.importorskip("pxr")
 from pxr import Gf, Sdf, Usd, UsdGeom, Vt  # noqa: E402
 
 TOL = 1e-9
-
-
-def usd_worlds(stage, time=None):
-    """The oracle: a plain loop over PrimRange with XformCache, column form."""
-    tc = Usd.TimeCode.Default() if time is None else Usd.TimeCode(time)
-    cache = UsdGeom.XformCache(tc)
-    return {str(p.GetPath()): np.array(cache.GetLocalToWorldTransform(p)).T
-            for p in Usd.PrimRange.Stage(stage, Usd.TraverseInstanceProxies())}
 
 
 def close(a, b):
@@ -186,33 +181,19 @@ def test_random_op_stacks_match_xformcache(parent, child, reset):
 def test_usd_quat_semantics_for_non_unit_quaternions():
     # GfRotation(quat): angle 2*acos(w) about the normalised imaginary part
     m = xformops.usd_quat_matrix(0.5, 1, 0, 0)
-    assert np.allclose(m, hierusd.xforms.rotate_x(120))
+    assert np.allclose(m, xforms.rotate_x(120))
     assert np.allclose(xformops.usd_quat_matrix(1, 1, 0, 0), np.eye(4))  # acos(1) = 0
     assert np.allclose(xformops.usd_quat_matrix(2, 0, 0, 0), np.eye(4))
 
 
 # ----------------------------------------------------------------------------- explain
-def robot_arm(theta=(0.0, 90.0, 0.0)):
-    """The notes' robot arm: /Arm [rotateY]; /Arm/Lower [translate(0,2,0), rotateZ]; /Arm/Lower/Upper [translate(0,5,0), rotateZ]."""
-    stage = hierusd.new_stage(default_prim=None)
-    arm = UsdGeom.Xform.Define(stage, "/Arm")
-    arm.AddRotateYOp().Set(theta[0])
-    lower = UsdGeom.Xform.Define(stage, "/Arm/Lower")
-    lower.AddTranslateOp().Set(Gf.Vec3d(0, 2, 0))
-    lower.AddRotateZOp().Set(theta[1])
-    upper = UsdGeom.Xform.Define(stage, "/Arm/Lower/Upper")
-    upper.AddTranslateOp().Set(Gf.Vec3d(0, 5, 0))
-    upper.AddRotateZOp().Set(theta[2])
-    return stage
-
-
 def test_explain_robot_arm_chain():
     exp = hierusd.explain_transform(robot_arm(), "/Arm/Lower/Upper")
     assert [s.path for s in exp.chain] == ["/Arm", "/Arm/Lower", "/Arm/Lower/Upper"]
     assert [op.name for op in exp.chain[1].local.ops] == ["xformOp:translate", "xformOp:rotateZ"]
     assert np.allclose(exp.world[:3, 3], (-5, 2, 0))  # the FK golden of the notes
     # the running product is the notes' R_b . T_la . R_la . T_ua . R_ua, in column form
-    X = hierusd.xforms
+    X = xforms
     expected = X.rotate_y(0) @ X.translate((0, 2, 0)) @ X.rotate_z(90) @ X.translate((0, 5, 0)) @ X.rotate_z(0)
     assert np.allclose(exp.world, expected)
     for step in exp.chain:
@@ -241,7 +222,7 @@ def test_explain_pivot_reset_and_shear(features):
     exp = hierusd.explain_transform(features, "/World/Ops/Scoped/Box")
     ops_world = exp.chain[1].world  # /World/Ops; the Scope's own xformOps are ignored
     assert not exp.chain[-2].local.xformable
-    assert np.allclose(exp.world, ops_world @ hierusd.xforms.translate((0, 0, 1)))
+    assert np.allclose(exp.world, ops_world @ xforms.translate((0, 0, 1)))
     exp = hierusd.explain_transform(features, "/World/Ops/Gaps")
     assert [op.value for op in exp.chain[-1].local.ops] == [(1.0, 1.0, 1.0), None, None]
     exp = hierusd.explain_transform(features, "/World/Hotel/Room_2/Seat/Leg")  # an instance proxy
@@ -324,7 +305,7 @@ def test_big_stage_json_matches_xformcache(tmp_path):
 @given(st.floats(allow_nan=True, allow_infinity=True))
 def test_usd_number_prints_like_gf(x):
     expected = str(Gf.Vec2d(x, 0))[1:].split(",")[0]
-    assert inspection.usd_number(x) == expected
+    assert usd_number(x) == expected
 
 
 # ----------------------------------------------------------------------------- PointInstancer
@@ -346,7 +327,7 @@ def test_instance_transforms_match_their_definition(features):
     pi = UsdGeom.PointInstancer(stage.GetPrimAtPath("/World/Crowd"))
     cache = UsdGeom.XformCache()
     W = np.array(cache.GetLocalToWorldTransform(pi.GetPrim())).T
-    X = hierusd.xforms
+    X = xforms
     pos, ori, sc = pi.GetPositionsAttr().Get(), pi.GetOrientationsAttr().Get(), pi.GetScalesAttr().Get()
     for k in range(4):
         proto = stage.GetPrimAtPath(it.prototypes[it.proto_indices[k]])

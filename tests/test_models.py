@@ -6,7 +6,7 @@ from pathlib import Path
 import jsonschema
 import pytest
 
-from hierusd.hierarchy import build_model
+from hierusd.authoring.hierarchy import build_model
 
 ROOT = Path(__file__).resolve().parent.parent
 MODELS = ROOT / "samples" / "models"
@@ -66,7 +66,7 @@ def test_animated_samples_author_time_metadata():
 
 
 def test_structures():
-    from hierusd.articulation import stage_dofs
+    from hierusd.authoring.articulation import stage_dofs
 
     def count(stage, pred):
         from pxr import Usd
@@ -93,7 +93,7 @@ def test_tray_items_move_with_the_tray():
     import numpy as np
     from pxr import UsdGeom
 
-    from hierusd.articulation import set_pose
+    from hierusd.authoring.articulation import set_pose
 
     tray = build_model(MODELS / "tray.json")
     apple = tray.GetPrimAtPath("/Tray/Plate/Apple")

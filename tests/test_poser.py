@@ -21,7 +21,7 @@ import numpy as np
 import pytest
 
 from hierusd import build_model
-from hierusd.poser import make_poser
+from hierusd.poser.http import make_poser
 
 ROOT = Path(__file__).resolve().parent.parent
 ARM_JSON = ROOT / "samples" / "models" / "robot_arm.json"
@@ -160,7 +160,7 @@ def stage_value(path: Path, prim: str, attr: str, time=None):
 def upper_world(stage):
     from pxr import Usd, UsdGeom
 
-    from hierusd.usdmath import from_gf
+    from hierusd.usd.gf import from_gf
 
     return from_gf(UsdGeom.XformCache(Usd.TimeCode.Default()).GetLocalToWorldTransform(
         stage.GetPrimAtPath("/Arm/Lower/Upper")))
@@ -224,28 +224,30 @@ def test_frame_is_png_of_the_asked_size_and_follows_the_pose(running):
 
 def test_frames_are_the_pixels_write_image_writes(running, tmp_path):
     """encode_png (in memory) holds the pixels of write_image's PNG file, so frames equal `hierusd render`'s."""
-    from hierusd import imageio, raster
-    from hierusd.extract import extract_scene
+    from hierusd.images import imageio, srgb
+    from hierusd import raster
+    from hierusd.render.extract import extract_scene
 
     server, c, arm = running
     s = server.session
     frame = raster.render(extract_scene(s.stage), s.camera(30.0, 20.0, 96, 64), 96, 64)
     imageio.write_image(tmp_path / "f.png", frame)
     want = decode_png((tmp_path / "f.png").read_bytes())
-    np.testing.assert_array_equal(decode_png(imageio.encode_png(frame)), want)
+    np.testing.assert_array_equal(decode_png(srgb.encode_png(frame)), want)
     _, _, body = c.request("GET", "/api/frame?az=30&el=20&w=96&h=64")
     np.testing.assert_array_equal(decode_png(body), want)
     # and OpenImageIO reads our bytes back as the same image
     (tmp_path / "g.png").write_bytes(body)
     np.testing.assert_array_equal(imageio.read_image(tmp_path / "g.png"), imageio.read_image(tmp_path / "f.png"))
     with pytest.raises(ValueError, match="level must be an integer 0-9"):
-        imageio.encode_png(frame, level=10)
+        srgb.encode_png(frame, level=10)
 
 
 @pytest.fixture(params=["compiled", "numpy"])
 def encode_path(request):
     """encode8 through the rasteriser's compiled loop, then through srgb's numpy path."""
-    from hierusd import raster, srgb
+    from hierusd import raster
+    from hierusd.images import srgb
 
     saved = srgb._KERNEL[0]
     srgb.use_kernel(raster.encode.encode8_pixels if request.param == "compiled" else None)
@@ -254,8 +256,7 @@ def encode_path(request):
 
 
 def test_table_srgb_encoding_equals_imageio(encode_path):
-    from hierusd import imageio
-    from hierusd.imageio import _srgb_tables, encode8
+    from hierusd.images.srgb import _encode8_reference, _srgb_tables, encode8, srgb_encode
 
     base, thr = _srgb_tables()
     steps = thr[thr < np.iinfo(np.int32).max].astype(np.int64)
@@ -267,15 +268,15 @@ def test_table_srgb_encoding_equals_imageio(encode_path):
     rgba = np.concatenate([xs[:n].reshape(-1, 1, 3), np.ones((n // 3, 1, 1), np.float32)], axis=2)
     rgba[:, :, 3] = np.linspace(-0.5, 1.5, n // 3, dtype=np.float32)[:, None]
     got = encode8(rgba)
-    np.testing.assert_array_equal(got[..., :3], imageio.srgb_encode(rgba[..., :3]))
-    np.testing.assert_array_equal(got, imageio._encode8_reference(rgba))
+    np.testing.assert_array_equal(got[..., :3], srgb_encode(rgba[..., :3]))
+    np.testing.assert_array_equal(got, _encode8_reference(rgba))
     # mostly background (the shortcut path), with NaN, -0.0 and near-background pixels in it
     img = np.tile(np.array([0.1, 0.2, 0.3, 1.0], np.float32), (40, 50, 1))
     img[5:9, 7:30] = rgba[:92].reshape(4, 23, 4)
     img[0, 1] = [np.nextafter(np.float32(0.1), np.float32(1)), 0.2, 0.3, 1.0]
     img[1, 0, :3] = [np.nan, -0.0, 0.0]
-    np.testing.assert_array_equal(encode8(img), imageio._encode8_reference(img))
-    np.testing.assert_array_equal(encode8(img[:1, :1]), imageio._encode8_reference(img[:1, :1]))
+    np.testing.assert_array_equal(encode8(img), _encode8_reference(img))
+    np.testing.assert_array_equal(encode8(img[:1, :1]), _encode8_reference(img[:1, :1]))
 
 
 # --------------------------------------------------------------------------- posing

@@ -17,7 +17,7 @@ import pytest
 
 from _cdp import Browser, find_browser
 from hierusd import build_model
-from hierusd.poser import make_poser
+from hierusd.poser.http import make_poser
 
 ROOT = Path(__file__).resolve().parent.parent
 BROWSER = find_browser()
@@ -89,7 +89,7 @@ def poser(tmp_path):
 def test_slider_keyboard_orbit_and_save_in_a_real_browser(poser, tmp_path):
     from pxr import Usd, UsdGeom
 
-    from hierusd.usdmath import from_gf
+    from hierusd.usd.gf import from_gf
 
     server, stage = poser
     session = server.session

@@ -5,9 +5,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hierusd import primitives as P
+from hierusd.geometry import meshes, primitives as P
 from hierusd.errors import InputError
-from hierusd.primitives import MeshData, build_primitive, primitive_params, to_trimesh
+from hierusd.geometry.primitives import build_primitive, primitive_params
+from hierusd.geometry.meshes import MeshData
+from hierusd.geometry.meshes import to_trimesh
 
 SAMPLE_OBJ = Path(__file__).resolve().parent.parent / "samples" / "meshes" / "pyramid.obj"
 
@@ -366,7 +368,7 @@ def test_meshdata_validates():
 
 # ---------------------------------------------------------------- mesh files
 def test_load_sample_obj():
-    m = P.load_mesh_file(SAMPLE_OBJ)
+    m = meshes.load_mesh_file(SAMPLE_OBJ)
     t = to_trimesh(m)
     assert t.is_watertight and t.volume == pytest.approx(1 / 3)
     assert np.array_equal(m.extent, [[-0.5, 0, -0.5], [0.5, 1, 0.5]])
@@ -378,32 +380,32 @@ def test_load_mesh_round_trip_with_normals(tmp_path):
     src = trimesh.creation.icosphere(subdivisions=1, radius=2.0)
     path = tmp_path / "ball.obj"
     src.export(path, include_normals=True)
-    m = P.load_mesh_file(path)
+    m = meshes.load_mesh_file(path)
     assert m.n_faces == len(src.faces)
     assert np.allclose(np.sort(m.points, axis=0), np.sort(src.vertices, axis=0), atol=1e-6)
     assert m.normals_interpolation == "vertex"
     assert np.allclose(m.normals, m.points / 2.0, atol=1e-4)
     stl = tmp_path / "ball.stl"
     src.export(stl)
-    assert P.load_mesh_file(stl).n_faces == len(src.faces)
+    assert meshes.load_mesh_file(stl).n_faces == len(src.faces)
 
 
 def test_load_mesh_errors(tmp_path):
     with pytest.raises(InputError) as exc:
-        P.load_mesh_file(tmp_path / "nope.obj")
+        meshes.load_mesh_file(tmp_path / "nope.obj")
     assert str(exc.value) == f"{tmp_path / 'nope.obj'}: no such file"
     bad = tmp_path / "bad.stl"
     bad.write_bytes(b"\x00\x01garbage")
     with pytest.raises(InputError) as exc:
-        P.load_mesh_file(bad)
+        meshes.load_mesh_file(bad)
     assert str(exc.value).startswith(f"{bad}: ")
     empty = tmp_path / "empty.obj"
     empty.write_text("# nothing\n")
     with pytest.raises(InputError) as exc:
-        P.load_mesh_file(empty)
+        meshes.load_mesh_file(empty)
     assert str(exc.value).startswith(f"{empty}: ")
     with pytest.raises(InputError) as exc:
-        P.load_mesh_file(tmp_path / "x.docx")
+        meshes.load_mesh_file(tmp_path / "x.docx")
     assert "not a mesh file" in str(exc.value)
 
 
@@ -443,7 +445,7 @@ def test_a_nearly_zero_cone_radius_is_an_apex():
     assert np.array_equal(tiny.points, apex.points) and np.array_equal(tiny.face_vertex_indices, apex.face_vertex_indices)
     small = build_primitive("cone", {"radius1": 1.0, "radius2": 1e-3, "height": 54.0, "cap_segments": 3})
     assert to_trimesh(small).is_watertight and len(small.points) > len(apex.points)  # a real (small) top cap
-    from hierusd.primitives import cylinder_mesh
+    from hierusd.geometry.primitives import cylinder_mesh
     hair = cylinder_mesh(2e-6, 2e-6, height=1.0, cap_segments=4)  # both ends thin: one cap ring each
     t = to_trimesh(hair)
     assert t.is_watertight and t.volume > 0

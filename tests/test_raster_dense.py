@@ -8,11 +8,11 @@ pixel: coverage and depth against trimesh ray casts, as in test_raster.
 import numpy as np
 import trimesh
 
-from hierusd.camera import frame_bounds
-from hierusd.drawlist import DrawList, MeshBatch
-from hierusd.xforms import rotate_x, translate
+from hierusd.geometry.camera import frame_bounds
+from hierusd.geometry.drawlist import DrawList, MeshBatch
+from hierusd.geometry.xforms import rotate_x, translate
 
-from test_raster import check_against_raycast
+from _raycast import check_against_raycast
 
 
 def test_subpixel_icosphere_matches_raycast():

@@ -10,12 +10,12 @@ import pytest
 SCRIPT = r"""
 import hashlib, os, sys
 import numpy as np, trimesh
-from hierusd.camera import frame_bounds
-from hierusd.drawlist import DrawList, MeshBatch
+from hierusd.geometry.camera import frame_bounds
+from hierusd.geometry.drawlist import DrawList, MeshBatch
 from hierusd.raster import render, set_serial
 if os.environ.get("SERIAL"):
     set_serial(True)
-from hierusd.xforms import translate, rotate_y, scale
+from hierusd.geometry.xforms import translate, rotate_y, scale
 size = int(sys.argv[1]); aa = int(sys.argv[2])
 s = trimesh.creation.icosphere(int(sys.argv[3]))
 rng = np.random.default_rng(7)

@@ -5,8 +5,8 @@ import sys
 SCRIPT = r"""
 import resource, time
 import numpy as np
-from hierusd.camera import frame_bounds
-from hierusd.drawlist import DrawList, MeshBatch
+from hierusd.geometry.camera import frame_bounds
+from hierusd.geometry.drawlist import DrawList, MeshBatch
 from hierusd.raster import render
 n = 1_000_000
 rng = np.random.default_rng(0)

@@ -6,11 +6,11 @@ import numpy as np
 import pytest
 from pxr import Usd
 
-from hierusd import imageio
-from hierusd.camera import projection_matrix
-from hierusd.extract import camera_from_usd, extract_scene
+from hierusd.images import imageio
+from hierusd.geometry.camera import projection_matrix
+from hierusd.render.extract import camera_from_usd, extract_scene
 from hierusd.raster import Lights, render
-from hierusd.render import render_stage, stage_camera
+from hierusd.render.stage import render_stage, stage_camera
 
 from make_goldens import GOLDEN, GOLDENS, THRESHOLDS, render_golden
 
@@ -133,7 +133,7 @@ def test_the_ray_cast_oracle_catches_a_small_error(tmp_path):
     cam, _ = stage_camera(stage, dl, None, None, w, h)
     moved = np.array(cam.to_world)
     moved[:3, 3] += moved[:3, 0] * 0.01 * np.linalg.norm(cam.to_world[:3, 3])
-    from hierusd.camera import Camera
+    from hierusd.geometry.camera import Camera
 
     frame = render(dl, Camera(moved, near=cam.near, far=cam.far, focal_length=cam.focal_length,
                               horizontal_aperture=cam.horizontal_aperture,
@@ -199,7 +199,7 @@ FACE_CENTRES = [
 def test_display_color_at_face_centres(stages):
     from pxr import UsdGeom
 
-    from hierusd.usdmath import from_gf
+    from hierusd.usd.gf import from_gf
 
     stage = Usd.Stage.Open(str(stages / "displaycolor.usda"))
     w = h = 200
@@ -435,7 +435,7 @@ def test_render_time_picks_the_start_time_code_only_when_authored(stages):
     from pxr import Usd
 
     from hierusd import InputError
-    from hierusd.render import render_time
+    from hierusd.render.stage import render_time
 
     animated = Usd.Stage.Open(str(stages / "pointinstancer.usda"))
     still = Usd.Stage.Open(str(stages / "gprims.usda"))

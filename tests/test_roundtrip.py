@@ -15,7 +15,7 @@ def _worlds(path):
     """name -> world matrix of every row prim (a wrapper's Clone counts as its row), from USD itself."""
     from pxr import Usd, UsdGeom
 
-    from hierusd.usdmath import from_gf
+    from hierusd.usd.gf import from_gf
 
     stage = Usd.Stage.Open(str(path))
     cache = UsdGeom.XformCache(Usd.TimeCode.Default())
@@ -144,7 +144,7 @@ def test_sample_round_trip_through_the_cli(cli, samples, tmp_path):
 def test_pointinstancer_points_become_rows(samples, tmp_path):
     from pxr import Usd, UsdGeom
 
-    from hierusd.usdmath import from_gf, from_gf_array
+    from hierusd.usd.gf import from_gf, from_gf_array
 
     a = tmp_path / "solar.usda"
     convert_table(samples / "tables" / "solar.json", a)

@@ -7,8 +7,8 @@ from pathlib import Path
 
 import pytest
 
-from hierusd.hierarchy import build_model
-from hierusd.schema import schema_folder
+from hierusd.authoring.hierarchy import build_model
+from hierusd.usd.schema import schema_folder
 
 MODELS = Path(__file__).resolve().parent.parent / "samples" / "models"
 
@@ -103,7 +103,7 @@ def test_import_hierusd_registers_before_any_stage_and_late_use_says_how_to_fix(
     assert r.returncode == 0 and r.stdout.split() == ["True", "True"], r.stderr
     # `import hierusd` alone loads nothing of USD (render workers never do): the plugin path waits for it
     r = subprocess.run([sys.executable, "-c", "import sys, os, hierusd\nprint('pxr' in sys.modules, "
-                        "os.environ['PXR_PLUGINPATH_NAME'] == str(hierusd.schema.schema_folder()))"],
+                        "os.environ['PXR_PLUGINPATH_NAME'] == str(hierusd.usd.schema.schema_folder()))"],
                        capture_output=True, text=True, env=clean)
     assert r.stdout.split() == ["False", "True"], r.stderr
     late = ("from pxr import Usd, UsdGeom\ns = Usd.Stage.CreateInMemory(); UsdGeom.Xform.Define(s, '/a')\n"

@@ -8,9 +8,10 @@ pxr = pytest.importorskip("pxr")
 from pxr import Gf, Sdf, Usd, UsdGeom, UsdValidation  # noqa: E402
 
 from hierusd.errors import InputError  # noqa: E402
-from hierusd.primitives import PRIMITIVE_NAMES, build_primitive, load_mesh_file  # noqa: E402
-from hierusd.stageio import new_stage, save_stage  # noqa: E402
-from hierusd.symbols import SymbolSpec, define_mesh, define_symbol, symbol_spec  # noqa: E402
+from hierusd.geometry.primitives import PRIMITIVE_NAMES, build_primitive
+from hierusd.geometry.meshes import load_mesh_file
+from hierusd.usd.stageio import new_stage, save_stage  # noqa: E402
+from hierusd.authoring.symbols import SymbolSpec, define_mesh, define_symbol, symbol_spec  # noqa: E402
 
 SAMPLE_OBJ = Path(__file__).resolve().parent.parent / "samples" / "meshes" / "pyramid.obj"
 UP = {"Y": 1, "Z": 2}
@@ -274,7 +275,7 @@ def test_usd_reference_is_relative_on_a_saved_layer(tmp_path):
 @pytest.mark.parametrize("name,params,message", [
     ("Pyramid", None, "symbols.csv:7: unknown symbol 'Pyramid' (known: box, sphere, geosphere, cylinder, cone, "
                       "tube, torus, teapot, or a mesh file .obj/.stl/.ply/.off/.glb/.gltf or USD file "
-                      ".usd/.usda/.usdc/.usdz)"),
+                      ".usda/.usdc/.usd/.usdz)"),
     ("cylinder", {"radius": "-1"}, "symbols.csv:7: cylinder: parameter 'radius' must be > 0, got -1"),
     ("cylinder", {"radios": 1}, "symbols.csv:7: cylinder: unknown parameter 'radios' (allowed: radius, height, "
                                 "sides, height_segments, cap_segments)"),
@@ -324,7 +325,7 @@ def test_symbol_spec_fills_defaults():
 # ---------------------------------------------------------------- generic builders vs USD's own extents
 @pytest.mark.parametrize("axis", ["X", "Y", "Z"])
 def test_generic_builders_match_usd_gprim_extents(axis):
-    from hierusd import primitives as P
+    from hierusd.geometry import primitives as P
 
     stage = Usd.Stage.CreateInMemory()
 

@@ -5,13 +5,16 @@ import pytest
 
 from hierusd import read_symbols, read_table
 from hierusd.errors import InputError
-from hierusd.tables import PRIMITIVES, parse_color, schema, validate_json
+from hierusd.inputs.tables import parse_color
+from hierusd.inputs.jsondocs import validate_json
+from hierusd.inputs.tablevalues import PRIMITIVES
+from hierusd.inputs.jsondocs import schema
 
 H = "symbol,sx,sy,sz,ux,uy,uz,dx,dy,dz"
 
 
 def test_primitive_names_match_symbols_module():
-    from hierusd.symbols import PRIMITIVE_NAMES
+    from hierusd.geometry.primitives import PRIMITIVE_NAMES
 
     assert tuple(PRIMITIVES) == tuple(PRIMITIVE_NAMES)
 
@@ -128,8 +131,8 @@ def test_tables_module_does_not_import_pxr():
             "        if name == 'pxr' or name.startswith('pxr.'):\n"
             "            raise ImportError('pxr blocked')\n"
             "sys.meta_path.insert(0, Block())\n"
-            "import hierusd.tables, hierusd.arrays\n"
-            "hierusd.tables.read_table({'instances': [{'symbol': 'box'}]})\n"
+            "import hierusd.inputs.tables, hierusd.geometry.arrays\n"
+            "hierusd.inputs.tables.read_table({'instances': [{'symbol': 'box'}]})\n"
             "print('pxr' in sys.modules)\n")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert r.stdout.strip() == "False", r.stderr
@@ -147,7 +150,7 @@ def test_quoted_csv_cells_and_line_numbers(tmp_path):
 
 
 def test_json_lines_locates_every_value():
-    from hierusd.tables import json_lines
+    from hierusd.inputs.jsondocs import json_lines
 
     text = '{\n "symbols": {"1": {"kind": "box"}},\n "instances": [\n  {"symbol": 1},\n\n  {"symbol": "box",\n' \
            '   "sx": [2, "a\\n"]}\n ],\n "x": NaN\n}\n'

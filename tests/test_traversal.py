@@ -5,8 +5,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hierusd.hierarchy import build_model
-from hierusd.traversal import traverse_bfs, traverse_dfs, traverse_dfs_recursive
+from hierusd.authoring.hierarchy import build_model
+from hierusd.inspection.traversal import traverse_bfs, traverse_dfs, traverse_dfs_recursive
 
 MODELS = Path(__file__).resolve().parent.parent / "samples" / "models"
 CLASSIC_DFS = ["torso", "head", "leftUpperArm", "leftLowerArm", "rightUpperArm", "rightLowerArm",

@@ -7,7 +7,9 @@ import numpy as np
 import pytest
 
 from hierusd import InputError
-from hierusd.turntable import TurntableOptions, frame_names
+from hierusd.turntable.plan import TurntableOptions, frame_names
+
+from _stages import make_stage
 
 # ------------------------------------------------------------------------------ frame names
 
@@ -67,43 +69,14 @@ def test_cli_rejects_bad_pattern_before_rendering(cli, tmp_path):
 # ------------------------------------------------------------------------------ stages for the tests
 
 
-def make_stage(path, up_axis="Y", *, animated=False, offset=(3.0, 1.0, -2.0)):
-    """A small asset: a red cube and a blue sphere away from the origin (so centring matters)."""
-    from pxr import Gf, UsdGeom
-
-    from hierusd.stageio import new_stage, save_stage
-
-    stage = new_stage(up_axis=up_axis)
-    cube = UsdGeom.Cube.Define(stage, "/World/Box")
-    cube.AddTranslateOp().Set(Gf.Vec3d(*offset))
-    cube.GetDisplayColorAttr().Set([(0.8, 0.1, 0.1)])
-    ball = UsdGeom.Sphere.Define(stage, "/World/Ball")
-    ball.GetRadiusAttr().Set(0.6)
-    op = ball.AddTranslateOp()
-    up = (0.0, 1.6, 0.0) if up_axis == "Y" else (0.0, 0.0, 1.6)
-    if animated:
-        stage.SetStartTimeCode(1)
-        stage.SetEndTimeCode(9)
-        op.Set(Gf.Vec3d(*np.add(offset, up)), 1)
-        op.Set(Gf.Vec3d(*np.add(offset, np.multiply(up, 3))), 9)
-    else:
-        op.Set(Gf.Vec3d(*np.add(offset, up)))
-    ball.GetDisplayColorAttr().Set([(0.1, 0.2, 0.9)])
-    mark = UsdGeom.Cube.Define(stage, "/World/Marker")  # off-axis, so every view differs
-    mark.AddTranslateOp().Set(Gf.Vec3d(offset[0] + 1.4, offset[1], offset[2] + 0.5))
-    mark.AddScaleOp().Set(Gf.Vec3f(0.4, 0.4, 0.4))
-    mark.GetDisplayColorAttr().Set([(0.1, 0.8, 0.2)])
-    save_stage(stage, path)
-    return Path(path)
-
-
 @pytest.mark.parametrize("up_axis", ["Y", "Z"])
 def test_camera_overlay_frames_the_bound_on_every_frame(tmp_path, up_axis):
     from pxr import Gf, Usd, UsdGeom
 
-    from hierusd.stageio import open_stage
-    from hierusd.turntable import CAMERA_PRIM, orbit, world_bound, write_camera_layer
-    from hierusd.usdmath import from_gf
+    from hierusd.usd.stageio import open_stage
+    from hierusd.turntable.render import orbit
+    from hierusd.turntable.overlay import CAMERA_PRIM, world_bound, write_camera_layer
+    from hierusd.usd.gf import from_gf
 
     asset = make_stage(tmp_path / "asset.usda", up_axis)
     before = asset.read_bytes()
@@ -157,8 +130,8 @@ def test_camera_overlay_frames_the_bound_on_every_frame(tmp_path, up_axis):
 
 def test_turntable_outputs_gif_sheet_record(tmp_path):
     from hierusd import read_image
-    from hierusd.imageio import read_metadata
-    from hierusd.turntable import render_turntable
+    from hierusd.images.imageio import read_metadata
+    from hierusd.turntable.render import render_turntable
 
     asset = make_stage(tmp_path / "toy.usda", "Y")
     res = render_turntable(asset, tmp_path / "tt", frames=4, size=(64, 48), gif=True, webp=True, sheet=True)
@@ -198,7 +171,8 @@ def test_turntable_outputs_gif_sheet_record(tmp_path):
     small = render_turntable(asset, tmp_path / "tt2", frames=4, size=(64, 48), sheet=True, sheet_tile=32)
     tiny = read_image(small.outputs["sheet"])
     assert tiny.shape == (2 * 24 + 3 * 4, 2 * 32 + 3 * 4, 4)  # tiles scaled down by 2
-    from hierusd.imageio import srgb_decode, srgb_encode
+    from hierusd.images.srgb import srgb_decode
+    from hierusd.images.srgb import srgb_encode
 
     block = srgb_decode(np.round(frames[1][:2, 20:22, :3] * 255).astype(np.uint8)).mean(axis=(0, 1))
     assert np.array_equal(np.round(tiny[4, 4 + 32 + 4 + 10, :3] * 255), srgb_encode(block))  # linear box filter
@@ -259,7 +233,8 @@ def test_animate_plays_the_time_range_while_turning(tmp_path):
     from pxr import Gf, Usd, UsdGeom
 
     from hierusd import read_image
-    from hierusd.turntable import CAMERA_PRIM, render_turntable
+    from hierusd.turntable.render import render_turntable
+    from hierusd.turntable.overlay import CAMERA_PRIM
 
     asset = make_stage(tmp_path / "hop.usda", "Y", animated=True)  # the ball rises over time codes 1..9
     res = render_turntable(asset, tmp_path / "tt", frames=5, size=(64, 64), animate=True)
@@ -289,8 +264,8 @@ def test_animate_plays_the_time_range_while_turning(tmp_path):
 
 def test_exr_frames_and_time(tmp_path):
     from hierusd import read_image
-    from hierusd.imageio import read_metadata
-    from hierusd.turntable import render_turntable
+    from hierusd.images.imageio import read_metadata
+    from hierusd.turntable.render import render_turntable
 
     asset = make_stage(tmp_path / "hop.usda", "Z", animated=True)
     a = render_turntable(asset, tmp_path / "a", frames=2, size=(32, 32), fmt="exr", time=1)
@@ -326,7 +301,8 @@ def test_samples_match_committed_goldens(cli, tmp_path):
 def test_camera_layer_reproduces_every_frame_with_hierusd_render(cli, tmp_path, up_axis):
     """The overlay is the real camera: `hierusd render NAME.turntable.usda --camera ... --time N` = frame N."""
     from hierusd import read_image
-    from hierusd.turntable import CAMERA_PRIM, render_turntable
+    from hierusd.turntable.render import render_turntable
+    from hierusd.turntable.overlay import CAMERA_PRIM
 
     asset = make_stage(tmp_path / "toy.usda", up_axis)
     res = render_turntable(asset, tmp_path / "tt", frames=3, size=(80, 60))
@@ -343,7 +319,7 @@ def test_time_samples_only_stage_turns_at_its_start_time_code(cli, tmp_path):
     from pxr import Usd
 
     from hierusd import read_image
-    from hierusd.imageio import read_metadata
+    from hierusd.images.imageio import read_metadata
 
     stage = Path(__file__).resolve().parent.parent / "samples" / "stages" / "pointinstancer.usda"
     st = Usd.Stage.Open(str(stage))
@@ -383,7 +359,7 @@ def test_time_samples_only_stage_turns_at_its_start_time_code(cli, tmp_path):
 
 
 def test_output_that_is_a_file_is_one_line_before_rendering(cli, tmp_path):
-    from hierusd.turntable import render_turntable
+    from hierusd.turntable.render import render_turntable
 
     asset = make_stage(tmp_path / "toy.usda")
     blocker = tmp_path / "somefile"
@@ -428,13 +404,13 @@ def test_a_command_loads_only_its_own_module():
     import sys
 
     code = ("import io, sys\n"
-            "from hierusd.cli.main import _command_names, main\n"
+            "from hierusd.cli.main import COMMANDS, main\n"
             "rc = main(['turntable', '--help'], out=io.StringIO(), err=io.StringIO())\n"
             "print(rc, sorted(m for m in sys.modules if m.startswith('hierusd.cli.')))\n"
             "out = io.StringIO()\n"
             "main(['--help'], out=out, err=io.StringIO())\n"
-            "print(all(f'    {n} ' in out.getvalue() or f'    {n}\\n' in out.getvalue() for n in _command_names()),"
-            " len(_command_names()))\n")
+            "print(all(f'    {n} ' in out.getvalue() or f'    {n}\\n' in out.getvalue() for n in COMMANDS),"
+            " len(COMMANDS))\n")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert r.returncode == 0, r.stderr
     first, second = r.stdout.splitlines()
@@ -446,9 +422,9 @@ def test_a_command_loads_only_its_own_module():
 def test_frames_written_on_a_second_thread_are_the_same_files_in_the_same_order(tmp_path, monkeypatch, ratio):
     # OVERLAP_RATIO 0: every frame after the third is written on the writer thread while the next
     # renders; inf: never. The files, their order of report and a write error must not depend on it.
-    import hierusd.turntable as tt
+    import hierusd.turntable.render as tt
     from hierusd.raster import serial_only
-    from hierusd.turntable import render_turntable
+    from hierusd.turntable.render import render_turntable
 
     if serial_only():
         pytest.skip("one rasteriser thread: frames are always written inline")

@@ -5,9 +5,9 @@ from pathlib import Path
 
 import pytest
 
-from hierusd.batch import _Preparer, run_unit
-from hierusd.turntable import TurntableOptions
-from hierusd.workers import WorkerPool
+from hierusd.batch.units import Preparer as _Preparer, run_unit
+from hierusd.turntable.plan import TurntableOptions
+from hierusd.batch.workers import WorkerPool
 
 pytestmark = pytest.mark.skipif(sys.platform != "linux", reason="reads /proc")
 
@@ -72,7 +72,7 @@ def test_threads_per_worker_reach_numba():
 
 
 def test_prepared_units_render_the_same_bytes_without_usd_in_the_worker(tmp_path):
-    from test_turntable import make_stage
+    from _stages import make_stage
 
     make_stage(tmp_path / "apple.usda", "Z")
     opts = TurntableOptions(frames=3, size=(40, 30), sheet=True).to_dict()
@@ -125,8 +125,9 @@ def test_a_stage_the_parent_cannot_prepare_is_sent_as_it_is(tmp_path):
 
 WARM_COVERAGE = """
 import sys
-from hierusd import extract_scene, open_stage, raster, workers
-from hierusd.camera import frame_bounds
+from hierusd import extract_scene, open_stage, raster
+from hierusd.batch import workers
+from hierusd.geometry.camera import frame_bounds
 from hierusd.raster import framebuffer, kernels, pipeline, vertex
 
 workers.warm()

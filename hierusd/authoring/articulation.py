@@ -17,15 +17,13 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, Mapping, Sequence
 
-from . import schema as _schema  # noqa: F401  (registers the DOF schema)
-from ._fs import write_text_atomic
-from ._types import PathLike
-from ._inputs import read_json
-from .errors import InputError
-from .model import limits_text
-
-DOF_API = "HierusdDofAPI"
-_AXES = {"X": 0, "Y": 1, "Z": 2}
+from .._fs import write_text_atomic
+from .._inputs import read_json
+from .._types import PathLike
+from ..errors import InputError
+from ..inputs.model import AXIS_INDEX, limits_text
+from ..usd.gf import from_gf
+from ..usd.schema import DOF_API  # (importing it registers the DOF schema)
 
 
 @dataclass(frozen=True)
@@ -127,7 +125,7 @@ def _read(stage, d: DofInfo, t) -> float:
     v = attr.Get(t)
     if v is None:
         return d.default
-    return float(v) if d.type == "revolute" else float(v[_AXES[d.axis]])
+    return float(v) if d.type == "revolute" else float(v[AXIS_INDEX[d.axis]])
 
 
 def _write(stage, d: DofInfo, value: float, t) -> None:
@@ -142,7 +140,7 @@ def _write(stage, d: DofInfo, value: float, t) -> None:
     if base is None:
         base = attr.Get(t)
     vec = [0.0, 0.0, 0.0] if base is None else [float(x) for x in base]
-    vec[_AXES[d.axis]] = float(value)
+    vec[AXIS_INDEX[d.axis]] = float(value)
     attr.Set((Gf.Vec3d if base is None else type(base))(*vec), t)
 
 
@@ -383,8 +381,6 @@ def author_physics_joints(stage) -> list[str]:
     """
     import numpy as np
     from pxr import Gf, UsdGeom, UsdPhysics
-
-    from .usdmath import from_gf
 
     dofs = stage_dofs(stage)
     per_prim: dict[str, list[DofInfo]] = {}

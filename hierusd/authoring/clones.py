@@ -22,14 +22,15 @@ from __future__ import annotations
 
 from typing import Sequence
 
-MODES = ("copy", "instance", "reference")
+from ..inputs.tablevalues import MODES
+
 XFORM_OP_ORDER = ("xformOp:translate", "xformOp:rotateXYZ", "xformOp:scale")
 SYMBOLS_ROOT = "/Symbols"
 WRAPPER_CHILD = "Clone"
 """Name of the clone prim under a row that has children (an instance cannot hold children of its own)."""
 
 
-class _Sdf:
+class PxrHandles:
     """Cached pxr handles for the hot loop."""
 
     _done = False
@@ -65,7 +66,7 @@ def author_trs(spec, d: Sequence[float], u: Sequence[float], s: Sequence[float])
     d, u, s : (3,) float
       Translation, rotateXYZ angles in degrees, scale.
     """
-    k = _Sdf.load()
+    k = PxrHandles.load()
     a = k.AttributeSpec(spec, "xformOp:translate", k.D3)
     a.default = k.Vec3d(d[0], d[1], d[2])
     a = k.AttributeSpec(spec, "xformOp:rotateXYZ", k.D3)
@@ -78,7 +79,7 @@ def author_trs(spec, d: Sequence[float], u: Sequence[float], s: Sequence[float])
 
 def author_color(spec, color: Sequence[float]) -> None:
     """Author a constant ``primvars:displayColor`` on `spec` (inherited by the gprims below it)."""
-    k = _Sdf.load()
+    k = PxrHandles.load()
     a = spec.attributes.get("primvars:displayColor") if spec.attributes else None
     if a is None:
         a = k.AttributeSpec(spec, "primvars:displayColor", k.C3A)
@@ -111,7 +112,7 @@ def author_clone(parent, name: str, symbol_path: str, mode: str, d=(0.0, 0.0, 0.
     -------
     spec : Sdf.PrimSpec
     """
-    k = _Sdf.load()
+    k = PxrHandles.load()
     if mode == "copy":
         layer = parent.layer
         dst = parent.path.AppendChild(name)
@@ -143,7 +144,7 @@ def author_group(parent, name: str, d=None, u=None, s=None, *, wrapper: bool = F
     With `d`, `u`, `s` it gets the three xformOps. ``wrapper=True`` marks it as a
     table row whose symbol is its ``Clone`` child (customData ``hierusd.wrapper``).
     """
-    k = _Sdf.load()
+    k = PxrHandles.load()
     spec = k.PrimSpec(parent, name, k.DEF, "Xform")
     if d is not None:
         author_trs(spec, d, u, s)
@@ -204,7 +205,7 @@ class CloneWriter:
     """
 
     def __init__(self, layer):
-        k = _Sdf.load()
+        k = PxrHandles.load()
         self.layer = layer
         self._k = k
         self._scratch = k.Sdf.Layer.CreateAnonymous(".usda")

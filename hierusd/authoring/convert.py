@@ -1,7 +1,7 @@
 """
 Tables to stages and stages back to tables. L3.
 
-``convert_table`` writes, for a table (see :mod:`hierusd.tables`)::
+``convert_table`` writes, for a table (see :mod:`hierusd.inputs.tables`)::
 
     /World                    defaultPrim, Xform
         <row>                 one prim per row: [translate, rotateXYZ, scale] = T·R·S,
@@ -36,14 +36,17 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from .._fs import write_text_atomic
+from .._types import PathLike
+from ..errors import InputError
+from ..geometry.xforms import decompose_trs
+from ..inputs.jsondocs import with_json_line
+from ..inputs.tables import check_clone_count, read_table
+from ..inputs.tablevalues import MODES, SymbolDef, Table, symbol_prim_name
+from ..usd.gf import from_gf, from_gf_array
+from ..usd.stageio import check_usd_output, new_stage, save_stage, stage_and_source
 from . import clones
-from ._fs import write_text_atomic
-from ._types import PathLike
-from .errors import InputError
-from .stageio import check_usd_output, new_stage, open_stage, save_stage
-from .jsondocs import with_json_line
-from .tables import check_clone_count, read_table
-from .tablevalues import MODES, SymbolDef, Table, symbol_prim_name
+from . import symbols as symmod
 
 ROW_FIELDS = ("name", "symbol", "sx", "sy", "sz", "ux", "uy", "uz", "dx", "dy", "dz", "mode", "parent", "color")
 
@@ -76,7 +79,6 @@ def _check_output_is_no_source(tbl: Table, out: Path) -> None:
 
 def _symbol_spec(sd: SymbolDef):
     """A validated SymbolSpec for `sd` (colour kept off: it is authored on the symbol root)."""
-    from . import symbols as symmod
 
     params = dict(sd.params)
     if sd.kind in ("mesh", "usd"):
@@ -88,8 +90,6 @@ def _symbol_spec(sd: SymbolDef):
 
 def _define_symbols(stage, symbols: Mapping[str, SymbolDef], up_axis: str) -> dict[str, str]:
     from pxr import Sdf, UsdGeom
-
-    from . import symbols as symmod
 
     root = stage.CreateClassPrim(clones.SYMBOLS_ROOT)
     root.SetTypeName("Scope")
@@ -142,7 +142,7 @@ def _define_symbols(stage, symbols: Mapping[str, SymbolDef], up_axis: str) -> di
 def _author_pointinstancer(parent, name: str, symbol_path: str, parts, color) -> None:
     from pxr import Sdf, Vt
 
-    k = clones._Sdf.load()
+    k = clones.PxrHandles.load()
     pi = Sdf.PrimSpec(parent, name, Sdf.SpecifierDef, "PointInstancer")
     protos = Sdf.PrimSpec(pi, "Prototypes", Sdf.SpecifierDef, "Scope")
     proto = clones.author_clone(protos, symbol_path.rsplit("/", 1)[-1], symbol_path, "instance", xform=False,
@@ -188,7 +188,7 @@ def convert_table(table: PathLike | Mapping | Table, output: PathLike, *, symbol
     Parameters
     ----------
     table : path, mapping or Table
-      CSV or JSON table file, a parsed JSON document, or a :class:`~hierusd.tablevalues.Table`.
+      CSV or JSON table file, a parsed JSON document, or a :class:`~hierusd.inputs.tablevalues.Table`.
     output : path
       ``.usda``, ``.usdc``, ``.usd`` or ``.usdz``. Left untouched on any error.
     symbols : path, optional
@@ -307,13 +307,6 @@ def convert_table(table: PathLike | Mapping | Table, output: PathLike, *, symbol
 
 
 # --------------------------------------------------------------------------- back to a table
-def _stage_and_source(stage_or_path):
-    if isinstance(stage_or_path, (str, Path)):
-        return open_stage(stage_or_path), str(stage_or_path)
-    layer = stage_or_path.GetRootLayer()
-    return stage_or_path, (layer.realPath or layer.identifier)
-
-
 def _color_of(prim):
     from pxr import UsdGeom
 
@@ -339,7 +332,6 @@ def _tidy(x: float) -> float:
 
 
 def _row(name, key, m_local, prim_path, source, mode, parent, color, tol: float = 1e-9) -> dict:
-    from .xforms import decompose_trs
 
     try:
         d, u, s = decompose_trs(m_local, tol=tol)
@@ -382,9 +374,7 @@ def stage_to_table(stage_or_path) -> list[dict]:
     """
     from pxr import Usd, UsdGeom
 
-    from .usdmath import from_gf, from_gf_array
-
-    stage, source = _stage_and_source(stage_or_path)
+    stage, source = stage_and_source(stage_or_path)
     cache = UsdGeom.XformCache(Usd.TimeCode.Default())
     rows: list[dict] = []
     used: set[str] = set()
@@ -496,7 +486,7 @@ def stage_symbols(stage_or_path) -> dict[str, dict]:
     symbols : dict key -> {"kind", "params", "source", "prim", "color"}
       Only symbols whose definition hierusd recorded (customData ``hierusd``).
     """
-    stage, _ = _stage_and_source(stage_or_path)
+    stage, _ = stage_and_source(stage_or_path)
     root = stage.GetPrimAtPath(clones.SYMBOLS_ROOT)
     out: dict[str, dict] = {}
     if not root:

@@ -6,8 +6,8 @@ node's incremental matrix (xformOpOrder = the notes' code order = the column
 product). DOFs are recorded with the codeless ``HierusdDofAPI`` schema on the
 node that owns the op. A node's geometry is a child prim ``Geom``; a box is the
 notes' unit cube, ``Cube(size=1)`` with ``[translate(0, h/2, 0), scale(w, h, l)]``
-(width along x, as in ``hierusd.symbols``); other symbols go through
-``hierusd.symbols.define_symbol``.
+(width along x, as in ``hierusd.authoring.symbols``); other symbols go through
+``hierusd.authoring.symbols.define_symbol``.
 Shared parts are authored once as ``class`` prims under ``/Symbols`` and
 instanced (``instanceable`` internal references), or copied with
 ``instancing=False``.
@@ -18,18 +18,19 @@ import math
 from pathlib import Path
 from typing import Any, Mapping
 
-from . import schema as _schema  # noqa: F401  (registers HierusdDofAPI / HierusdNodeAPI)
-from ._types import PathLike
-from .errors import InputError
-from .model import DOF, Animation, Geometry, Model, Node, Op  # noqa: F401
-from .modelfile import model_from_json, read_model, with_model_line
-from .stageio import new_stage, save_stage
+from .._types import PathLike
+from ..errors import InputError
+from ..inputs.model import DOF, Animation, Geometry, Model, Node, Op
+from ..inputs.modelfile import model_from_json, read_model, with_model_line
+from ..usd import schema as _schema  # importing it registers HierusdDofAPI / HierusdNodeAPI
+from ..usd.schema import DOF_API, NODE_API
+from ..usd.stageio import new_stage, save_stage
+from .articulation import animate as _animate
+from .articulation import author_physics_joints
+from .clones import SYMBOLS_ROOT
+from .symbols import author_color, define_symbol, symbol_spec
 
 __all__ = ["Node", "Op", "DOF", "Geometry", "Model", "Animation", "build_model", "load_model"]
-
-SYMBOLS_ROOT = "/Symbols"
-NODE_API = "HierusdNodeAPI"
-DOF_API = "HierusdDofAPI"
 
 
 def load_model(path: PathLike) -> Model:
@@ -116,11 +117,9 @@ def _build_model(model: Model | Node | Mapping | PathLike, output: PathLike | No
     stage.SetDefaultPrim(root)
     Usd.ModelAPI(root).SetKind(m.kind)
     if physics if physics is not None else m.physics:
-        from .articulation import author_physics_joints
 
         author_physics_joints(stage)
     if animate and m.animation is not None:
-        from .articulation import animate as _animate
 
         a = m.animation
         _animate(stage, a.resolved_keys(), fps=a.fps, start=a.start, end=a.end)
@@ -194,7 +193,7 @@ class _Builder:
         if node.kind:
             Usd.ModelAPI(prim).SetKind(node.kind)
         if node.color is not None:
-            _author_color(prim, node.color)
+            author_color(prim, node.color)
         if node.instance is not None:
             if self.instancing:
                 prim.GetReferences().AddInternalReference(f"{SYMBOLS_ROOT}/{node.instance}")
@@ -219,8 +218,6 @@ class _Builder:
     def author_geometry(self, node: Node, g: Geometry, path: str) -> None:
         from pxr import Gf, UsdGeom
 
-        from .symbols import define_symbol, symbol_spec
-
         where = g.where or f"node {node.name!r}"
         params = dict(g.params)
         if g.source is not None:
@@ -236,7 +233,7 @@ class _Builder:
         if spec.kind == "box" and not g.ops and all(p.get(k, 1) == 1 for k in
                                                     ("length_segments", "width_segments", "height_segments")):
             # the notes' unit cube: Cube(size=1) with [translate(0, h/2, 0), scale(w, h, l)];
-            # width along x, length along the horizontal axis that is not x (as hierusd.symbols)
+            # width along x, length along the horizontal axis that is not x (as hierusd.authoring.symbols)
             cube = UsdGeom.Cube.Define(self.stage, path)
             cube.CreateSizeAttr(1.0)
             cube.CreateExtentAttr([Gf.Vec3f(-0.5, -0.5, -0.5), Gf.Vec3f(0.5, 0.5, 0.5)])
@@ -261,15 +258,6 @@ class _Builder:
             _author_ops(xf, list(g.ops), node)
             mine = list(xf.GetXformOpOrderAttr().Get() or [])
             xf.GetXformOpOrderAttr().Set([t for t in mine if t not in theirs] + theirs)
-
-
-def _author_color(prim, color) -> None:
-    """A constant displayColor primvar on an Xform: inherited by the gprims below it."""
-    from pxr import Gf, Sdf, UsdGeom
-
-    pv = UsdGeom.PrimvarsAPI(prim).CreatePrimvar("displayColor", Sdf.ValueTypeNames.Color3fArray,
-                                                 UsdGeom.Tokens.constant)
-    pv.Set([Gf.Vec3f(*color)])
 
 
 def _op_type(typ: str):

@@ -32,11 +32,11 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from .errors import InputError
-from .meshes import MESH_EXTENSIONS, MeshData, load_mesh_file
-from .primitives import PRIMITIVE_DEFAULTS, PRIMITIVE_NAMES, build_primitive, primitive_params  # noqa: F401
+from ..errors import InputError
+from ..geometry.meshes import MESH_EXTENSIONS, MeshData, load_mesh_file
+from ..geometry.primitives import PRIMITIVE_NAMES, build_primitive, primitive_params
+from ..usd.stageio import USD_EXTENSIONS
 
-USD_FILE_EXTENSIONS = (".usd", ".usda", ".usdc", ".usdz")
 SYMBOL_KINDS = PRIMITIVE_NAMES + ("mesh", "usd")
 
 
@@ -83,7 +83,7 @@ def _file_kind(text: str) -> str | None:
     suffix = Path(_split_prim_suffix(text)[0]).suffix.lower()
     if suffix in MESH_EXTENSIONS:
         return "mesh"
-    if suffix in USD_FILE_EXTENSIONS:
+    if suffix in USD_EXTENSIONS:
         return "usd"
     return None
 
@@ -155,7 +155,7 @@ def symbol_spec(name_or_kind: str, params: Mapping[str, Any] | None = None, *, s
         if kind is None:
             raise InputError(source, where, f"unknown symbol {text!r} (known: {', '.join(PRIMITIVE_NAMES)}, "
                              f"or a mesh file {'/'.join(MESH_EXTENSIONS)} or USD file "
-                             f"{'/'.join(USD_FILE_EXTENSIONS)})")
+                             f"{'/'.join(USD_EXTENSIONS)})")
         path_text = text
     path_text, prim = _split_prim_suffix(path_text)
     allowed = ("prim_path",) if kind == "usd" else ()
@@ -195,7 +195,8 @@ def _author_extent(gprim) -> None:
     gprim.CreateExtentAttr(ext)
 
 
-def _author_color(prim, color) -> None:
+def author_color(prim, color) -> None:
+    """A constant displayColor primvar on `prim` (on an Xform: inherited by the gprims below it); none for None."""
     if color is None:
         return
     from pxr import Gf, Sdf, UsdGeom
@@ -219,7 +220,7 @@ def define_mesh(stage, path: str, mesh: MeshData, *, color=None):
     color : (3,) float, optional
       Constant displayColor.
     """
-    from pxr import Vt, UsdGeom
+    from pxr import UsdGeom, Vt
 
     gm = UsdGeom.Mesh.Define(stage, path)
     pts = np.ascontiguousarray(mesh.points, dtype=np.float32)
@@ -232,7 +233,7 @@ def define_mesh(stage, path: str, mesh: MeshData, *, color=None):
     gm.CreateSubdivisionSchemeAttr(UsdGeom.Tokens.none)
     # float32 bounds of the float32 points: exactly what UsdGeom computes
     gm.CreateExtentAttr(Vt.Vec3fArray.FromNumpy(np.stack([pts.min(axis=0), pts.max(axis=0)])))
-    _author_color(gm.GetPrim(), color)
+    author_color(gm.GetPrim(), color)
     return gm
 
 
@@ -311,7 +312,7 @@ def define_symbol(stage, path: str, spec: SymbolSpec, *, up_axis: str = "Y", as_
                 _lift(geom, up, p["height"] / 2)
         if geom is not None:
             _author_extent(geom)
-            _author_color(geom.GetPrim(), spec.color)
+            author_color(geom.GetPrim(), spec.color)
         else:
             define_mesh(stage, gpath, build_primitive(kind, p, up_axis=axis_token), color=spec.color)
     elif kind == "mesh":
@@ -373,7 +374,7 @@ def _define_usd_reference(stage, gpath, spec: SymbolSpec, axis_token: str) -> No
         refs.AddReference(asset)
     else:
         refs.AddReference(asset, ref_path)
-    _author_color(ref_prim, spec.color)
+    author_color(ref_prim, spec.color)
 
 
 def _asset_path(stage, src: Path) -> str:

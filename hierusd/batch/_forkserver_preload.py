@@ -1,7 +1,7 @@
 """
 The workers' fork server imports this (its preload): everything a worker needs, loaded and run once. L4.
 
-See :func:`hierusd.workers.warm`. The server ends when the process that started it does,
+See :func:`hierusd.batch.workers.warm`. The server ends when the process that started it does,
 and then skips the interpreter's teardown (~0.15 s of numba's registries freeing
 themselves, which a CI job capturing the output would wait for): it holds no file or
 state of its own to flush. Its workers never run it (they leave through ``os._exit``).

@@ -1,8 +1,8 @@
 """
 Batch turntables on a Dask distributed cluster. L4.
 
-:func:`hierusd.batch.batch_turntables` builds a list of work units (plain dicts handled by
-:func:`hierusd.batch.run_unit`) and an ``on_done(unit, result) -> follow-up units``
+:func:`hierusd.batch.run.batch_turntables` builds a list of work units (plain dicts handled by
+:func:`hierusd.batch.run.run_unit`) and an ``on_done(unit, result) -> follow-up units``
 callback. Without a scheduler it runs them in this process or in its own worker pool;
 with ``scheduler="tcp://HOST:PORT"`` it hands both to :func:`run_units`, which submits
 the same units to a Dask cluster, calls ``on_done`` here, in the client, as results
@@ -39,11 +39,17 @@ import tempfile
 import threading
 import time as _time
 from collections import deque
-from pathlib import Path
 from typing import Any, Callable, Iterable
 
-from ._optional import require
-from .errors import InputError
+from .. import _version  # read at each call: a worker reports the version it runs
+from .._fs import write_bytes_atomic
+from .._optional import require
+from ..errors import InputError
+from ..images.imageio import read_metadata
+from ..turntable.plan import TurntableOptions, plan_turntable
+from ..turntable.render import KEY_ATTRIBUTE, render_frames, stage_key
+from ..usd.stageio import open_stage
+from .units import run_unit
 
 HINT = "pip install hierusd[dask]"
 #: Seconds to wait for a scheduler before the address counts as wrong.
@@ -182,7 +188,7 @@ class UnitFailed(Exception):
 
 def _fault(asset: str) -> dict | None:
     """
-    Fault injection for tests, like :func:`hierusd.batch._fault` (``HIERUSD_FAULT``), as a
+    Fault injection for tests, like :func:`hierusd.batch.run._fault` (``HIERUSD_FAULT``), as a
     comma-separated list read on the worker when a unit of asset NAME starts:
 
     - ``crash:NAME`` / ``crash-once:NAME:MARKER``: SIGKILL the worker process (always / the
@@ -211,9 +217,8 @@ def _fault(asset: str) -> dict | None:
 
 def worker_version() -> str:
     """hierusd's version where this runs (the client compares its workers' with its own)."""
-    from hierusd import __version__
 
-    return __version__
+    return _version.__version__
 
 
 def _set_threads(threads: int | None, host_slots: dict) -> None:
@@ -246,7 +251,7 @@ def remote_unit(unit: dict, *, collect: bool = False, existing: dict | None = No
     Parameters
     ----------
     unit : dict
-      A unit of :func:`hierusd.batch.run_unit`, paths absolute.
+      A unit of :func:`hierusd.batch.run.run_unit`, paths absolute.
     collect : bool
       Render into a private temporary folder and return the files' bytes in ``files``
       (frame index -> bytes) instead of leaving them on shared storage.
@@ -261,14 +266,13 @@ def remote_unit(unit: dict, *, collect: bool = False, existing: dict | None = No
     Returns
     -------
     result : dict
-      :func:`hierusd.batch.run_unit`'s result (plus ``files`` with `collect`).
+      :func:`hierusd.batch.run.run_unit`'s result (plus ``files`` with `collect`).
 
     Raises
     ------
     UnitFailed
       For an internal failure, so that Dask retries the unit; bad input is returned.
     """
-    from .batch import run_unit
 
     _set_threads(threads, host_slots or {})
     res = _fault(unit.get("asset", ""))
@@ -284,9 +288,6 @@ def remote_unit(unit: dict, *, collect: bool = False, existing: dict | None = No
 
 
 def _collect_unit(unit: dict, existing: dict, run_unit) -> dict:
-    from .stageio import open_stage
-    from .turntable import stage_key
-    from .turntableplan import TurntableOptions, plan_turntable
 
     indices = list(unit["indices"])
     kept: list[int] = []
@@ -348,9 +349,6 @@ def _relocate(obj, back):
 
 def _existing_keys(unit: dict) -> dict:
     """Frame index -> resume key of the unit's frames already in the client's output folder."""
-    from .imageio import read_metadata
-    from .turntable import KEY_ATTRIBUTE
-    from .turntableplan import TurntableOptions, plan_turntable
 
     plan = plan_turntable(unit["stage"], unit["out_dir"], TurntableOptions.from_dict(unit["options"]), unit["asset"])
     out = {}
@@ -376,14 +374,11 @@ def _store(unit: dict, result: dict) -> dict:
     """
     Client side of `collect`: write the returned frames atomically, then run the golden checks here.
 
-    The checks go through :func:`hierusd.turntable.render_frames` with ``resume``: every
+    The checks go through :func:`hierusd.turntable.render.render_frames` with ``resume``: every
     frame is now on disk with its key, so nothing renders and the checks are exactly a
     local batch's. A different key here means this machine's copy of the stage differs
     from the worker's: that is reported, not papered over.
     """
-    from ._fs import write_bytes_atomic
-    from .turntable import render_frames
-    from .turntableplan import TurntableOptions, plan_turntable
 
     files = result.pop("files", {}) or {}
     if not result.get("ok"):
@@ -412,18 +407,17 @@ def _store(unit: dict, result: dict) -> dict:
 
 def _check_versions(client) -> None:
     """Every worker must import hierusd, and the same version as this client (frames, resume keys)."""
-    from hierusd import __version__
 
     try:
         versions = client.run(worker_version, on_error="return")
     except Exception as exc:  # pragma: no cover - depends on the scheduler
         raise InputError(None, "--scheduler", f"cannot ask the Dask workers for their hierusd version: {exc}") from None
-    bad = {w: v for w, v in versions.items() if v != __version__}
+    bad = {w: v for w, v in versions.items() if v != _version.__version__}
     if bad:
         w, v = sorted(bad.items())[0]
         what = f"cannot import hierusd ({type(v).__name__}: {v})" if isinstance(v, BaseException) \
             else f"runs hierusd {v}"
-        raise InputError(None, "--scheduler", f"Dask worker {w} {what}, this client runs hierusd {__version__} "
+        raise InputError(None, "--scheduler", f"Dask worker {w} {what}, this client runs hierusd {_version.__version__} "
                                               f"({len(bad)} of {len(versions)} workers differ; install the same "
                                               f"hierusd on every worker)")
 
@@ -456,7 +450,7 @@ def run_units(units: Iterable[dict], on_done: Callable[[dict, dict], list], *, s
     Parameters
     ----------
     units : iterable of dict
-      Units of :func:`hierusd.batch.run_unit`.
+      Units of :func:`hierusd.batch.run.run_unit`.
     on_done : callable
       ``on_done(unit, result) -> list of units`` after each unit, in completion order; the
       units it returns are run too (a batch's per-asset "finish" step).
@@ -478,7 +472,6 @@ def run_units(units: Iterable[dict], on_done: Callable[[dict, dict], list], *, s
     InputError
       The scheduler cannot be reached or has no workers.
     """
-    from .batch import run_unit
 
     dd = _distributed()
     if not isinstance(retries, int) or retries < 0:

@@ -5,7 +5,7 @@ Batch inputs: the stages of a batch from paths, globs and manifests, and its sha
 of stage paths (every way a manifest cannot be read is an InputError naming it, a glob
 that matches nothing names its manifest line); :func:`parse_shard` and
 :func:`select_shard` deal those stages to ``K/N`` shards, deterministically, so N CI
-jobs render disjoint shares of one list. :func:`hierusd.batch.batch_turntables` renders them.
+jobs render disjoint shares of one list. :func:`hierusd.batch.run.batch_turntables` renders them.
 """
 from __future__ import annotations
 
@@ -14,10 +14,10 @@ import os
 from pathlib import Path
 from typing import Iterable, Sequence
 
-from ._inputs import read_input_bytes
-from ._types import PathLike
-from .errors import InputError
-from .turntableplan import CAMERA_SUFFIX
+from .._inputs import read_input_bytes
+from .._types import PathLike
+from ..errors import InputError
+from ..turntable.plan import CAMERA_SUFFIX
 
 GLOB_CHARS = set("*?[")
 

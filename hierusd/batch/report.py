@@ -1,7 +1,7 @@
 """
 Batch reports: each asset's outcome, the batch's summary, its JSON and JUnit forms. L4.
 
-:func:`hierusd.batch.batch_turntables` fills one :class:`AssetReport` per asset from its
+:func:`hierusd.batch.run.batch_turntables` fills one :class:`AssetReport` per asset from its
 units' results and returns them in a :class:`BatchReport`: the exit code of the run, the
 ``--json`` document (:meth:`BatchReport.to_dict`) and the CI report
 (:meth:`BatchReport.write_junit`: a test case per asset render and per golden frame).
@@ -11,9 +11,9 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from hierusd import __version__
-from ._fs import write_text_atomic
-from ._types import PathLike
+from .._fs import write_text_atomic
+from .._types import PathLike
+from .._version import __version__
 
 
 @dataclass
@@ -32,7 +32,7 @@ class AssetReport:
     outputs : dict
       Paths of the camera layer, record, GIF, contact sheet.
     checks : list of dict
-      Golden checks (see :class:`hierusd.turntable.FrameCheck`).
+      Golden checks (see :class:`hierusd.turntable.render.FrameCheck`).
     error, error_kind, traceback : str
       Why it failed (``error_kind`` is ``input``, ``internal`` or ``crash``).
     seconds : float
@@ -61,7 +61,7 @@ class AssetReport:
 @dataclass
 class BatchReport:
     """
-    The outcome of :func:`hierusd.batch.batch_turntables`.
+    The outcome of :func:`hierusd.batch.run.batch_turntables`.
 
     Attributes
     ----------

@@ -8,7 +8,7 @@ thread (no OpenImageIO, TBB or numba pool: its warm-up render runs the rasterise
 serial twins). So forking is safe whatever the parent has done, and a worker starts
 in milliseconds instead of paying the imports and the kernel loads itself. pxr is not
 preloaded: the parent ships each asset's extracted scene with its units
-(:func:`hierusd.batch.batch_turntables`), and a worker that still needs USD imports it.
+(:func:`hierusd.batch.run.batch_turntables`), and a worker that still needs USD imports it.
 """
 from __future__ import annotations
 
@@ -19,7 +19,7 @@ from collections import deque
 from typing import Callable, Iterable
 
 #: what the fork server imports (and so warms: see `warm`) before it forks any worker
-PRELOAD = ["hierusd._forkserver_preload", "hierusd.cli.main"]
+PRELOAD = ["hierusd.batch._forkserver_preload", "hierusd.cli.main"]
 #: the fork server's environment, so that loading its libraries starts no thread: OpenBLAS starts its
 #: pool when numpy loads, USD's Work (TBB) when `import hierusd` registers the schema (the alert off:
 #: USD would print a banner about the override)
@@ -38,17 +38,19 @@ def warm() -> None:
     the rasteriser's serial twins loads every kernel from numba's cache (compiling it
     when the cache is cold), and a PNG write loads OpenImageIO's writer. No thread pool
     is started, so the process stays safe to fork. Called in the fork server (its
-    preload, :mod:`hierusd._forkserver_preload`).
+    preload, :mod:`hierusd.batch._forkserver_preload`).
     """
     import tempfile
 
     before = dict(os.environ)
     import numpy as np
 
-    from . import batch  # noqa: F401  (the units' code: turntable, golden, overlay)
-    from . import imageio, raster
-    from .camera import Camera, look_at
-    from .drawlist import DrawList, MeshBatch
+    # what a worker runs, imported here (the fork server's preload) and not by the module: numba, the kernels
+    from .. import raster
+    from ..geometry.camera import Camera, look_at
+    from ..geometry.drawlist import DrawList, MeshBatch
+    from ..images import imageio
+    from . import units  # noqa: F401  (the units' code: turntable, golden, overlay)
 
     pts = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], np.float32)
     tris = np.array([[0, 1, 3], [0, 3, 2], [4, 6, 7], [4, 7, 5], [0, 4, 5], [0, 5, 1],
@@ -153,7 +155,7 @@ def worker_main(conn, threads: int | None, environ: dict, fn: Callable[[dict], d
     if threads:
         os.environ["NUMBA_NUM_THREADS"] = str(threads)  # for a numba not imported yet
     if threads == 1:
-        from . import raster
+        from .. import raster  # numba: in the worker, not in the parent that imports this module
 
         raster.set_serial(True)  # the serial twins: no thread pool, no hand-offs
     while True:

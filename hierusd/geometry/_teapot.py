@@ -1,7 +1,7 @@
 """
 The Newell teapot: 32 bicubic Bezier patches on 306 control points (the public-domain data as
 printed in Angel & Shreiner's vertices.js / patches.js), and the patch evaluation with analytic
-normals. L0: numpy only, data; ``hierusd.primitives.teapot`` builds the mesh.
+normals. L0: numpy only, data; ``hierusd.geometry.primitives.teapot`` builds the mesh.
 """
 from __future__ import annotations
 

@@ -42,14 +42,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._types import Matrices
+from .._types import Matrices, read_only
 
 _AXES = {"X": (1.0, 0.0, 0.0), "Y": (0.0, 1.0, 0.0), "Z": (0.0, 0.0, 1.0)}
-
-
-def _readonly(a: np.ndarray) -> np.ndarray:
-    a.flags.writeable = False
-    return a
 
 
 def _vec3(value, name: str) -> np.ndarray:
@@ -160,36 +155,6 @@ def euler_xyz_matrices(angles) -> np.ndarray:
     return r
 
 
-def axis_angle_matrices(axis, degrees) -> np.ndarray:
-    """
-    Right-handed rotations about one unit `axis` by each of `degrees` (Rodrigues).
-
-    Parameters
-    ----------
-    axis : (3,) float
-      Unit axis.
-    degrees : (n,) float
-
-    Returns
-    -------
-    r : (n, 3, 3) float
-    """
-    x, y, z = axis_vector(axis)
-    c, s = _cos_sin(np.asanyarray(degrees, dtype=np.float64).reshape(-1))
-    C = 1.0 - c
-    r = np.empty((len(c), 3, 3))
-    r[:, 0, 0] = c + x * x * C
-    r[:, 0, 1] = x * y * C - z * s
-    r[:, 0, 2] = x * z * C + y * s
-    r[:, 1, 0] = y * x * C + z * s
-    r[:, 1, 1] = c + y * y * C
-    r[:, 1, 2] = y * z * C - x * s
-    r[:, 2, 0] = z * x * C - y * s
-    r[:, 2, 1] = z * y * C + x * s
-    r[:, 2, 2] = c + z * z * C
-    return r
-
-
 def euler_xyz_from_matrices(r) -> np.ndarray:
     """
     Angles (x, y, z) in degrees with ``euler_xyz_matrices(angles) == r``, row by row.
@@ -216,51 +181,6 @@ def euler_xyz_from_matrices(r) -> np.ndarray:
         x[lock] = np.arctan2(-r[lock, 1, 2], r[lock, 1, 1])
         z[lock] = 0.0
     return np.degrees(np.stack([x, y, z], axis=1))
-
-
-def quaternions_from_matrices(r) -> np.ndarray:
-    """
-    Unit quaternions (w, x, y, z), real part first as in Gf, of rotations `r`.
-
-    Parameters
-    ----------
-    r : (n, 3, 3) float
-      Proper rotations, column form.
-
-    Returns
-    -------
-    q : (n, 4) float
-      ``w >= 0``.
-    """
-    r = np.asanyarray(r, dtype=np.float64).reshape(-1, 3, 3)
-    n = len(r)
-    q = np.empty((n, 4))
-    tr = r[:, 0, 0] + r[:, 1, 1] + r[:, 2, 2]
-    # pick the numerically largest component for each matrix (Shepperd's method)
-    diag = np.stack([tr, r[:, 0, 0], r[:, 1, 1], r[:, 2, 2]], axis=1)
-    k = np.argmax(diag, axis=1)
-    for case in range(4):
-        m = k == case
-        if not np.any(m):
-            continue
-        a = r[m]
-        if case == 0:
-            t = np.sqrt(1.0 + tr[m]) * 2
-            q[m, 0] = 0.25 * t
-            q[m, 1] = (a[:, 2, 1] - a[:, 1, 2]) / t
-            q[m, 2] = (a[:, 0, 2] - a[:, 2, 0]) / t
-            q[m, 3] = (a[:, 1, 0] - a[:, 0, 1]) / t
-        else:
-            i = case - 1
-            j, kk = (i + 1) % 3, (i + 2) % 3
-            t = np.sqrt(1.0 + a[:, i, i] - a[:, j, j] - a[:, kk, kk]) * 2
-            q[m, 0] = (a[:, kk, j] - a[:, j, kk]) / t
-            q[m, 1 + i] = 0.25 * t
-            q[m, 1 + j] = (a[:, j, i] + a[:, i, j]) / t
-            q[m, 1 + kk] = (a[:, kk, i] + a[:, i, kk]) / t
-    q[q[:, 0] < 0] *= -1.0
-    q /= np.linalg.norm(q, axis=1, keepdims=True)
-    return q
 
 
 def quaternion_matrices(q) -> np.ndarray:
@@ -325,23 +245,6 @@ def _euler_q4(ax, ay, az):
     return _euler_q4_cs(np.cos(hx), np.sin(hx), np.cos(hy), np.sin(hy), np.cos(hz), np.sin(hz))
 
 
-def euler_xyz_quaternions(angles) -> np.ndarray:
-    """
-    Quaternions (w, x, y, z) of ``rotateXYZ`` angles: ``q = qz ⊗ qy ⊗ qx``.
-
-    Parameters
-    ----------
-    angles : (n, 3) float
-      Degrees about x, y, z.
-
-    Returns
-    -------
-    q : (n, 4) float
-    """
-    a = np.ascontiguousarray(np.asanyarray(angles, dtype=np.float64).reshape(-1, 3).T)
-    return np.stack(_euler_q4(a[0], a[1], a[2]), axis=-1)
-
-
 @dataclass(frozen=True)
 class ArrayParts:
     """
@@ -381,7 +284,7 @@ class ArrayParts:
         m[:, :3, :3] = self.rotations * self.scales[:, None, :]
         m[:, :3, 3] = self.positions
         m[:, 3, 3] = 1.0
-        return _readonly(m)
+        return read_only(m)
 
     def euler_xyz(self) -> np.ndarray:
         """(n, 3) ``rotateXYZ`` angles in degrees of each clone's rotation."""

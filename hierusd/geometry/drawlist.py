@@ -12,10 +12,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .._types import read_only
 
-def _ro(a):
-    a.flags.writeable = False
-    return a
+#: The largest frame side, in pixels, the rasteriser draws.
+MAX_SIZE = 16384
+#: The render outputs beside colour (arbitrary output variables): view depth, normals, prim and instance ids.
+AOVS = ("depth", "normal", "id")
 
 
 @dataclass(frozen=True)
@@ -83,9 +85,9 @@ class MeshBatch:
             raise ValueError(f"instances must be (k, 4, 4), got {inst.shape}")
         if tri.size and (tri.min() < 0 or tri.max() >= len(pts)):
             raise ValueError(f"{self.name or 'batch'}: triangle index out of range 0..{len(pts) - 1}")
-        object.__setattr__(self, "points", _ro(pts))
-        object.__setattr__(self, "triangles", _ro(tri))
-        object.__setattr__(self, "instances", _ro(inst))
+        object.__setattr__(self, "points", read_only(pts))
+        object.__setattr__(self, "triangles", read_only(tri))
+        object.__setattr__(self, "instances", read_only(inst))
         n = len(pts)
         for attr, width in (("normals", 3), ("colors", 3), ("opacity", 0)):
             v = getattr(self, attr)
@@ -95,17 +97,17 @@ class MeshBatch:
             want = (n, width) if width else (n,)
             if v.shape != want:
                 raise ValueError(f"{attr} must be {want}, got {v.shape}")
-            object.__setattr__(self, attr, _ro(v))
+            object.__setattr__(self, attr, read_only(v))
         if self.instance_colors is not None:
             ic = np.ascontiguousarray(self.instance_colors, dtype=np.float32)
             if ic.shape != (len(inst), 3):
                 raise ValueError(f"instance_colors must be ({len(inst)}, 3), got {ic.shape}")
-            object.__setattr__(self, "instance_colors", _ro(ic))
+            object.__setattr__(self, "instance_colors", read_only(ic))
         if self.instance_ids is not None:
             ids = np.ascontiguousarray(self.instance_ids, dtype=np.int32)
             if ids.shape != (len(inst), 2):
                 raise ValueError(f"instance_ids must be ({len(inst)}, 2), got {ids.shape}")
-            object.__setattr__(self, "instance_ids", _ro(ids))
+            object.__setattr__(self, "instance_ids", read_only(ids))
 
     def __getstate__(self):
         # the fields only: what the rasteriser keeps on a batch (``_hierusd_*``) is made again where it is drawn
@@ -161,7 +163,7 @@ class DrawList:
             b = np.array(self.bounds, dtype=np.float64)
             if b.shape != (2, 3):
                 raise ValueError(f"bounds must be (2, 3), got {b.shape}")
-            object.__setattr__(self, "bounds", _ro(b))
+            object.__setattr__(self, "bounds", read_only(b))
 
     @property
     def triangle_count(self) -> int:

@@ -8,7 +8,7 @@ Conventions
 - A :class:`MeshData` holds the arrays of a ``UsdGeom.Mesh``, read-only: welded points (one
   point per position), polygons wound counter-clockwise seen from outside (right-handed,
   outward), normals per point or per corner, and the exact bounding box of the points.
-- The builders of :mod:`hierusd.primitives` make their meshes from pieces of polygon soup
+- The builders of :mod:`hierusd.geometry.primitives` make their meshes from pieces of polygon soup
   (corner points, corner normals, face counts): grids (``_grid_soup``) and profiles swept
   about +Z (``_revolve``), welded into one mesh by ``_build``.
 - A mesh file (:data:`MESH_EXTENSIONS`) keeps its own coordinates and, when it has them, its
@@ -21,8 +21,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ._inputs import check_input_file
-from .errors import STRICT, InputError
+from .._inputs import check_input_file
+from ..errors import STRICT, InputError
 
 __all__ = ["MeshData", "MESH_EXTENSIONS", "load_mesh_file", "to_trimesh"]
 

@@ -2,11 +2,11 @@
 Mesh builders for the symbols of the notes -- the eight standard 3ds Max primitives --
 and generic tessellators for the USD gprims (Cube, Sphere, Cylinder, Cone, Capsule, Plane).
 L1: numpy only, no pxr; the :class:`MeshData` they return, its welding and mesh files are
-in :mod:`hierusd.meshes`.
+in :mod:`hierusd.geometry.meshes`.
 
 Conventions
 -----------
-- Every builder returns a :class:`~hierusd.meshes.MeshData`: welded points (one point per
+- Every builder returns a :class:`~hierusd.geometry.meshes.MeshData`: welded points (one point per
   position), polygons wound counter-clockwise seen from outside (right-handed, outward),
   analytic normals and the exact bounding box of the points.
 - The 3ds Max primitives (:func:`build_primitive`) are built the way 3ds Max builds them: Z up,
@@ -26,7 +26,6 @@ import numpy as np
 
 from . import _teapot
 from .meshes import MeshData, _build, _cos_sin, _disc, _grid_soup, _lin, _revolve
-from .meshes import load_mesh_file, to_trimesh  # noqa: F401  (re-exported: tests import them from here)
 
 __all__ = [
     "PRIMITIVE_NAMES", "PRIMITIVE_DEFAULTS", "PRIMITIVE_PARAMS",
@@ -588,7 +587,7 @@ def plane_mesh(width: float = 2.0, length: float = 2.0, axis: str = "Z") -> Mesh
 
 
 # --------------------------------------------------------------------------------------------
-# teapot (data and patch evaluation in hierusd._teapot)
+# teapot (data and patch evaluation in hierusd.geometry._teapot)
 # --------------------------------------------------------------------------------------------
 _teapot_data = _teapot.teapot_data
 _bezier_patch = _teapot.bezier_patch

@@ -5,7 +5,7 @@ Every function returns a (4, 4) float64 matrix ``M`` that maps column vectors,
 ``p' = M @ p``, so the instance transform of the notes reads as written:
 ``M = translate(d) @ rotate_euler("XYZ", u) @ scale(s)``.
 USD's ``Gf.Matrix4d`` is the transpose (row vectors); cross that line only
-through ``hierusd.usdmath``.
+through ``hierusd.usd.gf``.
 """
 from __future__ import annotations
 
@@ -13,7 +13,7 @@ import math
 
 import numpy as np
 
-from ._types import Matrix
+from .._types import Matrix
 
 _EULER_ORDERS = ("XYZ", "XZY", "YXZ", "YZX", "ZXY", "ZYX")
 
@@ -140,22 +140,6 @@ def rotate_euler(order: str, xyz) -> Matrix:
     for letter in order:  # first letter is applied first, i.e. is rightmost
         k = "XYZ".index(letter)
         m = _rot(k, ang[k]) @ m
-    return m
-
-
-def quat_matrix(w: float, x: float, y: float, z: float) -> Matrix:
-    """Rotation of the unit quaternion (w, x, y, z), real part first as in Gf."""
-    q = np.array([w, x, y, z], dtype=np.float64)
-    n = np.linalg.norm(q)
-    if not n > 0:
-        raise ValueError("quaternion must not be zero")
-    w, x, y, z = q / n
-    m = np.eye(4)
-    m[:3, :3] = [
-        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-    ]
     return m
 
 

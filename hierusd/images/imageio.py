@@ -6,25 +6,29 @@ already-encoded 8-bit values and are written as they are). PNG/JPEG/GIF/WebP get
 sRGB-encoded 8-bit colour; EXR/TIFF keep linear float32 and carry AOVs as named
 channels. Row 0 is the top of the image; nothing flips. Every file is written to a
 temporary name beside the target and renamed (``hierusd._fs.atomic_path``). The 8-bit
-sRGB encoding (and the in-memory PNG of ``hierusd poser``) is :mod:`hierusd.srgb`'s.
+sRGB encoding (and the in-memory PNG of ``hierusd poser``) is :mod:`hierusd.images.srgb`'s.
 """
 from __future__ import annotations
 
 import math
+import os
+import stat
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Mapping, Sequence
 
 import numpy as np
 
-from ._fs import atomic_path
-from ._optional import require
-from ._types import PathLike
-from .srgb import (_as_image, _encode8, _encode8_reference, _srgb_tables, encode8, encode_png,  # noqa: F401
-                   srgb_decode, srgb_encode)  # (public here too)
+from .._fs import atomic_path
+from .._inputs import check_input_file
+from .._optional import require
+from .._types import PathLike
+from ..errors import InputError
+from . import _webp
+from .srgb import _as_image, _encode8, srgb_decode
 
 FLOAT_FORMATS = (".exr", ".tif", ".tiff")
-BYTE_FORMATS = (".png", ".jpg", ".jpeg", ".gif", ".webp")
+BYTE_FORMATS = (".png", ".jpg", ".jpeg", ".webp", ".gif")
 #: AOV name -> channel names in float files.
 AOV_CHANNELS = {"depth": ("Z",), "normal": ("N.x", "N.y", "N.z"), "id": ("id", "instanceId")}
 
@@ -77,8 +81,8 @@ def _write_array(path: Path, tmp: Path, pixels: np.ndarray, names, metadata, qua
         # libpng's row filter "none" (PNG_FILTER_NONE): renders are flat colour, so trying every filter
         # per row (the default) costs twice the time for larger files
         spec.attribute("png:filter", 8)
-        # zlib level 3, not libpng's 6: a 512x512 turntable frame writes in 4.3 ms instead of 7.5 (the
-        # largest per-frame cost of a turntable) for a file about 1.6x the size (22 KB against 14 KB)
+        # zlib level 3, not libpng's 6: writing is the largest per-frame cost of a turntable, and level 3
+        # writes about twice as fast for somewhat larger files (benchmarks/bench_turntable.py)
         spec.attribute("png:compressionLevel", 3)
     if path.suffix.lower() == ".webp":
         # lossless unless a quality asks for lossy (WebP's lossy mode smears render edges)
@@ -213,6 +217,22 @@ def read_metadata(path: PathLike) -> dict[str, str]:
         return {p.name: str(p.value) for p in spec.extra_attribs if isinstance(p.value, str)}
     finally:
         inp.close()
+
+
+
+def check_image_file(path: PathLike) -> Path:
+    """
+    `path`, once it is known to be a regular file this process can read (a picture to compare).
+
+    Raises
+    ------
+    InputError
+      One line naming `path`: missing, a folder, unreadable, or not a regular file (a FIFO, a device).
+    """
+    path = check_input_file(path, "an image file", denied="cannot read: permission denied")
+    if not stat.S_ISREG(os.stat(path).st_mode):
+        raise InputError(path, None, "not a regular file")
+    return path
 
 
 @dataclass(frozen=True)
@@ -396,8 +416,6 @@ def write_animation(path: PathLike, frames: Sequence, fps: float = 12.0, *, loop
 
 def _write_webp_animation(path: Path, imgs: list, fps: float, loop: int) -> Path:
     import tempfile
-
-    from . import _webp
 
     h, w, nc = imgs[0].shape
     if nc in (1, 2):  # WebP has no grey: repeat the channel

@@ -6,7 +6,7 @@ gives the same bytes for RGBA frames by table look-up (the largest per-frame cos
 PNG frames otherwise); :func:`encode_png` wraps them in a PNG with the standard
 library's zlib (``hierusd poser``). numpy only: no OpenImageIO, no numba (once the
 rasteriser is loaded, it lends :func:`encode8` its compiled loop over the same tables,
-:func:`use_kernel`); the files themselves are :mod:`hierusd.imageio`'s.
+:func:`use_kernel`); the files themselves are :mod:`hierusd.images.imageio`'s.
 """
 from __future__ import annotations
 
@@ -180,7 +180,7 @@ def encode8(rgba) -> np.ndarray:
 
 def encode_png(frame_or_rgba, *, level: int = 1) -> bytes:
     """
-    A PNG of `frame_or_rgba` in memory: the pixels :func:`hierusd.imageio.write_image` writes to a .png, as bytes.
+    A PNG of `frame_or_rgba` in memory: the pixels :func:`hierusd.images.imageio.write_image` writes to a .png, as bytes.
 
     Encoded with the standard library's zlib (no file is written anywhere), unfiltered
     rows, an ``sRGB`` chunk; ``level`` 1 favours speed over size. Used by ``hierusd poser``.

@@ -12,14 +12,15 @@ from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
-from .errors import InputError
+from ..errors import InputError
 
 
 # --------------------------------------------------------------------------- schemas
 @lru_cache(maxsize=None)
 def _validator(name: str):
-    import jsonschema
     from importlib import resources
+
+    import jsonschema
     from referencing import Registry, Resource
 
     docs = {}
@@ -33,7 +34,7 @@ def _validator(name: str):
 
 
 def schema(name: str) -> dict:
-    """The JSON Schema ``table`` or ``symbols`` as a dict."""
+    """The JSON Schema ``table``, ``symbols`` or ``model`` (``schemas/NAME.schema.json``) as a dict."""
     from importlib import resources
 
     return json.loads(resources.files("hierusd.schemas").joinpath(f"{name}.schema.json").read_text())

@@ -7,7 +7,7 @@ its parent, in xformOpOrder = column-product order), DOFs that drive some of
 those ops, and children. Shared parts are trees authored once and instanced.
 
 The JSON form (``schemas/model.schema.json``) lists nodes flat, each naming
-its parent; :func:`hierusd.modelfile.read_model` checks it and reports mistakes as
+its parent; :func:`hierusd.inputs.modelfile.read_model` checks it and reports mistakes as
 ``InputError(file, "#/nodes/3/parent", ...)`` (a JSON pointer).
 """
 from __future__ import annotations
@@ -19,9 +19,9 @@ from typing import Any, Iterator, Mapping, Sequence
 
 import numpy as np
 
-from . import xforms
-from ._types import Matrix
-from .errors import InputError
+from .._types import Matrix
+from ..errors import InputError
+from ..geometry import xforms
 
 ROTATE1 = ("rotateX", "rotateY", "rotateZ")
 EULER = tuple("rotate" + o for o in ("XYZ", "XZY", "YXZ", "YZX", "ZXY", "ZYX"))
@@ -29,7 +29,8 @@ OP_TYPES = ("translate", "scale") + ROTATE1 + EULER
 INVERT = "!invert!"
 GEOM_CHILD = "Geom"
 _IDENT = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
-_AXES = {"X": 0, "Y": 1, "Z": 2}
+#: Axis letter -> vector component.
+AXIS_INDEX = {"X": 0, "Y": 1, "Z": 2}
 
 
 def _w(where: str | None, fallback: str) -> str:
@@ -172,7 +173,7 @@ class DOF:
                 raise InputError(None, where, f"DOF {self.name!r}: axis {self.axis} does not match op {self.op!r}")
             object.__setattr__(self, "axis", ax)
         elif typ == "translate":
-            if self.axis not in _AXES:
+            if self.axis not in AXIS_INDEX:
                 raise InputError(None, where, f"prismatic DOF {self.name!r} needs an axis (X, Y or Z)")
         else:
             raise InputError(None, where, f"DOF {self.name!r} drives op {self.op!r}; a DOF drives a "
@@ -219,11 +220,11 @@ def limits_text(lower: float | None, upper: float | None) -> str:
 @dataclass(frozen=True)
 class Geometry:
     """
-    What a node draws: a symbol (see hierusd.symbols) placed in the node's frame.
+    What a node draws: a symbol (see hierusd.authoring.symbols) placed in the node's frame.
 
     A ``box`` is authored as in the notes, a unit Cube (size 1) with
     ``[translate(0, h/2, 0), scale(width, height, length)]`` (width along x): its origin is
-    the centre of its base. Parameters are checked by ``hierusd.symbols.symbol_spec`` when
+    the centre of its base. Parameters are checked by ``hierusd.authoring.symbols.symbol_spec`` when
     the model is built.
 
     Attributes
@@ -231,7 +232,7 @@ class Geometry:
     symbol : str
       Primitive name, ``mesh`` or ``usd``.
     params : mapping
-      Primitive parameters (box: width, height, length; see hierusd.primitives).
+      Primitive parameters (box: width, height, length; see hierusd.geometry.primitives).
     color : (3,) float or None
     ops : tuple of Op
       Extra placement of the geometry inside the node (applied to the symbol root).
@@ -373,7 +374,7 @@ class Node:
                 if d.type == "revolute":
                     return float(v)
                 base = list(op.value if op.value is not None else (0.0, 0.0, 0.0))
-                base[_AXES[d.axis]] = float(v)
+                base[AXIS_INDEX[d.axis]] = float(v)
                 return tuple(base)
         return op.value if op.value is not None else op.identity_value()
 
@@ -462,9 +463,9 @@ class Model:
         if dof.rolling_radius is None:
             return 1.0 if dof.gain is None else dof.gain
         src = self.dofs()[dof.driven_by][1]
-        up = np.eye(3)[_AXES[self.up_axis]]
-        travel = np.eye(3)[_AXES[src.axis]]
-        spin = np.eye(3)[_AXES[dof.axis]]
+        up = np.eye(3)[AXIS_INDEX[self.up_axis]]
+        travel = np.eye(3)[AXIS_INDEX[src.axis]]
+        spin = np.eye(3)[AXIS_INDEX[dof.axis]]
         sign = float(np.dot(np.cross(up, travel), spin))
         return sign * 180.0 / (math.pi * dof.rolling_radius)
 

@@ -1,6 +1,6 @@
 """
 Model files: the JSON form of a model (``schemas/model.schema.json``) read into the
-:class:`~hierusd.model.Model` values, mistakes reported as ``InputError(file,
+:class:`~hierusd.inputs.model.Model` values, mistakes reported as ``InputError(file,
 "#/nodes/3/parent", ...)`` (a JSON pointer) and, for a file, its line. L1: no pxr; jsonschema
 for the schema check.
 
@@ -9,24 +9,18 @@ parents make one tree (known names, no cycles, one root) and builds it.
 """
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Any, Sequence
 
-from ._types import PathLike
-from ._inputs import read_json
-from .errors import InputError
+from .._inputs import read_json
+from .._types import PathLike
+from ..errors import InputError
+from .jsondocs import json_lines, schema
 from .model import DOF, Animation, Geometry, Model, Node, Op
 
 
-
 def _schema():
-    path = Path(__file__).resolve().parent.parent / "schemas" / "model.schema.json"
-    if not path.exists():  # installed (non-editable): the data package
-        from hierusd import schemas
-
-        path = Path(schemas.__file__).resolve().parent / "model.schema.json"
-    return json.loads(path.read_text())
+    return schema("model")
 
 
 def _ptr(parts: Sequence[Any]) -> str:
@@ -60,8 +54,6 @@ def with_model_line(exc: InputError) -> InputError:
     `exc` with the line of its JSON pointer in front, when its source is a model file:
     ``m.json:#/nodes/1/ops/0: ...`` becomes ``m.json:14: #/nodes/1/ops/0: ...``.
     """
-    from .jsondocs import json_lines
-
     where = exc.where
     if not (isinstance(where, str) and where.startswith("#") and exc.source):
         return exc

@@ -1,7 +1,7 @@
 """
 Symbol/instance tables (CSV or JSON) and symbols tables, read and validated into frozen values. L1: no pxr.
-The values are in :mod:`hierusd.tablevalues`; the JSON Schema checks and the line numbers of JSON
-locations in :mod:`hierusd.jsondocs`.
+The values are in :mod:`hierusd.inputs.tablevalues`; the JSON Schema checks and the line numbers of JSON
+locations in :mod:`hierusd.inputs.jsondocs`.
 
 The notes' table has one row per instance: the symbol number and the parameters
 ``sx sy sz | ux uy uz | dx dy dz`` (scale, rotation in degrees about x/y/z,
@@ -38,10 +38,11 @@ import re
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
-from ._types import PathLike
-from ._inputs import load_json, read_text
-from .errors import InputError
-from .jsondocs import json_lines, schema, validate_json, with_json_line  # noqa: F401  (json_lines, schema: tests)
+from .._fs import may_access
+from .._inputs import load_json, read_text
+from .._types import PathLike
+from ..errors import InputError
+from .jsondocs import validate_json, with_json_line
 from .tablevalues import _NAME_RE, KINDS, MODES, PRIMITIVES, ArrayDef, Color, Row, SymbolDef, Table, symbol_prim_name
 
 MAX_CLONES = 10_000_000
@@ -163,7 +164,7 @@ def _symbol_def(key: str, kind: str, params: dict, source: str | None, prim: str
             raise InputError(file, where, f"source: cannot read {kind} file {p}: is a folder")
         if not p.is_file():
             raise InputError(file, where, f"source: cannot read {kind} file {p}: no such file")
-        if not os.access(p, os.R_OK):
+        if not may_access(p, os.R_OK):
             raise InputError(file, where, f"source: cannot read {kind} file {p}: permission denied")
     elif source:
         raise InputError(file, where, f"source: only mesh and usd symbols take a source file, not {kind}")

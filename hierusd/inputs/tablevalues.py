@@ -2,9 +2,9 @@
 The values a symbol/instance table is read into: its symbols, rows, arrays of clones and the
 table itself. L1: frozen dataclasses, no pxr.
 
-:func:`hierusd.tables.read_table` (and ``read_symbols``) read and validate the CSV or JSON files
-into these values; :mod:`hierusd.convert` writes them as USD. A row's transform is
-``M = T(d) · rotateXYZ(u) · S(s)``; an array's clones are placed by :mod:`hierusd.arrays`.
+:func:`hierusd.inputs.tables.read_table` (and ``read_symbols``) read and validate the CSV or JSON files
+into these values; :mod:`hierusd.authoring.convert` writes them as USD. A row's transform is
+``M = T(d) · rotateXYZ(u) · S(s)``; an array's clones are placed by :mod:`hierusd.geometry.arrays`.
 """
 from __future__ import annotations
 
@@ -12,11 +12,12 @@ import re
 from dataclasses import dataclass, field
 from typing import Any, Mapping
 
+from ..geometry import arrays
+
 PRIMITIVES = ("box", "sphere", "geosphere", "cylinder", "cone", "tube", "torus", "teapot")
-"""Primitive names a row may use directly (same list as ``hierusd.symbols.PRIMITIVE_NAMES``)."""
+"""Primitive names a row may use directly (same list as ``hierusd.authoring.symbols.PRIMITIVE_NAMES``)."""
 KINDS = PRIMITIVES + ("mesh", "usd")
 MODES = ("copy", "instance", "reference")
-ARRAY_AS = MODES + ("pointinstancer",)
 
 _NAME_RE = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
 
@@ -36,7 +37,7 @@ class SymbolDef:
     kind : str
       One of KINDS.
     params : mapping
-      Raw primitive parameters (checked later by ``hierusd.symbols.symbol_spec``).
+      Raw primitive parameters (checked later by ``hierusd.authoring.symbols.symbol_spec``).
     source : str or None
       Mesh or USD file, resolved against the table's folder.
     prim : str or None
@@ -102,7 +103,7 @@ class Row:
 @dataclass(frozen=True)
 class ArrayDef:
     """
-    One array of clones (see :mod:`hierusd.arrays` for the placement formula).
+    One array of clones (see :mod:`hierusd.geometry.arrays` for the placement formula).
 
     Attributes
     ----------
@@ -147,8 +148,7 @@ class ArrayDef:
     color: Color | None = None
 
     def parts(self):
-        """The clones as :class:`hierusd.arrays.ArrayParts`."""
-        from . import arrays
+        """The clones as :class:`hierusd.geometry.arrays.ArrayParts`."""
 
         common = dict(totals=self.totals, rotate=self.rotate, scale=self.scale, u=self.u, s=self.s)
         if self.type == "linear":

@@ -5,39 +5,14 @@ and printing numbers and matrices the way USD prints them. L3.
 from __future__ import annotations
 
 import math
-import os
 
-from .errors import InputError
-from .stageio import open_stage
+from ..errors import InputError
 
 USD_LAYOUT_NOTE = "USD row-vector form (p' = p * M), translation in the last row"
 """How matrices are shown to users (``"layout": "usd"`` in JSON)."""
 
 
-def _open(stage_or_path):
-    """(stage, source name for messages)."""
-    if isinstance(stage_or_path, (str, bytes)) or hasattr(stage_or_path, "__fspath__"):
-        path = os.fspath(stage_or_path)
-        return open_stage(path), str(path)
-    layer = stage_or_path.GetRootLayer()
-    return stage_or_path, (layer.realPath or layer.identifier)
-
-
-def _time_code(time, source=None):
-    from pxr import Usd
-
-    if time is None:
-        return Usd.TimeCode.Default()
-    try:
-        t = float(time)
-    except (TypeError, ValueError):
-        raise InputError(source, "--time", f"time must be a number, got {time!r}") from None
-    if not math.isfinite(t):
-        raise InputError(source, "--time", f"time must be finite, got {time!r}")
-    return Usd.TimeCode(t)
-
-
-def _predicate(instance_proxies: bool):
+def traversal_predicate(instance_proxies: bool):
     from pxr import Usd
 
     if instance_proxies:
@@ -45,7 +20,7 @@ def _predicate(instance_proxies: bool):
     return Usd.PrimDefaultPredicate
 
 
-def _roots(stage, paths, source):
+def root_prims(stage, paths, source):
     """Prims to start from; every path is checked before anything is produced."""
     from pxr import Sdf
 
@@ -64,7 +39,7 @@ def _roots(stage, paths, source):
     return prims
 
 
-def _tf_input(exc, source, where) -> InputError:
+def tf_input_error(exc, source, where) -> InputError:
     """A USD error about authored data, as an InputError at `where`."""
     lines = [ln.strip() for ln in str(exc).splitlines() if ln.strip()]
     msg = lines[-1] if lines else "USD error"
@@ -73,19 +48,14 @@ def _tf_input(exc, source, where) -> InputError:
     return InputError(source, where, msg.strip("'").replace(" Returning identity matrix.", ""))
 
 
-def _tf_guard(fn, source, where):
+def tf_guard(fn, source, where):
     """Run `fn`, turning a USD error about authored data into an InputError at `where`."""
     from pxr import Tf
 
     try:
         return fn()
     except Tf.ErrorException as exc:
-        raise _tf_input(exc, source, where) from None
-
-
-def _ro(m):
-    m.flags.writeable = False
-    return m
+        raise tf_input_error(exc, source, where) from None
 
 
 def usd_number(x: float) -> str:

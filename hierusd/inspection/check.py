@@ -1,25 +1,14 @@
 """
-Flattening (optionally de-instancing) and validating any stage. L3.
+Validating any stage: every ``pxr.UsdValidation`` validator (``hierusd check``). L3.
 
-``check_stage`` runs every ``pxr.UsdValidation`` validator the installed plugins
-provide; a validator whose plugin cannot be loaded is reported apart from the
-stage's own errors. ``flatten_stage`` writes ``Usd.Stage.Flatten()``, which keeps
-scenegraph instancing, or with ``deinstance`` makes every instance an
-independent copy first (a DCC's "make unique").
+``check_stage`` runs every validator the installed plugins provide; a validator whose
+plugin cannot be loaded is reported apart from the stage's own errors.
 """
 from __future__ import annotations
 
-import os
 from dataclasses import dataclass
-from pathlib import Path
 
-import numpy as np
-
-from ._fs import atomic_path
-from ._types import PathLike
-from .errors import STRICT, HierusdError, InputError
-from .stageio import check_usd_output
-from .stagequery import _open
+from ..usd.stageio import stage_and_source
 
 
 def _tf_text(exc) -> str:
@@ -28,7 +17,6 @@ def _tf_text(exc) -> str:
     return msg.split(" : ", 1)[1].strip("'") if " : " in msg else msg
 
 
-# ----------------------------------------------------------------------------- check
 @dataclass(frozen=True)
 class CheckIssue:
     """
@@ -174,7 +162,7 @@ def check_stage(stage_or_path) -> CheckReport:
     """
     from pxr import UsdValidation
 
-    stage, source = _open(stage_or_path)
+    stage, source = stage_and_source(stage_or_path)
     validators, missing = _load_validators()
     found = UsdValidation.ValidationContext(validators).Validate(stage)
     issues = []
@@ -190,134 +178,3 @@ def check_stage(stage_or_path) -> CheckReport:
     issues.sort(key=lambda i: rank[i.severity])  # stable: keeps validator order within a group
     names = tuple(sorted(v.GetMetadata().name for v in validators))
     return CheckReport(source, tuple(issues), names, tuple(sorted(missing)))
-
-
-# ----------------------------------------------------------------------------- flatten
-@dataclass(frozen=True)
-class FlattenReport:
-    """
-    What ``flatten_stage`` wrote.
-
-    Attributes
-    ----------
-    path : Path
-      The output file.
-    prims : int
-      Prims on the written stage (instance proxies included).
-    instances : int
-      Instances on the written stage (0 with `deinstance`).
-    made_unique : int
-      Instances turned into independent copies (nested ones counted once per copy; instances inside
-      abstract ``class`` prims are switched off too but not counted).
-    """
-
-    path: Path
-    prims: int
-    instances: int
-    made_unique: int
-
-
-def _deinstanced(stage):
-    """A new stage on the same root layer whose session layer switches every instance off, nested ones too."""
-    from pxr import Sdf, Usd
-
-    session = Sdf.Layer.CreateAnonymous(".usda")
-    if stage.GetSessionLayer():
-        session.TransferContent(stage.GetSessionLayer())
-    work = Usd.Stage.Open(stage.GetRootLayer(), session, stage.GetPathResolverContext(), Usd.Stage.LoadAll)
-    work.SetEditTarget(Usd.EditTarget(session))
-    made = 0
-    for _ in range(64):  # nesting depth; each pass exposes the next level
-        instances = [p for p in work.Traverse(Usd.TraverseInstanceProxies(Usd.PrimAllPrimsPredicate))
-                     if p.IsInstance()]
-        if not instances:
-            break
-        made += sum(1 for p in instances if not p.IsAbstract())  # those in class prims are switched off too
-        instances = [p.GetPath() for p in instances]
-        with Sdf.ChangeBlock():
-            for path in instances:
-                spec = Sdf.CreatePrimInLayer(session, path)
-                spec.SetInfo("instanceable", False)
-    return work, made
-
-
-def _check_not_an_input(stage, out: Path) -> None:
-    """InputError when `out` is one of the stage's own layers (writing it would destroy an input)."""
-    if not out.exists():
-        return
-    for layer in stage.GetUsedLayers():
-        real = layer.realPath
-        if real and os.path.exists(real) and os.path.samefile(real, out):
-            what = "the stage itself" if layer == stage.GetRootLayer() else "a layer the stage uses"
-            raise InputError(out, None, f"is {what}; flattening onto it would destroy an input "
-                                        "(give another -o)")
-
-
-def flatten_stage(src, out: PathLike, *, deinstance: bool = False) -> FlattenReport:
-    """
-    Write the composed stage as one layer: ``Usd.Stage.Flatten``.
-
-    Parameters
-    ----------
-    src : Usd.Stage or path
-      The stage (not modified) or a USD file.
-    out : path
-      Output; the format follows the extension (.usda, .usdc, .usd, .usdz).
-      Written atomically.
-    deinstance : bool
-      Make every scenegraph instance an independent copy first: the result has
-      no instanceable prims and each former instance has its own specs.
-      PointInstancers are left as they are.
-
-    Returns
-    -------
-    FlattenReport
-
-    Raises
-    ------
-    InputError
-      Unreadable input or an output name without a USD extension.
-    """
-    from pxr import Sdf, Usd, UsdUtils
-
-    out = check_usd_output(out)
-    original, source = _open(src)
-    _check_not_an_input(original, out)
-    stage, made = _deinstanced(original) if deinstance else (original, 0)
-    flat = stage.Flatten()
-    with atomic_path(out) as tmp:
-        if out.suffix.lower() == ".usdz":
-            layer = Sdf.Layer.CreateAnonymous(".usdc")
-            layer.TransferContent(flat)
-            tmp_usdc = tmp.with_suffix(".usdc")
-            try:
-                if not layer.Export(str(tmp_usdc)) or not UsdUtils.CreateNewUsdzPackage(str(tmp_usdc), str(tmp)):
-                    raise OSError(f"cannot write {out}")
-            finally:
-                tmp_usdc.unlink(missing_ok=True)
-        elif not flat.Export(str(tmp)):
-            raise OSError(f"cannot write {out}")
-        result = Usd.Stage.Open(str(tmp))
-        prims = sum(1 for _ in Usd.PrimRange.Stage(result, Usd.TraverseInstanceProxies()))
-        n_inst = sum(1 for p in Usd.PrimRange.Stage(result, Usd.TraverseInstanceProxies()) if p.IsInstance())
-        if deinstance:
-            if result.GetPrototypes() or n_inst:
-                raise HierusdError(f"{out}: de-instancing left {n_inst} instances")
-            if STRICT:
-                _assert_same_worlds(original, result, source)
-        del result
-    return FlattenReport(out, prims, n_inst, made)
-
-
-def _assert_same_worlds(a, b, source) -> None:
-    from pxr import Usd, UsdGeom
-
-    ca, cb = UsdGeom.XformCache(), UsdGeom.XformCache()
-    for p in Usd.PrimRange.Stage(a, Usd.TraverseInstanceProxies()):
-        q = b.GetPrimAtPath(p.GetPath())
-        if not q:
-            raise AssertionError(f"{source}: {p.GetPath()} missing after de-instancing")
-        ma = np.array(ca.GetLocalToWorldTransform(p))
-        mb = np.array(cb.GetLocalToWorldTransform(q))
-        if np.abs(ma - mb).max() > 1e-9 * max(1.0, np.abs(ma).max()):
-            raise AssertionError(f"{source}: world transform of {p.GetPath()} changed by de-instancing")

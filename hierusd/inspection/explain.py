@@ -1,7 +1,7 @@
 """
 Why a prim lands where it does: the chain of transforms from the root, op by op. L3.
 
-``explain_transform`` evaluates every xformOp itself (:mod:`hierusd.xformops`) and, under
+``explain_transform`` evaluates every xformOp itself (:mod:`hierusd.inspection.xformops`) and, under
 ``STRICT``, checks the product against ``UsdGeom.XformCache``.
 """
 from __future__ import annotations
@@ -10,12 +10,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .._types import Matrix, read_only
+from ..errors import STRICT
+from ..geometry.xforms import decompose_trs, trs
+from ..usd.stageio import stage_and_source, time_code
 from . import xformops
-from ._types import Matrix
-from .errors import STRICT
-from .stagequery import (USD_LAYOUT_NOTE, _open, _ro, _roots, _time_code, json_safe, time_text, usd_matrix_text,
-                         usd_number)
-from .xforms import decompose_trs, trs
+from ._common import USD_LAYOUT_NOTE, json_safe, root_prims, time_text, usd_matrix_text, usd_number
 
 
 @dataclass(frozen=True)
@@ -151,9 +151,9 @@ def explain_transform(stage, path: str, *, time: float | None = None) -> Explana
     InputError
       Unknown prim path, bad time, or ops USD cannot evaluate.
     """
-    stage, source = _open(stage)
-    tc = _time_code(time, source)
-    (prim,) = _roots(stage, [path], source)
+    stage, source = stage_and_source(stage)
+    tc = time_code(time, source)
+    (prim,) = root_prims(stage, [path], source)
     t = None if time is None else float(time)
     prims = []
     p = prim
@@ -166,7 +166,7 @@ def explain_transform(stage, path: str, *, time: float | None = None) -> Explana
         lt = xformops.local_transform(p, t, source=source)
         with np.errstate(invalid="ignore", over="ignore"):
             world = lt.matrix.copy() if lt.resets else world @ lt.matrix
-        chain.append(ChainStep(str(p.GetPath()), lt, _ro(world.copy())))
+        chain.append(ChainStep(str(p.GetPath()), lt, read_only(world.copy())))
     if STRICT:
         from pxr import UsdGeom
 
@@ -185,7 +185,7 @@ def explain_transform(stage, path: str, *, time: float | None = None) -> Explana
         if err > 1e-9 * max(1.0, np.abs(world).max()):
             note = f"T·R·S reproduces the matrix only to {err:.3g}"
         else:
-            dec = (_ro(d), _ro(u), _ro(s))
+            dec = (read_only(d), read_only(u), read_only(s))
     except ValueError as exc:
         note = str(exc)
-    return Explanation(str(prim.GetPath()), t, tuple(chain), _ro(world), dec, note)
+    return Explanation(str(prim.GetPath()), t, tuple(chain), read_only(world), dec, note)

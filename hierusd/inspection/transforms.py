@@ -9,11 +9,11 @@ the same numbers (the tests hold both against ``UsdGeom.XformCache`` to 1e-9):
   instance's prototype subtree is evaluated once and reused for every instance
   of it (world of a proxy = its transform relative to the prototype root, times
   the instance's world; ``!resetXformStack!`` inside a prototype is honoured).
-- ``"ops"``: our own op-by-op evaluation (:mod:`hierusd.xformops`) with a
+- ``"ops"``: our own op-by-op evaluation (:mod:`hierusd.inspection.xformops`) with a
   matrix stack, as the traversal of the notes does.
 
-Explanations live in :mod:`hierusd.explain`, flattening and validation in
-:mod:`hierusd.stagetools`; both are re-exported here.
+This module is ``hierusd xforms``; explanations live in :mod:`hierusd.inspection.explain`,
+validation in :mod:`hierusd.inspection.check` and flattening in :mod:`hierusd.inspection.flatten`.
 """
 from __future__ import annotations
 
@@ -23,13 +23,20 @@ from typing import Iterator
 
 import numpy as np
 
+from .._types import Matrices, Matrix, read_only
+from ..errors import InputError
+from ..usd.stageio import stage_and_source, time_code
 from . import xformops
-from ._types import Matrices, Matrix
-from .errors import InputError
-from .explain import ChainStep, Explanation, explain_transform  # noqa: F401
-from .stagequery import (USD_LAYOUT_NOTE, _open, _predicate, _ro, _roots, _tf_guard, _tf_input,  # noqa: F401
-                         _time_code, json_safe, time_text, usd_matrix_text, usd_number)
-from .stagetools import CheckIssue, CheckReport, FlattenReport, check_stage, flatten_stage  # noqa: F401
+from ._common import (
+    USD_LAYOUT_NOTE,
+    json_safe,
+    root_prims,
+    tf_guard,
+    tf_input_error,
+    time_text,
+    traversal_predicate,
+    usd_matrix_text,
+)
 
 CHUNK = 2048
 """Prims per output block: memory stays flat in the number of prims."""
@@ -43,8 +50,8 @@ class _Block:
 
     def __init__(self, suffixes, rel, absolute):
         self.suffixes = suffixes
-        self.rel = _ro(rel)
-        self.absolute = _ro(absolute)
+        self.rel = read_only(rel)
+        self.absolute = read_only(absolute)
         self.any_abs = bool(absolute.any())
         self.k = len(suffixes)
 
@@ -75,7 +82,7 @@ class _ProtoBlocks:
         next(it)  # the prototype root stands for the instance prim itself
         for p in it:
             path = p.GetPath()
-            local, resets = _tf_guard(lambda: self.cache.GetLocalTransformation(p), self.source, str(path))
+            local, resets = tf_guard(lambda: self.cache.GetLocalTransformation(p), self.source, str(path))
             L = np.array(local, dtype=np.float64)
             prel, pabs = rel_of[path.GetParentPath()]
             rel, ab = (L, True) if resets else (L @ prel, pabs)
@@ -135,7 +142,7 @@ def _cache_blocks(stage, roots, tc, instance_proxies, source, chunk=CHUNK):
     from pxr import Tf, Usd, UsdGeom
 
     cache = UsdGeom.XformCache(tc)
-    pred = _predicate(instance_proxies)
+    pred = traversal_predicate(instance_proxies)
     protos = _ProtoBlocks(cache, pred, source)
     l2w = cache.GetLocalToWorldTransform
     paths: list[str] = []
@@ -162,7 +169,7 @@ def _cache_blocks(stage, roots, tc, instance_proxies, source, chunk=CHUNK):
             try:
                 world = l2w(prim)
             except Tf.ErrorException as exc:  # bad authored data: name the prim
-                raise _tf_input(exc, source, ps) from None
+                raise tf_input_error(exc, source, ps) from None
             paths.append(ps)
             gfs.append(world)
             if instance_proxies and prim.IsInstance():
@@ -201,7 +208,7 @@ def _ops_walk(stage, roots, time, instance_proxies, source):
     """Our own evaluation with a matrix stack; yields (path, column-form world)."""
     from pxr import Usd
 
-    pred = _predicate(instance_proxies)
+    pred = traversal_predicate(instance_proxies)
     for root in roots:
         stack = []  # (Sdf.Path, world) of the current ancestors
         if not root.IsPseudoRoot() and not root.GetParent().IsPseudoRoot():
@@ -218,7 +225,7 @@ def _ops_walk(stage, roots, time, instance_proxies, source):
             lt = xformops.local_transform(prim, time, source=source)
             world = lt.matrix.copy() if lt.resets else parent_world @ lt.matrix
             stack.append((path, world))
-            yield str(path), _ro(world)
+            yield str(path), read_only(world)
 
 
 def world_transforms(stage, paths=None, *, time: float | None = None, instance_proxies: bool = True,
@@ -253,9 +260,9 @@ def world_transforms(stage, paths=None, *, time: float | None = None, instance_p
     InputError
       Unknown prim path, bad time, or authored xformOps USD cannot evaluate.
     """
-    stage, source = _open(stage)
-    tc = _time_code(time, source)
-    roots = _roots(stage, paths, source)
+    stage, source = stage_and_source(stage)
+    tc = time_code(time, source)
+    roots = root_prims(stage, paths, source)
     if method == "ops":
         yield from _ops_walk(stage, roots, None if time is None else float(time), instance_proxies, source)
         return
@@ -300,10 +307,10 @@ def write_xforms(stage, out, paths=None, *, time: float | None = None, as_json: 
     count : int
       Prims (or instances) written.
     """
-    stage, src = _open(stage)
+    stage, src = stage_and_source(stage)
     source = source or src
-    tc = _time_code(time, source)
-    roots = _roots(stage, paths, source)
+    tc = time_code(time, source)
+    roots = root_prims(stage, paths, source)
     if instances:
         return _write_instances(stage, out, roots, time, as_json, source)
     count = 0
@@ -362,7 +369,7 @@ def _instancer_prims(roots):
     from pxr import Usd, UsdGeom
 
     for root in roots:
-        for prim in Usd.PrimRange(root, _predicate(True)):
+        for prim in Usd.PrimRange(root, traversal_predicate(True)):
             if prim.IsA(UsdGeom.PointInstancer):
                 yield prim
 
@@ -371,7 +378,7 @@ def _check_instancers(roots, time, source) -> None:
     """Fail before any output when an instancer has nothing to compute from at `time`."""
     from pxr import UsdGeom
 
-    tc = _time_code(time, source)
+    tc = time_code(time, source)
     for prim in _instancer_prims(roots):
         pi = UsdGeom.PointInstancer(prim)
         pos_attr = pi.GetPositionsAttr()
@@ -395,19 +402,19 @@ def _instancers(stage, roots, time, source):
     from pxr import UsdGeom
 
     _check_instancers(roots, time, source)
-    tc = _time_code(time, source)
+    tc = time_code(time, source)
     cache = UsdGeom.XformCache(tc)
     for prim in _instancer_prims(roots):
         pi = UsdGeom.PointInstancer(prim)
         where = str(prim.GetPath())
-        rel = _tf_guard(lambda: pi.ComputeInstanceTransformsAtTime(
+        rel = tf_guard(lambda: pi.ComputeInstanceTransformsAtTime(
             tc, tc, UsdGeom.PointInstancer.IncludeProtoXform, UsdGeom.PointInstancer.IgnoreMask), source, where)
         rel = np.array(rel, dtype=np.float64).reshape(-1, 4, 4)
         W = np.array(cache.GetLocalToWorldTransform(prim), dtype=np.float64)
         world_rows = rel @ W  # row form: instance * instancer world
         idx = np.array(pi.GetProtoIndicesAttr().Get(tc) or [], dtype=np.int64)
         ids = pi.GetIdsAttr().Get(tc)
-        ids = None if ids is None or len(ids) == 0 else _ro(np.array(ids, dtype=np.int64))
+        ids = None if ids is None or len(ids) == 0 else read_only(np.array(ids, dtype=np.int64))
         protos = tuple(str(t) for t in pi.GetPrototypesRel().GetForwardedTargets())
         hidden = pi.GetInvisibleIdsAttr().Get(tc)
         keys = ids if ids is not None else np.arange(len(idx))
@@ -415,8 +422,8 @@ def _instancers(stage, roots, time, source):
         if len(idx) != len(world_rows):
             raise InputError(source, where, f"protoIndices has {len(idx)} entries but "
                                             f"{len(world_rows)} instances could be computed (check positions)")
-        yield InstancerTransforms(where, protos, _ro(idx), ids, _ro(invisible),
-                                  _ro(np.ascontiguousarray(world_rows.transpose(0, 2, 1))))
+        yield InstancerTransforms(where, protos, read_only(idx), ids, read_only(invisible),
+                                  read_only(np.ascontiguousarray(world_rows.transpose(0, 2, 1))))
 
 
 def instance_transforms(stage, path: str | None = None, *, time: float | None = None
@@ -438,8 +445,8 @@ def instance_transforms(stage, path: str | None = None, *, time: float | None = 
     InstancerTransforms
       World = ``ComputeInstanceTransformsAtTime`` times the instancer's world matrix.
     """
-    stage, source = _open(stage)
-    roots = _roots(stage, [path] if path else None, source)
+    stage, source = stage_and_source(stage)
+    roots = root_prims(stage, [path] if path else None, source)
     yield from _instancers(stage, roots, time, source)
 
 

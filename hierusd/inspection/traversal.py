@@ -16,9 +16,10 @@ from typing import Callable, Iterator
 
 import numpy as np
 
-from ._types import Matrix
-
-NODE_API = "HierusdNodeAPI"
+from .._types import Matrix
+from ..authoring.articulation import read_pose, stage_dofs
+from ..inputs.model import limits_text
+from ..usd.schema import NODE_API
 
 
 def _children(prim):
@@ -177,8 +178,6 @@ def stage_tree(stage, *, order: str = "dfs", depth: int | None = None, time: flo
 
     from pxr import Usd
 
-    from .articulation import read_pose, stage_dofs
-
     if order not in ("dfs", "bfs"):
         raise ValueError(f"order must be dfs or bfs, got {order!r}")
     if depth is not None and depth < 0:
@@ -225,7 +224,6 @@ def format_tree(tree: dict) -> str:
     ``Lower  Xform  dof phi=90 [-180, 180]``; instances show ``instance of /__Prototype_1``,
     instance proxies ``(proxy)``.
     """
-    from .model import limits_text
 
     lines = []
     for p in tree["prims"]:

@@ -4,7 +4,7 @@ Our own evaluation of a prim's xformOps, op by op, in column-vector form. L3.
 USD computes the same thing in ``UsdGeom.XformCache``; this module derives it
 independently from the authored values (``attr.Get(time)``, which interpolates
 time samples linearly or holds them, as the stage says) with the matrices of
-:mod:`hierusd.xforms`, so that ``hierusd xforms --explain`` can show every step
+:mod:`hierusd.geometry.xforms`, so that ``hierusd xforms --explain`` can show every step
 and the tests can hold USD and us against each other to 1e-9.
 
 Semantics followed (pxr/usd/usdGeom/xformable.h, xformOp.h):
@@ -27,15 +27,16 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import xforms as X
-from ._types import Matrix
-from .errors import InputError
+from .._types import Matrix, read_only
+from ..errors import InputError
+from ..geometry import xforms as X
+from ..inputs.model import AXIS_INDEX, INVERT
+
+_ROTATE = {"X": X.rotate_x, "Y": X.rotate_y, "Z": X.rotate_z}
 
 RESET = "!resetXformStack!"
-INVERT = "!invert!"
 
 _EULER = {"rotateXYZ", "rotateXZY", "rotateYXZ", "rotateYZX", "rotateZXY", "rotateZYX"}
-_AXIS = {"X": 0, "Y": 1, "Z": 2}
 OP_TYPES = ("translate", "translateX", "translateY", "translateZ", "scale", "scaleX", "scaleY", "scaleZ",
             "rotateX", "rotateY", "rotateZ", *sorted(_EULER), "orient", "transform")
 
@@ -88,11 +89,6 @@ class LocalTransform:
     resets: bool
     ops: tuple
     matrix: Matrix
-
-
-def _ro(m: np.ndarray) -> np.ndarray:
-    m.flags.writeable = False
-    return m
 
 
 def usd_quat_matrix(w: float, x: float, y: float, z: float) -> Matrix:
@@ -154,22 +150,22 @@ def op_matrix(op_type: str, value, inverse: bool = False) -> Matrix:
             d = np.asarray(value, dtype=np.float64)
         else:
             d = np.zeros(3)
-            d[_AXIS[op_type[-1]]] = float(value)
+            d[AXIS_INDEX[op_type[-1]]] = float(value)
         return X.translate(-d if inverse else d)
     if op_type.startswith("scale"):
         if op_type == "scale":
             s = np.asarray(value, dtype=np.float64)
         elif inverse and axis_scale_inverse_negates():  # what this USD computes (see below)
             s = np.ones(3)
-            s[_AXIS[op_type[-1]]] = -float(value)
+            s[AXIS_INDEX[op_type[-1]]] = -float(value)
             return X.scale(s)
         else:
             s = np.ones(3)
-            s[_AXIS[op_type[-1]]] = float(value)
+            s[AXIS_INDEX[op_type[-1]]] = float(value)
         with np.errstate(divide="ignore"):
             return X.scale(1.0 / s if inverse else s)
     if op_type in ("rotateX", "rotateY", "rotateZ"):
-        m = X._rot(_AXIS[op_type[-1]], float(value))
+        m = _ROTATE[op_type[-1]](float(value))
     elif op_type in _EULER:
         m = X.rotate_euler(op_type[-3:], value)
     elif op_type == "orient":
@@ -236,7 +232,7 @@ def local_transform(prim, time=None, *, source=None) -> LocalTransform:
     from pxr import Usd, UsdGeom
 
     if not prim.IsA(UsdGeom.Xformable):
-        return LocalTransform(False, False, (), _ro(np.eye(4)))
+        return LocalTransform(False, False, (), read_only(np.eye(4)))
     tc = Usd.TimeCode.Default() if time is None else Usd.TimeCode(float(time))
     order_attr = prim.GetAttribute("xformOpOrder")
     tokens = list(order_attr.Get() or ()) if order_attr else []
@@ -255,18 +251,18 @@ def local_transform(prim, time=None, *, source=None) -> LocalTransform:
         attr = prim.GetAttribute(name)
         raw = attr.Get(tc) if attr else None
         if raw is None:  # no attribute or no value: identity, as USD does
-            steps.append(OpStep(token, op_type, inverse, None, _ro(np.eye(4))))
+            steps.append(OpStep(token, op_type, inverse, None, read_only(np.eye(4))))
             continue
         value = _value(op_type, raw)
         if value is None:
             raise InputError(source, where, f"{name} has a value of type {attr.GetTypeName()} "
                                             f"that a {op_type} op cannot use")
-        om = _ro(op_matrix(op_type, value, inverse))
+        om = read_only(op_matrix(op_type, value, inverse))
         shown = tuple(map(tuple, value)) if op_type == "transform" else value
         steps.append(OpStep(token, op_type, inverse, shown, om))
         with np.errstate(invalid="ignore", over="ignore"):  # an inf in an op: shown as is, no numpy noise
             m = m @ om
-    return LocalTransform(True, resets, tuple(steps), _ro(m))
+    return LocalTransform(True, resets, tuple(steps), read_only(m))
 
 
 def world_transform(prim, time=None, *, source=None) -> Matrix:

@@ -3,7 +3,8 @@ The poser's HTTP side: routes, request checks and the 127.0.0.1-only server. L4.
 
 Standard library only (``http.server.ThreadingHTTPServer``). Every request is checked before
 the session sees it; any 4xx answers ``{"error": message}``, closes the connection and changes
-nothing. Only the page itself is served: no path maps to a file on disk. See ``hierusd.poser``.
+nothing. Only the page itself is served: no path maps to a file on disk. The session is ``hierusd.poser.session``;
+:func:`make_poser` opens one and binds its server.
 """
 from __future__ import annotations
 
@@ -13,8 +14,9 @@ from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from typing import Any, Callable
 from urllib.parse import parse_qs, urlsplit
 
-from .errors import InputError
-from .poser import HOST, MAX_BODY, MAX_SIDE, PAGE, PoserSession, RequestError, _fmt
+from .._types import PathLike
+from ..errors import InputError
+from .session import HOST, MAX_BODY, MAX_SIDE, PAGE, PoserSession, RequestError, fmt
 
 ROUTES = {"GET": ("/", "/index.html", "/api/dofs", "/api/frame"),
           "POST": ("/api/pose", "/api/save", "/api/keyframe")}
@@ -37,7 +39,7 @@ def _parse_number(q: dict, name: str, default: float, lo: float, hi: float) -> f
     if not math.isfinite(v):
         raise RequestError(400, f"{name} must be finite, got {vals[0]!r}")
     if not lo <= v <= hi:
-        raise RequestError(400, f"{name} must be in [{_fmt(lo)}, {_fmt(hi)}], got {vals[0]!r}")
+        raise RequestError(400, f"{name} must be in [{fmt(lo)}, {fmt(hi)}], got {vals[0]!r}")
     return v
 
 
@@ -207,3 +209,42 @@ class PoserServer(ThreadingHTTPServer):
         return f"http://{HOST}:{self.server_address[1]}/"
 
 
+def make_poser(stage_path: PathLike, *, port: int = 8000, edit: str = "layer",
+               size: tuple[int, int] = (640, 480), log: Callable[[str], None] | None = None) -> "PoserServer":
+    """
+    Open `stage_path` for posing and bind the server on 127.0.0.1 (not yet serving).
+
+    Parameters
+    ----------
+    stage_path : path
+      A stage whose joints apply HierusdDofAPI.
+    port : int
+      TCP port; 0 picks a free one (read it back from ``server.url``).
+    edit : {"layer", "stage"}
+      Author edits on ``<stem>.pose.usda`` (sublayering the stage) or on the stage itself.
+    size : (int, int)
+      The page's image size in pixels.
+    log : callable, optional
+      Receives one line per request.
+
+    Returns
+    -------
+    server : PoserServer
+      Call ``serve_forever()``; ``shutdown()`` and ``server_close()`` stop it.
+
+    Raises
+    ------
+    InputError
+      Unreadable stage, a stage without DOFs, or a port that is in use.
+    """
+    if not 0 <= int(port) <= 65535:
+        raise InputError(None, None, f"--port must be in 0..65535, got {port}")
+    if not (1 <= size[0] <= MAX_SIDE and 1 <= size[1] <= MAX_SIDE):
+        raise InputError(None, None, f"--size must be at most {MAX_SIDE}x{MAX_SIDE} for the poser, "
+                                     f"got {size[0]}x{size[1]}")
+    session = PoserSession(stage_path, edit=edit, size=size)
+    try:
+        return PoserServer(session, port=port, log=log)
+    except OSError as exc:
+        raise InputError(None, None, f"cannot listen on {HOST}:{port}: {exc.strerror or exc}; "
+                                     "pick another --port (0 = any free port)") from None

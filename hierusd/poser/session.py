@@ -20,7 +20,7 @@ API (all JSON unless noted; errors are ``{"error": message}`` with a 4xx status 
 
 No file outside the stage's folder is ever served or written: the page is the only file
 served, and save paths must resolve inside the stage's folder. The HTTP side (routes,
-request checks, the server) is ``hierusd.poser_http``; this module is the session.
+request checks, the server, :func:`make_poser`) is ``hierusd.poser.http``; this module is the session.
 """
 from __future__ import annotations
 
@@ -31,21 +31,24 @@ import os
 import threading
 import time
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Callable
+from typing import Any
 
 import numpy as np
 
-from ._fs import atomic_path
-from ._types import PathLike
-from .errors import InputError
-
-if TYPE_CHECKING:
-    from .poser_http import PoserServer
+from .._fs import atomic_path
+from .._types import PathLike
+from ..authoring import articulation
+from ..errors import InputError
+from ..geometry import camera as cam
+from ..images import srgb
+from ..render.extract import extract_scene
+from ..usd import stageio
+from ..usd.stageio import up_axis
 
 HOST = "127.0.0.1"
 MAX_BODY = 64 * 1024
 MAX_SIDE = 4096
-PAGE = Path(__file__).with_name("poser_page.html")
+PAGE = Path(__file__).with_name("page.html")
 EDIT_MODES = ("layer", "stage")
 
 
@@ -105,7 +108,6 @@ class PoserSession:
     def __init__(self, stage_path: PathLike, *, edit: str = "layer", size: tuple[int, int] = (640, 480)):
         from pxr import Sdf, Usd
 
-        from . import stageio
 
         if edit not in EDIT_MODES:
             raise ValueError(f"edit must be one of {EDIT_MODES}, got {edit!r}")
@@ -221,7 +223,6 @@ class PoserSession:
         from pxr import Sdf
 
         if to == "json":
-            from . import articulation
 
             articulation.save_pose(target, self.free_pose())
             return
@@ -242,7 +243,6 @@ class PoserSession:
 
     # -- pose ----------------------------------------------------------------------------
     def read_pose(self, time: float | None = None) -> dict[str, float]:
-        from . import articulation
 
         with self.lock:
             pose = articulation.read_pose(self.stage, time=time)
@@ -268,8 +268,8 @@ class PoserSession:
             if not math.isfinite(v):
                 raise RequestError(400, f"DOF {name!r}: value must be finite, got {v}")
             if not (d.lower <= v <= d.upper):
-                raise RequestError(400, f"DOF {name!r}: {_fmt(v)} is outside its limits "
-                                        f"[{_fmt(d.lower)}, {_fmt(d.upper)}]")
+                raise RequestError(400, f"DOF {name!r}: {fmt(v)} is outside its limits "
+                                        f"[{fmt(d.lower)}, {fmt(d.upper)}]")
             out[name] = v
         return out
 
@@ -279,7 +279,6 @@ class PoserSession:
 
         `warnings` receives the library's notes, e.g. that an animated DOF's default was set.
         """
-        from . import articulation
 
         values = self.check_values(values)
         notes: list[str] = []
@@ -306,7 +305,6 @@ class PoserSession:
         t = float(time_code)
         if not math.isfinite(t):
             raise RequestError(400, f"'time' must be finite, got {t}")
-        from . import articulation
 
         with self.lock:
             pose = self.free_pose()
@@ -384,7 +382,6 @@ class PoserSession:
         """
         from pxr import Sdf, Usd, UsdGeom
 
-        from . import articulation
 
         tmp_root = Sdf.Layer.CreateAnonymous("reach.usda")
         tmp_root.subLayerPaths = [self.stage.GetRootLayer().identifier]
@@ -428,13 +425,12 @@ class PoserSession:
         The orbit camera around the reach sphere (see `_reach`).
 
         Azimuth about the stage's up axis and elevation above the horizon, in degrees, as in
-        :func:`hierusd.camera.orbit_direction`; `zoom` > 1 moves closer.
+        :func:`hierusd.geometry.camera.orbit_direction`; `zoom` > 1 moves closer.
         """
-        from . import camera as cam
 
         half = self.radius / zoom / math.sqrt(3.0)  # a cube whose half diagonal is the sphere's radius
         bounds = np.stack([self.center - half, self.center + half])
-        c = cam.frame_bounds(bounds, _up_axis(self.stage), az, el, aspect=w / h, margin=1.0, fit="sphere")
+        c = cam.frame_bounds(bounds, up_axis(self.stage), az, el, aspect=w / h, margin=1.0, fit="sphere")
         # zoomed in, the model may reach past the fitted sphere: clip against the whole reach
         dist = float(np.linalg.norm(c.position - self.center))
         near = max(dist - self.radius, dist * 1e-3)
@@ -471,11 +467,11 @@ class PoserSession:
             return png, ms
 
     def _render(self, az, el, w, h, zoom, time_code=None) -> bytes:
-        from . import imageio, raster
+        from .. import raster  # numba: loaded with the first frame
 
         drawlist = self._scene.get(time_code)
         frame = raster.render(drawlist, self.camera(az, el, w, h, zoom), w, h)
-        return imageio.encode_png(imageio.encode8(frame.rgba))
+        return srgb.encode_png(srgb.encode8(frame.rgba))
 
 
 class _SceneCache:
@@ -491,7 +487,6 @@ class _SceneCache:
         self._lists.clear()
 
     def get(self, time_code: float | None = None):
-        from .extract import extract_scene
 
         dl = self._lists.get(time_code)
         if dl is None:
@@ -506,7 +501,6 @@ class _SceneCache:
 # helpers that read the stage
 # ---------------------------------------------------------------------------------------
 def _list_dofs(stage) -> list[Dof]:
-    from . import articulation
 
     return [Dof(name=d.name, prim=d.prim_path, op=d.op, kind=d.type, lower=d.lower, upper=d.upper,
                 default=d.default, driven_by=d.driven_by or "")
@@ -529,59 +523,10 @@ def _copy_stage_metadata(src, dst, overwrite: bool = True) -> None:
             dst.pseudoRoot.SetInfo(key, src.pseudoRoot.GetInfo(key))
 
 
-def _up_axis(stage) -> str:
-    from pxr import UsdGeom
-
-    return "Z" if UsdGeom.GetStageUpAxis(stage) == UsdGeom.Tokens.z else "Y"
-
-
-def _fmt(v: float) -> str:
+def fmt(v: float) -> str:
     return f"{v:g}"
 
 
 def _json_num(v: float):
     """JSON has no infinity: unbounded limits go out as null."""
     return v if math.isfinite(v) else None
-
-
-def make_poser(stage_path: PathLike, *, port: int = 8000, edit: str = "layer",
-               size: tuple[int, int] = (640, 480), log: Callable[[str], None] | None = None) -> "PoserServer":
-    """
-    Open `stage_path` for posing and bind the server on 127.0.0.1 (not yet serving).
-
-    Parameters
-    ----------
-    stage_path : path
-      A stage whose joints apply HierusdDofAPI.
-    port : int
-      TCP port; 0 picks a free one (read it back from ``server.url``).
-    edit : {"layer", "stage"}
-      Author edits on ``<stem>.pose.usda`` (sublayering the stage) or on the stage itself.
-    size : (int, int)
-      The page's image size in pixels.
-    log : callable, optional
-      Receives one line per request.
-
-    Returns
-    -------
-    server : PoserServer
-      Call ``serve_forever()``; ``shutdown()`` and ``server_close()`` stop it.
-
-    Raises
-    ------
-    InputError
-      Unreadable stage, a stage without DOFs, or a port that is in use.
-    """
-    if not 0 <= int(port) <= 65535:
-        raise InputError(None, None, f"--port must be in 0..65535, got {port}")
-    if not (1 <= size[0] <= MAX_SIDE and 1 <= size[1] <= MAX_SIDE):
-        raise InputError(None, None, f"--size must be at most {MAX_SIDE}x{MAX_SIDE} for the poser, "
-                                     f"got {size[0]}x{size[1]}")
-    from .poser_http import PoserServer
-
-    session = PoserSession(stage_path, edit=edit, size=size)
-    try:
-        return PoserServer(session, port=port, log=log)
-    except OSError as exc:
-        raise InputError(None, None, f"cannot listen on {HOST}:{port}: {exc.strerror or exc}; "
-                                     "pick another --port (0 = any free port)") from None

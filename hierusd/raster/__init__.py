@@ -7,25 +7,22 @@ tile-binned and parallel over tiles, byte-identical for any thread count.
 import os
 
 # GNU OpenMP (numba's default threading layer here) spin-waits between parallel
-# regions: by default for about 300k spins, which on a shared, oversubscribed machine
-# made a 15 ms frame take 90 ms. Not spinning at all costs a thread wake-up at every
-# kernel of a frame instead (four or more per batch): 0.6-0.8 ms of a 2.7 ms frame.
-# A short spin covers the gaps between the kernels of one frame and gives the core
-# back soon after: 3000 spins last 30-40 us here (a kernel launched 20 us after the
-# last one finds its threads awake; 60 us after, it waits ~40 us for a wake-up). Twice
-# that would also cover the gap between two back-to-back frames (2-5 % of a 512x512
-# frame of 20k triangles) but made two renders sharing the cores 10 % slower each.
+# regions, by default for so long that on a shared, oversubscribed machine the spinning
+# threads take the cores from the work. Not spinning at all costs a thread wake-up at
+# every kernel of a frame instead. A short spin covers the gaps between the kernels of
+# one frame and gives the core back soon after; a longer one, covering the gap between
+# two frames too, slowed renders that share the cores (benchmarks/bench_render.py).
 # Set before the OpenMP runtime loads (at the first parallel kernel); an explicit
 # OMP_WAIT_POLICY or GOMP_SPINCOUNT wins.
 if "OMP_WAIT_POLICY" not in os.environ and "GOMP_SPINCOUNT" not in os.environ:
-    os.environ["GOMP_SPINCOUNT"] = "3000"  # the default, 300000, spins about 3-5 ms
+    os.environ["GOMP_SPINCOUNT"] = "3000"  # the default is 300000
 
 from .framebuffer import DEFAULT_BACKGROUND, Frame  # noqa: E402
-from .pipeline import AOVS, render  # noqa: E402
+from .pipeline import render  # noqa: E402
 from .shading import Lights  # noqa: E402
 from .vertex import serial_only, set_serial  # noqa: E402
 from . import _jitcache, encode, framebuffer, kernels, pipeline, shading, vertex  # noqa: E402
-from .. import srgb as _srgb  # noqa: E402
+from ..images import srgb as _srgb  # noqa: E402
 from numba import config as _numba_config  # noqa: E402
 
 # before any kernel is loaded: cached kernels made from another version of any of these files go
@@ -38,4 +35,4 @@ if not _numba_config.DISABLE_JIT:
 #: ``hierusd.rasterize``: the same function under an unambiguous top-level name.
 rasterize = render
 
-__all__ = ["render", "rasterize", "Frame", "Lights", "DEFAULT_BACKGROUND", "AOVS", "set_serial", "serial_only"]
+__all__ = ["render", "rasterize", "Frame", "Lights", "DEFAULT_BACKGROUND", "set_serial", "serial_only"]

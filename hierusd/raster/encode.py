@@ -1,9 +1,9 @@
 """
-8-bit sRGB encoding of a frame in one pass: :func:`hierusd.srgb.encode8`'s tables, compiled. L2.
+8-bit sRGB encoding of a frame in one pass: :func:`hierusd.images.srgb.encode8`'s tables, compiled. L2.
 
-The rasteriser lends this loop to :mod:`hierusd.srgb` when it loads (numba lives here): the
-same bytes as srgb's numpy path, about 0.45 ms for a 512x512 frame instead of 2.8-3.7
-(fancy-indexed look-ups and masks over the whole frame).
+The rasteriser lends this loop to :mod:`hierusd.images.srgb` when it loads (numba lives here): the
+same bytes as srgb's numpy path in one pass, instead of fancy-indexed look-ups and masks over the
+whole frame.
 """
 from __future__ import annotations
 
@@ -17,7 +17,7 @@ def encode8_pixels(px, bits, base, thr, one_bits, shift, out):
     (n, 4) float32 RGBA `px` (and `bits`, the same memory as int32) -> (n, 4) uint8 `out`.
 
     Colour: the bucket `base` value of its bit pattern, plus one at or above the bucket's
-    threshold `thr` (see :func:`hierusd.srgb._srgb_tables`); negatives and -0.0 -> 0, above 1
+    threshold `thr` (see :func:`hierusd.images.srgb._srgb_tables`); negatives and -0.0 -> 0, above 1
     and +inf -> 255, NaN -> 0. Alpha: ``floor(clip(a, 0, 1) * 255 + 0.5)`` in float32 (as numpy
     computes it for a float32 array), NaN -> 0.
     """

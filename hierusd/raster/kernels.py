@@ -373,7 +373,7 @@ def raster_tiles(tile_start, items, slots, ntx, tile, width, height,
     i0 = light_int[0]
     i1 = light_int[1]
     # indices known to be >= 0 are made unsigned where they index arrays in the hot loops: numba
-    # then emits no negative-index wrap-around (a compare and select per index; ~10 % of this kernel)
+    # then emits no negative-index wrap-around (a compare and select per index in the hot loops)
     for tl in prange(ntiles):
         s = tile_start[tl]
         e = tile_start[tl + 1]

@@ -13,8 +13,8 @@ from typing import Sequence
 import numpy as np
 from numba import set_parallel_chunksize as _numba_set_chunksize
 
-from ..camera import Camera, projection_matrix
-from ..drawlist import DrawList, MeshBatch
+from ..geometry.camera import Camera, projection_matrix
+from ..geometry.drawlist import AOVS, MAX_SIZE, DrawList, MeshBatch
 from .framebuffer import DEFAULT_BACKGROUND, Frame, allocate, clear_pending, finish, release_buffers
 from .kernels import SLOT_COLS, bin_cursors, bin_write, raster_tiles, setup_and_count
 from .shading import Lights
@@ -40,8 +40,6 @@ CHUNK_TRIANGLES = 1 << 21
 CHUNK_INSTANCES = 1 << 16
 #: Blocks of the binning passes (fixed, so bins do not depend on the thread count).
 BIN_BLOCKS = 64
-MAX_SIZE = 16384
-AOVS = ("depth", "normal", "id")
 SHADINGS = ("smooth", "flat")
 
 # absent attributes: empty and read-only like MeshBatch's arrays, so every batch has the
@@ -58,7 +56,7 @@ def set_parallel_chunksize(n: int) -> int:
     """
     numba's `set_parallel_chunksize` (this thread's next parallel loops hand out `n` iterations at
     a time; returns the previous value): once its thread pool is up, straight to the backend's
-    setter, as numba's own wrapper does after taking two locks and checking the pool (~5 us a call).
+    setter, as numba's own wrapper does after taking two locks and checking the pool (a per-frame cost).
     """
     fast = _FAST_CHUNKSIZE[0]
     if fast is not None:
@@ -94,7 +92,7 @@ def _scratch(name: str, shape, dtype) -> np.ndarray:
     if got is not None:
         view = got[1].get((shape, dtype))
         if view is not None:
-            return view  # the same view as last frame (~1.5 us of numpy calls per array otherwise)
+            return view  # the same view as last frame (no numpy calls per array per frame)
     dtype = np.dtype(dtype)
     need = math.prod(shape) * dtype.itemsize
     if got is None or got[0].nbytes < need:
@@ -130,7 +128,7 @@ def _drawn_batches(drawlist: DrawList) -> tuple:
     The batches to draw: those that draw one shared tessellation the same way (copies of a gprim
     with the same parameters, to which the extractor hands the same arrays) merged into one, each
     instance keeping the prim id and instance id it had (`MeshBatch.instance_ids`). One raster pass
-    instead of one per copy (a stage of 1400 box copies: 30 -> 3 ms a 512x512 frame); every pixel
+    instead of one per copy (many copies of one gprim draw as fast as instances); every pixel
     gets the same values. Kept on the (frozen) DrawList for its next frames.
     """
     got = drawlist.__dict__.get("_hierusd_drawn")
@@ -175,7 +173,7 @@ def _camera_constants(camera: Camera, aspect: float, fit: str, lights: Lights):
     """
     View and projection matrices and world-space lights of a frame, kept for the next frame
     through the same `camera` and `lights` (both frozen: the poser and benchmarks redraw
-    one view; ~0.1 ms of small numpy calls per frame otherwise).
+    one view: no small numpy calls per frame).
     """
     key = (camera, aspect, fit, lights, camera.to_world.tobytes())
     got = getattr(_CONSTANTS, "last", None)
@@ -200,7 +198,7 @@ def _check(width, height, aa, background, aovs, shading):
     """The background as (4,) float64 (shared between calls: never written), the arguments checked."""
     try:
         key = (width, height, aa, background, aovs, shading)
-        got = _CHECKED.get(key)  # arguments checked before: a frame loop pays ~10 us of numpy calls once
+        got = _CHECKED.get(key)  # arguments checked before: a frame loop pays for the numpy checks once
     except TypeError:  # an array or list argument: not hashable
         key = got = None
     if got is not None:

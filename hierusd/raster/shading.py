@@ -72,8 +72,8 @@ def lambert(nx, ny, nz, ar, ag, ab, l0x, l0y, l0z, i0, l1x, l1y, l1z, i1, ambien
 
     Scalars only and no branch (a light behind the surface adds ``i * 0.0``, which leaves
     the sum as it is: the intensities are finite and >= 0, the ambient term not -0.0), so
-    the shading loop inlines it: ~7 % of the raster pass against a loop over the lights
-    with a branch per light.
+    the shading loop inlines it, which a loop over the lights with a branch per light
+    prevented.
     """
     d = nx * l0x + ny * l0y + nz * l0z
     s = ambient + i0 * (d if d > 0.0 else 0.0)

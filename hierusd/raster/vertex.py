@@ -99,8 +99,8 @@ def transform_vertices(points, pvm, vm, near, width, height, vs, vc):
         i1 = (blk + 1) * total // nblocks
         idx = i0
         while idx < i1:
-            # a run of one instance's vertices, its matrix rows held in registers (~15 % against
-            # loading them per vertex); unsigned indices: no negative-index wrap-around code
+            # a run of one instance's vertices, its matrix rows held in registers (not loaded per
+            # vertex); unsigned indices: no negative-index wrap-around code
             i = idx // n
             v0 = idx - i * n
             v1 = min(n, v0 + (i1 - idx))
@@ -444,7 +444,7 @@ def tight_box(ax, ay, bx, by, cx, cy, px0, px1, py0, py1):
     # fixed lanes, no branch on coverage: two for one or two pixels (most boxes of a dense
     # mesh at a low resolution), sixteen (vector code) for the rest of 4 x 4 and for the
     # thin shapes 16 x 1, 8 x 2, 1 x 16, 2 x 8; the loop for 3 x 5 and 5 x 3 only.
-    # Inlined (numba IR) into setup_and_count: LLVM did not, and the call cost ~5 % of it
+    # Inlined (numba IR) into setup_and_count: LLVM did not, and the call showed in its profile
     n = w * h
     if n <= 2:
         return _tight_2(ax, ay, bx, by, cx, cy, px0, px1, py0, py1)

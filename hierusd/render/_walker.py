@@ -1,11 +1,11 @@
 """
-The walk behind :func:`hierusd.extract.extract_scene`: the prims drawn (visible, of a
+The walk behind :func:`hierusd.render.extract.extract_scene`: the prims drawn (visible, of a
 purpose drawn), scenegraph instances and PointInstancers, colours and opacity resolved
 nearest first, and every gprim tessellated once into the arrays of a batch. L3.
 
-The rules (what is drawn, colour resolution, stated limits) are in :mod:`hierusd.extract`;
+The rules (what is drawn, colour resolution, stated limits) are in :mod:`hierusd.render.extract`;
 warnings go to the ``hierusd.extract`` logger. Implicit gprims are tessellated by
-:mod:`hierusd.primitives`, polygon meshes triangulated by :mod:`hierusd.tessellate`.
+:mod:`hierusd.geometry.primitives`, polygon meshes triangulated by :mod:`hierusd.geometry.tessellate`.
 """
 from __future__ import annotations
 
@@ -15,10 +15,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import primitives as _prims
-from . import tessellate as _tess
-from .errors import InputError
-from .usdmath import from_gf, from_gf_array
+from ..errors import InputError
+from ..geometry import primitives as _prims
+from ..geometry import tessellate as _tess
+from ..usd.gf import from_gf, from_gf_array
+from ..usd.stageio import stage_source
 
 log = logging.getLogger("hierusd.extract")
 
@@ -50,7 +51,7 @@ class _Geom:
 
 
 @dataclass
-class _Part:
+class Part:
     """A geometry placed by `mats` relative to the root of the walk that made it."""
 
     geom: _Geom
@@ -61,17 +62,10 @@ class _Part:
     direct: bool = True  # drawn where it stands (not through an instance or a PointInstancer)
 
 
-def _source(stage) -> str | None:
-    layer = stage.GetRootLayer()
-    if layer.anonymous:
-        return None
-    return layer.identifier  # the path as the user gave it
-
-
 # --------------------------------------------------------------------------- the walker
 
 
-class _Extractor:
+class Extractor:
     def __init__(self, stage, time, purposes, warnings):
         from pxr import Usd, UsdGeom
 
@@ -81,7 +75,7 @@ class _Extractor:
         self.warnings = warnings
         self.collected = False  # True: the caller passed its own list and prints it
         self.inherited_cache: dict = {}
-        self.source = _source(stage)
+        self.source = stage_source(stage)
         self.xc = UsdGeom.XformCache(time)
         self.pseudo = stage.GetPseudoRoot()
         self.proto_parts: dict = {}
@@ -134,7 +128,7 @@ class _Extractor:
                 geom = self.geom(prim, type_name, stop)
                 if geom is not None:
                     m = self.rel(prim, root)
-                    out.append(_Part(geom, m[None], np.full((1, 3), np.nan), np.full(1, np.nan),
+                    out.append(Part(geom, m[None], np.full((1, 3), np.nan), np.full(1, np.nan),
                                      str(prim.GetPath())))
         elif type_name and prim.IsA(UsdGeom.Gprim):
             self.warn(prim.GetPath(), f"not drawn: {type_name} is not supported by the rasteriser")
@@ -166,7 +160,7 @@ class _Extractor:
             if opac is not None:
                 ops = ops.copy()
                 ops[np.isnan(ops)] = opac
-            out.append(_Part(p.geom, w @ p.mats, cols, ops, ipath + p.path[len(ppath):], False))
+            out.append(Part(p.geom, w @ p.mats, cols, ops, ipath + p.path[len(ppath):], False))
 
     def visit_point_instancer(self, prim, root, stop, info, out: list) -> None:
         from pxr import UsdGeom
@@ -233,7 +227,7 @@ class _Extractor:
                     ops[fill] = np.broadcast_to(inst_opac[sel][:, None], ops.shape)[fill]
                 elif pi_opac is not None:
                     ops[fill] = pi_opac
-                out.append(_Part(p.geom, m, cols.reshape(-1, 3), ops.reshape(-1), p.path, False))
+                out.append(Part(p.geom, m, cols.reshape(-1, 3), ops.reshape(-1), p.path, False))
 
     def pi_prototype(self, tprim) -> list:
         from pxr import UsdGeom
@@ -581,7 +575,7 @@ IMPLICIT_PARAMS = {
 
 
 def _implicit_mesh(type_name: str, v: dict):
-    """The ``meshes.MeshData`` of an implicit gprim per its schema (FACTS.md 3.7)."""
+    """The ``meshes.MeshData`` of an implicit gprim per its schema (fallbacks as UsdGeom documents them: Cube size 2, Cylinder/Cone height 2, radius 1)."""
     if type_name == "Cube":
         return _prims.cube_mesh(v["size"])
     if type_name == "Sphere":

@@ -26,34 +26,17 @@ not drawn (one warning each); materials are not read, only displayColor/displayO
 """
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
-from .camera import Camera
-from .drawlist import DrawList, MeshBatch
-from .errors import InputError
-from .extractor import SEGMENTS, _Extractor, _Part, _source  # noqa: F401  (SEGMENTS: tests)
-from .usdmath import from_gf
+from ..errors import InputError
+from ..geometry.camera import Camera
+from ..geometry.drawlist import DrawList, MeshBatch
+from ..usd.gf import from_gf
+from ..usd.stageio import stage_source, time_code
+from ._walker import Extractor, Part
 
 DEFAULT_PURPOSES = ("default", "render")
 PURPOSES = ("default", "render", "proxy", "guide")
-
-
-def _timecode(time):
-    from pxr import Usd
-
-    if time is None:
-        return Usd.TimeCode.Default()
-    if isinstance(time, Usd.TimeCode):
-        return time
-    try:
-        t = float(time)
-    except (TypeError, ValueError):
-        raise InputError(None, None, f"time must be a number, got {time!r}") from None
-    if not math.isfinite(t):
-        raise InputError(None, None, f"time must be finite, got {time!r}")
-    return Usd.TimeCode(t)
 
 
 def _check_purposes(purposes) -> tuple:
@@ -95,13 +78,13 @@ def extract_scene(stage, *, time=None, purposes=DEFAULT_PURPOSES, camera_path: s
     """
     from pxr import UsdGeom
 
-    t = _timecode(time)
+    t = time_code(time, where=None)
     purposes = _check_purposes(purposes)
     if camera_path is not None:
         camera_from_usd(stage, camera_path, time)
     collected = warnings is not None
     warnings = [] if warnings is None else warnings
-    ex = _Extractor(stage, t, purposes, warnings)
+    ex = Extractor(stage, t, purposes, warnings)
     ex.collected = collected
     for where, msg in _composition_problems(stage):
         ex.warn(where, f"{msg}; drawn without it")
@@ -146,7 +129,7 @@ def _batches(parts):
             continue
         for v in np.unique(ops):
             sel = ops == v
-            part = p if sel.all() else _Part(p.geom, p.mats[sel], p.colors[sel], p.opacity[sel], p.path)
+            part = p if sel.all() else Part(p.geom, p.mats[sel], p.colors[sel], p.opacity[sel], p.path)
             groups.setdefault((id(p.geom), float(v)), []).append(part)
     batches, paths = [], []
     for (_gid, outside_opacity), ps in groups.items():
@@ -210,8 +193,8 @@ def camera_from_usd(stage, path: str, time=None) -> Camera:
     """
     from pxr import Gf, Sdf, Usd, UsdGeom
 
-    t = _timecode(time)
-    source = _source(stage)
+    t = time_code(time, where=None)
+    source = stage_source(stage)
     prim = None
     if isinstance(path, str) and Sdf.Path.IsValidPathString(path) and Sdf.Path(path).IsAbsolutePath() \
             and Sdf.Path(path).IsPrimPath():

@@ -13,14 +13,18 @@ import os
 from pathlib import Path
 from typing import Sequence
 
-from hierusd import __version__
-from ._types import PathLike
-from .errors import InputError
+from .._fs import may_access
+from .._types import PathLike
+from .._version import __version__
+from ..errors import InputError
+from ..geometry.camera import frame_bounds
+from ..geometry.drawlist import AOVS, MAX_SIZE
+from ..images import imageio as _imageio
+from ..images.imageio import BYTE_FORMATS, FLOAT_FORMATS
+from ..usd.stageio import open_stage, time_code
+from . import extract as _extract
 
-MAX_SIZE = 16384
-AOV_NAMES = ("depth", "normal", "id")
-FLOAT_FORMATS = (".exr", ".tif", ".tiff")
-BYTE_FORMATS = (".png", ".jpg", ".jpeg", ".webp", ".gif")
+#: The automatic camera's view when none is given (degrees), as ``hierusd render`` documents it.
 DEFAULT_VIEW = {"azimuth": 30.0, "elevation": 20.0, "fov": 40.0}
 AUTO_TIME = "auto"
 
@@ -77,8 +81,8 @@ def check_render_args(output, size, aa, aovs, background) -> tuple[int, int]:
         raise InputError(None, None, f"{w}x{h} with aa {aa} is too many samples "
                                      f"(at most {4 * MAX_SIZE} per side after anti-aliasing)")
     for a in aovs:
-        if a not in AOV_NAMES:
-            raise InputError(None, None, f"unknown AOV {a!r} (known: {', '.join(AOV_NAMES)})")
+        if a not in AOVS:
+            raise InputError(None, None, f"unknown AOV {a!r} (known: {', '.join(AOVS)})")
     if background is not None:
         bg = list(background)
         if len(bg) not in (3, 4) or not all(isinstance(x, (int, float)) and math.isfinite(x) for x in bg):
@@ -95,13 +99,14 @@ def check_render_args(output, size, aa, aovs, background) -> tuple[int, int]:
         folder = Path(output).absolute().parent
         while not folder.exists() and folder != folder.parent:
             folder = folder.parent
-        if not folder.is_dir() or not os.access(folder, os.W_OK):
+        if not folder.is_dir() or not may_access(folder, os.W_OK):
             raise InputError(output, None, f"cannot write the image: {folder} is not a writable folder")
     return w, h
 
 
 def stage_camera(stage, drawlist, camera: str | None, time, width: int, height: int, *,
-                 azimuth: float = 30.0, elevation: float = 20.0, fov: float = 40.0):
+                 azimuth: float = DEFAULT_VIEW["azimuth"], elevation: float = DEFAULT_VIEW["elevation"],
+                 fov: float = DEFAULT_VIEW["fov"]):
     """
     The camera to render `drawlist` through: the stage's Camera prim at `camera`, else an
     automatic perspective camera framing the BBoxCache world bound (clipping range from
@@ -109,15 +114,12 @@ def stage_camera(stage, drawlist, camera: str | None, time, width: int, height: 
 
     Returns
     -------
-    camera : hierusd.camera.Camera
+    camera : hierusd.geometry.camera.Camera
     description : str
       The prim path, or ``"auto (azimuth A, elevation E, fov F)"`` for the metadata.
     """
-    from .camera import frame_bounds
-    from .extract import camera_from_usd
-
     if camera is not None:
-        return camera_from_usd(stage, camera, time), str(camera)
+        return _extract.camera_from_usd(stage, camera, time), str(camera)
     for name, v in (("azimuth", azimuth), ("elevation", elevation), ("fov", fov)):
         if not math.isfinite(v):
             raise InputError(None, None, f"{name} must be finite, got {v!r}")
@@ -135,8 +137,9 @@ def stage_camera(stage, drawlist, camera: str | None, time, width: int, height: 
 def render_stage(stage_or_path, output: PathLike | None = None, *, size: tuple[int, int] = (512, 512),
                  camera: str | None = None, time: float | None | str = AUTO_TIME, aa: int = 1, aovs: Sequence[str] = (),
                  background: Sequence[float] | None = None, purposes: Sequence[str] = ("default", "render"),
-                 wireframe: bool = False, shading: str = "smooth", azimuth: float = 30.0,
-                 elevation: float = 20.0, fov: float = 40.0, lights=None, warnings: list | None = None):
+                 wireframe: bool = False, shading: str = "smooth", azimuth: float = DEFAULT_VIEW["azimuth"],
+                 elevation: float = DEFAULT_VIEW["elevation"], fov: float = DEFAULT_VIEW["fov"], lights=None,
+                 warnings: list | None = None):
     """
     Render a stage to a Frame, and to `output` when given.
 
@@ -182,17 +185,14 @@ def render_stage(stage_or_path, output: PathLike | None = None, *, size: tuple[i
     InputError
       A bad option, an unreadable stage, an unknown camera; nothing is written.
     """
-    from . import extract as _extract
-    from . import imageio as _imageio
-    from .raster import render as _render
-    from .stageio import open_stage
+    from ..raster import render as _render  # numba: loaded when a frame is drawn
 
     aovs = tuple(aovs)
     width, height = check_render_args(output, size, aa, aovs, background)
     if shading not in ("smooth", "flat"):
         raise InputError(None, None, f"shading must be smooth or flat, got {shading!r}")
     if not isinstance(time, str):
-        _extract._timecode(time)  # InputError on a bad time, before the stage is opened
+        time_code(time, where=None)  # InputError on a bad time, before the stage is opened
     if isinstance(stage_or_path, (str, Path)):
         stage_name = str(stage_or_path)
         stage = open_stage(stage_or_path)
@@ -201,7 +201,7 @@ def render_stage(stage_or_path, output: PathLike | None = None, *, size: tuple[i
         layer = stage.GetRootLayer()
         stage_name = layer.identifier
     time = render_time(stage, time)
-    t = _extract._timecode(time)
+    t = time_code(time, where=None)
     if camera is not None:
         _extract.camera_from_usd(stage, camera, time)  # fail before tessellating
     warnings = [] if warnings is None else warnings

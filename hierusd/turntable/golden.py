@@ -1,7 +1,7 @@
 """
 Golden images: frames against approved frames with idiff's thresholds, difference images. L4.
 
-Comparisons go through :func:`hierusd.imageio.compare_images` (OpenImageIO's compare,
+Comparisons go through :func:`hierusd.images.imageio.compare_images` (OpenImageIO's compare,
 idiff semantics); differences are of stored values (8-bit files as value / 255).
 """
 from __future__ import annotations
@@ -14,14 +14,16 @@ from typing import Sequence
 
 import numpy as np
 
-from ._types import PathLike
-from .errors import InputError
+from .._fs import atomic_path
+from .._types import PathLike
+from ..errors import InputError
+from ..images import imageio as _imageio
 
 
 @dataclass(frozen=True)
 class Thresholds:
     """
-    Golden-image tolerances, with idiff's meaning (see :func:`hierusd.imageio.compare_images`).
+    Golden-image tolerances, with idiff's meaning (see :func:`hierusd.images.imageio.compare_images`).
 
     Attributes
     ----------
@@ -96,9 +98,6 @@ def compare_frames(frames: Sequence[tuple[int, PathLike]], golden: PathLike, thr
     """
     import shutil
 
-    from . import imageio as _imageio
-    from ._fs import atomic_path
-
     gdir = Path(golden)
     th = thresholds or Thresholds()
     out = []
@@ -148,7 +147,6 @@ def write_difference(a: PathLike, b: PathLike, out: PathLike, scale: float = 1.0
     scale : float
       Multiplier, like ``idiff -scale``.
     """
-    from . import imageio as _imageio
 
     A, B = _imageio.read_image(a), _imageio.read_image(b)
     if A.shape != B.shape:

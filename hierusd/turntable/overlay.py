@@ -14,9 +14,11 @@ from typing import Sequence
 
 import numpy as np
 
-from hierusd import __version__
-from ._types import PathLike
-from .errors import InputError
+from .._fs import atomic_path
+from .._types import PathLike
+from .._version import __version__
+from ..errors import InputError
+from ..usd.gf import to_gf
 
 CAMERA_PRIM = "/HierusdTurntable/Camera"
 
@@ -110,7 +112,7 @@ def write_camera_layer(path: PathLike, stage_path: PathLike, cameras: Sequence, 
 
     The asset file is only referenced (by a path relative to the overlay), never changed.
     The camera ``/HierusdTurntable/Camera`` has one ``xformOp:transform`` sample per frame
-    at `sample_times`; lens and clipping follow :class:`hierusd.camera.Camera`.
+    at `sample_times`; lens and clipping follow :class:`hierusd.geometry.camera.Camera`.
 
     Parameters
     ----------
@@ -128,9 +130,6 @@ def write_camera_layer(path: PathLike, stage_path: PathLike, cameras: Sequence, 
       The asset's defaultPrim, repeated on the overlay.
     """
     from pxr import Sdf, Usd, UsdGeom, Vt
-
-    from ._fs import atomic_path
-    from .usdmath import to_gf
 
     path = Path(path)
     rel = os.path.relpath(os.path.abspath(stage_path), os.path.abspath(path.parent))

@@ -6,7 +6,7 @@ when it is made (the frame pattern against the frame count, among the rest), and
 :func:`plan_turntable` turns options and a stage path into a :class:`TurntablePlan`: the
 asset name, the output folder, the frame file names and numbers. Plain values, no stage
 and no rendering, so a batch's parent can plan every asset before its workers start;
-:mod:`hierusd.turntable` renders and finishes what is planned here.
+:mod:`hierusd.turntable.render` renders and finishes what is planned here.
 """
 from __future__ import annotations
 
@@ -17,10 +17,11 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Sequence
 
-from ._types import PathLike
-from .errors import InputError
+from .._fs import may_access
+from .._types import PathLike
+from ..errors import InputError
+from ..render.stage import AUTO_TIME
 from .golden import Thresholds
-from .render import AUTO_TIME
 
 FRAME_EXTENSIONS = (".png", ".exr")
 DEFAULT_PATTERN = "{name}.####.{ext}"
@@ -48,7 +49,7 @@ class TurntableOptions:
       Time code the asset is shown at on every frame: None is the default time (the
       unanimated values); ``"auto"`` (the default) is the stage's startTimeCode when it
       authors a time range, else the default time, as ``hierusd render`` picks it (see
-      :func:`hierusd.render.render_time`), so a stage whose geometry exists only as time
+      :func:`hierusd.render.stage.render_time`), so a stage whose geometry exists only as time
       samples is not empty. Ignored with `animate`.
     animate : bool
       Play the stage's time range while turning: frame i is shown at time
@@ -295,7 +296,7 @@ def check_out_folder(path: PathLike) -> None:
     folder = next((a for a in (p, *p.parents) if a.exists()), Path("."))
     if not folder.is_dir():
         raise InputError(p, None, f"cannot make the folder: {folder} is a file, not a folder")
-    if not os.access(folder, os.W_OK | os.X_OK):
+    if not may_access(folder, os.W_OK | os.X_OK):
         raise InputError(p, None, f"cannot write: {folder} is not a writable folder")
 
 

@@ -9,7 +9,7 @@ sublayers the asset and holds a time-sampled ``UsdGeom.Camera``, so anyone can
 reproduce a view: frame N is that layer's camera at time code N (with ``animate``, at the
 asset time the frame shows); its customLayerData lists frames and times.
 
-The work is split in three plain steps so that :mod:`hierusd.batch` (and later a
+The work is split in three plain steps so that :mod:`hierusd.batch.run` (and later a
 cluster) can run them in different processes:
 
 ``plan_turntable``  options -> frame file names (no rendering; validates the pattern)
@@ -17,7 +17,7 @@ cluster) can run them in different processes:
 ``finish_turntable`` frames on disk -> GIF, contact sheet, camera layer, record
 
 The options and the plan (:class:`TurntableOptions`, :func:`plan_turntable`, frame
-names) are plain values in :mod:`hierusd.turntableplan`; this module reads the stage
+names) are plain values in :mod:`hierusd.turntable.plan`; this module reads the stage
 (resume key, frame times, orbit cameras), renders the frames and finishes them.
 """
 from __future__ import annotations
@@ -34,15 +34,18 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from hierusd import __version__
-from ._fs import write_bytes_atomic, write_text_atomic
-from ._types import PathLike
-from .golden import FrameCheck, Thresholds, compare_frames, write_difference  # noqa: F401  (public here too)
-from .overlay import (CAMERA_PRIM, animation_times, layers_digest, stage_metrics, world_bound,  # noqa: F401
-                      write_camera_layer)
-from .render import AUTO_TIME, render_time
-from .turntableplan import (CAMERA_SUFFIX, TurntableOptions, TurntablePlan, camera_sample_times,  # noqa: F401
-                            check_out_folder, frame_names, plan_turntable)  # (public here too)
+from .._fs import write_bytes_atomic, write_text_atomic
+from .._types import PathLike
+from .._version import __version__
+from ..geometry import camera as _camera
+from ..images import imageio as _imageio
+from ..images.srgb import srgb_decode
+from ..render import extract as _extract
+from ..render.stage import AUTO_TIME, render_time
+from ..usd.stageio import open_stage
+from .golden import FrameCheck, Thresholds, compare_frames
+from .overlay import CAMERA_PRIM, animation_times, layers_digest, stage_metrics, world_bound, write_camera_layer
+from .plan import CAMERA_SUFFIX, TurntableOptions, TurntablePlan, camera_sample_times, check_out_folder, plan_turntable
 
 KEY_ATTRIBUTE = "hierusd:turntable_key"
 
@@ -54,7 +57,7 @@ def shown_time(stage, options: TurntableOptions) -> float | None:
     """
     The time code every frame shows the asset at without ``animate``.
 
-    ``options.time`` resolved on `stage` by :func:`hierusd.render.render_time`: ``"auto"``
+    ``options.time`` resolved on `stage` by :func:`hierusd.render.stage.render_time`: ``"auto"``
     becomes the stage's startTimeCode when it authors a time range, else None (the default
     time). None with ``animate`` (the frames then play the time range).
     """
@@ -81,7 +84,7 @@ def stage_key(stage, options: TurntableOptions) -> str:
     """
     A hash of everything a frame's pixels depend on.
 
-    The content of every layer the stage uses (:func:`hierusd.overlay.layers_digest`), the
+    The content of every layer the stage uses (:func:`hierusd.turntable.overlay.layers_digest`), the
     options that change pixels (with the time resolved on the stage, so ``"auto"`` keys by
     the time code it picked), and the hierusd version. Equal keys mean an existing frame
     can be reused by ``--resume``.
@@ -105,8 +108,7 @@ def frame_times(stage, options: TurntableOptions, where: str) -> list:
 
 
 def orbit(bounds: np.ndarray, up_axis: str, options: TurntableOptions) -> list:
-    """The orbit cameras, one per frame, from :func:`hierusd.camera.orbit_cameras`."""
-    from . import camera as _camera
+    """The orbit cameras, one per frame, from :func:`hierusd.geometry.camera.orbit_cameras`."""
 
     w, h = options.size
     cams = _camera.orbit_cameras(bounds, up_axis, options.frames, options.elevation, fov_deg=options.fov,
@@ -139,7 +141,6 @@ _SCENE_CACHE_SIZE = 4
 
 
 def _scene(stage, stage_path: str, key: str, t):
-    from . import extract as _extract
 
     k = (stage_path, key, t)
     dl = _SCENES.get(k)
@@ -151,8 +152,12 @@ def _scene(stage, stage_path: str, key: str, t):
     return dl
 
 
+def clear_scene_cache() -> None:
+    """Let go of the scenes this process extracted (a batch calls it when its assets are done)."""
+    _SCENES.clear()
+
+
 def _existing_key(path: Path) -> str | None:
-    from . import imageio as _imageio
 
     try:
         meta = _imageio.read_metadata(path)
@@ -202,7 +207,6 @@ def prepare_turntable(stage_path: PathLike, options: TurntableOptions, *, scene:
     InputError
       The stage cannot be read, or has nothing to frame.
     """
-    from .stageio import open_stage
 
     stage_path = str(stage_path)
     if stage is None:
@@ -216,7 +220,6 @@ def prepare_turntable(stage_path: PathLike, options: TurntableOptions, *, scene:
                 "cameras": orbit(bounds, up_axis, options), "options": resolved_render_dict(stage, options),
                 "time": shown_time(stage, options), "time_source": time_source(stage, options), "scenes": {}}
     if scene and not options.animate and not (resume_plan is not None and _all_kept(resume_plan, key, options.frames)):
-        from . import extract as _extract
 
         prepared["scenes"][times[0]] = _extract.extract_scene(stage, time=times[0])
     return prepared
@@ -261,7 +264,6 @@ def render_frames(stage_path: PathLike, plan: TurntablePlan, options: TurntableO
       Plain values: ``key``, ``rendered`` / ``kept`` (frame indices), ``checks``
       (list of FrameCheck dicts), ``seconds``, ``extract_seconds``, ``up_axis``, ``bounds``.
     """
-    from .stageio import open_stage
 
     t0 = _time.perf_counter()
     stage_path = str(stage_path)
@@ -271,8 +273,7 @@ def render_frames(stage_path: PathLike, plan: TurntablePlan, options: TurntableO
         # a stage that cannot be read fails before the rasteriser is even loaded
         stage = open_stage(stage_path)
         prepared = prepare_turntable(stage_path, options, scene=False, stage=stage)
-    from . import imageio as _imageio
-    from . import raster as _raster
+    from .. import raster as _raster  # numba: loaded when frames are drawn
     key, times, cameras = prepared["key"], prepared["times"], prepared["cameras"]
     out_dir = Path(plan.out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -355,13 +356,12 @@ def check_golden(plan: TurntablePlan, options: TurntableOptions, indices: Sequen
 
 def _thumbnail(a: np.ndarray, tile: int) -> np.ndarray:
     """Box-filter `a` down by the smallest whole factor that fits `tile` (in linear light; float linear out)."""
-    from . import imageio as _imageio
 
     h, w = a.shape[:2]
     k = max(1, math.ceil(max(h, w) / tile))
     if k == 1:
         return a
-    lin = _imageio.srgb_decode(a) if a.dtype == np.uint8 else a.astype(np.float64)
+    lin = srgb_decode(a) if a.dtype == np.uint8 else a.astype(np.float64)
     if a.dtype == np.uint8 and a.shape[2] in (2, 4):  # alpha is linear coverage, not sRGB
         lin[..., -1] = a[..., -1] / 255.0
     hh, ww = h // k, w // k
@@ -371,7 +371,6 @@ def _thumbnail(a: np.ndarray, tile: int) -> np.ndarray:
 
 def _load_frame(path: Path) -> np.ndarray:
     """A frame file back as written: 8-bit files as their encoded uint8 values, float files as linear."""
-    from . import imageio as _imageio
 
     a = _imageio.read_image(path)
     if path.suffix.lower() in (".png",):
@@ -382,7 +381,7 @@ def _load_frame(path: Path) -> np.ndarray:
 def write_turntable_camera(path: PathLike, plan: TurntablePlan, options: TurntableOptions,
                            prepared: dict) -> Path:
     """
-    Write the camera overlay of `plan` (see :func:`hierusd.overlay.write_camera_layer`) to `path`.
+    Write the camera overlay of `plan` (see :func:`hierusd.turntable.overlay.write_camera_layer`) to `path`.
 
     `path` is ``plan.camera_path``, or a file in the same folder (:func:`camera_layer_bytes`):
     the layer refers to the asset by a path relative to its folder.
@@ -434,7 +433,6 @@ def finish_turntable(stage_path: PathLike, plan: TurntablePlan, options: Turntab
     outputs : dict
       Plain values: paths written (``gif``, ``webp``, ``sheet``, ``camera``, ``record``).
     """
-    from . import imageio as _imageio
 
     if prepared is None:
         prepared = prepare_turntable(stage_path, options, scene=False)

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._types import Matrices, Matrix
+from .._types import Matrices, Matrix
 
 
 def to_gf(m: Matrix):
@@ -36,8 +36,3 @@ def from_gf_array(arr) -> Matrices:
     """``Vt.Matrix4dArray`` (row form) to an (n, 4, 4) column-form float64 stack."""
     a = np.array(arr, dtype=np.float64).reshape(-1, 4, 4)
     return np.ascontiguousarray(a.transpose(0, 2, 1))
-
-
-def usd_rows(m: Matrix) -> list[list[float]]:
-    """A column-form matrix printed the way USD prints it: rows of the row-form matrix."""
-    return np.asarray(m, dtype=np.float64).T.tolist()

@@ -10,6 +10,12 @@ import os
 import sys
 from pathlib import Path
 
+from ..errors import HierusdError
+
+#: The codeless API schemas of ``schemas/generatedSchema.usda``: a node of a model, and a joint's DOF.
+NODE_API = "HierusdNodeAPI"
+DOF_API = "HierusdDofAPI"
+
 _REGISTERED = False
 _PATH_VAR = "PXR_PLUGINPATH_NAME"
 
@@ -55,8 +61,6 @@ def require_schemas() -> None:
     ``PXR_PLUGINPATH_NAME`` at :func:`schema_folder`.
     """
     from pxr import Usd
-
-    from .errors import HierusdError
 
     if Usd.SchemaRegistry().FindAppliedAPIPrimDefinition("HierusdNodeAPI") is None:
         raise HierusdError(

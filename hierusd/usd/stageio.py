@@ -5,11 +5,11 @@ import logging
 import os
 from pathlib import Path
 
+from .._fs import atomic_path
+from .._inputs import check_input_file
+from .._types import PathLike
+from ..errors import InputError
 from . import schema as _schema  # noqa: F401  (registers the hierusd schemas with USD)
-from ._fs import atomic_path
-from ._inputs import check_input_file
-from ._types import PathLike
-from .errors import InputError
 
 USD_EXTENSIONS = (".usda", ".usdc", ".usd", ".usdz")
 _log = logging.getLogger("hierusd")
@@ -153,3 +153,57 @@ def save_stage(stage, path: PathLike, *, flatten: bool = False) -> Path:
         elif not layer.Export(str(tmp)):
             raise OSError(f"cannot write {path}")
     return path
+
+
+# --------------------------------------------------------------------------- small stage facts
+def stage_and_source(stage_or_path):
+    """
+    ``(stage, source)``: `stage_or_path` opened when it is a path, and the name messages give it.
+
+    The source is the path as given, or for a stage its root layer's file (its identifier when
+    it has no file, e.g. an anonymous layer).
+    """
+    if isinstance(stage_or_path, (str, bytes)) or hasattr(stage_or_path, "__fspath__"):
+        path = os.fspath(stage_or_path)
+        return open_stage(path), str(path)
+    layer = stage_or_path.GetRootLayer()
+    return stage_or_path, (layer.realPath or layer.identifier)
+
+
+def stage_source(stage) -> str | None:
+    """The stage's file as the user named it (its root layer's identifier); None for an in-memory stage."""
+    layer = stage.GetRootLayer()
+    return None if layer.anonymous else layer.identifier
+
+
+def up_axis(stage) -> str:
+    """The stage's up axis, ``"Y"`` or ``"Z"`` (USD's fallback Y when none is authored)."""
+    from pxr import UsdGeom
+
+    return "Z" if UsdGeom.GetStageUpAxis(stage) == UsdGeom.Tokens.z else "Y"
+
+
+def time_code(time, source=None, where: str | None = "--time"):
+    """
+    `time` as a ``Usd.TimeCode``: None is the default time; a number must be finite.
+
+    Raises
+    ------
+    InputError
+      At `source`, `where` when `time` is not a finite number.
+    """
+    import math
+
+    from pxr import Usd
+
+    if time is None:
+        return Usd.TimeCode.Default()
+    if isinstance(time, Usd.TimeCode):
+        return time
+    try:
+        t = float(time)
+    except (TypeError, ValueError):
+        raise InputError(source, where, f"time must be a number, got {time!r}") from None
+    if not math.isfinite(t):
+        raise InputError(source, where, f"time must be finite, got {time!r}")
+    return Usd.TimeCode(t)

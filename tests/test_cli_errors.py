@@ -1,4 +1,4 @@
-"""QA pass: user mistakes found by hand, each one line on stderr, exit 2, nothing written."""
+"""User mistakes on the command line, one test per rejected input: each is one line naming the file, row or prim, exit code 2, nothing written."""
 import json
 import os
 import sys
