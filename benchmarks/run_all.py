@@ -24,6 +24,7 @@ BENCHES = {
     "turntable": ("bench_turntable.py", ["--frames", "12", "--size", "256x256"]),
     "distributed": ("bench_distributed.py", ["--frames", "12", "--size", "128x128"]),
     "poser": ("bench_poser.py", ["--updates", "10"]),
+    "urdf": ("bench_urdf.py", ["--repeat", "3"]),
 }
 
 

@@ -22,9 +22,26 @@ CSV columns: symbol, sx, sy, sz, ux, uy, uz, dx, dy, dz (required); name, mode, 
 translation in stage units. symbol is a number or name from --symbols, or a primitive name
 (box, sphere, geosphere, cylinder, cone, tube, torus, teapot) with default parameters.
 
+A symbols table (--symbols, or "symbols" in a JSON table; schemas/symbols.schema.json) gives
+each symbol key: kind (a primitive name, mesh or usd), source (mesh or USD file, relative to
+the symbols file's folder), prim (a prim in a USD source; default its defaultPrim), color
+(#rrggbb or "r g b" in 0..1), and parameters: in CSV every other column, in JSON "params".
+  primitives   their 3ds Max parameters, e.g. box: length width height (+ *_segments);
+               sphere: radius segments; cylinder: radius height sides ... (empty cell: default)
+  mesh         .obj .stl .ply .off .glb .gltf, copied in with its node tree, normals, UVs,
+               vertex colours and materials (UsdPreviewSurface; GLB images written to
+               textures/ next to OUT). glTF is Y-up metres by its spec and is turned and
+               scaled to the stage; for STL/PLY/OBJ/OFF give up_axis (Y or Z) and units
+               (m cm mm km in ft) or meters_per_unit (default: the stage's, no conversion)
+  usd          referenced (not copied); turned/scaled when its upAxis/metersPerUnit differ
+Paths in the stage (references, textures) are relative to OUT's folder.
+
 examples:
   hierusd convert samples/tables/tray.csv --symbols samples/tables/symbols.csv -o tray.usda
   hierusd convert samples/tables/solar.json -o solar.usda --mode copy --json
+  printf 'symbol,kind,source,up_axis,units\\npyr,mesh,samples/meshes/pyramid.obj,Z,cm\\n' > syms.csv
+  printf 'symbol,sx,sy,sz,ux,uy,uz,dx,dy,dz\\npyr,1,1,1,0,0,0,0,0,0\\n' > rows.csv
+  hierusd convert rows.csv --symbols syms.csv -o pyramid.usda
 """
 
 
@@ -55,10 +72,16 @@ def register(sub) -> argparse.ArgumentParser:
 
 
 def run(args, console) -> int:
+    import warnings
+
     from hierusd import convert_table
 
-    report = convert_table(args.table, args.output, symbols=args.symbols, up_axis=args.up_axis,
-                           meters_per_unit=args.meters_per_unit, force=args.force, mode=args.mode)
+    with warnings.catch_warnings(record=True) as caught:  # what a mesh file holds that is not kept, and such
+        warnings.simplefilter("always")
+        report = convert_table(args.table, args.output, symbols=args.symbols, up_axis=args.up_axis,
+                               meters_per_unit=args.meters_per_unit, force=args.force, mode=args.mode)
+    for w in caught:
+        console.warn(str(w.message))
     if args.json:
         console.print(json.dumps(report, indent=1))
     pi = f", {report['point_instancers']} point instancer(s) with {report['point_instances']} points" \

@@ -25,7 +25,8 @@ _API = {
     "primitive_params": "geometry.primitives",
     "PRIMITIVE_DEFAULTS": "geometry.primitives",
     "MeshData": "geometry.meshes",
-    "load_mesh_file": "geometry.meshes",
+    "load_mesh_file": "geometry.meshscene",
+    "read_mesh_scene": "geometry.meshscene",
     # stages
     "new_stage": "usd.stageio",
     "open_stage": "usd.stageio",
@@ -34,7 +35,7 @@ _API = {
     "SymbolSpec": "authoring.symbols",
     "define_symbol": "authoring.symbols",
     "symbol_spec": "authoring.symbols",
-    "define_mesh": "authoring.symbols",
+    "define_mesh": "authoring.meshstage",
     # tables
     "read_table": "inputs.tables",
     "convert_table": "authoring.convert",
@@ -59,6 +60,8 @@ _API = {
     "Node": "inputs.model",
     "build_model": "authoring.hierarchy",
     "load_model": "authoring.hierarchy",
+    "load_urdf": "inputs.urdf",
+    "read_urdf": "inputs.urdf",
     "set_pose": "authoring.articulation",
     "read_pose": "authoring.articulation",
     "animate": "authoring.articulation",

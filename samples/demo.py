@@ -57,9 +57,17 @@ def main(argv=None) -> int:
           "-o", str(out / "robot_arm_posed.usda")])
     _run(["xforms", str(out / "robot_arm_posed.usda"), "--explain", "/Arm/Lower/Upper"])
 
+    # 3b. a URDF robot (written by build_samples.py: an off-axis wrist, a mimic finger, mesh visuals)
+    _run(["build", str(models / "urdf" / "sample_arm" / "sample_arm.urdf"), "-o", str(out / "sample_arm.usda")])
+    _run(["pose", str(out / "sample_arm.usda"), "--set", "turntable=30", "--set", "shoulder_pitch=35",
+          "--set", "elbow=70", "--set", "wrist_twist=60", "--set", "finger_left_joint=0.03",
+          "-o", str(out / "sample_arm_posed.usda")])
+
     # 4. stills and a turntable with the bundled rasteriser
     _run(["render", str(out / "tray.usda"), "-o", str(out / "tray.png"), "--size", "640x480", "--aa", "2"])
     _run(["render", str(out / "robot_arm_posed.usda"), "-o", str(out / "robot_arm.png"), "--size", "640x480",
+          "--aa", "2"])
+    _run(["render", str(out / "sample_arm_posed.usda"), "-o", str(out / "sample_arm.png"), "--size", "480x480",
           "--aa", "2"])
     _run(["pose", str(models / "humanoid.usda"), "--set", "leftUpperArm=-165", "--set", "rightUpperArm=150",
           "--set", "leftLowerArm=-30", "--set", "rightUpperLeg=160", "--set", "rightLowerLeg=30", "--set", "head2=30",

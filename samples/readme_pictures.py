@@ -59,6 +59,9 @@ def main(argv=None) -> int:
               "--time", "10", "--elevation", "40"])
         _run(["render", models["car"], "-o", docs / "car.png", "--size", "480x320", "--aa", "3", "--time", "24"])
         _run(["render", models["tray"], "-o", docs / "tray_model.png", "--size", "480x320", "--aa", "3"])
+        _run(["pose", models["sample_arm"], "--set", "turntable=30", "--set", "shoulder_pitch=35", "--set", "elbow=70",
+              "--set", "wrist_twist=60", "--set", "finger_left_joint=0.03", "-o", tmp / "sample_arm.usda"])
+        _run(["render", tmp / "sample_arm.usda", "-o", docs / "urdf_arm.png", "--size", "320x320", "--aa", "3"])
     print("\nWritten:")
     for p in sorted(docs.iterdir()):
         print(f"  {p.relative_to(Path.cwd()) if p.is_relative_to(Path.cwd()) else p}")

@@ -106,7 +106,7 @@ def test_tray_items_move_with_the_tray():
 def test_build_samples_script(tmp_path):
     mod = _build_samples_module()
     paths = mod.build_samples(tmp_path)
-    assert sorted(paths) == sorted(SAMPLES + ["hotel_copies"])
+    assert sorted(paths) == sorted(SAMPLES + ["hotel_copies", "sample_arm"])
     assert all(p.exists() for p in paths.values())
     assert paths["hotel_copies"].stat().st_size > 10 * paths["hotel"].stat().st_size
 

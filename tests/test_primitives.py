@@ -5,7 +5,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hierusd.geometry import meshes, primitives as P
+from hierusd.geometry import meshes, meshscene, primitives as P
 from hierusd.errors import InputError
 from hierusd.geometry.primitives import build_primitive, primitive_params
 from hierusd.geometry.meshes import MeshData
@@ -368,7 +368,7 @@ def test_meshdata_validates():
 
 # ---------------------------------------------------------------- mesh files
 def test_load_sample_obj():
-    m = meshes.load_mesh_file(SAMPLE_OBJ)
+    m = meshscene.load_mesh_file(SAMPLE_OBJ)
     t = to_trimesh(m)
     assert t.is_watertight and t.volume == pytest.approx(1 / 3)
     assert np.array_equal(m.extent, [[-0.5, 0, -0.5], [0.5, 1, 0.5]])
@@ -380,32 +380,32 @@ def test_load_mesh_round_trip_with_normals(tmp_path):
     src = trimesh.creation.icosphere(subdivisions=1, radius=2.0)
     path = tmp_path / "ball.obj"
     src.export(path, include_normals=True)
-    m = meshes.load_mesh_file(path)
+    m = meshscene.load_mesh_file(path)
     assert m.n_faces == len(src.faces)
     assert np.allclose(np.sort(m.points, axis=0), np.sort(src.vertices, axis=0), atol=1e-6)
     assert m.normals_interpolation == "vertex"
     assert np.allclose(m.normals, m.points / 2.0, atol=1e-4)
     stl = tmp_path / "ball.stl"
     src.export(stl)
-    assert meshes.load_mesh_file(stl).n_faces == len(src.faces)
+    assert meshscene.load_mesh_file(stl).n_faces == len(src.faces)
 
 
 def test_load_mesh_errors(tmp_path):
     with pytest.raises(InputError) as exc:
-        meshes.load_mesh_file(tmp_path / "nope.obj")
+        meshscene.load_mesh_file(tmp_path / "nope.obj")
     assert str(exc.value) == f"{tmp_path / 'nope.obj'}: no such file"
     bad = tmp_path / "bad.stl"
     bad.write_bytes(b"\x00\x01garbage")
     with pytest.raises(InputError) as exc:
-        meshes.load_mesh_file(bad)
+        meshscene.load_mesh_file(bad)
     assert str(exc.value).startswith(f"{bad}: ")
     empty = tmp_path / "empty.obj"
     empty.write_text("# nothing\n")
     with pytest.raises(InputError) as exc:
-        meshes.load_mesh_file(empty)
+        meshscene.load_mesh_file(empty)
     assert str(exc.value).startswith(f"{empty}: ")
     with pytest.raises(InputError) as exc:
-        meshes.load_mesh_file(tmp_path / "x.docx")
+        meshscene.load_mesh_file(tmp_path / "x.docx")
     assert "not a mesh file" in str(exc.value)
 
 

@@ -39,7 +39,7 @@ def test_registered_on_import():
     defn = reg.FindAppliedAPIPrimDefinition("HierusdDofAPI")
     names = set(defn.GetPropertyNames())
     assert names == {f"hierusd:dof:__INSTANCE_NAME__:{k}"
-                     for k in ("op", "type", "axis", "lower", "upper", "default", "drivenBy", "gain")}
+                     for k in ("op", "type", "axis", "lower", "upper", "default", "drivenBy", "gain", "offset")}
     assert reg.FindAppliedAPIPrimDefinition("HierusdNodeAPI") is not None
     stage = Usd.Stage.CreateInMemory()
     prim = stage.DefinePrim("/J", "Xform")
@@ -48,6 +48,7 @@ def test_registered_on_import():
     assert prim.GetAttribute("hierusd:dof:knee:lower").Get() == float("-inf")
     assert prim.GetAttribute("hierusd:dof:knee:upper").Get() == float("inf")
     assert prim.GetAttribute("hierusd:dof:knee:gain").Get() == 1.0
+    assert prim.GetAttribute("hierusd:dof:knee:offset").Get() == 0.0
     assert prim.GetAttribute("hierusd:dof:knee:type").Get() == "revolute"
     attr = prim.GetAttribute("hierusd:dof:knee:lower")
     assert attr.GetVariability() == Sdf.VariabilityUniform and attr.GetTypeName() == "double"

@@ -9,7 +9,7 @@ from pxr import Gf, Sdf, Usd, UsdGeom, UsdValidation  # noqa: E402
 
 from hierusd.errors import InputError  # noqa: E402
 from hierusd.geometry.primitives import PRIMITIVE_NAMES, build_primitive
-from hierusd.geometry.meshes import load_mesh_file
+from hierusd.geometry.meshscene import load_mesh_file
 from hierusd.usd.stageio import new_stage, save_stage  # noqa: E402
 from hierusd.authoring.symbols import SymbolSpec, define_mesh, define_symbol, symbol_spec  # noqa: E402
 
@@ -293,7 +293,7 @@ def test_symbol_spec_errors(name, params, message):
 def test_symbol_spec_more_errors(tmp_path):
     with pytest.raises(InputError) as exc:
         symbol_spec(str(SAMPLE_OBJ), {"scale": 2}, source="t.json", where="symbols[2]")
-    assert str(exc.value) == "t.json:symbols[2]: mesh symbol: unknown parameter 'scale' (allowed: none)"
+    assert str(exc.value) == "t.json:symbols[2]: mesh symbol: unknown parameter 'scale' (allowed: up_axis, units, meters_per_unit)"
     with pytest.raises(InputError) as exc:
         symbol_spec("box", color=(1, 0), source="t.csv", where=2)
     assert str(exc.value) == "t.csv:2: color must be three finite numbers >= 0, got (1, 0)"

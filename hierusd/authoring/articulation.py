@@ -3,7 +3,7 @@ Poses and animation of articulated stages: the DOFs recorded by ``HierusdDofAPI`
 
 A DOF's value is the value of the single-axis xformOp it drives (degrees for
 rotateX/Y/Z, stage units along its axis for a translate op). A driven DOF
-(``drivenBy`` + ``gain``, e.g. a wheel rolling with the car's travel) is
+(``drivenBy``, ``gain``, ``offset``: a wheel rolling with the car's travel, a URDF mimic joint) is
 always written from its driver, never set on its own. Animation writes time
 samples on those scalar ops in unwrapped degrees, so 0 -> 360 turns once (a
 quaternion would take the short arc).
@@ -44,6 +44,8 @@ class DofInfo:
     default : float
     driven_by : str or None
     gain : float
+    offset : float
+      A driven DOF's value is ``gain * value(driven_by) + offset``.
     """
 
     name: str
@@ -56,6 +58,7 @@ class DofInfo:
     default: float
     driven_by: str | None
     gain: float
+    offset: float = 0.0
 
     def within(self, v: float) -> bool:
         return self.lower <= v <= self.upper
@@ -102,7 +105,7 @@ def stage_dofs(stage) -> dict[str, DofInfo]:
                            type=str(get("type", "revolute")), axis=str(get("axis", "X")),
                            lower=float(get("lower", -math.inf)), upper=float(get("upper", math.inf)),
                            default=float(get("default", 0.0)), driven_by=(str(get("drivenBy", "")) or None),
-                           gain=float(get("gain", 1.0)))
+                           gain=float(get("gain", 1.0)), offset=float(get("offset", 0.0)))
             if name in out:
                 raise InputError(_source(stage), info.prim_path, f"DOF name {name!r} is also used on "
                                                                  f"<{out[name].prim_path}>")
@@ -211,7 +214,7 @@ def set_pose(stage, values: Mapping[str, float], *, time: float | None = None, c
     written = dict(vals)
     for d in dofs.values():
         if d.driven_by in vals:
-            written[d.name] = d.gain * vals[d.driven_by]
+            written[d.name] = d.gain * vals[d.driven_by] + d.offset
     if time is None:
         warn = on_warning or (lambda s: warnings.warn(s, stacklevel=2))
         for name in vals:  # the driven ones follow their driver: one message is enough
@@ -289,7 +292,7 @@ def animate(stage, keys: Mapping[str, Sequence[tuple[float, float]]], *, fps: fl
         checked[name] = sorted(out)
     for d in dofs.values():
         if d.driven_by in checked:
-            checked[d.name] = [(t, d.gain * v) for t, v in checked[d.driven_by]]
+            checked[d.name] = [(t, d.gain * v + d.offset) for t, v in checked[d.driven_by]]
     for name, ks in checked.items():
         attr = stage.GetPrimAtPath(dofs[name].prim_path).GetAttribute(dofs[name].op)
         for t in attr.GetTimeSamples():

@@ -88,7 +88,7 @@ def _symbol_spec(sd: SymbolDef):
     return symmod.symbol_spec(sd.kind, params, source=sd.file, where=sd.where)
 
 
-def _define_symbols(stage, symbols: Mapping[str, SymbolDef], up_axis: str) -> dict[str, str]:
+def _define_symbols(stage, symbols: Mapping[str, SymbolDef], up_axis: str, asset_dir=None) -> dict[str, str]:
     from pxr import Sdf, UsdGeom
 
     root = stage.CreateClassPrim(clones.SYMBOLS_ROOT)
@@ -103,7 +103,7 @@ def _define_symbols(stage, symbols: Mapping[str, SymbolDef], up_axis: str) -> di
         path = f"{clones.SYMBOLS_ROOT}/{name}"
         spec = _symbol_spec(sd)
         try:
-            prim = symmod.define_symbol(stage, path, spec, up_axis=up_axis)
+            prim = symmod.define_symbol(stage, path, spec, up_axis=up_axis, asset_dir=asset_dir)
         except InputError as exc:
             if exc.source == sd.file:
                 raise
@@ -123,8 +123,8 @@ def _define_symbols(stage, symbols: Mapping[str, SymbolDef], up_axis: str) -> di
         info: dict[str, Any] = {"symbol": key, "kind": sd.kind, "path": path}
         if sd.params:
             info["params"] = {k: v for k, v in sd.params.items()}
-        if sd.source:
-            info["source"] = sd.source
+        if sd.source:  # relative to the output's folder, as its asset paths are (stage_symbols resolves it)
+            info["source"] = _portable(sd.source, asset_dir)
         if sd.prim:
             info["prim"] = sd.prim
         prim.SetCustomData({"hierusd": info})
@@ -136,6 +136,17 @@ def _define_symbols(stage, symbols: Mapping[str, SymbolDef], up_axis: str) -> di
             pv.Set([Gf.Vec3f(*sd.color)])
         paths[key] = path
     return paths
+
+
+def _portable(source: str, folder) -> str:
+    """`source` relative to `folder` (``../meshes/x.obj``), or as it is when that is impossible."""
+    if folder is None:
+        return source
+    try:
+        rel = os.path.relpath(os.path.abspath(source), folder).replace(os.sep, "/")
+    except ValueError:  # another drive
+        return source
+    return rel if rel.startswith(".") else "./" + rel
 
 
 # --------------------------------------------------------------------------- arrays
@@ -238,7 +249,7 @@ def convert_table(table: PathLike | Mapping | Table, output: PathLike, *, symbol
 
     stage = new_stage(up, float(meters_per_unit))
     try:
-        sym_paths = _define_symbols(stage, tbl.symbols, up)
+        sym_paths = _define_symbols(stage, tbl.symbols, up, asset_dir=out.resolve().parent)
     except InputError as exc:
         raise with_json_line(exc) from None
     # author on a bare layer that we own: no stage recomposes 100k prims after the change block
@@ -284,6 +295,10 @@ def convert_table(table: PathLike | Mapping | Table, output: PathLike, *, symbol
                 if m == "instance":
                     proto_syms.add(a.symbol)
     t_author = time.perf_counter()
+    if out.suffix.lower() != ".usdz":  # a package carries its assets itself
+        from .meshstage import relative_asset_paths
+
+        relative_asset_paths(layer, out.resolve().parent)  # the output folder can be moved or committed
     save_stage(_LayerStage(layer), out)
     t_end = time.perf_counter()
     return {
@@ -489,6 +504,8 @@ def stage_symbols(stage_or_path) -> dict[str, dict]:
     stage, _ = stage_and_source(stage_or_path)
     root = stage.GetPrimAtPath(clones.SYMBOLS_ROOT)
     out: dict[str, dict] = {}
+    layer = stage.GetRootLayer()
+    folder = None if layer.anonymous or not layer.realPath else os.path.dirname(layer.realPath)
     if not root:
         return out
     for p in root.GetAllChildren():  # symbols are abstract (class) prims
@@ -501,6 +518,8 @@ def stage_symbols(stage_or_path) -> dict[str, dict]:
         for k in ("source", "prim"):
             if data.get(k):
                 sd[k] = data[k]
+        if sd.get("source") and folder and not os.path.isabs(sd["source"]):  # recorded relative to the stage
+            sd["source"] = os.path.normpath(os.path.join(folder, sd["source"]))
         c = _color_of(p)
         if c is not None:
             sd["color"] = [float(x) for x in c]

@@ -24,10 +24,12 @@ from ..inputs.model import DOF, Animation, Geometry, Model, Node, Op
 from ..inputs.modelfile import model_from_json, read_model, with_model_line
 from ..usd import schema as _schema  # importing it registers HierusdDofAPI / HierusdNodeAPI
 from ..usd.schema import DOF_API, NODE_API
-from ..usd.stageio import new_stage, save_stage
+from ..usd.stageio import new_stage
 from .articulation import animate as _animate
 from .articulation import author_physics_joints
+from ..inputs.urdf import load_urdf
 from .clones import SYMBOLS_ROOT
+from .meshstage import save_relative
 from .symbols import author_color, define_symbol, symbol_spec
 
 __all__ = ["Node", "Op", "DOF", "Geometry", "Model", "Animation", "build_model", "load_model"]
@@ -58,6 +60,8 @@ def _as_model(model: Any) -> Model:
     if isinstance(model, Mapping):
         return model_from_json(dict(model))
     if isinstance(model, (str, Path)):
+        if Path(model).suffix.lower() == ".urdf":
+            return load_urdf(model)
         return read_model(model)
     raise TypeError(f"model must be a Model, Node, dict or path, got {type(model).__name__}")
 
@@ -71,7 +75,8 @@ def build_model(model: Model | Node | Mapping | PathLike, output: PathLike | Non
     Parameters
     ----------
     model : Model, Node, dict or path
-      A model value, a bare root node, a parsed JSON document, or a model file.
+      A model value, a bare root node, a parsed JSON document, or a model file (``.json``,
+      or a ``.urdf`` robot read by :func:`hierusd.load_urdf`).
     output : path, optional
       Written atomically (format from the extension); nothing is written on error.
     up_axis : {"Y", "Z"}, optional
@@ -81,7 +86,8 @@ def build_model(model: Model | Node | Mapping | PathLike, output: PathLike | Non
       True: shared parts are one class prim each, referenced by ``instanceable`` prims.
       False: every use is an independent copy (the "all copies" stage).
     physics : bool, optional
-      Also author ``UsdPhysics`` revolute/prismatic joints (default: the model's flag).
+      Also author ``UsdPhysics`` revolute/prismatic joints and ``ArticulationRootAPI`` on the
+      root prim (default: the model's flag).
     animate : bool
       Author the model's animation, if it has one.
 
@@ -109,7 +115,7 @@ def _build_model(model: Model | Node | Mapping | PathLike, output: PathLike | No
     if up not in ("Y", "Z"):
         raise ValueError(f"up_axis must be Y or Z, got {up_axis!r}")
     stage = new_stage(up_axis=up, meters_per_unit=m.meters_per_unit, default_prim=None)
-    b = _Builder(stage, m, up, instancing)
+    b = _Builder(stage, m, up, instancing, None if output is None else Path(output).resolve().parent)
     if instancing and m.parts:
         for pname in _part_order(m):
             b.author_part_class(pname)
@@ -117,14 +123,16 @@ def _build_model(model: Model | Node | Mapping | PathLike, output: PathLike | No
     stage.SetDefaultPrim(root)
     Usd.ModelAPI(root).SetKind(m.kind)
     if physics if physics is not None else m.physics:
+        from pxr import UsdPhysics  # pxr: imported where used
 
         author_physics_joints(stage)
+        UsdPhysics.ArticulationRootAPI.Apply(root)
     if animate and m.animation is not None:
 
         a = m.animation
         _animate(stage, a.resolved_keys(), fps=a.fps, start=a.start, end=a.end)
     if output is not None:
-        save_stage(stage, output)
+        save_relative(stage, output)  # asset paths relative to the output's folder; absolute in memory
     return stage
 
 
@@ -146,7 +154,8 @@ def _part_order(m: Model) -> list[str]:
 
 
 class _Builder:
-    def __init__(self, stage, model: Model, up: str, instancing: bool):
+    def __init__(self, stage, model: Model, up: str, instancing: bool, asset_dir: Path | None = None):
+        self.asset_dir = asset_dir  # the folder of the layer being written: asset paths are relative to it
         self.stage = stage
         self.model = model
         self.up = up
@@ -194,6 +203,8 @@ class _Builder:
             Usd.ModelAPI(prim).SetKind(node.kind)
         if node.color is not None:
             author_color(prim, node.color)
+        if node.purpose is not None:
+            xf.CreatePurposeAttr(node.purpose)
         if node.instance is not None:
             if self.instancing:
                 prim.GetReferences().AddInternalReference(f"{SYMBOLS_ROOT}/{node.instance}")
@@ -248,8 +259,12 @@ class _Builder:
                 cube.CreateDisplayColorAttr([Gf.Vec3f(*spec.color)])
             return
         try:
-            root = define_symbol(self.stage, path, spec, up_axis=self.up)
+            root = define_symbol(self.stage, path, spec, up_axis=self.up, asset_dir=self.asset_dir)
         except InputError as exc:
+            src = self.model.source
+            if exc.source and src and exc.source != src and str(src).lower().endswith(".urdf"):
+                # a URDF's mesh: name the URDF line and element, then the mesh file's problem
+                raise InputError(src, g.where, f"<mesh>: cannot read {exc}") from None
             raise InputError(exc.source or self.model.source, exc.where if exc.source else where,
                              exc.message) from None
         if g.ops:
@@ -302,3 +317,5 @@ def _author_dof(prim, node: Node, d: DOF, model: Model) -> None:
         prim.CreateAttribute(ns + "drivenBy", Sdf.ValueTypeNames.Token, custom=False, variability=uni).Set(
             d.driven_by)
         prim.CreateAttribute(ns + "gain", dbl, custom=False, variability=uni).Set(model.dof_gain(d))
+        if model.dof_offset(d) != 0.0:
+            prim.CreateAttribute(ns + "offset", dbl, custom=False, variability=uni).Set(model.dof_offset(d))

@@ -9,10 +9,19 @@ A symbol is authored at a path as an ``Xform`` (the symbol root) with one child,
 - otherwise a ``Mesh`` (points, faceVertexCounts/Indices, normals with their interpolation,
   extent, ``subdivisionScheme = "none"``): GeoSphere, Tube, Torus, Teapot, a Cone frustum
   (``radius2 > 0``; ``Cylinder_1`` would match, but older consumers do not know it), a Box
-  with segments, and mesh files (geometry copied in, with the file's normals if it has any);
+  with segments;
+- a **mesh file** is copied in with what it holds (:mod:`hierusd.authoring.meshstage`): its node tree
+  as Xforms, meshes with the file's normals, texture coordinates and vertex colours, shared
+  meshes instanced, materials as UsdPreviewSurface; ``Geom`` turns and scales it from the
+  file's up axis and unit (glTF: Y-up metres; STL/PLY/OBJ/OFF: the ``up_axis`` and
+  ``units`` / ``meters_per_unit`` parameters, default the stage's) to the stage's. A single
+  plain mesh needing no conversion is ``Geom`` itself;
 - a **USD file** is referenced, not copied: ``Geom`` references the file's ``prim_path`` (or
   its defaultPrim). When the file's upAxis or metersPerUnit differ from the stage's, ``Geom``
   becomes an Xform that turns/scales the reference (held by ``Geom/Asset``) to fit.
+
+Asset paths (references, textures) are absolute in memory and written relative to the output's
+folder (``hierusd.authoring.meshstage.relative_asset_paths``), so an output folder can be moved or committed.
 
 Pivot convention: a symbol's origin is the centre of its base; its height runs along the
 stage's up axis (3ds Max places primitives on their base). Sphere, GeoSphere and Torus are
@@ -33,9 +42,11 @@ from typing import Any, Mapping
 import numpy as np
 
 from ..errors import InputError
-from ..geometry.meshes import MESH_EXTENSIONS, MeshData, load_mesh_file
+from ..geometry.meshes import MESH_EXTENSIONS
+from ..geometry.meshscene import read_mesh_scene
 from ..geometry.primitives import PRIMITIVE_NAMES, build_primitive, primitive_params
 from ..usd.stageio import USD_EXTENSIONS
+from .meshstage import asset_path, define_mesh, define_mesh_scene, layer_folder
 
 SYMBOL_KINDS = PRIMITIVE_NAMES + ("mesh", "usd")
 
@@ -114,7 +125,11 @@ def symbol_spec(name_or_kind: str, params: Mapping[str, Any] | None = None, *, s
       kind ``"mesh"`` / ``"usd"`` with the path in ``params["file"]``.
     params : mapping, optional
       Primitive parameters (see ``PRIMITIVE_DEFAULTS``); numbers may be numeric strings.
-      For a USD file, ``prim_path``; a mesh file takes none.
+      For a USD file, ``prim_path``. For a mesh file without an axis and unit convention of
+      its own (STL, PLY, OBJ, OFF): ``up_axis`` (``Y`` or ``Z``, the file's up axis) and
+      ``units`` (one of :data:`UNITS`) or ``meters_per_unit`` (a number > 0); each defaults to
+      the stage's, i.e. no conversion. glTF/GLB files are Y-up metres by their specification
+      and take neither.
     source : path, optional
       The input that names this symbol (e.g. ``symbols.csv``): used in error messages, and
       relative file paths are taken relative to its folder.
@@ -158,7 +173,7 @@ def symbol_spec(name_or_kind: str, params: Mapping[str, Any] | None = None, *, s
                              f"{'/'.join(USD_EXTENSIONS)})")
         path_text = text
     path_text, prim = _split_prim_suffix(path_text)
-    allowed = ("prim_path",) if kind == "usd" else ()
+    allowed = ("prim_path",) if kind == "usd" else MESH_PARAMS
     for k in params:
         if k not in allowed:
             raise InputError(source, where, f"{kind} symbol: unknown parameter {k!r} "
@@ -175,7 +190,48 @@ def symbol_spec(name_or_kind: str, params: Mapping[str, Any] | None = None, *, s
         raise InputError(source, where, f"{kind} file {path_text!r} not found ({path})")
     if kind == "mesh" and _file_kind(str(path)) != "mesh" or kind == "usd" and _file_kind(str(path)) != "usd":
         raise InputError(source, where, f"{path_text!r} is not a {kind} file")
-    return SymbolSpec(kind, {}, source=str(path), prim_path=prim, color=c)
+    mp = _mesh_params(params, path, source, where) if kind == "mesh" else {}
+    return SymbolSpec(kind, mp, source=str(path), prim_path=prim, color=c)
+
+
+UNITS = {"m": 1.0, "cm": 0.01, "mm": 0.001, "km": 1000.0, "in": 0.0254, "ft": 0.3048}
+"""Unit names a mesh symbol's ``units`` may give, in metres."""
+MESH_PARAMS = ("up_axis", "units", "meters_per_unit")
+"""Parameters of a mesh-file symbol (formats without their own convention)."""
+
+
+def _mesh_params(params: Mapping[str, Any], path: Path, source, where) -> dict:
+    """``up_axis`` and ``meters_per_unit`` of a mesh symbol, checked (units become meters_per_unit)."""
+    out: dict[str, Any] = {}
+    given = {k: v for k, v in params.items() if v not in (None, "")}
+    if not given:
+        return out
+    if path.suffix.lower() in (".gltf", ".glb"):
+        raise InputError(source, where, f"{', '.join(sorted(given))}: a glTF file is Y-up and in metres by the "
+                                        "glTF specification, and is converted to the stage's axis and unit; "
+                                        "up_axis and units are for STL, PLY, OBJ and OFF files")
+    if "up_axis" in given:
+        u = str(given["up_axis"]).strip().upper()
+        if u not in ("Y", "Z"):
+            raise InputError(source, where, f"up_axis must be Y or Z, got {given['up_axis']!r}")
+        out["up_axis"] = u
+    if "units" in given and "meters_per_unit" in given:
+        raise InputError(source, where, "give units or meters_per_unit, not both")
+    if "units" in given:
+        name = str(given["units"]).strip().lower()
+        if name not in UNITS:
+            raise InputError(source, where, f"units must be one of {', '.join(UNITS)}, got {given['units']!r}")
+        out["meters_per_unit"] = UNITS[name]
+    if "meters_per_unit" in given:
+        try:
+            v = float(given["meters_per_unit"])
+        except (TypeError, ValueError):
+            v = float("nan")
+        if isinstance(given["meters_per_unit"], bool) or not (math.isfinite(v) and v > 0):
+            raise InputError(source, where, f"meters_per_unit must be a number > 0, got "
+                                            f"{given['meters_per_unit']!r}")
+        out["meters_per_unit"] = v
+    return out
 
 
 # --------------------------------------------------------------------------------------------
@@ -206,37 +262,6 @@ def author_color(prim, color) -> None:
     pv.Set([Gf.Vec3f(*color)])
 
 
-def define_mesh(stage, path: str, mesh: MeshData, *, color=None):
-    """
-    Author `mesh` as a ``UsdGeom.Mesh`` at `path` (points, counts, indices, normals with
-    their interpolation, extent, subdivisionScheme "none") and return it.
-
-    Parameters
-    ----------
-    stage : Usd.Stage
-    path : str
-      Prim path of the new Mesh.
-    mesh : MeshData
-    color : (3,) float, optional
-      Constant displayColor.
-    """
-    from pxr import UsdGeom, Vt
-
-    gm = UsdGeom.Mesh.Define(stage, path)
-    pts = np.ascontiguousarray(mesh.points, dtype=np.float32)
-    gm.CreatePointsAttr(Vt.Vec3fArray.FromNumpy(pts))
-    gm.CreateFaceVertexCountsAttr(Vt.IntArray.FromNumpy(np.ascontiguousarray(mesh.face_vertex_counts, np.int32)))
-    gm.CreateFaceVertexIndicesAttr(Vt.IntArray.FromNumpy(np.ascontiguousarray(mesh.face_vertex_indices, np.int32)))
-    if mesh.normals is not None:
-        gm.CreateNormalsAttr(Vt.Vec3fArray.FromNumpy(np.ascontiguousarray(mesh.normals, np.float32)))
-        gm.SetNormalsInterpolation(mesh.normals_interpolation)
-    gm.CreateSubdivisionSchemeAttr(UsdGeom.Tokens.none)
-    # float32 bounds of the float32 points: exactly what UsdGeom computes
-    gm.CreateExtentAttr(Vt.Vec3fArray.FromNumpy(np.stack([pts.min(axis=0), pts.max(axis=0)])))
-    author_color(gm.GetPrim(), color)
-    return gm
-
-
 def _lift(geom, up: int, amount: float) -> None:
     from pxr import Gf
 
@@ -245,7 +270,8 @@ def _lift(geom, up: int, amount: float) -> None:
     geom.AddTranslateOp().Set(Gf.Vec3d(*off))
 
 
-def define_symbol(stage, path: str, spec: SymbolSpec, *, up_axis: str = "Y", as_mesh: bool = False):
+def define_symbol(stage, path: str, spec: SymbolSpec, *, up_axis: str = "Y", as_mesh: bool = False,
+                  asset_dir=None, on_warning=None):
     """
     Author `spec` at `path` on `stage` and return the symbol's root prim (an Xform).
 
@@ -264,6 +290,15 @@ def define_symbol(stage, path: str, spec: SymbolSpec, *, up_axis: str = "Y", as_
       The stage's up axis: heights run along it, bases sit at 0 on it.
     as_mesh : bool
       Author every primitive as a Mesh with this package's tessellation, never a native gprim.
+    asset_dir : path, optional
+      The folder of the layer that will hold the symbol (the output's folder): images embedded
+      in a mesh file are written into its ``textures/``. Default: the root layer's folder when
+      it is on disk, else a temporary folder. Asset paths are authored absolute, so the stage
+      composes in memory; ``convert_table`` and ``build_model`` write them relative to the
+      output's folder (``hierusd.authoring.meshstage.relative_asset_paths``).
+    on_warning : callable, optional
+      Receives one message per kind of thing a mesh file holds that cannot be kept (skins,
+      animations, cameras, lights, unhandled extensions...); default ``warnings.warn``.
 
     Raises
     ------
@@ -318,15 +353,33 @@ def define_symbol(stage, path: str, spec: SymbolSpec, *, up_axis: str = "Y", as_
     elif kind == "mesh":
         if not spec.source:
             raise InputError(None, path, "mesh symbol has no source file")
-        define_mesh(stage, gpath, load_mesh_file(spec.source), color=spec.color)
+        _define_mesh_file(stage, gpath, spec, axis_token, asset_dir, on_warning)
     elif kind == "usd":
-        _define_usd_reference(stage, gpath, spec, axis_token)
+        _define_usd_reference(stage, gpath, spec, axis_token, asset_dir)
     else:
         raise InputError(None, path, f"unknown symbol kind {spec.kind!r} (known: {', '.join(SYMBOL_KINDS)})")
     return root.GetPrim()
 
 
-def _define_usd_reference(stage, gpath, spec: SymbolSpec, axis_token: str) -> None:
+def _define_mesh_file(stage, gpath, spec: SymbolSpec, axis_token: str, asset_dir, on_warning) -> None:
+    """A mesh file under `gpath`: its nodes, meshes and materials, turned and scaled onto the stage."""
+    from pxr import UsdGeom
+
+
+    scene = read_mesh_scene(spec.source)
+    ours = UsdGeom.GetStageMetersPerUnit(stage)
+    theirs_up = scene.up_axis or spec.params.get("up_axis") or axis_token
+    theirs_mpu = scene.meters_per_unit or spec.params.get("meters_per_unit") or ours
+    rot = 0.0 if theirs_up == axis_token else (90.0 if theirs_up == "Y" else -90.0)
+    scale = theirs_mpu / ours if ours > 0 else 1.0
+    if abs(scale - 1.0) <= 1e-12:
+        scale = 1.0
+    geom = define_mesh_scene(stage, gpath, scene, up_rotation=rot, scale=scale,
+                             asset_dir=layer_folder(stage, asset_dir), on_warning=on_warning)
+    author_color(geom, spec.color)
+
+
+def _define_usd_reference(stage, gpath, spec: SymbolSpec, axis_token: str, asset_dir=None) -> None:
     from pxr import Sdf, Tf, Usd, UsdGeom
 
     if not spec.source:
@@ -357,7 +410,7 @@ def _define_usd_reference(stage, gpath, spec: SymbolSpec, axis_token: str) -> No
     our_mpu = UsdGeom.GetStageMetersPerUnit(stage)
     scale = their_mpu / our_mpu if their_mpu > 0 and our_mpu > 0 else 1.0
     needs_fix = their_up != axis_token or abs(scale - 1.0) > 1e-12
-    asset = _asset_path(stage, src)
+    asset = asset_path(stage, src, asset_dir)
     if needs_fix:
         from pxr import Gf
 
@@ -375,16 +428,3 @@ def _define_usd_reference(stage, gpath, spec: SymbolSpec, axis_token: str) -> No
     else:
         refs.AddReference(asset, ref_path)
     author_color(ref_prim, spec.color)
-
-
-def _asset_path(stage, src: Path) -> str:
-    """The file as the stage's root layer should name it: relative when the layer is on disk."""
-    layer = stage.GetRootLayer()
-    src = src.resolve()
-    if not layer.anonymous and layer.realPath:
-        try:
-            rel = os.path.relpath(src, Path(layer.realPath).resolve().parent)
-            return rel if rel.startswith(".") else "./" + rel
-        except ValueError:  # other drive
-            pass
-    return str(src)

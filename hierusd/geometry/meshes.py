@@ -12,7 +12,7 @@ Conventions
   (corner points, corner normals, face counts): grids (``_grid_soup``) and profiles swept
   about +Z (``_revolve``), welded into one mesh by ``_build``.
 - A mesh file (:data:`MESH_EXTENSIONS`) keeps its own coordinates and, when it has them, its
-  own vertex normals.
+  own vertex normals (:mod:`hierusd.geometry.meshscene` reads it, structure and looks included).
 """
 from __future__ import annotations
 
@@ -21,10 +21,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .._inputs import check_input_file
 from ..errors import STRICT, InputError
 
-__all__ = ["MeshData", "MESH_EXTENSIONS", "load_mesh_file", "to_trimesh"]
+__all__ = ["MeshData", "MESH_EXTENSIONS", "read_trimesh_file", "to_trimesh"]
 
 INTERPOLATIONS = ("vertex", "faceVarying")
 
@@ -307,57 +306,61 @@ MESH_EXTENSIONS = (".obj", ".stl", ".ply", ".off", ".glb", ".gltf")
 """File types a mesh symbol may use (read through trimesh)."""
 
 
-def load_mesh_file(path) -> MeshData:
+def read_trimesh_file(path) -> list[dict]:
     """
-    Read a triangle mesh through trimesh (OBJ, STL, PLY, OFF, GLB/glTF; scenes are flattened
-    with their node transforms applied).
+    The meshes of an OBJ, STL, PLY or OFF file as trimesh reads them (an OBJ split by object,
+    group and material), as plain arrays.
 
-    Coordinates are taken as they are in the file. The file's own vertex normals are kept
-    ("vertex" interpolation) when it has them; otherwise the mesh has no normals.
+    Returns
+    -------
+    meshes : list of dict
+      ``name``; ``vertices (n, 3)`` and ``faces (f, 3)``; ``normals (n, 3)`` the file's own unit
+      vertex normals or None (never computed here); ``uv (n, 2)`` or None; ``colors (n, 4)``
+      linear RGBA in 0..1 or None; ``material`` the OBJ material name or None.
 
     Raises
     ------
     InputError
-      The file is missing, of an unknown type, unreadable, or holds no triangles.
+      Unreadable, non-finite coordinates, or no triangles.
     """
-    p = Path(path)
-    if p.suffix.lower() not in MESH_EXTENSIONS:
-        raise InputError(p, None, f"not a mesh file (known types: {', '.join(MESH_EXTENSIONS)})")
-    check_input_file(p, "a mesh file")
     import trimesh
 
+    src = str(path)
+    kw = dict(split_objects=True, split_groups=True) if Path(path).suffix.lower() == ".obj" else {}
     try:
-        loaded = trimesh.load(str(p), process=False)
-        # a scene (glTF, multi-object OBJ): its meshes with their node transforms applied
-        parts = loaded.dump() if isinstance(loaded, trimesh.Scene) else [loaded]
+        loaded = trimesh.load(src, process=False, force="scene", **kw)
     except ImportError:  # trimesh guessing the text encoding of binary junk (charset_normalizer)
-        raise InputError(p, None, "cannot read as a mesh: binary data or an unknown text encoding") from None
+        raise InputError(src, None, "cannot read as a mesh: binary data or an unknown text encoding") from None
     except Exception as exc:  # trimesh raises many kinds
-        raise InputError(p, None, f"cannot read as a mesh: {exc}".strip()) from None
-    parts = [m for m in parts if isinstance(m, trimesh.Trimesh) and len(m.faces)]
-    if not parts:
-        raise InputError(p, None, "contains no triangles")
-    verts, faces, normals = [], [], []
-    offset = 0
-    for m in parts:
+        raise InputError(src, None, f"cannot read as a mesh: {exc}".strip()) from None
+    out = []
+    for gname, m in loaded.geometry.items():
+        if not isinstance(m, trimesh.Trimesh) or not len(m.faces):
+            continue
         v = np.asarray(m.vertices, dtype=np.float64)
-        verts.append(v)
-        faces.append(np.asarray(m.faces, dtype=np.int64) + offset)
-        offset += len(v)
+        if not np.isfinite(v).all():
+            raise InputError(src, None, "has non-finite vertex coordinates")
         n = m._cache.cache.get("vertex_normals")  # only the file's own (never computed here)
-        normals.append(None if n is None or np.shape(n) != v.shape else np.asarray(n, np.float64))
-    verts, faces = np.concatenate(verts), np.concatenate(faces)
-    if not np.isfinite(verts).all():
-        raise InputError(p, None, "has non-finite vertex coordinates")
-    interp = None
-    if all(n is not None for n in normals):
-        n = np.concatenate(normals)
-        ln = np.linalg.norm(n, axis=1, keepdims=True)
-        if np.isfinite(n).all() and (ln > 1e-12).all():
-            normals, interp = n / ln, "vertex"
-    if interp is None:
-        normals = None
-    return MeshData(verts, np.full(len(faces), 3), faces.reshape(-1), normals, interp)
+        nrm = None
+        if n is not None and np.shape(n) == v.shape:
+            n = np.asarray(n, np.float64)
+            ln = np.linalg.norm(n, axis=1, keepdims=True)
+            if np.isfinite(n).all() and (ln > 1e-12).all():
+                nrm = n / ln
+        uv = colors = material = None
+        vis = m.visual
+        if isinstance(vis, trimesh.visual.TextureVisuals):
+            u = getattr(vis, "uv", None)
+            if u is not None and len(u) == len(v):
+                uv = np.asarray(u, dtype=np.float64)[:, :2]
+            material = getattr(getattr(vis, "material", None), "name", None)
+        elif getattr(vis, "kind", None) == "vertex":
+            colors = np.asarray(vis.vertex_colors, dtype=np.float64) / 255.0
+        out.append({"name": str(gname), "vertices": v, "faces": np.asarray(m.faces, np.int64), "normals": nrm,
+                    "uv": uv, "colors": colors, "material": material})
+    if not out:
+        raise InputError(src, None, "contains no triangles")
+    return out
 
 
 def to_trimesh(mesh: MeshData):

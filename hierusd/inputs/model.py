@@ -143,9 +143,11 @@ class DOF:
     axis : {"X", "Y", "Z"} or None
       Prismatic axis (required for translate ops); for revolute DOFs the op's axis.
     driven_by : str or None
-      Another DOF whose value drives this one: value = gain * value(driven_by).
+      Another DOF whose value drives this one: value = gain * value(driven_by) + offset.
     gain : float or None
       Coupling factor (default 1).
+    offset : float or None
+      Coupling offset in this DOF's units (default 0), e.g. a URDF mimic joint's.
     rolling_radius : float or None
       With `driven_by` naming a prismatic DOF: a wheel of this radius rolling without
       slipping, gain = +-180 / (pi * radius) (sign from the up axis, travel and spin axes).
@@ -161,6 +163,7 @@ class DOF:
     gain: float | None = None
     rolling_radius: float | None = None
     where: str | None = field(default=None, compare=False, repr=False)
+    offset: float | None = None
 
     def __post_init__(self):
         where = _w(self.where, f"DOF {self.name!r}")
@@ -178,7 +181,7 @@ class DOF:
         else:
             raise InputError(None, where, f"DOF {self.name!r} drives op {self.op!r}; a DOF drives a "
                                           "rotateX, rotateY, rotateZ (revolute) or translate (prismatic) op")
-        for k in ("lower", "upper", "default", "gain", "rolling_radius"):
+        for k in ("lower", "upper", "default", "gain", "rolling_radius", "offset"):
             v = getattr(self, k)
             if v is not None:
                 if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
@@ -192,8 +195,9 @@ class DOF:
                                           f"{self.limits_text()}")
         if self.rolling_radius is not None and self.rolling_radius <= 0:
             raise InputError(None, where, f"DOF {self.name!r}: rolling radius must be > 0")
-        if (self.gain is not None or self.rolling_radius is not None) and self.driven_by is None:
-            raise InputError(None, where, f"DOF {self.name!r}: gain/rolling need drivenBy (the driving DOF)")
+        if (self.gain is not None or self.rolling_radius is not None or self.offset is not None) \
+                and self.driven_by is None:
+            raise InputError(None, where, f"DOF {self.name!r}: gain/offset/rolling need drivenBy (the driving DOF)")
 
     @property
     def type(self) -> str:
@@ -284,6 +288,9 @@ class Node:
     color : (3,) float or None
       Inherited ``primvars:displayColor`` for the subtree (the notes' pushed attribute):
       geometry without its own color shows the nearest ancestor's.
+    purpose : {"default", "render", "proxy", "guide"} or None
+      ``UsdGeom`` purpose of the node's prim, inherited by its subtree (a URDF robot's
+      collision shapes are ``"guide"``: not drawn by default). None: not authored.
     """
 
     name: str
@@ -296,8 +303,12 @@ class Node:
     kind: str | None = None
     color: tuple[float, float, float] | None = None
     where: str | None = field(default=None, compare=False, repr=False)
+    purpose: str | None = None
 
     def __post_init__(self):
+        if self.purpose not in (None, "default", "render", "proxy", "guide"):
+            raise InputError(None, _w(self.where, f"node {self.name!r}"),
+                             f"purpose must be default, render, proxy or guide, got {self.purpose!r}")
         if self.color is not None:
             c = np.asarray(self.color, dtype=np.float64)
             if c.shape != (3,) or not np.all(np.isfinite(c)) or np.any(c < 0):
@@ -468,6 +479,10 @@ class Model:
         spin = np.eye(3)[AXIS_INDEX[dof.axis]]
         sign = float(np.dot(np.cross(up, travel), spin))
         return sign * 180.0 / (math.pi * dof.rolling_radius)
+
+    def dof_offset(self, dof: DOF) -> float:
+        """The coupling offset of a driven DOF (0 unless given)."""
+        return 0.0 if dof.offset is None else dof.offset
 
 
 def _err(model: Model, where: str | None, fallback: str, message: str) -> InputError:

@@ -154,6 +154,7 @@ def _tree(items: list[dict], base: list, source: str | None, what: str) -> Node:
         dofs = tuple(DOF(name=d["name"], op=d["op"], lower=d.get("lower"), upper=d.get("upper"),
                          default=d.get("default", 0.0), axis=d.get("axis"),
                          driven_by=d.get("drivenBy", d.get("rolling", {}).get("dof")), gain=d.get("gain"),
+                         offset=d.get("offset"),
                          rolling_radius=d.get("rolling", {}).get("radius"), where=_ptr(here + ["dofs", k]))
                      for k, d in enumerate(it.get("dofs", [])))
         geom = None

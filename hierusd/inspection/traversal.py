@@ -171,7 +171,7 @@ def stage_tree(stage, *, order: str = "dfs", depth: int | None = None, time: flo
     tree : dict
       ``{"order", "time", "prims": [{"path", "name", "depth", "type", "kind", "instance",
       "prototype", "proxy", "dofs": [{"name", "op", "type", "value", "lower", "upper",
-      "default", "drivenBy", "gain"}]}], "prototypes": [{"path", "instances"}],
+      "default", "drivenBy", "gain", "offset"}]}], "prototypes": [{"path", "instances"}],
       "classes": [path, ...]}``; unbounded limits are None.
     """
     import math
@@ -208,6 +208,7 @@ def stage_tree(stage, *, order: str = "dfs", depth: int | None = None, time: flo
                 "lower": d.lower if math.isfinite(d.lower) else None,
                 "upper": d.upper if math.isfinite(d.upper) else None,
                 "default": d.default, "drivenBy": d.driven_by, "gain": d.gain if d.driven_by else None,
+                "offset": d.offset if d.driven_by else None,
             })
         prims.append(entry)
     protos = []
@@ -238,6 +239,8 @@ def format_tree(tree: dict) -> str:
             text = f"dof {d['name']}={d['value']:g} {limits_text(d['lower'], d['upper'])}"
             if d["drivenBy"]:
                 text += f" driven by {d['drivenBy']} x {d['gain']:.6g}"
+                if d.get("offset"):
+                    text += f" + {d['offset']:.6g}"
             bits.append(text)
         lines.append("  ".join(bits))
     for proto in tree["prototypes"]:
