@@ -456,3 +456,34 @@ def test_gltf_material_inputs_follow_the_preview_surface_spec(tmp_path):
     em, out = source("emissiveColor")
     assert out == "rgb" and em.GetInput("sourceColorSpace").Get() == "sRGB"
     assert np.allclose(em.GetInput("scale").Get(), (0.5, 0.25, 1.0, 1.0))
+
+
+def test_written_elsewhere_the_paths_are_re_anchored(tmp_path, monkeypatch):
+    """pose -o / flatten into another folder: every asset path still names the same file, relatively."""
+    import re
+
+    from pxr import Sdf
+
+    monkeypatch.chdir(tmp_path)
+    _textured_glb(tmp_path / "looks.glb")
+    out = _convert(tmp_path, "looks.glb")
+    tex = next((out.parent / "textures").iterdir())
+    for argv, target in ((["flatten", str(out), "-o", "flat/deeper/f.usda"], tmp_path / "flat" / "deeper" / "f.usda"),
+                         (["animate", str(out), "--key", "0:x=0", "-o", "a/b.usda"], None)):
+        code = main(argv)
+        if target is None:
+            assert code == 2  # no DOF named x: nothing written
+            continue
+        assert code == 0
+        text = target.read_text()
+        paths = set(re.findall(r"@([^@]+)@", text))
+        assert paths and all(p.startswith(".") for p in paths), paths
+        for p in paths:
+            assert (target.parent / p).resolve() == tex.resolve()
+    st = _stage(out)
+    hierusd.save_stage(st, tmp_path / "other" / "copy.usda")
+    layer = Sdf.Layer.FindOrOpen(str(tmp_path / "other" / "copy.usda"))
+    text = layer.ExportToString()
+    (p,) = set(re.findall(r"@([^@]+)@", text))
+    assert p.startswith("../out/textures/") and (tmp_path / "other" / p).resolve() == tex.resolve()
+    assert str(tmp_path) not in _stage(out).GetRootLayer().ExportToString()  # the source stage is unchanged

@@ -295,10 +295,6 @@ def convert_table(table: PathLike | Mapping | Table, output: PathLike, *, symbol
                 if m == "instance":
                     proto_syms.add(a.symbol)
     t_author = time.perf_counter()
-    if out.suffix.lower() != ".usdz":  # a package carries its assets itself
-        from .meshstage import relative_asset_paths
-
-        relative_asset_paths(layer, out.resolve().parent)  # the output folder can be moved or committed
     save_stage(_LayerStage(layer), out)
     t_end = time.perf_counter()
     return {

@@ -24,12 +24,11 @@ from ..inputs.model import DOF, Animation, Geometry, Model, Node, Op
 from ..inputs.modelfile import model_from_json, read_model, with_model_line
 from ..usd import schema as _schema  # importing it registers HierusdDofAPI / HierusdNodeAPI
 from ..usd.schema import DOF_API, NODE_API
-from ..usd.stageio import new_stage
+from ..usd.stageio import new_stage, save_stage
 from .articulation import animate as _animate
 from .articulation import author_physics_joints
 from ..inputs.urdf import load_urdf
 from .clones import SYMBOLS_ROOT
-from .meshstage import save_relative
 from .symbols import author_color, define_symbol, symbol_spec
 
 __all__ = ["Node", "Op", "DOF", "Geometry", "Model", "Animation", "build_model", "load_model"]
@@ -132,7 +131,7 @@ def _build_model(model: Model | Node | Mapping | PathLike, output: PathLike | No
         a = m.animation
         _animate(stage, a.resolved_keys(), fps=a.fps, start=a.start, end=a.end)
     if output is not None:
-        save_relative(stage, output)  # asset paths relative to the output's folder; absolute in memory
+        save_stage(stage, output)  # asset paths relative to the output's folder; absolute in memory
     return stage
 
 

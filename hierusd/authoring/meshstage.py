@@ -26,7 +26,7 @@ Under the symbol's ``Geom`` prim:
   colours without a base colour texture reach diffuseColor through a
   ``UsdPrimvarReader_float3`` of displayColor, which then holds ``COLOR_0 x baseColorFactor``.
 - Asset paths are absolute in the stage being built and relative to the folder of the written
-  layer in the file (:func:`save_relative`, :func:`relative_asset_paths`); an embedded image
+  layer in the file (``save_stage``, ``hierusd.usd.stageio.relative_asset_paths``); an embedded image
   (GLB) is written into ``textures/`` in that folder, named after the file and image with a hash of
   its bytes (so two files' images never collide, and writing again changes nothing).
 """
@@ -41,10 +41,10 @@ from typing import Callable
 
 import numpy as np
 
-from .._fs import atomic_path, write_bytes_atomic
+from .._fs import write_bytes_atomic
 from ..geometry.meshes import MeshData
 from ..geometry.meshscene import Material, MeshScene, ScenePart, TextureRef
-from ..usd.stageio import check_usd_output, save_stage
+from ..usd.stageio import relative_asset_path
 
 TEXTURES_FOLDER = "textures"
 _TMP: list[str] = []
@@ -71,93 +71,15 @@ def asset_path(stage, src, asset_dir=None) -> str:
     """
     The file `src` as the stage's root layer should name it. A layer on disk names it relative to
     its own folder (``../lib/x.usda``). An in-memory layer names it by its absolute path, so that
-    the stage being built composes; :func:`relative_asset_paths` (``convert_table``,
-    ``build_model``) makes such paths relative to the written layer's folder when it is saved.
+    the stage being built composes; ``save_stage`` (``hierusd.usd.stageio``) writes such paths
+    relative to the written layer's folder.
     """
     del asset_dir
     src = str(Path(src).resolve())
     layer = stage.GetRootLayer()
     if not layer.anonymous and layer.realPath:
-        return _relative(src, Path(layer.realPath).resolve().parent, set(), None) or src
+        return relative_asset_path(src, Path(layer.realPath).resolve().parent) or src
     return src
-
-
-def relative_asset_paths(layer, folder, on_warning: Callable[[str], None] | None = None) -> int:
-    """
-    Rewrite the absolute asset paths of `layer` (references, payloads, sublayers, texture files)
-    relative to `folder`, the folder it is written to: ``./textures/x.png``, ``../lib/y.usda``.
-
-    A path on another volume (another drive or mount than `folder`) stays absolute, with a
-    warning, since the stage then works only where that path exists.
-
-    Returns
-    -------
-    count : int
-      Paths made relative.
-    """
-    from pxr import UsdUtils
-
-    folder = Path(folder).resolve()
-    made = [0]
-    told: set[str] = set()
-
-    def fix(p: str) -> str:
-        if not p or not os.path.isabs(p):
-            return p
-        rel = _relative(p, folder, told, on_warning)
-        if rel is None:
-            return p
-        made[0] += 1
-        return rel
-
-    UsdUtils.ModifyAssetPaths(layer, fix)
-    return made[0]
-
-
-def _relative(p: str, folder: Path, told: set, on_warning) -> str | None:
-    """Absolute `p` relative to `folder` (``./x``, ``../y``), or None (warned once) on another volume."""
-    try:
-        other = Path(p).exists() and Path(p).stat().st_dev != _existing(folder).stat().st_dev
-        rel = None if other else os.path.relpath(p, folder)
-    except (ValueError, OSError):  # another drive
-        rel = None
-    if rel is None:
-        if p not in told:
-            told.add(p)
-            (on_warning or (lambda s: warnings.warn(s, stacklevel=4)))(
-                f"{p}: on another volume than the output folder {folder}; referenced by its absolute path, "
-                "so the stage works only where that path exists")
-        return None
-    rel = rel.replace(os.sep, "/")
-    return rel if rel.startswith(".") else "./" + rel
-
-
-def save_relative(stage, path) -> Path:
-    """
-    Write the stage's root layer to `path` atomically with its asset paths relative to `path`'s
-    folder (:func:`relative_asset_paths`); the stage in memory keeps its absolute ones.
-    A ``.usdz`` is packaged by ``save_stage`` (which carries the assets into the package).
-    """
-    from pxr import Sdf
-
-    path = check_usd_output(path)
-    if path.suffix.lower() == ".usdz":
-        return save_stage(stage, path)
-    layer = Sdf.Layer.CreateAnonymous(path.suffix)
-    layer.TransferContent(stage.GetRootLayer())
-    relative_asset_paths(layer, path.resolve().parent)
-    with atomic_path(path) as tmp:
-        if not layer.Export(str(tmp)):
-            raise OSError(f"cannot write {path}")
-    return path
-
-
-def _existing(folder: Path) -> Path:
-    """`folder` or its nearest existing ancestor (the output folder may not exist yet)."""
-    for p in (folder, *folder.parents):
-        if p.exists():
-            return p
-    return folder
 
 
 def define_mesh(stage, path: str, mesh: MeshData, *, color=None):

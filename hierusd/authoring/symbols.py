@@ -21,7 +21,7 @@ A symbol is authored at a path as an ``Xform`` (the symbol root) with one child,
   becomes an Xform that turns/scales the reference (held by ``Geom/Asset``) to fit.
 
 Asset paths (references, textures) are absolute in memory and written relative to the output's
-folder (``hierusd.authoring.meshstage.relative_asset_paths``), so an output folder can be moved or committed.
+folder (``hierusd.usd.stageio.relative_asset_paths``), so an output folder can be moved or committed.
 
 Pivot convention: a symbol's origin is the centre of its base; its height runs along the
 stage's up axis (3ds Max places primitives on their base). Sphere, GeoSphere and Torus are
@@ -295,7 +295,7 @@ def define_symbol(stage, path: str, spec: SymbolSpec, *, up_axis: str = "Y", as_
       in a mesh file are written into its ``textures/``. Default: the root layer's folder when
       it is on disk, else a temporary folder. Asset paths are authored absolute, so the stage
       composes in memory; ``convert_table`` and ``build_model`` write them relative to the
-      output's folder (``hierusd.authoring.meshstage.relative_asset_paths``).
+      output's folder (``hierusd.usd.stageio.relative_asset_paths``).
     on_warning : callable, optional
       Receives one message per kind of thing a mesh file holds that cannot be kept (skins,
       animations, cameras, lights, unhandled extensions...); default ``warnings.warn``.

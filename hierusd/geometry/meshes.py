@@ -326,15 +326,21 @@ def read_trimesh_file(path) -> list[dict]:
     import trimesh
 
     src = str(path)
-    kw = dict(split_objects=True, split_groups=True) if Path(path).suffix.lower() == ".obj" else {}
+    suffix = Path(path).suffix.lower()
+    kw = dict(split_objects=True, split_groups=True) if suffix == ".obj" else {}
+    if suffix in (".obj", ".off"):  # text formats: binary junk is refused here, whatever trimesh's decoders make of it
+        with open(src, "rb") as f:
+            if b"\0" in f.read(1 << 16):
+                raise InputError(src, None, "cannot read as a mesh: binary data or an unknown text encoding")
     try:
-        loaded = trimesh.load(src, process=False, force="scene", **kw)
+        loaded = trimesh.load(src, process=False, **kw)  # (force="scene" would hide binary junk as empty)
     except ImportError:  # trimesh guessing the text encoding of binary junk (charset_normalizer)
         raise InputError(src, None, "cannot read as a mesh: binary data or an unknown text encoding") from None
     except Exception as exc:  # trimesh raises many kinds
         raise InputError(src, None, f"cannot read as a mesh: {exc}".strip()) from None
+    items = loaded.geometry.items() if isinstance(loaded, trimesh.Scene) else [(Path(path).stem, loaded)]
     out = []
-    for gname, m in loaded.geometry.items():
+    for gname, m in items:
         if not isinstance(m, trimesh.Trimesh) or not len(m.faces):
             continue
         v = np.asarray(m.vertices, dtype=np.float64)

@@ -15,7 +15,7 @@ import numpy as np
 from .._fs import atomic_path
 from .._types import PathLike
 from ..errors import STRICT, HierusdError, InputError
-from ..usd.stageio import check_usd_output, stage_and_source
+from ..usd.stageio import check_usd_output, relative_asset_paths, stage_and_source
 
 
 @dataclass(frozen=True)
@@ -109,7 +109,9 @@ def flatten_stage(src, out: PathLike, *, deinstance: bool = False) -> FlattenRep
     original, source = stage_and_source(src)
     _check_not_an_input(original, out)
     stage, made = _deinstanced(original) if deinstance else (original, 0)
-    flat = stage.Flatten()
+    flat = stage.Flatten()  # its asset paths are absolute: written relative to the output's folder
+    if out.suffix.lower() != ".usdz":
+        relative_asset_paths(flat, out.resolve().parent)
     with atomic_path(out) as tmp:
         if out.suffix.lower() == ".usdz":
             layer = Sdf.Layer.CreateAnonymous(".usdc")

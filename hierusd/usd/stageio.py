@@ -3,7 +3,10 @@ from __future__ import annotations
 
 import logging
 import os
+import re
+import warnings
 from pathlib import Path
+from typing import Callable
 
 from .._fs import atomic_path
 from .._inputs import check_input_file
@@ -119,11 +122,89 @@ def _tf_message(exc) -> str:
     return (msg[:397] + "...") if len(msg) > 400 else msg
 
 
+def relative_asset_path(path: str, folder: PathLike, *, told: set | None = None,
+                        on_warning: Callable[[str], None] | None = None) -> str | None:
+    """
+    Absolute `path` relative to `folder` (``./textures/x.png``, ``../lib/y.usda``), as a layer
+    in `folder` should name it; None when `path` is on another volume (another drive or mount),
+    which is warned about once per path (through `on_warning`, default ``warnings.warn``).
+    """
+    folder = Path(folder)
+    try:
+        base = next((p for p in (folder, *folder.parents) if p.exists()), folder)
+        other = Path(path).exists() and Path(path).stat().st_dev != base.stat().st_dev
+        rel = None if other else os.path.relpath(path, folder)
+    except (ValueError, OSError):  # another drive
+        rel = None
+    if rel is None:
+        if told is None or path not in told:
+            if told is not None:
+                told.add(path)
+            (on_warning or (lambda m: warnings.warn(m, stacklevel=4)))(
+                f"{path}: on another volume than the output folder {folder}; referenced by its absolute path, "
+                "so the stage works only where that path exists")
+        return None
+    rel = rel.replace(os.sep, "/")
+    return rel if rel.startswith(".") else "./" + rel
+
+
+def relative_asset_paths(layer, folder: PathLike, *, source_folder: PathLike | None = None, apply: bool = True,
+                         on_warning: Callable[[str], None] | None = None) -> int:
+    """
+    Make the asset paths of `layer` (references, payloads, sublayers, texture files, every
+    asset-valued attribute) relative to `folder`, the folder the layer is written to.
+
+    Absolute paths become relative; with `source_folder` (where the layer was read from), relative
+    ones are re-anchored from there. A path on another volume stays absolute, with a warning;
+    URIs (``scheme:...``) are left alone.
+
+    Parameters
+    ----------
+    layer : Sdf.Layer
+      Edited in place (unless `apply` is False, which only counts).
+    folder : path
+    source_folder : path, optional
+
+    Returns
+    -------
+    count : int
+      Paths that change (that changed, with `apply`).
+    """
+    from pxr import UsdUtils
+
+    folder = Path(folder).resolve()
+    src = None if source_folder is None else Path(source_folder).resolve()
+    told: set = set()
+    changed = [0]
+
+    def fix(p: str) -> str:
+        if not p or re.match(r"^[A-Za-z][A-Za-z0-9+.-]+:", p):  # empty, or a URI (anon:, http:, ...)
+            return p
+        if os.path.isabs(p):
+            absolute = p
+        elif src is not None and src != folder:
+            absolute = os.path.normpath(os.path.join(src, p))
+        else:
+            return p
+        rel = relative_asset_path(absolute, folder, told=told, on_warning=on_warning)
+        out = absolute if rel is None else rel
+        if out != p:
+            changed[0] += 1
+        return out if apply else p
+
+    UsdUtils.ModifyAssetPaths(layer, fix)
+    return changed[0]
+
+
 def save_stage(stage, path: PathLike, *, flatten: bool = False) -> Path:
     """
     Write the stage's root layer (or its flattening) to `path` atomically.
 
-    The format follows the extension; nothing is left behind under `path` on failure.
+    The format follows the extension; nothing is left behind under `path` on failure. Asset
+    paths are written relative to `path`'s folder (:func:`relative_asset_paths`: absolute ones,
+    and relative ones of a layer read from another folder, re-anchored), so the output folder
+    can be moved or committed; the stage in memory is not changed. A ``.usdz`` package carries
+    its assets itself.
 
     Parameters
     ----------
@@ -137,6 +218,15 @@ def save_stage(stage, path: PathLike, *, flatten: bool = False) -> Path:
 
     path = check_usd_output(path)
     layer = stage.Flatten() if flatten else stage.GetRootLayer()
+    if path.suffix.lower() != ".usdz":
+        folder = path.resolve().parent
+        source = None if layer.anonymous or not layer.realPath else Path(layer.realPath).resolve().parent
+        if relative_asset_paths(layer, folder, source_folder=source, apply=False):
+            if not flatten:  # a copy: the stage keeps its own paths
+                copy = Sdf.Layer.CreateAnonymous(path.suffix)
+                copy.TransferContent(layer)
+                layer = copy
+            relative_asset_paths(layer, folder, source_folder=source)
     with atomic_path(path) as tmp:
         if path.suffix.lower() == ".usdz":
             from pxr import UsdUtils
