@@ -28,6 +28,8 @@ Conventions (the URDF XML specification, https://wiki.ros.org/urdf/XML):
   (``DIR/PKG/...``, or ``DIR/...`` when DIR is the package itself) and in the folders above the
   URDF named PKG; ``file://`` and plain paths are relative to the URDF's folder), with their
   ``origin`` and material colour. A mesh file used more than once is one shared part, instanced.
+  Mesh files are read as mesh symbols are: STL, PLY, OBJ and OFF in the link frame as they are,
+  glTF turned from its Y-up by its specification (COLLADA ``.dae`` is not read: convert it).
   Collisions are the same geometry under a ``collisions`` Xform with ``purpose = "guide"``
   (not drawn by default). ``inertial`` is ignored.
 - Names: links become prims, joints DOFs; names that are not identifiers are made so
