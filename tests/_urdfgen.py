@@ -24,7 +24,7 @@ def random_urdf(rng: np.random.Generator, n_links: int, *, tree: bool = False, o
     an earlier independent one (multiplier, offset).
     """
     links = [f"link{i}" for i in range(n_links)]
-    out = [f'<?xml version="1.0"?>', f'<robot name="{name}">',
+    out = ['<?xml version="1.0"?>', f'<robot name="{name}">',
            '  <material name="grey"><color rgba="0.6 0.6 0.65 1"/></material>']
     for i, lk in enumerate(links):
         out.append(f'  <link name="{lk}">')
@@ -43,7 +43,7 @@ def random_urdf(rng: np.random.Generator, n_links: int, *, tree: bool = False, o
                 geo = (f'<mesh filename="{mesh}" scale="0.1 0.1 0.1"/>' if mesh else
                        f'<box size="{_fmt(rng.uniform(0.05, 0.2, 3))}"/>')
             out.append(f'    <visual>{org}<geometry>{geo}</geometry><material name="grey"/></visual>')
-            out.append(f'    <collision><origin xyz="0 0 0.05"/><geometry><sphere radius="0.05"/></geometry></collision>')
+            out.append('    <collision><origin xyz="0 0 0.05"/><geometry><sphere radius="0.05"/></geometry></collision>')
         out.append('  </link>')
     combos = list(itertools.product([0, 1], repeat=3))
     independent: list[str] = []

@@ -444,6 +444,7 @@ def test_gltf_material_inputs_follow_the_preview_surface_spec(tmp_path):
     assert out == "rgb" and tex.GetInput("file").Get().path == "../base.png"
     assert tex.GetInput("wrapS").Get() == "clamp" and tex.GetInput("wrapT").Get() == "mirror"
     assert np.allclose(tex.GetInput("scale").Get(), (0.1, 0.2, 0.3, 0.4))
+    assert np.allclose(tex.GetInput("fallback").Get(), (0.1, 0.2, 0.3, 0.4))  # the factor, for an unreadable file
     assert source("opacity")[1] == "a" and source("opacity")[0].GetPath() == tex.GetPath()
     assert surf.GetInput("opacityThreshold").Get() == pytest.approx(0.3)
     mr, out = source("metallic")
@@ -453,6 +454,7 @@ def test_gltf_material_inputs_follow_the_preview_surface_spec(tmp_path):
     assert out == "rgb" and nt.GetInput("sourceColorSpace").Get() == "raw"
     assert np.allclose(nt.GetInput("scale").Get(), (1.0, 1.0, 2.0, 1.0))
     assert np.allclose(nt.GetInput("bias").Get(), (-0.5, -0.5, -1.0, 0.0))
+    assert np.allclose(nt.GetInput("fallback").Get(), (0.0, 0.0, 1.0, 1.0))  # the unperturbed normal
     em, out = source("emissiveColor")
     assert out == "rgb" and em.GetInput("sourceColorSpace").Get() == "sRGB"
     assert np.allclose(em.GetInput("scale").Get(), (0.5, 0.25, 1.0, 1.0))

@@ -97,6 +97,11 @@ def test_mimic_is_the_dof_coupling(tmp_path):
     written = set_pose(stage, {"j1": 30.0})
     assert written["j2"] == pytest.approx(-60.0 + math.degrees(0.25))
     assert prim.GetAttribute("xformOp:rotateZ").Get() == pytest.approx(-60.0 + math.degrees(0.25))
+    from hierusd import animate
+
+    samples = animate(stage, {"j1": [(0, -10.0), (24, 50.0)]})
+    assert samples["j2"] == [(0.0, 20.0 + math.degrees(0.25)), (24.0, -100.0 + math.degrees(0.25))]
+    assert prim.GetAttribute("xformOp:rotateZ").Get(12) == pytest.approx(-40.0 + math.degrees(0.25))
 
 
 def test_collisions_are_guides_and_visuals_are_drawn(tmp_path):

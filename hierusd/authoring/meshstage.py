@@ -33,7 +33,6 @@ Under the symbol's ``Geom`` prim:
 from __future__ import annotations
 
 import hashlib
-import os
 import tempfile
 import warnings
 from pathlib import Path
@@ -212,7 +211,7 @@ class _Writer:
                 readers[texcoord] = r.CreateOutput("result", T.Float2)
             return readers[texcoord]
 
-        def texture(tex: TextureRef | None, node: str, color_space: str, scale, bias=None):
+        def texture(tex: TextureRef | None, node: str, color_space: str, scale, bias=None, fallback=None):
             if tex is None:
                 return None
             file = self.asset(tex)
@@ -228,6 +227,9 @@ class _Writer:
             t.CreateInput("scale", T.Float4).Set(Gf.Vec4f(*map(float, scale)))
             if bias is not None:
                 t.CreateInput("bias", T.Float4).Set(Gf.Vec4f(*map(float, bias)))
+            # an image that cannot be read gives what its factors alone give (the default is black)
+            fb = np.asarray(scale, dtype=np.float64) + (0.0 if bias is None else np.asarray(bias, dtype=np.float64))
+            t.CreateInput("fallback", T.Float4).Set(Gf.Vec4f(*map(float, fb if fallback is None else fallback)))
             return t
 
         r, g, b, a = m.base_color
@@ -269,12 +271,14 @@ class _Writer:
         elif any(e != 0 for e in m.emissive):
             sh.CreateInput("emissiveColor", T.Color3f).Set(Gf.Vec3f(*m.emissive))
         s = m.normal_scale
-        nt = texture(m.normal_texture, "normalTexture", "raw", (2 * s, 2 * s, 2.0, 1.0), (-s, -s, -1.0, 0.0))
+        nt = texture(m.normal_texture, "normalTexture", "raw", (2 * s, 2 * s, 2.0, 1.0), (-s, -s, -1.0, 0.0),
+                     fallback=(0.0, 0.0, 1.0, 1.0))
         if nt is not None:
             sh.CreateInput("normal", T.Normal3f).ConnectToSource(
                 nt.ConnectableAPI(), "rgb", UsdShade.AttributeType.Output, T.Float3)
         k = m.occlusion_strength
-        oc = texture(m.occlusion_texture, "occlusionTexture", "raw", (k, k, k, 1.0), (1 - k, 1 - k, 1 - k, 0.0))
+        oc = texture(m.occlusion_texture, "occlusionTexture", "raw", (k, k, k, 1.0), (1 - k, 1 - k, 1 - k, 0.0),
+                     fallback=(1.0, 1.0, 1.0, 1.0))
         if oc is not None:
             sh.CreateInput("occlusion", T.Float).ConnectToSource(
                 oc.ConnectableAPI(), "r", UsdShade.AttributeType.Output, T.Float)

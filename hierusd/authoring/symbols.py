@@ -39,8 +39,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping
 
-import numpy as np
-
 from ..errors import InputError
 from ..geometry.meshes import MESH_EXTENSIONS
 from ..geometry.meshscene import read_mesh_scene

@@ -330,8 +330,14 @@ def read_trimesh_file(path) -> list[dict]:
     kw = dict(split_objects=True, split_groups=True) if suffix == ".obj" else {}
     if suffix in (".obj", ".off"):  # text formats: binary junk is refused here, whatever trimesh's decoders make of it
         with open(src, "rb") as f:
-            if b"\0" in f.read(1 << 16):
-                raise InputError(src, None, "cannot read as a mesh: binary data or an unknown text encoding")
+            head = f.read(1 << 16)
+        try:
+            head.decode("utf-8")
+            text = True
+        except UnicodeDecodeError as exc:
+            text = exc.start > len(head) - 4  # a character cut at the end of the sample
+        if not text and b"\0" in head:
+            raise InputError(src, None, "cannot read as a mesh: binary data or an unknown text encoding")
     try:
         loaded = trimesh.load(src, process=False, **kw)  # (force="scene" would hide binary junk as empty)
     except ImportError:  # trimesh guessing the text encoding of binary junk (charset_normalizer)
