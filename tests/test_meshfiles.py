@@ -489,3 +489,21 @@ def test_written_elsewhere_the_paths_are_re_anchored(tmp_path, monkeypatch):
     (p,) = set(re.findall(r"@([^@]+)@", text))
     assert p.startswith("../out/textures/") and (tmp_path / "other" / p).resolve() == tex.resolve()
     assert str(tmp_path) not in _stage(out).GetRootLayer().ExportToString()  # the source stage is unchanged
+
+
+def test_ply_keeps_vertex_colours_and_normals(tmp_path):
+    from pxr import UsdGeom
+
+    ball = trimesh.creation.icosphere(2)
+    ball.visual.vertex_colors = (np.random.default_rng(4).random((len(ball.vertices), 4)) * 255).astype(np.uint8)
+    ball.vertex_normals  # noqa: B018  (written to the file)
+    ball.export(tmp_path / "ball.ply")
+    ref = trimesh.load(tmp_path / "ball.ply", process=False)
+    stage = _stage(_convert(tmp_path, "ball.ply"))
+    (mesh,) = _meshes(stage)
+    m = UsdGeom.Mesh(mesh)
+    assert np.abs(np.asarray(m.GetNormalsAttr().Get()) - ref.vertex_normals).max() < 1e-6
+    colors = np.asarray(UsdGeom.PrimvarsAPI(mesh).GetPrimvar("displayColor").Get())
+    assert np.abs(colors - ref.visual.vertex_colors[:, :3] / 255.0).max() < 1e-6
+    opacity = np.asarray(UsdGeom.PrimvarsAPI(mesh).GetPrimvar("displayOpacity").Get())
+    assert np.abs(opacity - ref.visual.vertex_colors[:, 3] / 255.0).max() < 1e-6

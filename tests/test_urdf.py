@@ -215,3 +215,37 @@ def test_the_sample_robot_matches_yourdfpy(tmp_path):
     links = [lk.name for lk in yourdfpy.URDF.load(str(urdf), load_meshes=False).robot.links]
     _check_fk(tmp_path, urdf.read_text().replace("meshes/", str(tmp_path / "sample_arm" / "meshes") + "/")
               .replace("package://sample_arm/", ""), links, np.random.default_rng(2))
+
+
+def test_material_texture_on_a_mesh_visual(tmp_path, recwarn):
+    from pxr import Usd, UsdGeom, UsdShade
+
+    from PIL import Image
+
+    from hierusd import check_stage
+
+    Image.fromarray(np.full((2, 2, 3), 90, np.uint8)).save(tmp_path / "skin.png")
+    (tmp_path / "m.mtl").write_text("newmtl own\nKd 0.1 0.9 0.1\n")
+    (tmp_path / "plate.obj").write_text("mtllib m.mtl\nv 0 0 0\nv 1 0 0\nv 1 1 0\nvt 0 0\nvt 1 0\nvt 1 1\n"
+                                        "usemtl own\nf 1/1 2/2 3/3\n")
+    (tmp_path / "r.urdf").write_text(
+        '<robot name="r"><material name="skin"><color rgba="1 0.5 0.5 1"/><texture filename="skin.png"/></material>'
+        '<link name="a"><visual><geometry><mesh filename="plate.obj"/></geometry><material name="skin"/></visual>'
+        '<visual><geometry><box size="1 1 1"/></geometry><material name="skin"/></visual></link></robot>')
+    stage = build_model(load_urdf(tmp_path / "r.urdf"), tmp_path / "out" / "r.usda")
+    assert any("a material <texture> on a box visual is not drawn" in str(w.message) for w in recwarn)
+    (mesh,) = [p for p in Usd.PrimRange.Stage(stage) if p.IsA(UsdGeom.Mesh)]
+    mat, rel = UsdShade.MaterialBindingAPI(mesh).ComputeBoundMaterial()
+    assert mat.GetPath() == "/r/a/visual/Geom/Looks/skin_texture"  # over the OBJ's own "own" material
+    surf = mat.ComputeSurfaceSource()[0]
+    (src,), _ = surf.GetInput("diffuseColor").GetConnectedSources()
+    tex = UsdShade.Shader(src.source.GetPrim())
+    assert np.allclose(tex.GetInput("scale").Get(), (1.0, 0.5, 0.5, 1.0))
+    text = (tmp_path / "out" / "r.usda").read_text()
+    assert "@../skin.png@" in text and str(tmp_path) not in text
+    assert check_stage(tmp_path / "out" / "r.usda").ok
+    (tmp_path / "bad.urdf").write_text('<robot name="r"><link name="a"><visual><geometry><box size="1 1 1"/>'
+                                       '</geometry><material name="m">\n<texture filename="nope.png"/></material>'
+                                       '</visual></link></robot>')
+    with pytest.raises(InputError, match=r"bad.urdf:2: <texture>: texture file not found \(looked for "):
+        load_urdf(tmp_path / "bad.urdf")

@@ -29,6 +29,7 @@ from .articulation import animate as _animate
 from .articulation import author_physics_joints
 from ..inputs.urdf import load_urdf
 from .clones import SYMBOLS_ROOT
+from .meshstage import bind_texture
 from .symbols import author_color, define_symbol, symbol_spec
 
 __all__ = ["Node", "Op", "DOF", "Geometry", "Model", "Animation", "build_model", "load_model"]
@@ -266,6 +267,8 @@ class _Builder:
                 raise InputError(src, g.where, f"<mesh>: cannot read {exc}") from None
             raise InputError(exc.source or self.model.source, exc.where if exc.source else where,
                              exc.message) from None
+        if g.texture is not None:
+            bind_texture(self.stage, root.GetPath(), g.texture, g.color)
         if g.ops:
             xf = UsdGeom.Xformable(root)
             theirs = list(xf.GetXformOpOrderAttr().Get() or [])

@@ -33,6 +33,7 @@ Under the symbol's ``Geom`` prim:
 from __future__ import annotations
 
 import hashlib
+import re
 import tempfile
 import warnings
 from pathlib import Path
@@ -313,6 +314,51 @@ class _Writer:
             m = self.material(part.material, looks, part.colors is not None)
             UsdShade.MaterialBindingAPI.Apply(gm.GetPrim()).Bind(m)
         return gm
+
+
+def bind_texture(stage, path, texture: str, color=None, *, on_warning: Callable[[str], None] | None = None):
+    """
+    Draw the image `texture` on the geometry under `path`: a UsdPreviewSurface (metallic 0,
+    roughness 0.5) whose diffuseColor is the texture x `color`, authored at ``path/Looks`` and
+    bound to `path` more strongly than its descendants' own materials (a URDF visual's
+    ``<texture>`` over its mesh file's materials).
+
+    Parameters
+    ----------
+    stage : Usd.Stage
+    path : str or Sdf.Path
+      The geometry's root prim.
+    texture : str
+      Image file.
+    color : (3,) float, optional
+      Linear factor on the texture.
+
+    Returns
+    -------
+    material : UsdShade.Material
+    """
+    from pxr import Sdf, UsdShade
+
+    p = Path(texture)
+    r, g, b = (1.0, 1.0, 1.0) if color is None else tuple(float(c) for c in color)
+    mat = Material(name=f"{_stem(p)}_texture", base_color=(r, g, b, 1.0), metallic=0.0, roughness=0.5,
+                   base_color_texture=TextureRef(path=str(p), data=None, ext=p.suffix.lower(), name=_stem(p)))
+    scene = MeshScene(source=str(p), nodes=(), meshes=(), materials=(mat,))
+    w = _Writer(stage, scene, None, on_warning or _warn_default)
+    path = Sdf.Path(str(path))
+    looks = str(path.AppendChild("Looks"))
+    if not stage.GetPrimAtPath(looks):
+        from pxr import UsdGeom
+
+        UsdGeom.Scope.Define(stage, looks)
+    m = w.material(0, looks, False)
+    UsdShade.MaterialBindingAPI.Apply(stage.GetPrimAtPath(path)).Bind(
+        m, bindingStrength=UsdShade.Tokens.strongerThanDescendants)
+    return m
+
+
+def _stem(p: Path) -> str:
+    return re.sub(r"[^A-Za-z0-9_]", "_", p.stem) or "image"
 
 
 def _node_ops(xf, node) -> None:

@@ -242,6 +242,10 @@ class Geometry:
       Extra placement of the geometry inside the node (applied to the symbol root).
     source, prim : str or None
       For mesh/usd symbols.
+    texture : str or None
+      An image drawn on the geometry through its texture coordinates (``primvars:st``): a
+      UsdPreviewSurface whose diffuseColor is the texture (x `color` when given), bound to the
+      geometry more strongly than the materials of a mesh file's own (a URDF material texture).
     """
 
     symbol: str
@@ -251,6 +255,7 @@ class Geometry:
     source: str | None = None
     prim: str | None = None
     where: str | None = field(default=None, compare=False, repr=False)
+    texture: str | None = None
 
     def __post_init__(self):
         object.__setattr__(self, "ops", tuple(self.ops))

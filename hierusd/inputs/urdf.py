@@ -27,7 +27,9 @@ Conventions (the URDF XML specification, https://wiki.ros.org/urdf/XML):
   ``mesh`` (``scale``; ``package://PKG/...`` is looked up in each ``--package-path`` folder
   (``DIR/PKG/...``, or ``DIR/...`` when DIR is the package itself) and in the folders above the
   URDF named PKG; ``file://`` and plain paths are relative to the URDF's folder), with their
-  ``origin`` and material colour. A mesh file used more than once is one shared part, instanced.
+  ``origin`` and material colour; a material ``<texture>`` (found like a mesh) is drawn on a mesh
+  visual through its texture coordinates, over the mesh file's own materials. A mesh file used
+  more than once (without a texture) is one shared part, instanced.
   Mesh files are read as mesh symbols are: STL, PLY, OBJ and OFF in the link frame as they are,
   glTF turned from its Y-up by its specification (COLLADA ``.dae`` is not read: convert it).
   Collisions are the same geometry under a ``collisions`` Xform with ``purpose = "guide"``
@@ -153,7 +155,8 @@ class UrdfGeometry:
 
 @dataclass(frozen=True)
 class UrdfVisual:
-    """One ``visual`` (or ``collision``): origin in the link frame, geometry, colour."""
+    """One ``visual`` (or ``collision``): origin in the link frame, geometry, colour, and the image file
+    found for its material's ``<texture>`` (or None)."""
 
     name: str | None
     origin: tuple[tuple[float, float, float], tuple[float, float, float]]
@@ -271,7 +274,7 @@ class _Reader:
             return (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)
         return self.floats(o, "xyz", 3, (0.0, 0.0, 0.0)), self.floats(o, "rpy", 3, (0.0, 0.0, 0.0))
 
-    def resolve_mesh(self, el: _El, filename: str) -> str:
+    def resolve_mesh(self, el: _El, filename: str, what: str = "mesh file") -> str:
         looked: list[Path] = []
         if filename.startswith("package://"):
             rest = filename[len("package://"):]
@@ -296,7 +299,7 @@ class _Reader:
         hint = "" if not filename.startswith("package://") or self.package_paths else \
             "; give the folder holding the package with --package-path DIR"
         where = ", ".join(str(p) for p in dict.fromkeys(looked))
-        raise self.err(el, f"mesh file not found (looked for {where}){hint}")
+        raise self.err(el, f"{what} not found (looked for {where}){hint}")
 
     def geometry(self, parent: _El) -> UrdfGeometry:
         g = parent.find("geometry")
@@ -337,7 +340,7 @@ class _Reader:
                 raise self.err(c, f"rgba={c.attrs.get('rgba')!r} must be 4 numbers in 0..1")
         t = el.find("texture")
         if t is not None and t.attrs.get("filename"):
-            texture = t.attrs["filename"]
+            texture = self.resolve_mesh(t, t.attrs["filename"], "texture file")
         if color is None and texture is None:
             name = el.attrs.get("name")
             if name in named:
@@ -617,7 +620,7 @@ def urdf_to_model(robot: UrdfRobot, *, on_warning: Callable[[str], None] | None 
     mesh_uses: dict[str, int] = {}
     for lk in robot.links:
         for v in lk.visuals + lk.collisions:
-            if v.geometry.type == "mesh":
+            if v.geometry.type == "mesh" and not v.texture:  # a textured use gets its own copy and material
                 mesh_uses[v.geometry.path] = mesh_uses.get(v.geometry.path, 0) + 1
     parts: dict[str, Node] = {}
     part_of: dict[str, str] = {}
@@ -639,8 +642,9 @@ def urdf_to_model(robot: UrdfRobot, *, on_warning: Callable[[str], None] | None 
         color = None if v.color is None else tuple(v.color[:3])
         if v.color is not None and v.color[3] < 1.0:
             once("alpha", "material alpha (rgba's 4th value) is not kept: visuals are opaque")
-        if v.texture:
-            once("texture", "material <texture> on URDF visuals is not imported (a mesh file's own textures are)")
+        if v.texture and g.type != "mesh":
+            once("texture", f"line {v.line}: a material <texture> on a {g.type} visual is not drawn (USD's {g.type} "
+                            "has no texture coordinates; textures are drawn on mesh visuals)")
         where = g.line
         if g.type == "box":
             sx, sy, sz = g.size
@@ -654,9 +658,9 @@ def urdf_to_model(robot: UrdfRobot, *, on_warning: Callable[[str], None] | None 
         else:
             if g.scale != (1.0, 1.0, 1.0):
                 ops.append(Op("scale", tuple(g.scale)))
-            if g.path in part_of:
+            if g.path in part_of and not v.texture:
                 return Node(name=name, ops=tuple(ops), instance=part_of[g.path], color=color, where=where)
-            geom = Geometry("mesh", source=g.path, color=color, where=where)
+            geom = Geometry("mesh", source=g.path, color=color, where=where, texture=v.texture)
         return Node(name=name, ops=tuple(ops), geometry=geom, where=where)
 
     def link_node(link_name: str, joint: UrdfJoint | None, name: str) -> Node:
