@@ -507,3 +507,28 @@ def test_ply_keeps_vertex_colours_and_normals(tmp_path):
     assert np.abs(colors - ref.visual.vertex_colors[:, :3] / 255.0).max() < 1e-6
     opacity = np.asarray(UsdGeom.PrimvarsAPI(mesh).GetPrimvar("displayOpacity").Get())
     assert np.abs(opacity - ref.visual.vertex_colors[:, 3] / 255.0).max() < 1e-6
+
+
+def test_gltf_with_an_external_buffer_and_a_sparse_accessor(tmp_path):
+    """The glTF container read by hand: a .bin beside the .gltf, and a sparse accessor moving one point
+    (the expected points are the specification's: sparse values replace the base ones; trimesh 5.2
+    reads only the base view, so it is no oracle here)."""
+    from pxr import UsdGeom
+
+    path = _gltf(tmp_path / "ext.gltf", [{"name": "a", "mesh": 0}], [[0, 0, 0], [1, 0, 0], [0, 1, 0]], [0, 1, 2])
+    doc = json.loads(path.read_text())
+    data = base64.b64decode(doc["buffers"][0]["uri"].split(",", 1)[1])
+    extra = struct.pack("<I", 2) + struct.pack("<3f", 0.0, 2.0, 0.5)  # index 2 -> (0, 2, 0.5)
+    (tmp_path / "ext.bin").write_bytes(data + extra)
+    doc["buffers"] = [{"byteLength": len(data) + len(extra), "uri": "ext.bin"}]
+    doc["bufferViews"] += [{"buffer": 0, "byteOffset": len(data), "byteLength": 4},
+                           {"buffer": 0, "byteOffset": len(data) + 4, "byteLength": 12}]
+    n = len(doc["bufferViews"])
+    doc["accessors"][0]["sparse"] = {"count": 1, "indices": {"bufferView": n - 2, "componentType": 5125},
+                                     "values": {"bufferView": n - 1}}
+    del doc["accessors"][0]["min"], doc["accessors"][0]["max"]
+    path.write_text(json.dumps(doc))
+    stage = _stage(_convert(tmp_path, "ext.gltf"))
+    (mesh,) = _meshes(stage)
+    pts = np.asarray(UsdGeom.Mesh(mesh).GetPointsAttr().Get())
+    assert np.array_equal(pts, np.array([[0, 0, 0], [1, 0, 0], [0, 2, 0.5]], np.float32))
