@@ -60,7 +60,7 @@ _API = {
     "Node": "inputs.model",
     "build_model": "authoring.hierarchy",
     "load_model": "authoring.hierarchy",
-    "load_urdf": "inputs.urdf",
+    "load_urdf": "inputs.urdfmodel",
     "read_urdf": "inputs.urdf",
     "set_pose": "authoring.articulation",
     "read_pose": "authoring.articulation",

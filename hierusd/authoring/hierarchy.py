@@ -27,7 +27,7 @@ from ..usd.schema import DOF_API, NODE_API
 from ..usd.stageio import new_stage, save_stage
 from .articulation import animate as _animate
 from .articulation import author_physics_joints
-from ..inputs.urdf import load_urdf
+from ..inputs.urdfmodel import load_urdf
 from .clones import SYMBOLS_ROOT
 from .meshstage import bind_texture
 from .symbols import author_color, define_symbol, symbol_spec
