@@ -390,6 +390,7 @@ def test_usd_symbol_is_referenced_relatively(tmp_path):
     convert_table(tmp_path / "r.csv", tmp_path / "deep" / "out" / "o.usda", symbols=tmp_path / "s.csv")
     text = (tmp_path / "deep" / "out" / "o.usda").read_text()
     assert "@../../lib/ball.usda@" in text and str(tmp_path) not in text
+    assert "hierusd:absoluteAssetPaths" not in text  # save_stage's note to itself is not written
 
 
 def test_materials_pass_usd_validation(tmp_path):

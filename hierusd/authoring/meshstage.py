@@ -44,7 +44,7 @@ import numpy as np
 from .._fs import write_bytes_atomic
 from ..geometry.meshes import MeshData
 from ..geometry.meshscene import Material, MeshScene, ScenePart, TextureRef
-from ..usd.stageio import relative_asset_path
+from ..usd.stageio import mark_absolute_assets, relative_asset_path
 
 TEXTURES_FOLDER = "textures"
 _TMP: list[str] = []
@@ -79,6 +79,7 @@ def asset_path(stage, src, asset_dir=None) -> str:
     layer = stage.GetRootLayer()
     if not layer.anonymous and layer.realPath:
         return relative_asset_path(src, Path(layer.realPath).resolve().parent) or src
+    mark_absolute_assets(layer)  # save_stage makes it relative to where the layer is written
     return src
 
 

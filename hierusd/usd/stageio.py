@@ -122,6 +122,19 @@ def _tf_message(exc) -> str:
     return (msg[:397] + "...") if len(msg) > 400 else msg
 
 
+ABSOLUTE_ASSETS = "hierusd:absoluteAssetPaths"
+"""customLayerData key of an in-memory layer that names files by absolute paths for ``save_stage`` to make
+relative (set by :func:`mark_absolute_assets`); it is not written out."""
+
+
+def mark_absolute_assets(layer) -> None:
+    """Note on an in-memory `layer` that it names files by absolute paths (see ``save_stage``)."""
+    if not layer.customLayerData.get(ABSOLUTE_ASSETS):
+        data = dict(layer.customLayerData)
+        data[ABSOLUTE_ASSETS] = True
+        layer.customLayerData = data
+
+
 def relative_asset_path(path: str, folder: PathLike, *, told: set | None = None,
                         on_warning: Callable[[str], None] | None = None) -> str | None:
     """
@@ -221,12 +234,17 @@ def save_stage(stage, path: PathLike, *, flatten: bool = False) -> Path:
     if path.suffix.lower() != ".usdz":
         folder = path.resolve().parent
         source = None if layer.anonymous or not layer.realPath else Path(layer.realPath).resolve().parent
-        if relative_asset_paths(layer, folder, source_folder=source, apply=False):
-            if not flatten:  # a copy: the stage keeps its own paths
-                copy = Sdf.Layer.CreateAnonymous(path.suffix)
-                copy.TransferContent(layer)
-                layer = copy
-            relative_asset_paths(layer, folder, source_folder=source)
+        marked = bool(layer.customLayerData.get(ABSOLUTE_ASSETS))
+        # the pass costs a Python call per reference (1.6 s for 100k instances): only where paths can change
+        if marked or flatten or (source is not None and source != folder):
+            if marked or relative_asset_paths(layer, folder, source_folder=source, apply=False):
+                if not flatten:  # a copy: the stage keeps its own paths
+                    copy = Sdf.Layer.CreateAnonymous(path.suffix)
+                    copy.TransferContent(layer)
+                    layer = copy
+                relative_asset_paths(layer, folder, source_folder=source)
+                if marked:
+                    layer.customLayerData = {k: v for k, v in layer.customLayerData.items() if k != ABSOLUTE_ASSETS}
     with atomic_path(path) as tmp:
         if path.suffix.lower() == ".usdz":
             from pxr import UsdUtils
