@@ -22,9 +22,11 @@ def parse_size(text: str) -> tuple[int, int]:
 
 
 def parse_time(text: str):
-    """A time code: a number or ``default``."""
+    """A time code: a number, ``default`` (None) or ``auto`` (the rule of every command, see `time_help`)."""
     if text.strip().lower() == "default":
         return None
+    if text.strip().lower() == "auto":
+        return "auto"
     try:
         v = float(text)
     except ValueError:
@@ -34,9 +36,16 @@ def parse_time(text: str):
     return v
 
 
-def add_time_arg(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--time", type=parse_time, default=None, metavar="T",
-                        help="time code to evaluate, a number or 'default' (default: 'default', the unanimated values)")
+def time_help(what: str = "time code to evaluate") -> str:
+    """The ``--time`` help of every command: one rule, stated the same way (hierusd.TIME_RULE)."""
+    from hierusd import TIME_RULE
+
+    return f"{what}, a number or 'default' for the unanimated values (default: {TIME_RULE})"
+
+
+def add_time_arg(parser: argparse.ArgumentParser, what: str = "time code to evaluate") -> None:
+    """``--time T``: a number, ``'default'`` (None), or not given (``"auto"``: the rule of every command)."""
+    parser.add_argument("--time", type=parse_time, default="auto", metavar="T", help=time_help(what))
 
 
 def add_json_arg(parser: argparse.ArgumentParser) -> None:
@@ -104,11 +113,11 @@ def size_value(text: str, flag: str = "--size") -> tuple[int, int]:
 
 
 def time_value(text: str | None, flag: str = "--time"):
-    """``--time`` text -> float or None (default time); bad text is an InputError."""
+    """``--time`` text -> float or None (default time); not given (None) -> ``"auto"``; bad text is an InputError."""
     from hierusd import InputError
 
     if text is None:
-        return None
+        return "auto"
     try:
         return parse_time(text)
     except argparse.ArgumentTypeError as exc:

@@ -28,10 +28,29 @@ def _command_modules(only: str | None = None):
 
 
 class _Parser(argparse.ArgumentParser):
-    """Usage mistakes are one line naming the subcommand, exit code 2 (no usage dump)."""
+    """
+    Usage mistakes are one line naming the subcommand, exit code 2 (no usage dump).
+
+    Option abbreviations are off for every parser (``--azimut`` is an unknown option, not
+    ``--azimuth``): a prefix that works today would stop working, or change meaning, when an
+    option sharing it is added. The subcommands' parsers are made by this class too.
+    """
+
+    def __init__(self, *args, **kwargs):
+        kwargs["allow_abbrev"] = False
+        super().__init__(*args, **kwargs)
 
     def error(self, message: str):
         self.exit(2, f"{self.prog}: error: {message} (see '{self.prog} --help')\n")
+
+
+def _unknown_command(word: str) -> str:
+    """The usage error for a first word that is no command, with the closest commands (difflib)."""
+    import difflib
+
+    close = difflib.get_close_matches(word, COMMANDS, n=3, cutoff=0.6)
+    hint = f"; did you mean {' or '.join(repr(c) for c in close)}?" if close else ""
+    return f"hierusd: error: unknown command {word!r}{hint} (see 'hierusd --help')\n"
 
 
 def build_parser(command: str | None = None) -> argparse.ArgumentParser:
@@ -67,6 +86,9 @@ def main(argv: list[str] | None = None, out=None, err=None) -> int:
     err = err if err is not None else sys.stderr
     argv = list(sys.argv[1:] if argv is None else argv)
     command = argv[0] if argv and argv[0] in COMMANDS else None
+    if argv and command is None and not argv[0].startswith("-"):
+        err.write(_unknown_command(argv[0]))
+        return 2
     try:
         parser = build_parser(command)
     except KeyboardInterrupt:  # Ctrl-C while the command's modules load

@@ -7,7 +7,7 @@ import time as _time
 
 from hierusd import AOVS, DEFAULT_VIEW, InputError, open_stage, render_stage, render_time
 
-from ._args import add_camera_args, add_json_arg, background_value, size_value, time_value
+from ._args import add_camera_args, add_json_arg, background_value, size_value, time_help, time_value
 
 EXTRA_PURPOSES = ("proxy", "guide")
 
@@ -36,10 +36,7 @@ def register(sub):
                    help="output image: .png, .jpg, .webp, .gif, .exr or .tif (written atomically)")
     add_camera_args(p)
     g = p.add_argument_group("render")
-    g.add_argument("--time", default=None, metavar="T",
-                   help="time code to render, or 'default' for the default (unanimated) values "
-                        "(default: the stage's startTimeCode when it authors a time range, like usdview, "
-                        "else 'default')")
+    g.add_argument("--time", default=None, metavar="T", help=time_help("time code to render"))
     g.add_argument("--aa", type=int, default=1, metavar="N",
                    help="anti-aliasing: N x N samples per pixel, 1..16 (default: 1, off)")
     g.add_argument("--aov", default="", metavar="LIST",
@@ -65,9 +62,7 @@ def _list(text: str, known: tuple, flag: str) -> tuple:
 
 def run(args, console) -> int:
     size = size_value(args.size)
-    t = time_value(args.time)  # None: the default time
-    if args.time is None:
-        t = "auto"
+    t = time_value(args.time)  # None: the default time; "auto" when not given
     background = background_value(args.background)
     aovs = _list(args.aov, AOVS, "--aov")
     purposes = ("default", "render") + _list(args.purpose, EXTRA_PURPOSES, "--purpose")

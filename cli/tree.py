@@ -29,7 +29,7 @@ def register(sub):
                    help="depth-first pre-order or breadth-first (default: dfs)")
     p.add_argument("--depth", type=nonnegative_int, default=None, metavar="N", help="deepest level shown, roots are 0 "
                                                                             "(default: all)")
-    add_time_arg(p)
+    add_time_arg(p, "time code of the DOF values")
     add_json_arg(p)
     return p
 

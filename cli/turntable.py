@@ -7,7 +7,16 @@ import os
 
 from hierusd import InputError
 
-from ._args import add_frames_args, add_hidden_alias, add_json_arg, finite_float, parse_size, positive_int, time_value
+from ._args import (
+    add_frames_args,
+    add_hidden_alias,
+    add_json_arg,
+    finite_float,
+    parse_size,
+    positive_int,
+    time_help,
+    time_value,
+)
 
 EPILOG = """\
 outputs (per asset NAME, in DIR/NAME/):
@@ -47,9 +56,7 @@ def register(sub):
     g.add_argument("--size", type=parse_size, default=(512, 512), metavar="WxH",
                    help="image size in pixels (default: 512x512)")
     g.add_argument("--time", default=None, metavar="T",
-                   help="time code every frame shows, or 'default' for the default (unanimated) values "
-                        "(default: the stage's startTimeCode when it authors a time range, like hierusd render, "
-                        "else 'default'; recorded in NAME.turntable.json)")
+                   help=time_help("time code every frame shows (recorded in NAME.turntable.json)"))
     g.add_argument("--animate", action="store_true",
                    help="play the stage's time range while turning (extracted per frame)")
     g.add_argument("--format", dest="fmt", choices=("png", "exr"), default="png",
@@ -130,7 +137,7 @@ def run(args, console) -> int:
         raise InputError(args.golden, None, "is a file, not a folder (--golden DIR)")
     if args.golden and not args.update_golden and not os.path.isdir(args.golden):
         raise InputError(args.golden, None, "golden folder does not exist (create it with --update-golden)")
-    time = "auto" if args.time is None else time_value(args.time)  # None: the default time
+    time = time_value(args.time)  # None: the default time; "auto" when not given
     options = TurntableOptions(
         frames=args.frames, elevation=args.elevation, size=args.size, time=time, animate=args.animate,
         pattern=args.pattern, fmt=args.fmt, start_frame=args.start_frame, fov=args.fov, aa=args.aa,

@@ -4,7 +4,7 @@ from __future__ import annotations
 import argparse
 import json
 
-from ._args import time_value
+from ._args import time_help, time_value
 
 
 class _PrimsAnywhere:
@@ -25,7 +25,9 @@ def register(sub) -> argparse.ArgumentParser:
                     "matrix, as UsdGeom.XformCache computes it, instance proxies included. Matrices are printed "
                     "the way USD prints them: row-vector form (p' = p * M), translation in the last row. "
                     "Output streams: memory does not grow with the number of prims.",
-        epilog="exit codes: 0 ok; 2 bad input (missing or unreadable file, unknown prim path, bad time).\n\n"
+        epilog="exit codes: 0 ok; 2 bad input (missing or unreadable file, unknown prim path, bad time).\n"
+               "With --instances, a malformed PointInstancer (no positions at --time, a bad prototype index)\n"
+               "is a warning naming it; the other instancers are still printed.\n\n"
                "examples:\n"
                "  hierusd xforms arm.usda /Arm/Lower\n"
                "  hierusd xforms samples/stages/instancing.usda --time 12 --json\n"
@@ -35,8 +37,7 @@ def register(sub) -> argparse.ArgumentParser:
     )
     p.add_argument("stage", metavar="STAGE", help="USD file (.usda, .usdc, .usd, .usdz)")
     p.add_argument("prims", metavar="PRIM", nargs="*", default=[], help="prim paths whose subtrees to print (default: all)")
-    p.add_argument("--time", metavar="T", default=None,
-                   help="time code to evaluate, a number or 'default' (default: 'default', the unanimated values)")
+    p.add_argument("--time", metavar="T", default=None, help=time_help())
     p.add_argument("--json", action="store_true",
                    help='print exactly one JSON document ({"layout": "usd", ..., "prims": [...]})')
     p.add_argument("--explain", metavar="PRIM", default=None,
@@ -64,5 +65,5 @@ def run(args, console) -> int:
             console.write(exp.to_text())
         return 0
     hierusd.write_xforms(stage, console.out, args.prims, time=time, as_json=args.json,
-                         instances=args.instances)
+                         instances=args.instances, on_warning=console.warn)
     return 0

@@ -32,6 +32,9 @@ _API = {
     "open_stage": "usd.stageio",
     "save_stage": "usd.stageio",
     "check_usd_output": "usd.stageio",
+    "resolve_time": "usd.stageio",  # the one time rule of every command
+    "TIME_RULE": "usd.stageio",
+    "AUTO_TIME": "usd.stageio",
     "SymbolSpec": "authoring.symbols",
     "define_symbol": "authoring.symbols",
     "symbol_spec": "authoring.symbols",

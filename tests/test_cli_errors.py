@@ -142,8 +142,9 @@ def test_xforms_instances_names_a_bad_prototype_index(cli, tmp_path):
     stage = tmp_path / "bad.usda"
     stage.write_text(BAD_GEOMETRY.replace('def PointInstancer "Later"', 'def Xform "Later"'))
     code, out, err = cli("xforms", stage, "/PI", "--instances")
-    assert (code, out) == (2, "")
-    assert err == f"hierusd xforms: error: {stage}:</PI>: protoIndices[1] = 5 is not a prototype index (1 prototypes)\n"
+    assert (code, out.splitlines()[1:]) == (0, [])  # the header, and no instance of the malformed instancer
+    assert err == (f"hierusd xforms: warning: {stage}:</PI>: protoIndices[1] = 5 is not a prototype index "
+                   f"(1 prototypes); this PointInstancer is left out\n")
 
 
 @pytest.mark.parametrize("symbol, message", [

@@ -8,6 +8,8 @@ import sys
 import numpy as np
 import pytest
 
+import hierusd
+
 from _xfstages import build_big, write_features
 from _stages import robot_arm, usd_worlds
 
@@ -153,16 +155,47 @@ def test_missing_and_unreadable_files(cli, tmp_path):
 
 
 def test_instances_needing_a_time(cli, tmp_path):
+    """No time range authored: the default time (the one rule), where /P has no positions: a warning naming it,
+    and the other instancer is still printed (exit 0)."""
     path = tmp_path / "pi.usda"
     path.write_text('#usda 1.0\ndef PointInstancer "P" {\n  int[] protoIndices = [0]\n'
                     '  point3f[] positions.timeSamples = { 1: [(0, 0, 0)] }\n  rel prototypes = </P/A>\n'
+                    '  def Xform "A" {\n  }\n}\n'
+                    'def PointInstancer "Q" {\n  int[] protoIndices = [0, 0]\n'
+                    '  point3f[] positions = [(1, 2, 3), (4, 5, 6)]\n  rel prototypes = </Q/A>\n'
                     '  def Xform "A" {\n  }\n}\n')
     code, out, err = cli("xforms", path, "--instances")
-    assert (code, out) == (2, "")
-    assert err == (f"hierusd xforms: error: {path}:</P>: positions has no value at time default "
-                   "(it has only time samples: pass --time)\n")
+    assert code == 0
+    assert err == (f"hierusd xforms: warning: {path}:</P>: positions has no value at time default "
+                   "(it has only time samples: pass --time); this PointInstancer is left out\n")
+    assert [ln.split()[0] for ln in out.splitlines()[1:]] == ["/Q[0]", "/Q[1]"]
+    assert out.splitlines()[2].startswith("/Q[1] ") and "(4, 5, 6, 1)" in out.splitlines()[2]
     code, out, err = cli("xforms", path, "--instances", "--time", "1")
     assert code == 0 and out.splitlines()[1].startswith("/P[0] ")
+    # the library without on_warning keeps failing on the first one
+    with pytest.raises(hierusd.InputError, match="positions has no value"):
+        list(hierusd.instance_transforms(str(path), time=None))
+
+
+def test_the_time_rule_is_the_start_time_code_when_authored(cli, tmp_path):
+    """xforms, tree and render share one default: startTimeCode when a time range is authored."""
+    path = tmp_path / "anim.usda"
+    path.write_text('#usda 1.0\n(\n  startTimeCode = 5\n  endTimeCode = 10\n)\n'
+                    'def Xform "X" {\n  double3 xformOp:translate = (0, 0, 0)\n'
+                    '  double3 xformOp:translate.timeSamples = { 5: (1, 0, 0), 10: (2, 0, 0) }\n'
+                    '  uniform token[] xformOpOrder = ["xformOp:translate"]\n}\n')
+    code, out, err = cli("xforms", path, "--json")
+    doc = json.loads(out)
+    assert (code, err, doc["time"]) == (0, "", 5.0) and doc["prims"][0]["matrix"][3] == [1, 0, 0, 1]
+    code, out, err = cli("xforms", path, "--json", "--time", "default")
+    doc = json.loads(out)
+    assert doc["time"] is None and doc["prims"][0]["matrix"][3] == [0, 0, 0, 1]
+    code, out, err = cli("tree", path, "--json")
+    assert json.loads(out)["time"] == 5.0
+    for cmd in ("xforms", "tree", "render", "turntable"):
+        code, out, err = cli(cmd, "--help")
+        assert "startTimeCode when it authors a time range, else 'default'; the same rule in every command" \
+            in " ".join(out.split()), cmd
 
 
 def test_sigpipe_is_quiet(tmp_path):

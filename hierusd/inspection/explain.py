@@ -13,7 +13,7 @@ import numpy as np
 from .._types import Matrix, read_only
 from ..errors import STRICT
 from ..geometry.xforms import decompose_trs, trs
-from ..usd.stageio import stage_and_source, time_code
+from ..usd.stageio import resolve_time, stage_and_source, time_code
 from . import xformops
 from ._common import USD_LAYOUT_NOTE, json_safe, root_prims, time_text, usd_matrix_text, usd_number
 
@@ -136,8 +136,9 @@ def explain_transform(stage, path: str, *, time: float | None = None) -> Explana
     stage : Usd.Stage or path
     path : str
       Prim path (instance proxies allowed).
-    time : float or None
-      Time code; None is the default time.
+    time : float, None or "auto"
+      Time code; None is the default time; ``"auto"``: the stage's startTimeCode when it
+      authors a time range, else the default time (:func:`hierusd.usd.stageio.resolve_time`).
 
     Returns
     -------
@@ -152,6 +153,7 @@ def explain_transform(stage, path: str, *, time: float | None = None) -> Explana
       Unknown prim path, bad time, or ops USD cannot evaluate.
     """
     stage, source = stage_and_source(stage)
+    time = resolve_time(stage, time)
     tc = time_code(time, source)
     (prim,) = root_prims(stage, [path], source)
     t = None if time is None else float(time)

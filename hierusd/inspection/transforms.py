@@ -25,7 +25,7 @@ import numpy as np
 
 from .._types import Matrices, Matrix, read_only
 from ..errors import InputError
-from ..usd.stageio import stage_and_source, time_code
+from ..usd.stageio import resolve_time, stage_and_source, time_code
 from . import xformops
 from ._common import (
     USD_LAYOUT_NOTE,
@@ -240,8 +240,9 @@ def world_transforms(stage, paths=None, *, time: float | None = None, instance_p
     paths : sequence of str, optional
       Prim paths whose subtrees to visit (default: the whole stage). Checked
       before the first result.
-    time : float or None
-      Time code; None is the default time.
+    time : float, None or "auto"
+      Time code; None is the default time; ``"auto"``: the stage's startTimeCode when it
+      authors a time range, else the default time (:func:`hierusd.usd.stageio.resolve_time`).
     instance_proxies : bool
       Descend into instances (``Usd.TraverseInstanceProxies``).
     method : {"cache", "ops"}
@@ -261,6 +262,7 @@ def world_transforms(stage, paths=None, *, time: float | None = None, instance_p
       Unknown prim path, bad time, or authored xformOps USD cannot evaluate.
     """
     stage, source = stage_and_source(stage)
+    time = resolve_time(stage, time)
     tc = time_code(time, source)
     roots = root_prims(stage, paths, source)
     if method == "ops":
@@ -275,8 +277,9 @@ def world_transforms(stage, paths=None, *, time: float | None = None, instance_p
             yield p, cols[i]
 
 
-def write_xforms(stage, out, paths=None, *, time: float | None = None, as_json: bool = False,
-                 instances: bool = False, instance_proxies: bool = True, source: str | None = None) -> int:
+def write_xforms(stage, out, paths=None, *, time: float | None | str = None, as_json: bool = False,
+                 instances: bool = False, instance_proxies: bool = True, source: str | None = None,
+                 on_warning=None) -> int:
     """
     Write world transforms to the text stream `out` as they are computed.
 
@@ -293,14 +296,19 @@ def write_xforms(stage, out, paths=None, *, time: float | None = None, as_json: 
     out : text stream
     paths : sequence of str, optional
       Subtrees to visit (default: the whole stage).
-    time : float or None
-      Time code; None is the default time.
+    time : float, None or "auto"
+      Time code; None is the default time; ``"auto"``: the stage's startTimeCode when it
+      authors a time range, else the default time (:func:`hierusd.usd.stageio.resolve_time`).
     as_json : bool
       One JSON document instead of the text table.
     instances : bool
       PointInstancer instances (``instance_transforms``) instead of prims.
     source : str, optional
       Name of the stage in the header (default: the root layer's path).
+    on_warning : callable, optional
+      With `instances`: ``on_warning(message)`` for each malformed PointInstancer (no
+      positions at `time`, a bad prototype index, mismatched array lengths), which is then
+      left out while the others are written. Without it, the first one is an InputError.
 
     Returns
     -------
@@ -309,10 +317,11 @@ def write_xforms(stage, out, paths=None, *, time: float | None = None, as_json: 
     """
     stage, src = stage_and_source(stage)
     source = source or src
+    time = resolve_time(stage, time)
     tc = time_code(time, source)
     roots = root_prims(stage, paths, source)
     if instances:
-        return _write_instances(stage, out, roots, time, as_json, source)
+        return _write_instances(stage, out, roots, time, as_json, source, on_warning)
     count = 0
     if as_json:
         enc = json.JSONEncoder(check_circular=False, ensure_ascii=False)
@@ -374,39 +383,59 @@ def _instancer_prims(roots):
                 yield prim
 
 
-def _check_instancers(roots, time, source) -> None:
-    """Fail before any output when an instancer has nothing to compute from at `time`."""
+def _instancer_problem(prim, time, source) -> InputError | None:
+    """Why an instancer has nothing to compute from at `time` (an InputError naming it), or None."""
     from pxr import UsdGeom
 
     tc = time_code(time, source)
+    pi = UsdGeom.PointInstancer(prim)
+    pos_attr = pi.GetPositionsAttr()
+    where = str(prim.GetPath())
+    if pos_attr.Get(tc) is None:
+        hint = " (it has only time samples: pass --time)" if pos_attr.GetNumTimeSamples() else ""
+        return InputError(source, where, f"positions has no value at time {time_text(time)}{hint}")
+    idx = np.array(pi.GetProtoIndicesAttr().Get(tc) or [], dtype=np.int64)
+    n_idx, n_protos = len(idx), len(pi.GetPrototypesRel().GetForwardedTargets())
+    bad = np.nonzero((idx < 0) | (idx >= n_protos))[0]
+    if len(bad):
+        i = int(bad[0])
+        return InputError(source, where, f"protoIndices[{i}] = {int(idx[i])} is not a prototype index "
+                                         f"({n_protos} prototypes)")
+    if n_idx != len(pos_attr.Get(tc)):
+        return InputError(source, where, f"protoIndices has {n_idx} entries but positions has "
+                                         f"{len(pos_attr.Get(tc))}")
+    return None
+
+
+def _check_instancers(roots, time, source, on_warning=None) -> set:
+    """
+    Fail before any output when an instancer has nothing to compute from at `time`; with
+    `on_warning`, report each such instancer instead and return their paths (to leave out).
+    """
+    skipped = set()
     for prim in _instancer_prims(roots):
-        pi = UsdGeom.PointInstancer(prim)
-        pos_attr = pi.GetPositionsAttr()
-        where = str(prim.GetPath())
-        if pos_attr.Get(tc) is None:
-            hint = " (it has only time samples: pass --time)" if pos_attr.GetNumTimeSamples() else ""
-            raise InputError(source, where, f"positions has no value at time {time_text(time)}{hint}")
-        idx = np.array(pi.GetProtoIndicesAttr().Get(tc) or [], dtype=np.int64)
-        n_idx, n_protos = len(idx), len(pi.GetPrototypesRel().GetForwardedTargets())
-        bad = np.nonzero((idx < 0) | (idx >= n_protos))[0]
-        if len(bad):
-            i = int(bad[0])
-            raise InputError(source, where, f"protoIndices[{i}] = {int(idx[i])} is not a prototype index "
-                                            f"({n_protos} prototypes)")
-        if n_idx != len(pos_attr.Get(tc)):
-            raise InputError(source, where, f"protoIndices has {n_idx} entries but positions has "
-                                            f"{len(pos_attr.Get(tc))}")
+        problem = _instancer_problem(prim, time, source)
+        if problem is None:
+            continue
+        if on_warning is None:
+            raise problem
+        on_warning(f"{problem}; this PointInstancer is left out")
+        skipped.add(str(prim.GetPath()))
+    return skipped
 
 
-def _instancers(stage, roots, time, source):
+def _instancers(stage, roots, time, source, skip=None):
     from pxr import UsdGeom
 
-    _check_instancers(roots, time, source)
+    if skip is None:
+        skip = _check_instancers(roots, time, source)
     tc = time_code(time, source)
     cache = UsdGeom.XformCache(tc)
     for prim in _instancer_prims(roots):
         pi = UsdGeom.PointInstancer(prim)
         where = str(prim.GetPath())
+        if where in skip:
+            continue
         rel = tf_guard(lambda: pi.ComputeInstanceTransformsAtTime(
             tc, tc, UsdGeom.PointInstancer.IncludeProtoXform, UsdGeom.PointInstancer.IgnoreMask), source, where)
         rel = np.array(rel, dtype=np.float64).reshape(-1, 4, 4)
@@ -426,8 +455,8 @@ def _instancers(stage, roots, time, source):
                                   read_only(np.ascontiguousarray(world_rows.transpose(0, 2, 1))))
 
 
-def instance_transforms(stage, path: str | None = None, *, time: float | None = None
-                        ) -> Iterator[InstancerTransforms]:
+def instance_transforms(stage, path: str | None = None, *, time: float | None | str = None,
+                        on_warning=None) -> Iterator[InstancerTransforms]:
     """
     Each ``UsdGeom.PointInstancer``'s instance world transforms, one instancer at a time.
 
@@ -437,8 +466,12 @@ def instance_transforms(stage, path: str | None = None, *, time: float | None = 
     path : str, optional
       Only instancers in this prim's subtree (default: the whole stage,
       instance proxies included).
-    time : float or None
-      Time code (also the base time for velocities); None is the default time.
+    time : float, None or "auto"
+      Time code (also the base time for velocities); None is the default time; ``"auto"``:
+      the stage's startTimeCode when it authors a time range, else the default time.
+    on_warning : callable, optional
+      ``on_warning(message)`` for each malformed instancer, which is then skipped (without
+      it, the first one raises InputError before anything is yielded).
 
     Yields
     ------
@@ -446,19 +479,20 @@ def instance_transforms(stage, path: str | None = None, *, time: float | None = 
       World = ``ComputeInstanceTransformsAtTime`` times the instancer's world matrix.
     """
     stage, source = stage_and_source(stage)
+    time = resolve_time(stage, time)
     roots = root_prims(stage, [path] if path else None, source)
-    yield from _instancers(stage, roots, time, source)
+    yield from _instancers(stage, roots, time, source, _check_instancers(roots, time, source, on_warning))
 
 
-def _write_instances(stage, out, roots, time, as_json, source) -> int:
-    _check_instancers(roots, time, source)
+def _write_instances(stage, out, roots, time, as_json, source, on_warning=None) -> int:
+    skip = _check_instancers(roots, time, source, on_warning)
     count = 0
     if as_json:
         enc = json.JSONEncoder(check_circular=False, ensure_ascii=False)
         out.write('{"layout": "usd", "matrix_form": ' + enc.encode(USD_LAYOUT_NOTE) + ', "stage": '
                   + enc.encode(source) + ', "time": ' + enc.encode(time) + ', "instances": [')
         sep = "\n"
-        for it in _instancers(stage, roots, time, source):
+        for it in _instancers(stage, roots, time, source, skip):
             rows = it.matrices.transpose(0, 2, 1).tolist()
             for k in range(len(rows)):
                 item = {"instancer": it.path, "index": k,
@@ -473,7 +507,7 @@ def _write_instances(stage, out, roots, time, as_json, source) -> int:
     else:
         out.write(f"# PointInstancer instance world transforms of {source} at time {time_text(time)}; "
                   f"matrices in {USD_LAYOUT_NOTE}\n")
-        for it in _instancers(stage, roots, time, source):
+        for it in _instancers(stage, roots, time, source, skip):
             rows = it.matrices.transpose(0, 2, 1).tolist()
             for k in range(len(rows)):
                 pid = int(it.proto_indices[k])

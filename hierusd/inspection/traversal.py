@@ -20,6 +20,7 @@ from .._types import Matrix
 from ..authoring.articulation import read_pose, stage_dofs
 from ..inputs.model import limits_text
 from ..usd.schema import NODE_API
+from ..usd.stageio import resolve_time
 
 
 def _children(prim):
@@ -163,8 +164,10 @@ def stage_tree(stage, *, order: str = "dfs", depth: int | None = None, time: flo
     order : {"dfs", "bfs"}
     depth : int, optional
       Deepest level shown (roots are 0).
-    time : float, optional
-      Time code for DOF values.
+    time : float, None or "auto"
+      Time code for DOF values; None is the default time; ``"auto"``: the stage's
+      startTimeCode when it authors a time range, else the default time
+      (:func:`hierusd.usd.stageio.resolve_time`). The ``"time"`` of the result is the one used.
 
     Returns
     -------
@@ -182,6 +185,7 @@ def stage_tree(stage, *, order: str = "dfs", depth: int | None = None, time: flo
         raise ValueError(f"order must be dfs or bfs, got {order!r}")
     if depth is not None and depth < 0:
         raise ValueError(f"depth must be >= 0, got {depth}")
+    time = resolve_time(stage, time)
     dofs = stage_dofs(stage)
     pose = read_pose(stage, time)
     by_prim: dict[str, list] = {}

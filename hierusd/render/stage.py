@@ -21,39 +21,21 @@ from ..geometry.camera import frame_bounds
 from ..geometry.drawlist import AOVS, MAX_SIZE
 from ..images import imageio as _imageio
 from ..images.imageio import BYTE_FORMATS, FLOAT_FORMATS
-from ..usd.stageio import open_stage, time_code
+from ..usd.stageio import AUTO_TIME, open_stage, resolve_time, time_code
 from . import extract as _extract
 
 #: The automatic camera's view when none is given (degrees), as ``hierusd render`` documents it.
 DEFAULT_VIEW = {"azimuth": 30.0, "elevation": 20.0, "fov": 40.0}
-AUTO_TIME = "auto"
 
 
 def render_time(stage, time: float | None | str = AUTO_TIME) -> float | None:
     """
-    The time code a render shows, the way usdview picks it.
+    The time code a render shows: :func:`hierusd.usd.stageio.resolve_time`, the rule of every command.
 
-    Parameters
-    ----------
-    stage : Usd.Stage
-    time : float, None or "auto"
-      A time code is kept; None is the default time (``Usd.TimeCode.Default()``);
-      ``"auto"`` is the stage's startTimeCode when the stage authors a time range
-      (``stage.HasAuthoredTimeCodeRange()``), else the default time -- so a stage
-      whose geometry exists only as time samples is not rendered empty.
-
-    Returns
-    -------
-    time : float or None
-      None for the default time.
+    ``"auto"`` is the stage's startTimeCode when it authors a time range, else the default
+    time (None); a number is kept; None is the default time.
     """
-    if isinstance(time, str):
-        if time != AUTO_TIME:
-            raise InputError(None, None, f"time must be a number, None or 'auto', got {time!r}")
-        if stage.HasAuthoredTimeCodeRange():
-            return float(stage.GetStartTimeCode())
-        return None
-    return time
+    return resolve_time(stage, time)
 
 
 def check_render_args(output, size, aa, aovs, background) -> tuple[int, int]:

@@ -20,7 +20,7 @@ from typing import Sequence
 from .._fs import may_access
 from .._types import PathLike
 from ..errors import InputError
-from ..render.stage import AUTO_TIME
+from ..usd.stageio import AUTO_TIME
 from .golden import Thresholds
 
 FRAME_EXTENSIONS = (".png", ".exr")

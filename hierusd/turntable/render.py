@@ -41,8 +41,8 @@ from ..geometry import camera as _camera
 from ..images import imageio as _imageio
 from ..images.srgb import srgb_decode
 from ..render import extract as _extract
-from ..render.stage import AUTO_TIME, render_time
-from ..usd.stageio import open_stage
+from ..render.stage import render_time
+from ..usd.stageio import AUTO_TIME, open_stage
 from .golden import FrameCheck, Thresholds, compare_frames
 from .overlay import CAMERA_PRIM, animation_times, layers_digest, stage_metrics, world_bound, write_camera_layer
 from .plan import CAMERA_SUFFIX, TurntableOptions, TurntablePlan, camera_sample_times, check_out_folder, plan_turntable

@@ -15,6 +15,10 @@ from ..errors import InputError
 from . import schema as _schema  # noqa: F401  (registers the hierusd schemas with USD)
 
 USD_EXTENSIONS = (".usda", ".usdc", ".usd", ".usdz")
+#: The time every command shows when none is given: see `resolve_time`.
+AUTO_TIME = "auto"
+#: How each command's ``--help`` states that rule.
+TIME_RULE = "the stage's startTimeCode when it authors a time range, else 'default'; the same rule in every command"
 _log = logging.getLogger("hierusd")
 
 
@@ -315,3 +319,31 @@ def time_code(time, source=None, where: str | None = "--time"):
     if not math.isfinite(t):
         raise InputError(source, where, f"time must be finite, got {time!r}")
     return Usd.TimeCode(t)
+
+
+def resolve_time(stage, time=AUTO_TIME) -> float | None:
+    """
+    The one time rule of every command: the time code a command shows when given `time`.
+
+    Parameters
+    ----------
+    stage : Usd.Stage
+    time : float, None or "auto"
+      A time code is kept; None is the default time (``Usd.TimeCode.Default()``);
+      ``"auto"`` is the stage's startTimeCode when the stage authors a time range
+      (``stage.HasAuthoredTimeCodeRange()``), else the default time -- so a stage
+      whose geometry exists only as time samples is not shown empty, and one that authors no
+      time range shows its default values (see :data:`TIME_RULE`).
+
+    Returns
+    -------
+    time : float or None
+      None for the default time.
+    """
+    if isinstance(time, str):
+        if time != AUTO_TIME:
+            raise InputError(None, None, f"time must be a number, None or 'auto', got {time!r}")
+        if stage.HasAuthoredTimeCodeRange():
+            return float(stage.GetStartTimeCode())
+        return None
+    return time
