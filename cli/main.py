@@ -114,7 +114,10 @@ def main(argv: list[str] | None = None, out=None, err=None) -> int:
         return 2
     console = Console(f"hierusd {args._name}", verbosity=args.verbose - args.quiet, out=out, err=err)
     try:
-        return int(args._run(args, console) or 0)
+        try:
+            return int(args._run(args, console) or 0)
+        finally:
+            _say_usd_diagnostics(console)
     except InputError as exc:
         console.error(str(exc))
         return 2
@@ -130,6 +133,14 @@ def main(argv: list[str] | None = None, out=None, err=None) -> int:
         err.write(traceback.format_exc())
         console.error("internal error (a bug in hierusd; please report it with the traceback above)")
         return 1
+
+
+def _say_usd_diagnostics(console) -> None:
+    """USD's own diagnostics of the command (captured, not printed by USD), one warning line each."""
+    from hierusd import take_usd_diagnostics
+
+    for line in take_usd_diagnostics():
+        console.warn(line)
 
 
 def entry() -> None:

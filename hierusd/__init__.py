@@ -33,6 +33,7 @@ _API = {
     "save_stage": "usd.stageio",
     "check_usd_output": "usd.stageio",
     "resolve_time": "usd.stageio",  # the one time rule of every command
+    "take_usd_diagnostics": "usd.diagnostics",  # USD's own warnings, one line each, once
     "TIME_RULE": "usd.stageio",
     "AUTO_TIME": "usd.stageio",
     "SymbolSpec": "authoring.symbols",
@@ -58,6 +59,7 @@ _API = {
     "instance_transforms": "inspection.transforms",
     "flatten_stage": "inspection.flatten",
     "check_stage": "inspection.check",
+    "list_validators": "inspection.check",
     "write_xforms": "inspection.transforms",
     # hierarchies and articulated models
     "Node": "inputs.model",

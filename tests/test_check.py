@@ -141,3 +141,67 @@ def test_missing_plugin_is_reported_apart(tmp_path, clean):
     lines = p.stdout.splitlines()
     assert lines[0].startswith("not run: fakeValidators:FakeChecker: plugin unavailable: Failed to load plugin")
     assert lines[1] == f"{clean}: 0 error(s), 0 warning(s), {n_validators()} validators run, 1 unavailable"
+
+
+# ----------------------------------------------------------------------------- check as a CI gate
+@pytest.fixture
+def no_meters(tmp_path):
+    """A stage that is fine but for its missing metersPerUnit."""
+    path = tmp_path / "nompu.usda"
+    path.write_text('#usda 1.0\n(\n    defaultPrim = "W"\n    upAxis = "Y"\n)\ndef Xform "W" {\n    def Cube "C" {}\n}\n')
+    return path
+
+
+def test_skip_missing_star_passes_a_stage_without_meters_per_unit(cli, no_meters):
+    code, out, err = cli("check", no_meters)
+    assert (code, err) == (1, "")
+    assert "MissingMetersPerUnitMetadata" in out
+    code, out, err = cli("check", "--skip", "Missing*", no_meters)
+    assert (code, err) == (0, "")
+    assert "MissingMetersPerUnitMetadata" not in out
+    # the one finding left out, and the one validator whose short name is Missing* not run
+    assert out == (f"{no_meters}: 0 error(s), 0 warning(s), {n_validators() - 1} validators run, 1 skipped, "
+                   f"1 finding(s) left out\n")
+    doc = json.loads(cli("check", "--skip", "Missing*", no_meters, "--json")[1])
+    assert doc["skipped_validators"] == ["usdUtilsValidators:MissingReferenceValidator"]
+    assert doc["suppressed"] == 1 and doc["ok"] is True
+
+
+def test_only_runs_the_named_validators(cli, no_meters, broken):
+    code, out, err = cli("check", "--only", "StageMetadataChecker", broken, "--json")
+    doc = json.loads(out)
+    assert code == 1 and doc["validators"] == ["usdGeomValidators:StageMetadataChecker",
+                                               "usdValidation:StageMetadataChecker"]
+    assert {i["name"] for i in doc["issues"]} == {"MissingDefaultPrim", "MissingUpAxisMetadata",
+                                                   "MissingMetersPerUnitMetadata"}
+    assert len(doc["skipped_validators"]) == n_validators() - 2
+    # a pattern naming no validator chooses findings: every validator runs, one kind of finding is kept
+    code, out, err = cli("check", "--only", "InvalidNestedGprims", broken, "--json")
+    doc = json.loads(out)
+    assert code == 1 and len(doc["validators"]) == n_validators()
+    assert [i["name"] for i in doc["issues"]] == ["InvalidNestedGprims"] and doc["suppressed"] >= 4
+    # comma lists and repeats add up; --skip wins over --only
+    code, out, err = cli("check", "--only", "StageMetadataChecker,EncapsulationChecker", "--skip",
+                         "usdGeomValidators:StageMetadataChecker", broken, "--json")
+    doc = json.loads(out)
+    assert doc["validators"] == ["usdGeomValidators:EncapsulationChecker", "usdValidation:StageMetadataChecker"]
+    assert {i["name"] for i in doc["issues"]} == {"InvalidNestedGprims", "MissingDefaultPrim"}
+
+
+def test_warn_only_reports_and_exits_0(cli, broken):
+    code, out, err = cli("check", "--warn-only", broken)
+    assert code == 0 and "error: </World/Box/Ball>: InvalidNestedGprims" in out
+    assert err.startswith("hierusd check: warning: ") and err.endswith("validation error(s) reported, not failing "
+                                                                      "(--warn-only)\n")
+    assert json.loads(cli("check", "--warn-only", broken, "--json")[1])["warn_only"] is True
+
+
+def test_list_validators_names_every_validator(cli):
+    code, out, err = cli("check", "--list-validators", "--json")
+    names = [v["name"] for v in json.loads(out)["validators"]]
+    assert (code, err) == (0, "") and len(names) == n_validators() and names == sorted(names)
+    assert "usdGeomValidators:StageMetadataChecker" in names
+    code, out, err = cli("check", "--list-validators")
+    assert out.splitlines()[0].split("\t")[0] == names[0]
+    code, out, err = cli("check")
+    assert (code, out) == (2, "") and "give the USD file to check" in err

@@ -2,10 +2,13 @@
 Validating any stage: every ``pxr.UsdValidation`` validator (``hierusd check``). L3.
 
 ``check_stage`` runs every validator the installed plugins provide; a validator whose
-plugin cannot be loaded is reported apart from the stage's own errors.
+plugin cannot be loaded is reported apart from the stage's own errors. ``only`` and
+``skip`` choose validators and findings by glob (:func:`selects`), so that a CI gate can
+leave out what a repository does not follow (``--skip 'Missing*'``).
 """
 from __future__ import annotations
 
+import fnmatch
 from dataclasses import dataclass
 
 from ..usd.stageio import stage_and_source
@@ -62,12 +65,18 @@ class CheckReport:
     unavailable : tuple of (str, str)
       ``(validator, reason)`` for validators whose plugin could not be loaded:
       not errors in the stage, but checks that did not run.
+    skipped : tuple of str
+      Validators left out by ``only`` / ``skip``.
+    suppressed : int
+      Findings of the validators that ran, left out by ``only`` / ``skip`` (by their name).
     """
 
     source: str
     issues: tuple
     validators: tuple
     unavailable: tuple = ()
+    skipped: tuple = ()
+    suppressed: int = 0
 
     @property
     def errors(self) -> tuple:
@@ -85,6 +94,7 @@ class CheckReport:
     def to_dict(self) -> dict:
         return {"stage": self.source, "ok": self.ok, "errors": len(self.errors), "warnings": len(self.warnings),
                 "issues": [i.to_dict() for i in self.issues], "validators": list(self.validators),
+                "skipped_validators": list(self.skipped), "suppressed": self.suppressed,
                 "unavailable": [{"validator": v, "reason": r} for v, r in self.unavailable]}
 
     def to_text(self) -> str:
@@ -96,6 +106,8 @@ class CheckReport:
             lines.append(f"not run: {v}: plugin unavailable: {r}")
         lines.append(f"{self.source}: {len(self.errors)} error(s), {len(self.warnings)} warning(s), "
                      f"{len(self.validators)} validators run"
+                     + (f", {len(self.skipped)} skipped" if self.skipped else "")
+                     + (f", {self.suppressed} finding(s) left out" if self.suppressed else "")
                      + (f", {len(self.unavailable)} unavailable" if self.unavailable else ""))
         return "\n".join(lines) + "\n"
 
@@ -143,9 +155,37 @@ def _site_text(site) -> str:
     return "/"
 
 
-def check_stage(stage_or_path) -> CheckReport:
+def _short(name: str) -> str:
+    return name.rsplit(":", 1)[-1]
+
+
+def selects(patterns, *names: str) -> bool:
     """
-    Run every ``pxr.UsdValidation`` validator on a stage.
+    Whether a glob of `patterns` matches one of `names` (case-sensitive, ``fnmatch``).
+
+    A validator is named both in full (``usdValidation:StageMetadataChecker``) and without its
+    plugin (``StageMetadataChecker``); a finding by its name (``MissingDefaultPrim``) and by
+    its validator's two names.
+    """
+    return any(fnmatch.fnmatchcase(n, p) for p in patterns for n in names if n)
+
+
+def list_validators() -> list[dict]:
+    """``{"name", "doc", "keywords"}`` of every validator the installed plugins provide, by name."""
+    from pxr import UsdValidation
+
+    out = []
+    for md in UsdValidation.ValidationRegistry().GetAllValidatorMetadata():
+        if md.isSuite:
+            continue
+        out.append({"name": md.name, "doc": " ".join(str(md.doc).split()),
+                    "keywords": sorted(str(k) for k in md.GetKeywords())})
+    return sorted(out, key=lambda d: d["name"])
+
+
+def check_stage(stage_or_path, *, only=(), skip=()) -> CheckReport:
+    """
+    Run every ``pxr.UsdValidation`` validator on a stage (or those `only` and `skip` choose).
 
     ``ValidationContext(ValidationRegistry().GetOrLoadAllValidators()).Validate(stage)``;
     if some plugin cannot be loaded, the validators that can be are run and the
@@ -154,6 +194,14 @@ def check_stage(stage_or_path) -> CheckReport:
     Parameters
     ----------
     stage_or_path : Usd.Stage or path
+    only : sequence of str
+      Globs (see :func:`selects`). A validator runs when its name matches one; a pattern that
+      matches no validator's name is about findings: then every validator runs and only the
+      findings whose name (``MissingDefaultPrim``) or validator matches a pattern are kept.
+    skip : sequence of str
+      Globs: validators whose name matches do not run; findings whose name or validator
+      matches are left out (``"Missing*"`` leaves out MissingDefaultPrim,
+      MissingMetersPerUnitMetadata, MissingUpAxisMetadata, ...).
 
     Returns
     -------
@@ -162,19 +210,35 @@ def check_stage(stage_or_path) -> CheckReport:
     """
     from pxr import UsdValidation
 
+    only, skip = tuple(only), tuple(skip)
     stage, source = stage_and_source(stage_or_path)
     validators, missing = _load_validators()
-    found = UsdValidation.ValidationContext(validators).Validate(stage)
-    issues = []
+    everyone = [v.GetMetadata().name for v in validators]
+    by_name = [p for p in only if any(selects([p], n, _short(n)) for n in everyone)]
+    all_if_findings = len(by_name) < len(only)  # some --only pattern is about findings
+
+    def runs(name: str) -> bool:
+        if selects(skip, name, _short(name)):
+            return False
+        return not only or all_if_findings or selects(by_name, name, _short(name))
+
+    chosen = [v for v in validators if runs(v.GetMetadata().name)]
+    skipped = tuple(sorted(n for n in everyone if not runs(n)))
+    found = UsdValidation.ValidationContext(chosen).Validate(stage) if chosen else []
+    issues, suppressed = [], 0
     for e in found:
         if e.HasNoError():
             continue
         sev = _SEVERITY.get(str(e.GetType()).rsplit(".", 1)[-1], "error")
         v = e.GetValidator()
         vname = v.GetMetadata().name if v else e.GetIdentifier().rsplit(".", 1)[0]
+        names = (e.GetName(), vname, _short(vname))
+        if selects(skip, *names) or (only and not selects(only, *names)):
+            suppressed += 1
+            continue
         sites = tuple(_site_text(s) for s in e.GetSites())
         issues.append(CheckIssue(sev, e.GetName(), vname, e.GetMessage(), sites))
     rank = {"error": 0, "warning": 1, "info": 2}
     issues.sort(key=lambda i: rank[i.severity])  # stable: keeps validator order within a group
-    names = tuple(sorted(v.GetMetadata().name for v in validators))
-    return CheckReport(source, tuple(issues), names, tuple(sorted(missing)))
+    names = tuple(sorted(v.GetMetadata().name for v in chosen))
+    return CheckReport(source, tuple(issues), names, tuple(sorted(missing)), skipped, suppressed)

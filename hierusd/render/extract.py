@@ -32,6 +32,7 @@ from ..errors import InputError
 from ..geometry.camera import Camera
 from ..geometry.drawlist import DrawList, MeshBatch
 from ..usd.gf import from_gf
+from ..usd import diagnostics
 from ..usd.stageio import stage_source, time_code
 from ._walker import Extractor, Part
 
@@ -86,6 +87,8 @@ def extract_scene(stage, *, time=None, purposes=DEFAULT_PURPOSES, camera_path: s
     warnings = [] if warnings is None else warnings
     ex = Extractor(stage, t, purposes, warnings)
     ex.collected = collected
+    if collected:  # the caller prints these warnings: USD's own copy of them is not said again
+        diagnostics.claim_composition(stage)
     for where, msg in _composition_problems(stage):
         ex.warn(where, f"{msg}; drawn without it")
     parts: list = []

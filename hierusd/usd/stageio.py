@@ -1,7 +1,6 @@
 """Opening, creating and saving stages: every stage gets upAxis, metersPerUnit, defaultPrim. L3."""
 from __future__ import annotations
 
-import logging
 import os
 import re
 import warnings
@@ -12,6 +11,7 @@ from .._fs import atomic_path
 from .._inputs import check_input_file
 from .._types import PathLike
 from ..errors import InputError
+from . import diagnostics
 from . import schema as _schema  # noqa: F401  (registers the hierusd schemas with USD)
 
 USD_EXTENSIONS = (".usda", ".usdc", ".usd", ".usdz")
@@ -19,7 +19,6 @@ USD_EXTENSIONS = (".usda", ".usdc", ".usd", ".usdz")
 AUTO_TIME = "auto"
 #: How each command's ``--help`` states that rule.
 TIME_RULE = "the stage's startTimeCode when it authors a time range, else 'default'; the same rule in every command"
-_log = logging.getLogger("hierusd")
 
 
 def check_usd_output(path: PathLike) -> Path:
@@ -50,6 +49,7 @@ def new_stage(up_axis: str = "Y", meters_per_unit: float = 1.0, default_prim: st
         raise ValueError(f"up_axis must be Y or Z, got {up_axis!r}")
     if not meters_per_unit > 0:
         raise ValueError(f"meters_per_unit must be > 0, got {meters_per_unit}")
+    diagnostics.capture()
     stage = Usd.Stage.CreateInMemory()
     UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.y if up_axis == "Y" else UsdGeom.Tokens.z)
     UsdGeom.SetStageMetersPerUnit(stage, float(meters_per_unit))
@@ -71,12 +71,12 @@ def open_stage(path: PathLike, *, load_all: bool = True):
     from pxr import Tf, Usd
 
     path = check_input_file(path, "a USD file")
-    from pxr import UsdUtils
-
-    # USD prints composition problems (a reference that cannot be opened...) as C++ warnings
-    # on stderr; caught here instead, they stay in `stage.GetCompositionErrors()` (rendering
-    # reports them naming the prim), and anything else is logged once through ``hierusd``
-    catcher = UsdUtils.CoalescingDiagnosticDelegate()
+    # USD prints what it does not raise (a reference it cannot open...) as C++ warnings on
+    # stderr; caught by the process's diagnostic delegate instead, each is said once as one
+    # hierusd line naming the layer and prim when the command ends (hierusd.usd.diagnostics)
+    diagnostics.capture()
+    diagnostics.collect()  # anything said before this stage: not about it
+    stage = None
     try:
         load = Usd.Stage.LoadAll if load_all else Usd.Stage.LoadNone
         stage = Usd.Stage.Open(str(path), load)
@@ -84,15 +84,9 @@ def open_stage(path: PathLike, *, load_all: bool = True):
         where, msg = _located(_tf_message(exc), path)
         raise InputError(path, where, f"cannot open as USD: {msg}") from None
     finally:
-        diagnostics = catcher.TakeUncoalescedDiagnostics()
-        del catcher
+        diagnostics.collect(context=str(path), stage=stage)
     if stage is None:
         raise InputError(path, None, "cannot open as USD")
-    composition = {str(e) for e in stage.GetCompositionErrors()}
-    for d in diagnostics:
-        text = " ".join(str(d.commentary).split())
-        if not any(c in text for c in composition):
-            _log.warning("%s: %s", path, _located(text, path)[1])
     return stage
 
 
@@ -278,6 +272,7 @@ def stage_and_source(stage_or_path):
     if isinstance(stage_or_path, (str, bytes)) or hasattr(stage_or_path, "__fspath__"):
         path = os.fspath(stage_or_path)
         return open_stage(path), str(path)
+    diagnostics.capture()  # a stage made elsewhere: USD is loaded; its diagnostics are said once too
     layer = stage_or_path.GetRootLayer()
     return stage_or_path, (layer.realPath or layer.identifier)
 
