@@ -14,7 +14,9 @@ EXTRA_PURPOSES = ("proxy", "guide")
 EPILOG = """\
 formats: .png .jpg .webp .gif (8-bit sRGB colour) or .exr .tif (float linear colour; the
 --aov channels are written as Z, N.x N.y N.z, id instanceId). Every image carries the
-metadata hierusd:stage, hierusd:camera and hierusd:time (the time code used, or 'default').
+metadata hierusd:stage, hierusd:camera and hierusd:time (the time code used, or 'default');
+with --aov id, hierusd:ids is the id -> prim path table as JSON (ids[N] is the prim whose
+pixels hold N in the id channel; --json prints it as "ids" too).
 
 exit codes: 0 ok; 2 bad input (unreadable stage, unknown camera, bad option) -- no image
 is written; 1 internal failure.
@@ -69,6 +71,7 @@ def run(args, console) -> int:
     if not 1 <= args.aa <= 16:
         raise InputError(None, "--aa", f"must be in 1..16, got {args.aa}")
     warnings: list = []
+    ids: list = []
     t0 = _time.perf_counter()
     stage = open_stage(args.stage)
     used = render_time(stage, t)
@@ -76,7 +79,8 @@ def run(args, console) -> int:
     frame = render_stage(stage, args.output, size=size, camera=args.camera, time=used, aa=args.aa, aovs=aovs,
                          background=background, purposes=purposes, wireframe=args.wireframe,
                          shading="flat" if args.flat else "smooth", azimuth=getattr(args, "azimuth", DEFAULT_VIEW["azimuth"]),
-                         elevation=getattr(args, "elevation", DEFAULT_VIEW["elevation"]), fov=args.fov, warnings=warnings)
+                         elevation=getattr(args, "elevation", DEFAULT_VIEW["elevation"]), fov=args.fov, warnings=warnings,
+                         ids=ids)
     seconds = _time.perf_counter() - t0
     for w in warnings:
         console.warn(w)
@@ -87,6 +91,7 @@ def run(args, console) -> int:
             "camera": args.camera, "time": used,
             "time_source": source, "aa": args.aa, "aovs": list(aovs), "purposes": list(purposes),
             "coverage": round(covered, 6), "seconds": round(seconds, 3), "warnings": warnings,
+            "ids": ids,
         }, indent=2))
     when = "default" if used is None else f"{used:g}"
     if source == "startTimeCode":

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 from pxr import Usd
 
+import hierusd
 from hierusd.images import imageio
 from hierusd.geometry.camera import projection_matrix
 from hierusd.render.extract import camera_from_usd, extract_scene
@@ -443,3 +444,27 @@ def test_render_time_picks_the_start_time_code_only_when_authored(stages):
     assert render_time(animated, None) is None and render_time(animated, 2.0) == 2.0
     with pytest.raises(InputError, match="time must be a number, None or 'auto', got 'start'"):
         render_time(animated, "start")
+
+
+def test_id_table_in_exr_metadata_and_json(cli, tmp_path):
+    """ids[N] names the prim whose pixels hold N: a cube left of the origin fills the left of a front view."""
+    from pxr import UsdGeom
+
+    stage = hierusd.new_stage()
+    for name, x in (("Left", -2.0), ("Right", 2.0)):
+        UsdGeom.Cube.Define(stage, f"/World/{name}").AddTranslateOp().Set((x, 0.0, 0.0))
+    path = tmp_path / "two.usda"
+    stage.GetRootLayer().Export(str(path))
+    out = tmp_path / "two.exr"
+    code, stdout, err = cli("render", path, "-o", out, "--size", "64x32", "--azimuth", "0", "--elevation", "0",
+                            "--aov", "id", "--json")
+    assert code == 0, err
+    ids = json.loads(stdout)["ids"]
+    assert json.loads(imageio.read_metadata(out)["hierusd:ids"]) == ids
+    plane = imageio.read_channels(out)["id"].astype(int)
+    left, right = plane[16, 8:24], plane[16, 40:56]  # the middle row, inside each cube's half
+    assert {ids[i] for i in np.unique(left)} == {"/World/Left"}
+    assert {ids[i] for i in np.unique(right)} == {"/World/Right"}
+    # a PNG carries no id channel, and no table
+    code, stdout, err = cli("render", path, "-o", tmp_path / "two.png", "--size", "16x16", "--json")
+    assert "hierusd:ids" not in imageio.read_metadata(tmp_path / "two.png") and json.loads(stdout)["ids"] == ids

@@ -121,7 +121,7 @@ def render_stage(stage_or_path, output: PathLike | None = None, *, size: tuple[i
                  background: Sequence[float] | None = None, purposes: Sequence[str] = ("default", "render"),
                  wireframe: bool = False, shading: str = "smooth", azimuth: float = DEFAULT_VIEW["azimuth"],
                  elevation: float = DEFAULT_VIEW["elevation"], fov: float = DEFAULT_VIEW["fov"], lights=None,
-                 warnings: list | None = None):
+                 warnings: list | None = None, ids: list | None = None):
     """
     Render a stage to a Frame, and to `output` when given.
 
@@ -157,6 +157,10 @@ def render_stage(stage_or_path, output: PathLike | None = None, *, size: tuple[i
     lights : hierusd.raster.Lights, optional
     warnings : list, optional
       Receives a message per prim that was skipped or partly drawn.
+    ids : list, optional
+      Receives the id -> prim path table: ``ids[i]`` is the prim whose pixels hold ``i`` in
+      the ``id`` AOV (``DrawList.prim_paths``). With the ``id`` AOV the image's metadata
+      holds it too, as JSON under ``hierusd:ids``.
 
     Returns
     -------
@@ -190,6 +194,8 @@ def render_stage(stage_or_path, output: PathLike | None = None, *, size: tuple[i
     drawlist = _extract.extract_scene(stage, time=time, purposes=purposes, warnings=warnings)
     if not drawlist.batches:
         warnings.append(f"{stage_name}: nothing to draw (purposes: {', '.join(purposes)})")
+    if ids is not None:
+        ids[:] = list(drawlist.prim_paths)
     cam, cam_desc = stage_camera(stage, drawlist, camera, time, width, height,
                                  azimuth=azimuth, elevation=elevation, fov=fov)
     kw = {} if background is None else {"background": tuple(float(x) for x in background)}
@@ -199,6 +205,10 @@ def render_stage(stage_or_path, output: PathLike | None = None, *, size: tuple[i
         meta = {"hierusd:stage": stage_name, "hierusd:camera": cam_desc,
                 "hierusd:time": "default" if t.IsDefault() else f"{t.GetValue():g}",
                 "Software": f"hierusd {__version__}"}
+        if "id" in aovs:  # the id -> prim path table, so the id channel can be read without hierusd
+            import json
+
+            meta["hierusd:ids"] = json.dumps(list(drawlist.prim_paths), separators=(",", ":"))
         try:
             _imageio.write_image(output, frame, aovs=aovs, metadata=meta)
         except OSError as exc:
