@@ -165,6 +165,18 @@ def add_camera_args(parser: argparse.ArgumentParser, size: tuple[int, int] = (51
                        help="automatic camera: degrees above the horizon, -90..90 (default: %(default)g)")
 
 
+def add_framing_args(group, orbit: bool = False) -> None:
+    """``--fit``, ``--padding``: how close the automatic camera comes (stills and turntables)."""
+    what = "every azimuth of the orbit" if orbit else "the view"
+    group.add_argument("--fit", choices=("box", "sphere"), default="box",
+                       help=f"automatic camera distance: 'box' as close as the world bound's corners allow from "
+                            f"{what} (tight), 'sphere' the bound's sphere, the same from every side "
+                            f"(default: box)")
+    group.add_argument("--padding", type=finite_float, default=0.1, metavar="F",
+                       help="room around the world bound, a fraction of the frame: 0 touches the edges "
+                            "(default: 0.1)")
+
+
 def add_hidden_alias(parser: argparse.ArgumentParser, action: argparse.Action, *aliases: str) -> None:
     """
     Also accept `aliases` (e.g. an old ``--out``) for `action`, without showing them in

@@ -7,7 +7,15 @@ import time as _time
 
 from hierusd import AOVS, DEFAULT_VIEW, InputError, open_stage, render_stage, render_time
 
-from ._args import add_camera_args, add_json_arg, background_value, size_value, time_help, time_value
+from ._args import (
+    add_camera_args,
+    add_framing_args,
+    add_json_arg,
+    background_value,
+    size_value,
+    time_help,
+    time_value,
+)
 
 EXTRA_PURPOSES = ("proxy", "guide")
 
@@ -37,6 +45,7 @@ def register(sub):
     p.add_argument("-o", "--output", required=True, metavar="IMAGE",
                    help="output image: .png, .jpg, .webp, .gif, .exr or .tif (written atomically)")
     add_camera_args(p)
+    add_framing_args(p._action_groups[-1])  # with the camera flags
     g = p.add_argument_group("render")
     g.add_argument("--time", default=None, metavar="T", help=time_help("time code to render"))
     g.add_argument("--aa", type=int, default=1, metavar="N",
@@ -80,7 +89,7 @@ def run(args, console) -> int:
                          background=background, purposes=purposes, wireframe=args.wireframe,
                          shading="flat" if args.flat else "smooth", azimuth=getattr(args, "azimuth", DEFAULT_VIEW["azimuth"]),
                          elevation=getattr(args, "elevation", DEFAULT_VIEW["elevation"]), fov=args.fov, warnings=warnings,
-                         ids=ids)
+                         ids=ids, fit=args.fit, padding=args.padding)
     seconds = _time.perf_counter() - t0
     for w in warnings:
         console.warn(w)

@@ -9,6 +9,8 @@ from hierusd import InputError
 
 from ._args import (
     add_frames_args,
+    add_framing_args,
+    background_value,
     add_hidden_alias,
     add_json_arg,
     finite_float,
@@ -52,6 +54,12 @@ def register(sub):
                          help="output folder; asset NAME goes to DIR/NAME/ (created if missing)")
     add_hidden_alias(p, out, "--out")  # the old spelling keeps working
     add_frames_args(p)
+    g = p._action_groups[-1]  # the frames group: where the orbit starts and how close it comes
+    g.add_argument("--start-azimuth", type=finite_float, default=0.0, metavar="DEG",
+                   help="azimuth of the first frame in degrees; positive azimuth turns the camera counter-clockwise "
+                        "about the up axis seen from above (right-handed about +up), from the front (+Z of a "
+                        "Y-up stage, -Y of a Z-up one) towards +X, so the asset seems to turn clockwise (default: 0)")
+    add_framing_args(g, orbit=True)
     g = p.add_argument_group("image")
     g.add_argument("--size", type=parse_size, default=(512, 512), metavar="WxH",
                    help="image size in pixels (default: 512x512)")
@@ -65,6 +73,8 @@ def register(sub):
                    help="vertical field of view in degrees (default: 40)")
     g.add_argument("--aa", type=positive_int, default=1, metavar="N",
                    help="supersampling, N x N samples per pixel (default: 1)")
+    g.add_argument("--background", default=None, metavar="R,G,B[,A]",
+                   help="linear background colour in 0..1, or 'transparent' (default: the rasteriser's dark slate)")
     g = p.add_argument_group("extra outputs")
     g.add_argument("--gif", action="store_true", help="also write NAME.gif")
     g.add_argument("--webp", action="store_true",
@@ -139,7 +149,9 @@ def run(args, console) -> int:
         raise InputError(args.golden, None, "golden folder does not exist (create it with --update-golden)")
     time = time_value(args.time)  # None: the default time; "auto" when not given
     options = TurntableOptions(
-        frames=args.frames, elevation=args.elevation, size=args.size, time=time, animate=args.animate,
+        frames=args.frames, elevation=args.elevation, start_azimuth=args.start_azimuth, fit=args.fit,
+        padding=args.padding, background=background_value(args.background), size=args.size, time=time,
+        animate=args.animate,
         pattern=args.pattern, fmt=args.fmt, start_frame=args.start_frame, fov=args.fov, aa=args.aa,
         gif=args.gif, webp=args.webp, sheet=args.sheet, sheet_tile=args.sheet_tile, fps=args.fps, golden=args.golden,
         update_golden=args.update_golden,

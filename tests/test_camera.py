@@ -162,4 +162,42 @@ def test_orbit_cameras_keep_one_distance_so_the_view_does_not_breathe():
     assert np.allclose(dists, dists[0])
     corners = np.array([[x, y, z] for x in b[:, 0] for y in b[:, 1] for z in b[:, 2]])
     worst = max(np.abs(_ndc(cam, corners, 1.0)[0]).max() for cam in cams)
-    assert worst == pytest.approx(1 / 1.1, abs=1e-9)  # the widest view touches the margin, none leaves the frame
+    assert worst <= 1 / 1.1 + 1e-9  # no frame leaves the margin
+    # over a dense orbit (3600 views, none of them a sample of orbit_distance) the widest view touches it
+    dense = orbit_cameras(b, "Z", frames=3600, elevation=20, aspect=1.0, start_azimuth=0.05)
+    widest = max(np.abs(_ndc(cam, corners, 1.0)[0]).max() for cam in dense)
+    assert 1 / 1.1 - 1e-6 <= widest <= 1 / 1.1 + 1e-9
+
+
+@pytest.mark.parametrize("up", ["Y", "Z"])
+def test_orbit_views_do_not_depend_on_the_frame_count(up):
+    """Frame 1 of --frames 8 and of --frames 12 is the same camera; frame 3 of 8 is frame 4 of 12 (90 degrees)."""
+    b = np.array([[-3.0, -0.5, 0.0], [3.0, 0.5, 1.0]])
+    eight = orbit_cameras(b, up, frames=8, elevation=20, aspect=1.6)
+    twelve = orbit_cameras(b, up, frames=12, elevation=20, aspect=1.6)
+    assert np.array_equal(eight[0].to_world, twelve[0].to_world)
+    assert np.allclose(eight[2].to_world, twelve[3].to_world, atol=1e-12)
+    # the start azimuth turns the orbit: frame 1 starting at 90 is frame 3 of 8 starting at 0
+    turned = orbit_cameras(b, up, frames=8, elevation=20, aspect=1.6, start_azimuth=90)
+    assert np.allclose(turned[0].to_world, eight[2].to_world, atol=1e-12)
+
+
+def test_positive_azimuth_turns_right_handed_about_up():
+    """Seen from above, the camera goes counter-clockwise: a quarter turn from the front (+Z) is at +X."""
+    b = np.array([[-1.0, -1.0, -1.0], [1.0, 1.0, 1.0]])
+    front, quarter = orbit_cameras(b, "Y", frames=4, elevation=0)[:2]
+    assert front.position[2] > 0 and abs(front.position[0]) < 1e-9
+    assert quarter.position[0] > 0 and abs(quarter.position[2]) < 1e-9
+    zf, zq = orbit_cameras(b, "Z", frames=4, elevation=0)[:2]
+    assert zf.position[1] < 0 and zq.position[0] > 0
+
+
+def test_orbit_fit_and_padding():
+    b = np.array([[-2.0, 0.0, -1.5], [2.0, 0.2, 1.5]])
+    corners = np.array([[x, y, z] for x in b[:, 0] for y in b[:, 1] for z in b[:, 2]])
+    tight = orbit_cameras(b, "Y", frames=360, elevation=20, margin=1.0)
+    assert max(np.abs(_ndc(c, corners, 1.0)[0]).max() for c in tight) == pytest.approx(1.0, abs=1e-5)
+    sphere = orbit_cameras(b, "Y", frames=4, elevation=20, margin=1.0, fit="sphere")
+    assert np.linalg.norm(sphere[0].position - b.mean(0)) > np.linalg.norm(tight[0].position - b.mean(0))
+    with pytest.raises(ValueError):
+        orbit_cameras(b, "Y", frames=4, margin=0.5)

@@ -451,3 +451,70 @@ def test_frames_written_on_a_second_thread_are_the_same_files_in_the_same_order(
         tt.render_frames(asset, plan, TurntableOptions(frames=7, size=(40, 30)),
                          on_frame=lambda i, status: order.append(i))
     assert order == [0, 1, 2, 3, 4]
+
+
+# ------------------------------------------------------------------------------ framing, start azimuth, background
+
+
+def test_frame_one_does_not_depend_on_the_frame_count(cli, tmp_path):
+    """--frames 8 and --frames 12 share frame 1 (pixel for pixel; the metadata differ: the resume key holds the
+    options) and the 90-degree view (3 of 8 = 4 of 12)."""
+    from hierusd import read_image
+
+    make_stage(tmp_path / "toy.usda", "Y")
+    outs = {}
+    for n in (8, 12):
+        code, out, err = cli("turntable", tmp_path / "toy.usda", "-o", tmp_path / f"o{n}", "--frames", str(n),
+                             "--size", "40x32")
+        assert code == 0, err
+        outs[n] = tmp_path / f"o{n}" / "toy"
+    def same(a, b):
+        return np.array_equal(read_image(a), read_image(b))
+
+    assert same(outs[8] / "toy.0001.png", outs[12] / "toy.0001.png")
+    assert same(outs[8] / "toy.0003.png", outs[12] / "toy.0004.png")
+    assert not same(outs[8] / "toy.0002.png", outs[12] / "toy.0002.png")
+    # --start-azimuth 90 starts where the quarter turn is
+    code, out, err = cli("turntable", tmp_path / "toy.usda", "-o", tmp_path / "s90", "--frames", "4",
+                         "--size", "40x32", "--start-azimuth", "90")
+    assert code == 0, err
+    assert same(tmp_path / "s90" / "toy" / "toy.0001.png", outs[8] / "toy.0003.png")
+
+
+def test_turntable_background_fit_and_padding(cli, tmp_path):
+    from hierusd import read_image
+
+    make_stage(tmp_path / "toy.usda", "Y")
+    base = ("turntable", tmp_path / "toy.usda", "--frames", "2", "--size", "48x48")
+    runs = {"default": (), "bg": ("--background", "1,0,0"), "sphere": ("--fit", "sphere"),
+            "tight": ("--padding", "0")}
+    img = {}
+    for key, extra in runs.items():
+        code, out, err = cli(*base, "-o", tmp_path / key, *extra)
+        assert code == 0, err
+        img[key] = read_image(tmp_path / key / "toy" / "toy.0001.png")
+    assert np.allclose(img["bg"][0, 0, :3], [1, 0, 0], atol=1 / 255)  # a corner shows the background
+    assert not np.allclose(img["default"][0, 0, :3], [1, 0, 0], atol=0.1)
+
+    def covered(a):  # pixels that are not the corner's background colour
+        return int((np.abs(a[..., :3] - a[0, 0, :3]).max(axis=2) > 1e-3).sum())
+
+    assert covered(img["sphere"]) < covered(img["default"]) < covered(img["tight"])
+    code, out, err = cli(*base, "-o", tmp_path / "x", "--padding", "-1")
+    assert code == 2 and "--padding must be a number in 0..10" in err
+    code, out, err = cli(*base, "-o", tmp_path / "x", "--background", "2,0,0")
+    assert code == 2 and "background must be R,G,B or R,G,B,A" in err
+
+
+def test_render_fit_and_padding(cli, tmp_path):
+    from hierusd import read_image
+
+    make_stage(tmp_path / "toy.usda", "Y")
+    cover = {}
+    for key, extra in {"box": (), "sphere": ("--fit", "sphere"), "tight": ("--padding", "0")}.items():
+        out = tmp_path / f"{key}.png"
+        code, so, err = cli("render", tmp_path / "toy.usda", "-o", out, "--size", "48x48",
+                            "--background", "transparent", *extra)
+        assert code == 0, err
+        cover[key] = float((read_image(out)[..., 3] > 0).mean())
+    assert cover["sphere"] < cover["box"] < cover["tight"]

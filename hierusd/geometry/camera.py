@@ -337,19 +337,102 @@ def frame_bounds(bounds, up_axis: str = "Y", azimuth_deg: float = 30.0, elevatio
                   vertical_aperture=vap, near=near, far=far)
 
 
+#: Azimuths (degrees) at which `orbit_distance` measures the whole orbit: fixed, so the distance
+#: does not depend on how many frames a turntable has or where it starts.
+ORBIT_SAMPLES = 720
+
+
+def orbit_distance(bounds, up_axis: str = "Y", elevation: float = 20.0, *, fov_deg: float = 40.0,
+                   aspect: float = 1.0, margin: float = 1.1, fit: str = "box") -> float:
+    """
+    The one distance from the centre of `bounds` that frames it from every azimuth of an orbit.
+
+    ``fit="box"``: the largest of the tight box distances (`box_distance`) over the whole
+    circle, measured at :data:`ORBIT_SAMPLES` fixed azimuths and refined around the largest,
+    so it is the same whatever the frame count and start azimuth (frame 1 of ``--frames 8``
+    and of ``--frames 12`` are the same picture). ``fit="sphere"``: the bound's sphere in the
+    narrower field of view (looser, the same from every direction).
+
+    Parameters
+    ----------
+    bounds : (2, 3) float
+    up_axis : {"Y", "Z"}
+    elevation : float
+      Degrees above the horizon.
+    fov_deg, aspect : float
+      Vertical field of view (degrees) and image width / height.
+    margin : float
+      Extra room around the bound (1 = touching; 1 + padding).
+    fit : {"box", "sphere"}
+
+    Returns
+    -------
+    distance : float
+      In scene units, > 0.
+    """
+    b = np.asarray(bounds, dtype=np.float64)
+    if b.shape != (2, 3) or not np.all(np.isfinite(b)) or np.any(b[1] < b[0]):
+        raise ValueError(f"bounds must be a finite (2, 3) (min, max), got {b.tolist() if b.size < 12 else b.shape}")
+    if fit not in ("box", "sphere"):
+        raise ValueError(f"fit must be 'box' or 'sphere', got {fit!r}")
+    if not margin >= 1.0:
+        raise ValueError(f"margin must be >= 1, got {margin}")
+    focal = 50.0
+    vap = 2.0 * focal * math.tan(math.radians(fov_deg) / 2.0)
+    hap = vap * aspect
+    radius = float(np.linalg.norm(b[1] - b[0]) / 2.0)
+    if radius <= 0:
+        radius = max(1e-3, float(np.abs((b[0] + b[1]) / 2.0).max()) * 1e-3)
+    if fit == "sphere":
+        return radius * margin / math.sin(math.atan(min(vap, hap) / (2.0 * focal)))
+    up = _up_vectors(up_axis)
+    tan_v, tan_h = vap / (2.0 * focal * margin), hap / (2.0 * focal * margin)
+
+    def need(az: float) -> float:
+        return box_distance(b, orbit_direction(up_axis, az, elevation), up, tan_v, tan_h)
+
+    step = 360.0 / ORBIT_SAMPLES
+    values = [need(i * step) for i in range(ORBIT_SAMPLES)]
+    best = int(np.argmax(values))
+    lo, hi = (best - 1) * step, (best + 1) * step  # a maximum between the neighbours: golden-section search
+    g = (math.sqrt(5.0) - 1.0) / 2.0
+    for _ in range(40):
+        a, c = hi - g * (hi - lo), lo + g * (hi - lo)
+        if need(a) < need(c):
+            lo = a
+        else:
+            hi = c
+    return max(values[best], need((lo + hi) / 2.0), radius * 1e-3)
+
+
 def orbit_cameras(bounds, up_axis: str = "Y", frames: int = 36, elevation: float = 20.0, *,
-                  start_azimuth: float = 0.0, fov_deg: float = 40.0, aspect: float = 1.0) -> list[Camera]:
+                  start_azimuth: float = 0.0, fov_deg: float = 40.0, aspect: float = 1.0,
+                  margin: float = 1.1, fit: str = "box") -> list[Camera]:
     """
     Turntable cameras: `frames` views evenly around the up axis, each framing `bounds`.
+
+    Every view is at the same distance (`orbit_distance`, measured over the whole circle), so
+    the asset does not breathe and a view does not depend on the frame count: frame i of
+    N is at azimuth ``start_azimuth + 360 i / N``. Positive azimuth turns the camera
+    counter-clockwise about the up axis seen from above (right-handed about +up), from the
+    front (+Z of a Y-up stage, -Y of a Z-up one) towards +X; the asset seems to turn clockwise.
 
     Parameters
     ----------
     bounds : (2, 3) float
     up_axis : {"Y", "Z"}
     frames : int
-      Number of views, >= 1; frame i is at azimuth ``start_azimuth + 360 i / frames``.
+      Number of views, >= 1.
     elevation : float
       Degrees above the horizon.
+    start_azimuth : float
+      Azimuth of the first frame, in degrees.
+    fov_deg, aspect : float
+      Vertical field of view (degrees) and image width / height.
+    margin : float
+      1 + padding: extra room around the bound.
+    fit : {"box", "sphere"}
+      See `orbit_distance`.
 
     Returns
     -------
@@ -357,14 +440,10 @@ def orbit_cameras(bounds, up_axis: str = "Y", frames: int = 36, elevation: float
     """
     if int(frames) != frames or frames < 1:
         raise ValueError(f"frames must be an integer >= 1, got {frames}")
+    if not math.isfinite(start_azimuth):
+        raise ValueError(f"start_azimuth must be finite, got {start_azimuth}")
+    _up_vectors(up_axis)
     azimuths = [start_azimuth + 360.0 * i / frames for i in range(int(frames))]
-    # one distance for every view (the largest the box needs), so the asset does not breathe
-    dist = max(_view_distance(bounds, up_axis, a, elevation, fov_deg, aspect) for a in azimuths)
-    return [frame_bounds(bounds, up_axis, a, elevation, fov_deg=fov_deg, aspect=aspect, distance=dist)
-            for a in azimuths]
-
-
-def _view_distance(bounds, up_axis, azimuth, elevation, fov_deg, aspect) -> float:
-    cam = frame_bounds(bounds, up_axis, azimuth, elevation, fov_deg=fov_deg, aspect=aspect)
-    b = np.asarray(bounds, dtype=np.float64)
-    return float(np.linalg.norm(cam.to_world[:3, 3] - (b[0] + b[1]) / 2.0))
+    dist = orbit_distance(bounds, up_axis, elevation, fov_deg=fov_deg, aspect=aspect, margin=margin, fit=fit)
+    return [frame_bounds(bounds, up_axis, a, elevation, fov_deg=fov_deg, aspect=aspect, margin=margin,
+                         distance=dist) for a in azimuths]

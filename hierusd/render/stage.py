@@ -88,11 +88,13 @@ def check_render_args(output, size, aa, aovs, background) -> tuple[int, int]:
 
 def stage_camera(stage, drawlist, camera: str | None, time, width: int, height: int, *,
                  azimuth: float = DEFAULT_VIEW["azimuth"], elevation: float = DEFAULT_VIEW["elevation"],
-                 fov: float = DEFAULT_VIEW["fov"]):
+                 fov: float = DEFAULT_VIEW["fov"], fit: str = "box", padding: float = 0.1):
     """
     The camera to render `drawlist` through: the stage's Camera prim at `camera`, else an
     automatic perspective camera framing the BBoxCache world bound (clipping range from
-    that bound), looking from `azimuth` / `elevation` around the stage's up axis.
+    that bound), looking from `azimuth` / `elevation` around the stage's up axis, as close as
+    `fit` allows (``"box"``: the bound's corners touch the frame at 1 / (1 + `padding`);
+    ``"sphere"``: the bound's sphere does, the same from every direction).
 
     Returns
     -------
@@ -109,11 +111,17 @@ def stage_camera(stage, drawlist, camera: str | None, time, width: int, height: 
         raise InputError(None, None, f"fov must be in (0, 180) degrees, got {fov:g}")
     if not -90 <= elevation <= 90:
         raise InputError(None, None, f"elevation must be in -90..90 degrees, got {elevation:g}")
+    if fit not in ("box", "sphere"):
+        raise InputError(None, "--fit", f"fit must be box or sphere, got {fit!r}")
+    if not (math.isfinite(padding) and 0 <= padding <= 10):
+        raise InputError(None, "--padding", f"padding must be in 0..10 (a fraction of the frame), got {padding:g}")
     bounds = drawlist.bounds if drawlist.bounds is not None else drawlist.computed_bounds()
     if bounds is None:
         bounds = [[-1.0, -1.0, -1.0], [1.0, 1.0, 1.0]]
-    cam = frame_bounds(bounds, drawlist.up_axis, azimuth, elevation, fov_deg=fov, aspect=width / height)
-    return cam, f"auto (azimuth {azimuth:g}, elevation {elevation:g}, fov {fov:g})"
+    cam = frame_bounds(bounds, drawlist.up_axis, azimuth, elevation, fov_deg=fov, aspect=width / height,
+                       margin=1.0 + padding, fit=fit)
+    framing = "" if (fit, padding) == ("box", 0.1) else f", fit {fit}, padding {padding:g}"
+    return cam, f"auto (azimuth {azimuth:g}, elevation {elevation:g}, fov {fov:g}{framing})"
 
 
 def render_stage(stage_or_path, output: PathLike | None = None, *, size: tuple[int, int] = (512, 512),
@@ -121,7 +129,7 @@ def render_stage(stage_or_path, output: PathLike | None = None, *, size: tuple[i
                  background: Sequence[float] | None = None, purposes: Sequence[str] = ("default", "render"),
                  wireframe: bool = False, shading: str = "smooth", azimuth: float = DEFAULT_VIEW["azimuth"],
                  elevation: float = DEFAULT_VIEW["elevation"], fov: float = DEFAULT_VIEW["fov"], lights=None,
-                 warnings: list | None = None, ids: list | None = None):
+                 warnings: list | None = None, ids: list | None = None, fit: str = "box", padding: float = 0.1):
     """
     Render a stage to a Frame, and to `output` when given.
 
@@ -155,6 +163,10 @@ def render_stage(stage_or_path, output: PathLike | None = None, *, size: tuple[i
     azimuth, elevation, fov : float
       The automatic camera's view, in degrees (ignored with `camera`).
     lights : hierusd.raster.Lights, optional
+    fit : {"box", "sphere"}
+      How close the automatic camera comes (see `stage_camera`); ignored with `camera`.
+    padding : float
+      Room around the bound, a fraction of the frame (default 0.1).
     warnings : list, optional
       Receives a message per prim that was skipped or partly drawn.
     ids : list, optional
@@ -197,7 +209,7 @@ def render_stage(stage_or_path, output: PathLike | None = None, *, size: tuple[i
     if ids is not None:
         ids[:] = list(drawlist.prim_paths)
     cam, cam_desc = stage_camera(stage, drawlist, camera, time, width, height,
-                                 azimuth=azimuth, elevation=elevation, fov=fov)
+                                 azimuth=azimuth, elevation=elevation, fov=fov, fit=fit, padding=padding)
     kw = {} if background is None else {"background": tuple(float(x) for x in background)}
     frame = _render(drawlist, cam, width, height, aa=int(aa), lights=lights, aovs=aovs, wireframe=wireframe,
                     shading=shading, **kw)

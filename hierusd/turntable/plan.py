@@ -25,6 +25,8 @@ from .golden import Thresholds
 
 FRAME_EXTENSIONS = (".png", ".exr")
 DEFAULT_PATTERN = "{name}.####.{ext}"
+#: How the orbit camera's one distance is chosen (:func:`hierusd.geometry.camera.orbit_distance`).
+FITS = ("box", "sphere")
 RECORD_SUFFIX = ".turntable.json"
 CAMERA_SUFFIX = ".turntable.usda"
 
@@ -40,9 +42,20 @@ class TurntableOptions:
     Attributes
     ----------
     frames : int
-      Number of views on the orbit (>= 1); view i is at azimuth ``360 * i / frames`` degrees.
+      Number of views on the orbit (>= 1); view i is at azimuth ``start_azimuth + 360 * i / frames``
+      degrees. The camera distance does not depend on it (see `fit`).
     elevation : float
       Camera elevation above the horizontal plane, in degrees (-89..89).
+    start_azimuth : float
+      Azimuth of the first view, in degrees; positive azimuth turns the camera counter-clockwise
+      about the up axis seen from above (right-handed about +up), from the front (+Z of a Y-up
+      stage, -Y of a Z-up one) towards +X.
+    fit : {"box", "sphere"}
+      The one camera distance of every view: ``"box"`` the tightest that keeps the world bound's
+      corners in view from every azimuth of the orbit; ``"sphere"`` the bound's sphere (looser).
+      See :func:`hierusd.geometry.camera.orbit_distance`.
+    padding : float
+      Room around the bound, a fraction of the frame (0.1: the bound reaches 1 / 1.1 of it).
     size : (int, int)
       Image width and height in pixels.
     time : float, None or "auto"
@@ -87,6 +100,9 @@ class TurntableOptions:
 
     frames: int = 36
     elevation: float = 20.0
+    start_azimuth: float = 0.0
+    fit: str = "box"
+    padding: float = 0.1
     size: tuple = (512, 512)
     time: float | str | None = AUTO_TIME
     animate: bool = False
@@ -113,6 +129,13 @@ class TurntableOptions:
             raise InputError(None, None, f"--frames must be at most 100000, got {self.frames}")
         if not (math.isfinite(self.elevation) and -89.0 <= self.elevation <= 89.0):
             raise InputError(None, None, f"--elevation must be between -89 and 89 degrees, got {self.elevation}")
+        if not (isinstance(self.start_azimuth, (int, float)) and math.isfinite(self.start_azimuth)):
+            raise InputError(None, None, f"--start-azimuth must be a finite number of degrees, got {self.start_azimuth!r}")
+        if self.fit not in FITS:
+            raise InputError(None, None, f"--fit must be one of {', '.join(FITS)}, got {self.fit!r}")
+        if not (isinstance(self.padding, (int, float)) and math.isfinite(self.padding) and 0 <= self.padding <= 10):
+            raise InputError(None, None, f"--padding must be a number in 0..10 (a fraction of the frame), "
+                                         f"got {self.padding!r}")
         size = tuple(int(v) for v in self.size)
         if len(size) != 2 or min(size) < 1:
             raise InputError(None, None, f"--size must be two positive integers, got {self.size!r}")
@@ -178,8 +201,8 @@ class TurntableOptions:
     def render_dict(self) -> dict:
         """The options that change the pixels of a frame (the resume key's part)."""
         return {k: v for k, v in self.to_dict().items()
-                if k in ("frames", "elevation", "size", "time", "animate", "pattern", "fmt",
-                         "start_frame", "fov", "aa", "background")} | {"pattern": self.resolved_pattern}
+                if k in ("frames", "elevation", "start_azimuth", "fit", "padding", "size", "time", "animate",
+                         "pattern", "fmt", "start_frame", "fov", "aa", "background")} | {"pattern": self.resolved_pattern}
 
 
 _HASHES = re.compile(r"#+")

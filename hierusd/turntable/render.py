@@ -112,7 +112,8 @@ def orbit(bounds: np.ndarray, up_axis: str, options: TurntableOptions) -> list:
 
     w, h = options.size
     cams = _camera.orbit_cameras(bounds, up_axis, options.frames, options.elevation, fov_deg=options.fov,
-                                 aspect=w / h)
+                                 aspect=w / h, start_azimuth=options.start_azimuth, fit=options.fit,
+                                 margin=1.0 + options.padding)
     return [_as_authored(c) for c in cams]
 
 
@@ -527,6 +528,7 @@ class TurntableResult:
 
 
 def render_turntable(stage_path: PathLike, out_dir: PathLike, *, frames: int = 36, elevation: float = 20.0,
+                     start_azimuth: float = 0.0, fit: str = "box", padding: float = 0.1,
                      size: tuple[int, int] = (512, 512), time: float | str | None = AUTO_TIME,
                      animate: bool = False,
                      fmt: str = "png", pattern: str | None = None, gif: bool = False, webp: bool = False,
@@ -549,7 +551,8 @@ def render_turntable(stage_path: PathLike, out_dir: PathLike, *, frames: int = 3
       The asset (never modified).
     out_dir : path
       Output folder, created if missing.
-    frames, elevation, size, time, animate, fmt, pattern, gif, webp, sheet, aa, fov, background,
+    frames, elevation, start_azimuth, fit, padding, size, time, animate, fmt, pattern, gif, webp, sheet, aa,
+    fov, background,
     golden, update_golden, fail, failpercent, hardfail, warn, warnpercent, fps, start_frame, sheet_tile,
     sheet_columns
       As :class:`TurntableOptions` / :class:`Thresholds`.
@@ -564,7 +567,8 @@ def render_turntable(stage_path: PathLike, out_dir: PathLike, *, frames: int = 3
     """
     t0 = _time.perf_counter()
     options = TurntableOptions(
-        frames=frames, elevation=float(elevation), size=tuple(size), time=time, animate=animate, fmt=fmt,
+        frames=frames, elevation=float(elevation), start_azimuth=float(start_azimuth), fit=fit,
+        padding=float(padding), size=tuple(size), time=time, animate=animate, fmt=fmt,
         pattern=pattern, gif=gif, webp=webp, sheet=sheet, aa=aa, fov=float(fov), background=background,
         golden=None if golden is None else str(golden), update_golden=update_golden, fps=float(fps),
         start_frame=start_frame, sheet_tile=sheet_tile, sheet_columns=sheet_columns,
