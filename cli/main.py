@@ -112,6 +112,7 @@ def main(argv: list[str] | None = None, out=None, err=None) -> int:
     if not getattr(args, "command", None):
         parser.print_help(err)
         return 2
+    args._argv = argv  # the command line as given (a report shows it)
     console = Console(f"hierusd {args._name}", verbosity=args.verbose - args.quiet, out=out, err=err)
     try:
         try:

@@ -21,6 +21,13 @@ from ._args import (
 )
 
 EPILOG = """\
+which stages (see docs/ci.md): a glob finds assets -- of the files it matches, those that
+another one sublayers or payloads, or references without being a model itself (a defaultPrim
+of kind component or assembly), are parts of an asset and left out (--every-layer keeps them);
+a path you name is rendered as named. A stage with nothing to draw is reported and skipped.
+Names are file stems, qualified by the shortest folders that tell them apart where stems
+collide (a/model, b/model). A .json or .toml --manifest names assets and gives them options.
+
 outputs (per asset NAME, in DIR/NAME/):
   NAME.0001.png ...     the frames (--pattern), with the resume key in their metadata
   NAME.turntable.usda   the orbit camera: sublayers the asset, camera /HierusdTurntable/Camera,
@@ -30,9 +37,13 @@ outputs (per asset NAME, in DIR/NAME/):
                         and the golden results
   NAME.gif NAME.webp NAME.sheet.png   with --gif, --webp (lossless), --sheet (frame numbers on the tiles)
   NAME.0001.diff.png    the difference image of a frame that failed its golden check
+  NAME.0001.triplet.png golden | new | heat-mapped difference of that frame, with its numbers
+  --report DIR          index.html (every asset, failing frames first, thresholds, command line,
+                        stale goldens; the pictures beside it, no network) and summary.md
 
-exit codes: 0 all ok; 1 a golden check failed or a render crashed; 2 bad input
-(a stage that cannot be read, a bad option) -- the other stages are still rendered.
+exit codes: 0 all ok (skipped stages and stale goldens are said, not failed); 1 a golden check
+failed or a render crashed; 2 bad input (a stage that cannot be read, a bad option) -- the
+other stages are still rendered.
 
 examples:
   hierusd turntable samples/*.usda -o out/tt --frames 36 --gif --sheet
@@ -49,7 +60,11 @@ def register(sub):
                        epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("stages", nargs="*", metavar="STAGE", help="stage files or glob patterns (quote globs)")
     p.add_argument("--manifest", action="append", default=[], metavar="FILE",
-                   help="text file with one stage path or glob per line (# comments); repeatable")
+                   help="the assets: a .json or .toml file of {stage, name, options} entries, or a text file "
+                        "with one stage path or glob per line (# comments); repeatable")
+    p.add_argument("--every-layer", action="store_true",
+                   help="render every file a glob matches, parts of assets included (default: leave out layers "
+                        "that other matched files sublayer, payload or reference; see below)")
     out = p.add_argument("-o", "--output", required=True, metavar="DIR",
                          help="output folder; asset NAME goes to DIR/NAME/ (created if missing)")
     add_hidden_alias(p, out, "--out")  # the old spelling keeps working
@@ -112,6 +127,10 @@ def register(sub):
     g.add_argument("--resume", action="store_true",
                    help="keep frames whose inputs (stage layers, options, hierusd version) are unchanged")
     g.add_argument("--junit", metavar="FILE", help="write a JUnit XML report (one case per asset and frame check)")
+    g.add_argument("--report", metavar="DIR",
+                   help="write the run's review into DIR: index.html (self-contained: every asset's contact sheet, "
+                        "failing frames first as golden | new | difference) and summary.md for a CI job summary; "
+                        "implies --sheet")
     g = p.add_argument_group("Dask cluster (pip install hierusd[dask])")
     g.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT",
                    help="run the units on this Dask scheduler's workers, which read the stages and write the "
@@ -134,10 +153,16 @@ def run(args, console) -> int:
         # first thing: the workers' fork server loads on another core while this process
         # reads the options and opens and extracts the stages
         start_worker_server(args.threads, args.jobs)
-    from hierusd import Thresholds, TurntableOptions, batch_turntables, collect_stages, parse_shard
+    from hierusd import Thresholds, TurntableOptions, batch_turntables, find_assets, parse_shard
 
     shard = parse_shard(args.shard) if args.shard else None
-    stages = collect_stages(args.stages, args.manifest)
+    selection = find_assets(args.stages, args.manifest, discover_globs=not args.every_layer)
+    stages = list(selection.assets)
+    for layer, why in selection.skipped:
+        console.debug(f"left out {layer}: {why}")
+    if selection.skipped:
+        console.info(f"turntable: {len(selection.skipped)} layer(s) left out as parts of assets (-v lists them; "
+                     f"--every-layer keeps them)")
     if not stages and args.manifest and not args.stages:
         raise InputError(", ".join(args.manifest), None, "the manifest lists no stages (one stage path or glob "
                                                          "per line; # starts a comment)")
@@ -153,7 +178,8 @@ def run(args, console) -> int:
         padding=args.padding, background=background_value(args.background), size=args.size, time=time,
         animate=args.animate,
         pattern=args.pattern, fmt=args.fmt, start_frame=args.start_frame, fov=args.fov, aa=args.aa,
-        gif=args.gif, webp=args.webp, sheet=args.sheet, sheet_tile=args.sheet_tile, fps=args.fps, golden=args.golden,
+        gif=args.gif, webp=args.webp, sheet=args.sheet or bool(args.report), sheet_tile=args.sheet_tile, fps=args.fps,
+        golden=args.golden,
         update_golden=args.update_golden,
         thresholds=Thresholds(fail=args.fail, failpercent=args.failpercent, hardfail=args.hardfail,
                               warn=args.warn, warnpercent=args.warnpercent))
@@ -173,6 +199,8 @@ def run(args, console) -> int:
             status = f"ok {rep.name}: {rep.frames} frames ({rep.rendered} rendered, {rep.kept} kept)"
         elif rep.status == "golden-failed":
             status = f"FAILED {rep.name}: {len(rep.failed_checks)} of {len(rep.checks)} frames differ from golden"
+        elif rep.status == "skipped":
+            status = f"skipped {rep.name}: nothing to draw"
         else:
             status = f"FAILED {rep.name}: {rep.error}"
         console.step(done, total, "turntable", status=status)
@@ -183,19 +211,34 @@ def run(args, console) -> int:
                               frame_progress=frame_progress if bar else None, timeout=args.timeout)
     if bar:
         console.err.write("\n")
+    report.skipped_layers = list(selection.skipped)
     for a in report.assets:
+        for line in a.usd_diagnostics:
+            console.warn(line)
         if a.error_kind == "internal" and a.traceback:
             console.err.write(a.traceback)
-        if a.error:
+        if a.status == "skipped":
+            console.warn(f"{a.error}; skipped")
+        elif a.error:
             console.error(a.error if a.error.startswith(a.stage) else f"{a.stage}: {a.error}")
         for c in a.failed_checks:
-            console.error(f"{c['path']}: {c['message']}" + (f" (diff: {c['diff']})" if c.get("diff") else ""))
+            console.error(f"{c['path']}: {c['message']}" + (f" (golden | new | difference: {c['triplet']})"
+                                                            if c.get("triplet") else ""))
+    for g in report.stale_goldens:
+        console.warn(f"{os.path.join(args.golden, g)}: stale golden: no asset of this run is named {g} "
+                     f"(removed or renamed? delete or rename the folder)")
     if args.junit:
         report.write_junit(args.junit)
+    if args.report:
+        import shlex
+
+        index = report.write_report(args.report, command=shlex.join(["hierusd", *getattr(args, "_argv", [])]))
+        console.info(f"turntable: review in {index}")
     s = report.to_dict()["summary"]
     fps = report.frames_rendered / report.seconds if report.seconds > 0 else 0.0
     shard_txt = f" (shard {shard[0]}/{shard[1]}, {s['skipped_by_shard']} other assets skipped)" if shard else ""
-    console.info(f"turntable: {s['assets']} assets, {s['ok']} ok, {s['failed']} failed; {s['rendered']} frames "
+    skipped_txt = f", {s['skipped']} skipped" if s["skipped"] else ""
+    console.info(f"turntable: {s['assets']} assets, {s['ok']} ok, {s['failed']} failed{skipped_txt}; {s['rendered']} frames "
                  f"rendered, {s['kept']} kept, in {report.seconds:.1f} s ({fps:.1f} frames/s){shard_txt}")
     if args.json:
         console.print(json.dumps(report.to_dict(), indent=1, sort_keys=True))

@@ -95,6 +95,8 @@ _API = {
     "batch_turntables": "batch.run",
     "BatchReport": "batch.report",
     "collect_stages": "batch.inputs",
+    "find_assets": "batch.discover",  # which layers of an asset repository are assets, and their names
+    "Asset": "batch.discover",
     "parse_shard": "batch.inputs",
     "select_shard": "batch.inputs",
     "run_unit": "batch.units",

@@ -129,7 +129,8 @@ def test_broken_stage_fails_alone(cli, assets, tmp_path, jobs):
     assert status == {"apple": ("ok", None), "bolt": ("ok", None), "crate": ("ok", None),
                       "broken": ("failed", "input"), "missing": ("failed", "input")}
     assert doc["summary"] == {"assets": 5, "ok": 3, "failed": 2, "frames": 20, "rendered": 12, "kept": 0,
-                              "golden_checks": 0, "golden_failed": 0, "skipped_by_shard": 0}
+                              "golden_checks": 0, "golden_failed": 0, "skipped_by_shard": 0,
+                              "skipped": 0, "stale_goldens": 0}
     assert f"hierusd turntable: error: {assets / 'missing.usda'}: no such file\n" in err
     assert f"hierusd turntable: error: {assets / 'broken.usda'}:" in err and ": cannot open as USD: " in err
     assert "Traceback" not in err

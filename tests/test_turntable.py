@@ -347,9 +347,11 @@ def test_time_samples_only_stage_turns_at_its_start_time_code(cli, tmp_path):
     rec2 = json.loads((tmp_path / "t2" / "pointinstancer" / "pointinstancer.turntable.json").read_text())
     assert (rec2["time"], rec2["time_source"]) == (2.0, "--time") and rec2["key"] != rec["key"]
     code, so, se = cli("turntable", stage, "-o", tmp_path / "d", "--frames", "2", "--size", "48x48", "--time",
-                       "default", "-q")
-    assert code == 2
-    assert se == (f"hierusd turntable: error: {stage}: nothing to render: the stage has no geometry with a bound\n")
+                       "default")
+    assert code == 0  # nothing to draw at the default time: said and skipped, not a failure of the run
+    assert "hierusd turntable: warning: " + f"{stage}: nothing to render: the stage has no geometry with a bound; " \
+           "skipped\n" in se
+    assert so == f"pointinstancer\tskipped\t{tmp_path / 'd' / 'pointinstancer'}\n"
     assert [p for p in (tmp_path / "d").rglob("*") if p.is_file()] == []
     code, so, se = cli("turntable", stage, "-o", tmp_path / "e", "--time", "soon", "-q")
     assert (code, se) == (2, "hierusd turntable: error: --time: time must be a number or 'default', got 'soon'\n")

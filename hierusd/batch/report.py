@@ -24,7 +24,8 @@ class AssetReport:
     Attributes
     ----------
     name, stage, out_dir : str
-    status : {"ok", "failed", "golden-failed"}
+    status : {"ok", "failed", "golden-failed", "skipped"}
+      ``skipped``: nothing to draw (a camera-only or empty layer); said, never failing the batch.
     frames : int
       Frames in the turntable.
     rendered, kept : int
@@ -34,9 +35,16 @@ class AssetReport:
     checks : list of dict
       Golden checks (see :class:`hierusd.turntable.render.FrameCheck`).
     error, error_kind, traceback : str
-      Why it failed (``error_kind`` is ``input``, ``internal`` or ``crash``).
+      Why it failed (``error_kind`` is ``input``, ``internal``, ``crash``, ``timeout``, or ``empty``
+      for a skipped asset).
     seconds : float
       Sum of the asset's unit times.
+    options : dict
+      Its own options (a manifest's), over the batch's.
+    option_changes : list of str
+      Options that differ from its goldens' record (``frames 8 -> 12``).
+    usd_diagnostics : list of str
+      USD's own warnings while it was read, one line each.
     """
 
     name: str
@@ -52,6 +60,9 @@ class AssetReport:
     error_kind: str = ""
     traceback: str = ""
     seconds: float = 0.0
+    options: dict = field(default_factory=dict)
+    option_changes: list = field(default_factory=list)
+    usd_diagnostics: list = field(default_factory=list)
 
     @property
     def failed_checks(self) -> list:
@@ -73,6 +84,13 @@ class BatchReport:
     shard : (int, int) or None
     seconds : float
       Wall time.
+    stale_goldens : list of str
+      Golden asset folders no asset of the batch uses (a removed or renamed asset); said by the
+      first shard only.
+    options : dict
+      The batch's :class:`TurntableOptions` as a dict (the thresholds, for the report).
+    skipped_layers : list of (str, str)
+      Layers discovery left out, with why (:func:`hierusd.batch.discover.find_assets`).
     """
 
     assets: list
@@ -80,10 +98,13 @@ class BatchReport:
     jobs: int = 1
     shard: tuple | None = None
     seconds: float = 0.0
+    stale_goldens: list = field(default_factory=list)
+    options: dict = field(default_factory=dict)
+    skipped_layers: list = field(default_factory=list)
 
     @property
     def failed(self) -> list:
-        return [a for a in self.assets if a.status != "ok"]
+        return [a for a in self.assets if a.status not in ("ok", "skipped")]
 
     @property
     def exit_code(self) -> int:
@@ -112,14 +133,27 @@ class BatchReport:
                 "golden_checks": sum(len(a.checks) for a in self.assets),
                 "golden_failed": sum(len(a.failed_checks) for a in self.assets),
                 "skipped_by_shard": len(self.skipped),
+                "skipped": sum(a.status == "skipped" for a in self.assets),
+                "stale_goldens": len(self.stale_goldens),
             },
             "assets": [{
                 "name": a.name, "stage": a.stage, "out_dir": a.out_dir, "status": a.status,
                 "frames": a.frames, "rendered": a.rendered, "kept": a.kept, "outputs": a.outputs,
                 "golden": a.checks, "error": a.error or None, "error_kind": a.error_kind or None,
-                "seconds": round(a.seconds, 3),
+                "seconds": round(a.seconds, 3), "options": a.options, "option_changes": a.option_changes,
+                "usd_diagnostics": a.usd_diagnostics,
             } for a in self.assets],
+            "stale_goldens": list(self.stale_goldens),
+            "skipped_layers": [{"stage": s, "reason": r} for s, r in self.skipped_layers],
+            "options": self.options,
         }
+
+    def write_report(self, folder: PathLike, *, command: str = "") -> Path:
+        """The run's review: ``folder/index.html`` (self-contained) and ``folder/summary.md``
+        (:func:`hierusd.turntable.review.write_report`)."""
+        from ..turntable.review import write_report  # start-up: only with --report
+
+        return write_report(self.to_dict(), folder, command=command)
 
     def write_junit(self, path: PathLike) -> Path:
         """
@@ -135,7 +169,9 @@ class BatchReport:
             cls = f"hierusd.turntable.{a.name}"
             c = ET.Element("testcase", classname=cls, name="render", time=f"{a.seconds:.3f}")
             c.set("file", a.stage)
-            if a.error:
+            if a.status == "skipped":
+                ET.SubElement(c, "skipped", message=a.error)
+            elif a.error:
                 tag = "failure" if a.error_kind == "input" else "error"
                 e = ET.SubElement(c, tag, message=a.error, type=a.error_kind)
                 e.text = a.traceback or a.error
@@ -149,12 +185,19 @@ class BatchReport:
                 if chk["status"] in ("fail", "missing"):
                     e = ET.SubElement(cc, "failure", message=chk["message"] or chk["status"], type=chk["status"])
                     e.text = f"{chk['path']} vs {chk['golden']}: {chk['message']}" + (
-                        f"\ndiff image: {chk['diff']}" if chk.get("diff") else "")
+                        f"\ndiff image: {chk['diff']}" if chk.get("diff") else "") + (
+                        f"\ngolden | new | difference: {chk['triplet']}" if chk.get("triplet") else "")
                 cases.append(cc)
+        for g in self.stale_goldens:
+            cc = ET.Element("testcase", classname=f"hierusd.turntable.{g}", name="stale golden", time="0")
+            ET.SubElement(cc, "skipped", message=f"golden folder {g} is used by no asset of this run "
+                                                 f"(removed or renamed?)")
+            cases.append(cc)
         failures = sum(1 for c in cases if c.find("failure") is not None)
         errors = sum(1 for c in cases if c.find("error") is not None)
+        skipped = sum(1 for c in cases if c.find("skipped") is not None)
         suite = ET.Element("testsuite", name="hierusd turntable", tests=str(len(cases)), failures=str(failures),
-                           errors=str(errors), skipped="0", time=f"{self.seconds:.3f}")
+                           errors=str(errors), skipped=str(skipped), time=f"{self.seconds:.3f}")
         suite.extend(cases)
         root = ET.Element("testsuites", name="hierusd", tests=str(len(cases)), failures=str(failures),
                           errors=str(errors), time=f"{self.seconds:.3f}")

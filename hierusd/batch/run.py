@@ -22,11 +22,38 @@ from typing import Callable, Sequence
 
 from .._types import PathLike
 from ..errors import InputError
-from ..turntable.plan import TurntableOptions, asset_name, check_out_folder
+from ..turntable.golden import golden_assets
+from ..turntable.plan import TurntableOptions, check_asset_name, check_out_folder
 from ..turntable.render import clear_scene_cache
+from .discover import THRESHOLD_OPTIONS, Asset, qualified_names
 from .inputs import select_shard
 from .report import AssetReport, BatchReport
 from .units import Preparer, run_unit
+
+
+def _asset_options(options: TurntableOptions, asset: Asset) -> TurntableOptions:
+    """The batch's options with the asset's own (a manifest's ``options``) over them; InputError naming it."""
+    if not asset.options:
+        return options
+    d = options.to_dict()
+    own = dict(asset.options)
+    th = dict(d["thresholds"])
+    for k in THRESHOLD_OPTIONS:
+        if k in own:
+            th[k] = own.pop(k)
+    d["thresholds"] = th
+    if isinstance(own.get("size"), str):
+        w, _, h = own["size"].lower().partition("x")
+        own["size"] = (w, h or w)
+    if own.get("time") == "default":
+        own["time"] = None
+    d.update(own)
+    try:
+        d["size"] = tuple(int(v) for v in d["size"])
+        return TurntableOptions.from_dict(d)
+    except (InputError, TypeError, ValueError) as exc:
+        msg = exc.message if isinstance(exc, InputError) else str(exc)
+        raise InputError(asset.source or asset.stage, None, f"options of {asset.stage}: {msg}") from None
 
 
 def _chunks(frames: int, n_assets: int, jobs: int) -> list[list[int]]:
@@ -48,9 +75,11 @@ def batch_turntables(stages: Sequence[PathLike], out_dir: PathLike, *, options: 
 
     Parameters
     ----------
-    stages : sequence of path
-      Stage files (see :func:`collect_stages` for globs and manifests). Names (file stems)
-      must be unique.
+    stages : sequence of path or Asset
+      Stage files, or :class:`hierusd.batch.discover.Asset` values with a name and options of
+      their own (:func:`hierusd.batch.discover.find_assets` makes them from globs and
+      manifests). A stage without a name is named by its file stem, qualified by folders where
+      stems collide (``a/model``, ``b/model``); names must be unique.
     out_dir : path
       Output root; asset NAME goes to ``out_dir/NAME/``; goldens are looked up in
       ``golden/NAME/`` when `options.golden` is set.
@@ -95,16 +124,23 @@ def batch_turntables(stages: Sequence[PathLike], out_dir: PathLike, *, options: 
         raise InputError(None, "--timeout", f"timeout must be a number of seconds > 0, got {timeout!r}")
     if not isinstance(jobs, int) or jobs < 1:
         raise InputError(None, "--jobs", f"jobs must be a whole number >= 1, got {jobs!r}")
-    stages = [os.fspath(s) for s in stages]
-    if not stages:
+    items = [s if isinstance(s, Asset) else Asset(os.fspath(s)) for s in stages]
+    if not items:
         raise InputError(None, None, "no stages to render")
+    auto = qualified_names([a.stage for a in items if a.name is None])
     by_name: dict[str, str] = {}
-    for s in stages:
-        n = asset_name(s)
-        if n in by_name and os.path.abspath(by_name[n]) != os.path.abspath(s):
-            raise InputError(s, None, f"asset name {n!r} is also the name of {by_name[n]}; outputs would collide "
-                                      f"in {Path(out_dir) / n} (rename one, or render them in separate runs)")
-        by_name[n] = s
+    assets: dict[str, Asset] = {}
+    for a in items:
+        n = check_asset_name(a.name, a.source or a.stage, None) if a.name else auto[a.stage]
+        if n in by_name:
+            if os.path.abspath(by_name[n]) == os.path.abspath(a.stage):
+                continue
+            raise InputError(a.source or a.stage, None, f"asset name {n!r} is also the name of {by_name[n]}; "
+                                                        f"outputs would collide in {Path(out_dir) / n} "
+                                                        f"(name one of them in a manifest)")
+        by_name[n] = a.stage
+        assets[n] = a
+    per_asset = {n: _asset_options(options, a) for n, a in assets.items()}  # every asset's options checked first
     check_out_folder(out_dir)
     if options.golden:
         if options.update_golden:
@@ -121,7 +157,9 @@ def batch_turntables(stages: Sequence[PathLike], out_dir: PathLike, *, options: 
     skipped = sorted(by_name[n] for n in by_name if n not in chosen)
     names = sorted(chosen)
     out_dir = Path(out_dir)
-    opt_dict = options.to_dict()
+    stale = []
+    if options.golden and not options.update_golden and (shard is None or shard[0] == 1):
+        stale = [g for g in golden_assets(options.golden) if g not in by_name]  # said by one shard only
 
     reports: dict[str, AssetReport] = {}
     remaining: dict[str, int] = {}
@@ -130,11 +168,12 @@ def batch_turntables(stages: Sequence[PathLike], out_dir: PathLike, *, options: 
     for n in names:
         stage = by_name[n]
         adir = out_dir / n
-        o = dict(opt_dict)
+        o = per_asset[n].to_dict()
         if options.golden:
             o["golden"] = str(Path(options.golden) / n)
-        reports[n] = AssetReport(name=n, stage=stage, out_dir=str(adir), frames=options.frames)
-        chunks = _chunks(options.frames, len(names), jobs)
+        reports[n] = AssetReport(name=n, stage=stage, out_dir=str(adir), frames=per_asset[n].frames,
+                                 options=assets[n].options)
+        chunks = _chunks(per_asset[n].frames, len(names), jobs)
         remaining[n] = len(chunks)
         results[n] = []
         for idx in chunks:
@@ -150,12 +189,12 @@ def batch_turntables(stages: Sequence[PathLike], out_dir: PathLike, *, options: 
     def fail(rep: AssetReport, result: dict):
         if rep.error:
             return
-        rep.status = "failed"
+        rep.status = "skipped" if result.get("kind") == "empty" else "failed"  # nothing to draw: said, not failed
         rep.error = result.get("error", "failed")
         rep.error_kind = result.get("kind", "internal")
         rep.traceback = result.get("traceback", "")
 
-    frames_total = options.frames * len(names)
+    frames_total = sum(per_asset[n].frames for n in names)
     frames_done = [0]
 
     def frame_tick(n: int):
@@ -166,6 +205,9 @@ def batch_turntables(stages: Sequence[PathLike], out_dir: PathLike, *, options: 
     def on_done(unit: dict, result: dict) -> list:
         rep = reports[unit["asset"]]
         rep.seconds += float(result.get("unit_seconds", 0.0))
+        for line in result.get("usd_diagnostics", ()):
+            if line not in rep.usd_diagnostics:
+                rep.usd_diagnostics.append(line)
         if unit["kind"] == "frames":
             remaining[rep.name] -= 1
             if not unit.get("_ticked"):
@@ -175,6 +217,9 @@ def batch_turntables(stages: Sequence[PathLike], out_dir: PathLike, *, options: 
                 rep.rendered += len(result["rendered"])
                 rep.kept += len(result["kept"])
                 rep.checks.extend(result["checks"])
+                for change in result.get("option_changes", ()):
+                    if change not in rep.option_changes:
+                        rep.option_changes.append(change)
             else:
                 fail(rep, result)
             if remaining[rep.name] == 0:
@@ -222,4 +267,4 @@ def batch_turntables(stages: Sequence[PathLike], out_dir: PathLike, *, options: 
         finally:
             preparer.close()
     return BatchReport(assets=[reports[n] for n in names], skipped=skipped, jobs=jobs, shard=shard,
-                       seconds=_time.perf_counter() - t0)
+                       seconds=_time.perf_counter() - t0, stale_goldens=stale, options=options.to_dict())

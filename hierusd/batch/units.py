@@ -21,6 +21,7 @@ from pathlib import Path
 from typing import Callable
 
 from ..errors import InputError
+from ..turntable.overlay import NothingToDraw
 from ..turntable.plan import TurntableOptions, plan_turntable
 from ..turntable.render import camera_layer_bytes, finish_turntable, prepare_turntable, render_frames
 
@@ -63,8 +64,9 @@ def run_unit(unit: dict, on_frame: Callable[[int, str], None] | None = None) -> 
     Returns
     -------
     result : dict
-      ``ok`` plus the step's plain outputs, or ``error``, ``kind`` (``"input"``/``"internal"``)
-      and ``traceback``.
+      ``ok`` plus the step's plain outputs, or ``error``, ``kind`` (``"input"``, ``"internal"``, or
+      ``"empty"``: nothing to draw) and ``traceback``; always ``usd_diagnostics`` (USD's own
+      warnings of the unit, one line each).
     """
     t0 = _time.perf_counter()
     try:
@@ -91,6 +93,8 @@ def run_unit(unit: dict, on_frame: Callable[[int, str], None] | None = None) -> 
         else:
             raise ValueError(f"unknown unit kind {unit['kind']!r}")
         res["ok"] = True
+    except NothingToDraw as exc:  # a camera-only or empty layer: skipped, not failed
+        res = {"ok": False, "kind": "empty", "error": str(exc), "traceback": ""}
     except InputError as exc:
         res = {"ok": False, "kind": "input", "error": str(exc), "traceback": ""}
     except Exception as exc:  # a bug or an environment failure: keep the traceback
@@ -98,7 +102,19 @@ def run_unit(unit: dict, on_frame: Callable[[int, str], None] | None = None) -> 
                "traceback": traceback.format_exc()}
     res["unit_seconds"] = _time.perf_counter() - t0
     res["pid"] = os.getpid()
+    res["usd_diagnostics"] = list((unit.get("prepared") or {}).get("usd_diagnostics", [])) + _usd_diagnostics()
     return res
+
+
+def _usd_diagnostics() -> list:
+    """USD's own diagnostics said in this process since the last unit, one line each (none before USD loads)."""
+    import sys
+
+    if "hierusd.usd.diagnostics" not in sys.modules:
+        return []
+    from ..usd.diagnostics import take_usd_diagnostics  # loaded already: USD was used here
+
+    return take_usd_diagnostics()
 
 
 class Preparer:
@@ -202,6 +218,7 @@ def _prepare_unit(job: dict) -> dict | None:
         layer = camera_layer_bytes(plan, options, prepared)
     except Exception:  # the worker meets the same problem and reports it
         return None
+    prepared["usd_diagnostics"] = _usd_diagnostics()
     return {"frames": dict(prepared, **{"for": "frames"}),
             "finish": dict(prepared, scenes={}, camera_layer=layer, **{"for": "finish"})}
 

@@ -2,7 +2,14 @@
 Golden images: frames against approved frames with idiff's thresholds, difference images. L4.
 
 Comparisons go through :func:`hierusd.images.imageio.compare_images` (OpenImageIO's compare,
-idiff semantics); differences are of stored values (8-bit files as value / 255).
+idiff semantics); differences are of stored values (8-bit files as value / 255). A failing
+frame gets a difference image and a golden | new | difference triplet
+(:func:`hierusd.turntable.review.write_triplet`) beside it.
+
+Approving goldens (``update``) also records the options they were rendered with in
+``GOLDEN/NAME/STEM.golden.json``; a later check names every option that differs
+(:func:`option_changes`: ``frames 8 -> 12``), so a failure says why. :func:`golden_assets`
+lists the asset folders of a golden tree, to find the stale ones.
 """
 from __future__ import annotations
 
@@ -58,7 +65,7 @@ class Thresholds:
 
 @dataclass(frozen=True)
 class FrameCheck:
-    """One frame against its golden image."""
+    """One frame against its golden image (``triplet``: golden | new | difference of a failing one)."""
 
     frame: int
     path: str
@@ -68,6 +75,8 @@ class FrameCheck:
     diff: str | None = None
     max_error: float | None = None
     fail_percent: float | None = None
+    triplet: str | None = None
+    mean_error: float | None = None
 
     @property
     def passed(self) -> bool:
@@ -75,7 +84,7 @@ class FrameCheck:
 
 
 def compare_frames(frames: Sequence[tuple[int, PathLike]], golden: PathLike, thresholds: Thresholds | None = None,
-                   *, update: bool = False) -> list[FrameCheck]:
+                   *, update: bool = False, note: str = "", label: str = "") -> list[FrameCheck]:
     """
     Compare each frame with the file of the same name in `golden` (or, with `update`, copy it there).
 
@@ -91,6 +100,10 @@ def compare_frames(frames: Sequence[tuple[int, PathLike]], golden: PathLike, thr
     thresholds : Thresholds, optional
     update : bool
       Write the frames into `golden` (atomically) instead of comparing.
+    note : str
+      Added to the message of a failing or missing frame (e.g. the options that changed).
+    label : str
+      The asset's name, in the triplets' captions.
 
     Returns
     -------
@@ -111,22 +124,111 @@ def compare_frames(frames: Sequence[tuple[int, PathLike]], golden: PathLike, thr
             continue
         if not gpath.exists():
             out.append(FrameCheck(n, str(path), str(gpath), "missing",
-                                  f"no golden image {gpath} (run with --update-golden to approve this frame)"))
+                                  f"no golden image {gpath} (run with --update-golden to approve this frame)"
+                                  + (f"; {note}" if note else "")))
             continue
         diff_path = path.with_name(_diff_name(path.name))
+        triplet_path = path.with_name(_diff_name(path.name, "triplet"))
         kw = dict(fail=th.fail, failpercent=th.failpercent,
                   hardfail=math.inf if th.hardfail is None else th.hardfail, warn=th.warn, warnpercent=th.warnpercent)
         res = _imageio.compare_images(path, gpath, **kw)
-        diff = None
+        diff = triplet = None
         if not res.passed and res.npixels and not res.reason.startswith("size/channels differ"):
+            from .review import write_triplet  # start-up: the review's text rendering only when a frame fails
+
             write_difference(path, gpath, diff_path)  # |frame - golden| beside the frame
-            diff = str(diff_path)
-        elif diff_path.exists():
-            diff_path.unlink()  # a stale difference image from an earlier failure
+            write_triplet(path, gpath, triplet_path, label=f"{label} frame {n}".strip(), fail=th.fail,
+                          failpercent=th.failpercent)
+            diff, triplet = str(diff_path), str(triplet_path)
+        else:
+            for stale in (diff_path, triplet_path):
+                if stale.exists():
+                    stale.unlink()  # from an earlier failure
         status = {"PASS": "pass", "WARNING": "warn"}.get(res.status, "fail")
-        out.append(FrameCheck(n, str(path), str(gpath), status, _describe(res), diff,
-                              _num(res.maxerror), 100.0 * res.nfail / max(1, res.npixels)))
+        message = _describe(res) + (f"; {note}" if note and status == "fail" else "")
+        out.append(FrameCheck(n, str(path), str(gpath), status, message, diff,
+                              _num(res.maxerror), 100.0 * res.nfail / max(1, res.npixels), triplet,
+                              _num(res.meanerror)))
     return out
+
+
+#: The record beside approved frames: ``GOLDEN/NAME/STEM.golden.json``.
+GOLDEN_RECORD_SUFFIX = ".golden.json"
+_FRAME_SUFFIXES = (".png", ".exr")
+
+
+def golden_record_path(golden: PathLike, stem: str) -> Path:
+    return Path(golden) / f"{stem}{GOLDEN_RECORD_SUFFIX}"
+
+
+def write_golden_record(golden: PathLike, stem: str, record: dict) -> Path:
+    """Record the options approved frames were rendered with (atomically)."""
+    import json
+
+    from .._fs import write_text_atomic
+
+    path = golden_record_path(golden, stem)
+    write_text_atomic(path, json.dumps(record, indent=1, sort_keys=True) + "\n")
+    return path
+
+
+def golden_options(golden: PathLike, stem: str) -> dict | None:
+    """The options recorded with approved frames, or None (no record: goldens from before records, or none)."""
+    import json
+
+    try:
+        doc = json.loads(golden_record_path(golden, stem).read_text())
+    except (OSError, ValueError):
+        return None
+    opts = doc.get("options") if isinstance(doc, dict) else None
+    return opts if isinstance(opts, dict) else None
+
+
+def _option_text(key: str, v) -> str:
+    if key == "size" and isinstance(v, (list, tuple)) and len(v) == 2:
+        return f"{v[0]}x{v[1]}"
+    if v is None:
+        return "default" if key == "time" else "none"
+    if isinstance(v, float):
+        return f"{v:g}"
+    if isinstance(v, (list, tuple)):
+        return ",".join(_option_text("", x) for x in v)
+    return str(v).lower() if isinstance(v, bool) else str(v)
+
+
+def option_changes(recorded: dict | None, current: dict) -> list[str]:
+    """
+    ``["frames 8 -> 12", "size 64x64 -> 128x128"]``: every option of `current` that differs from
+    `recorded` (the golden's record), in a fixed order; empty without a record.
+    """
+    if not recorded:
+        return []
+    out = []
+    for key in sorted(set(recorded) | set(current)):
+        old, new = recorded.get(key), current.get(key)
+        if _option_text(key, old) != _option_text(key, new):
+            out.append(f"{key.replace('_', '-')} {_option_text(key, old)} -> {_option_text(key, new)}")
+    return out
+
+
+def golden_assets(golden: PathLike) -> list[str]:
+    """
+    The asset names a golden tree holds: each folder (relative, ``/``-joined) holding approved frames
+    or a golden record, sorted. Difference images and triplets do not count.
+    """
+    root = Path(golden)
+    if not root.is_dir():
+        return []
+    found = set()
+    for dirpath, _dirs, files in os.walk(root):
+        for f in files:
+            if f.endswith(GOLDEN_RECORD_SUFFIX) or (f.lower().endswith(_FRAME_SUFFIXES)
+                                                   and ".diff." not in f and ".triplet." not in f):
+                rel = Path(dirpath).relative_to(root).as_posix()
+                if rel != ".":
+                    found.add(rel)
+                break
+    return sorted(found)
 
 
 def write_difference(a: PathLike, b: PathLike, out: PathLike, scale: float = 1.0) -> Path:
@@ -173,6 +275,8 @@ def _describe(res) -> str:
             f"{res.nfail} failed / {res.nwarn} warned of {res.npixels} pixels")
 
 
-def _diff_name(frame_file: str) -> str:
+def _diff_name(frame_file: str, kind: str = "diff") -> str:
     stem, ext = os.path.splitext(frame_file)
+    if kind != "diff":
+        return f"{stem}.{kind}.png"
     return f"{stem}.diff{ext if ext == '.exr' else '.png'}"

@@ -23,6 +23,10 @@ from ..usd.gf import to_gf
 CAMERA_PRIM = "/HierusdTurntable/Camera"
 
 
+class NothingToDraw(InputError):
+    """The stage has no geometry with a bound (a camera-only or empty layer): a batch skips it, not fails."""
+
+
 def layers_digest(stage) -> str:
     """
     sha256 over the content of every layer `stage` uses (sublayers, references, payloads).
@@ -100,7 +104,7 @@ def world_bound(stage, times: Sequence, where: str) -> np.ndarray:
         lo = np.minimum(lo, np.array(rng.GetMin(), dtype=np.float64))
         hi = np.maximum(hi, np.array(rng.GetMax(), dtype=np.float64))
     if not np.all(np.isfinite(lo)):
-        raise InputError(where, None, "nothing to render: the stage has no geometry with a bound")
+        raise NothingToDraw(where, None, "nothing to render: the stage has no geometry with a bound")
     return np.stack([lo, hi])
 
 

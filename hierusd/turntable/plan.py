@@ -278,7 +278,8 @@ class TurntablePlan:
     Attributes
     ----------
     name : str
-      Asset name (used in file names).
+      Asset name: a file stem, or qualified by folders (``a/model``, see :func:`asset_name`);
+      its last part (`stem`) names the files.
     out_dir : str
       Folder of the frames and the other outputs.
     frame_files : tuple of str
@@ -295,12 +296,17 @@ class TurntablePlan:
         return Path(self.out_dir) / self.frame_files[i]
 
     @property
+    def stem(self) -> str:
+        """The name in file names: the asset name's last part (``a/model`` -> ``model``)."""
+        return self.name.rsplit("/", 1)[-1]
+
+    @property
     def record_path(self) -> Path:
-        return Path(self.out_dir) / f"{self.name}{RECORD_SUFFIX}"
+        return Path(self.out_dir) / f"{self.stem}{RECORD_SUFFIX}"
 
     @property
     def camera_path(self) -> Path:
-        return Path(self.out_dir) / f"{self.name}{CAMERA_SUFFIX}"
+        return Path(self.out_dir) / f"{self.stem}{CAMERA_SUFFIX}"
 
 
 def check_out_folder(path: PathLike) -> None:
@@ -332,11 +338,26 @@ def asset_name(stage_path: PathLike) -> str:
     return Path(stage_path).stem
 
 
+_NAME_PART = re.compile(r"[A-Za-z0-9._+-]+")
+
+
+def check_asset_name(name: str, source=None, where=None) -> str:
+    """
+    `name` if it can name an asset's folder: parts of letters, digits and ``._+-`` joined by ``/``
+    (no empty, ``.`` or ``..`` part); else an InputError at `source`, `where`.
+    """
+    parts = str(name).split("/")
+    if not name or any(p in ("", ".", "..") or not _NAME_PART.fullmatch(p) for p in parts):
+        raise InputError(source, where, f"asset name {name!r} must be letters, digits and ._+- "
+                                        f"(folders joined by '/', no '..')")
+    return str(name)
+
+
 def plan_turntable(stage_path: PathLike, out_dir: PathLike, options: TurntableOptions,
                    name: str | None = None) -> TurntablePlan:
     """Frame names and output folder for `stage_path`; validates the pattern against the frame count."""
     name = name or asset_name(stage_path)
-    files = frame_names(options.resolved_pattern, name, options.frames, options.start_frame)
+    files = frame_names(options.resolved_pattern, name.rsplit("/", 1)[-1], options.frames, options.start_frame)
     numbers = tuple(options.start_frame + i for i in range(options.frames))
     return TurntablePlan(name=name, out_dir=str(out_dir), frame_files=tuple(files), frame_numbers=numbers)
 

@@ -43,7 +43,7 @@ from ..images.srgb import srgb_decode
 from ..render import extract as _extract
 from ..render.stage import render_time
 from ..usd.stageio import AUTO_TIME, open_stage
-from .golden import FrameCheck, Thresholds, compare_frames
+from .golden import FrameCheck, Thresholds, compare_frames, golden_options, option_changes, write_golden_record
 from .overlay import CAMERA_PRIM, animation_times, layers_digest, stage_metrics, world_bound, write_camera_layer
 from .plan import CAMERA_SUFFIX, TurntableOptions, TurntablePlan, camera_sample_times, check_out_folder, plan_turntable
 
@@ -339,8 +339,11 @@ def render_frames(stage_path: PathLike, plan: TurntablePlan, options: TurntableO
     finally:
         if writer is not None:
             writer.shutdown(wait=True)
-    checks = [asdict(c) for c in check_golden(plan, options, indices)] if options.golden else []
-    return {"key": key, "rendered": rendered, "kept": kept, "checks": checks,
+    changes = []
+    if options.golden and not options.update_golden:
+        changes = option_changes(golden_options(options.golden, plan.stem), prepared["options"])
+    checks = [asdict(c) for c in check_golden(plan, options, indices, changes)] if options.golden else []
+    return {"key": key, "rendered": rendered, "kept": kept, "checks": checks, "option_changes": changes,
             "seconds": _time.perf_counter() - t0, "extract_seconds": extract_s,
             "up_axis": prepared["up_axis"], "bounds": np.asarray(prepared["bounds"]).tolist()}
 
@@ -349,10 +352,19 @@ def render_frames(stage_path: PathLike, plan: TurntablePlan, options: TurntableO
 # finishing: animation, contact sheet, camera layer, record
 
 
-def check_golden(plan: TurntablePlan, options: TurntableOptions, indices: Sequence[int]) -> list[FrameCheck]:
-    """Compare (or, with ``options.update_golden``, copy) the frames `indices` with ``options.golden``."""
+def check_golden(plan: TurntablePlan, options: TurntableOptions, indices: Sequence[int],
+                 changes: Sequence[str] = ()) -> list[FrameCheck]:
+    """
+    Compare (or, with ``options.update_golden``, copy) the frames `indices` with ``options.golden``.
+
+    `changes` (:func:`hierusd.turntable.golden.option_changes`) are named in each failure:
+    ``the goldens were approved with other options: frames 8 -> 12: run with --update-golden``.
+    """
+    note = ""
+    if changes:
+        note = f"the goldens were approved with other options: {', '.join(changes)}: run with --update-golden"
     return compare_frames([(plan.frame_numbers[i], plan.frame_path(i)) for i in indices], options.golden,
-                          options.thresholds, update=options.update_golden)
+                          options.thresholds, update=options.update_golden, note=note, label=plan.name)
 
 
 def _thumbnail(a: np.ndarray, tile: int) -> np.ndarray:
@@ -401,7 +413,7 @@ def camera_layer_bytes(plan: TurntablePlan, options: TurntableOptions, prepared:
     back and removed: a batch's parent makes them while its workers load, and the
     finishing step writes them, so that process needs no USD.
     """
-    tmp = Path(plan.out_dir) / f".{plan.name}.camera.{os.getpid()}{CAMERA_SUFFIX}"
+    tmp = Path(plan.out_dir) / f".{plan.stem}.camera.{os.getpid()}{CAMERA_SUFFIX}"
     try:
         write_turntable_camera(tmp, plan, options, prepared)
         return tmp.read_bytes()
@@ -450,11 +462,11 @@ def finish_turntable(stage_path: PathLike, plan: TurntablePlan, options: Turntab
         images = [_load_frame(plan.frame_path(i)) for i in range(options.frames)]
         for kind in ("gif", "webp"):
             if getattr(options, kind):
-                p = out_dir / f"{plan.name}.{kind}"
+                p = out_dir / f"{plan.stem}.{kind}"
                 _imageio.write_animation(p, images, options.fps)
                 outputs[kind] = str(p)
         if options.sheet:
-            p = out_dir / f"{plan.name}.sheet.png"
+            p = out_dir / f"{plan.stem}.sheet.png"
             cols = options.sheet_columns or max(1, math.ceil(math.sqrt(options.frames)))
             tiles = [_thumbnail(a, options.sheet_tile) for a in images]
             sheet = _imageio.contact_sheet(tiles, [str(n) for n in plan.frame_numbers], cols)
@@ -481,6 +493,12 @@ def finish_turntable(stage_path: PathLike, plan: TurntablePlan, options: Turntab
     }
     write_text_atomic(plan.record_path, json.dumps(record, indent=1, sort_keys=True) + "\n")
     outputs["record"] = str(plan.record_path)
+    if options.golden and options.update_golden:  # what the approved frames were rendered with
+        outputs["golden_record"] = str(write_golden_record(options.golden, plan.stem, {
+            "hierusd": __version__, "asset": plan.name, "options": prepared["options"],
+            # relative to the record's folder: goldens live in the repository, wherever it is checked out
+            "stage": Path(os.path.relpath(os.path.abspath(stage_path), os.path.abspath(options.golden))).as_posix(),
+            "frames": [plan.frame_files[i] for i in range(options.frames)]}))
     return outputs
 
 
