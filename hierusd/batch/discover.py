@@ -178,10 +178,10 @@ def _layer_arcs(path: str) -> tuple[list, str | None] | None:
         add("sublayer", sub)
 
     def visit(spec_path):
-        if not spec_path.IsPrimPath() and not spec_path.IsPrimVariantSelectionPath():
+        if not spec_path.IsPrimPath():  # prims, those inside variants included
             return
         spec = layer.GetObjectAtPath(spec_path)
-        if spec is None:
+        if not isinstance(spec, Sdf.PrimSpec):
             return
         for arc, lst in (("reference", spec.referenceList), ("payload", spec.payloadList)):
             for attr in ("explicitItems", "prependedItems", "appendedItems", "addedItems"):
@@ -231,6 +231,13 @@ def _off_process(fn, *args):
         os.waitpid(pid, 0)
 
 
+def _arcs_or_none(path: str):
+    try:
+        return _layer_arcs(path)
+    except Exception:  # noqa: BLE001 - a layer discovery cannot read is rendered, and fails there with its reason
+        return None
+
+
 def discover(candidates: Iterable[str], named: Iterable[str] = ()) -> tuple[list, list]:
     """
     The candidates that are assets, and ``(candidate, reason)`` for each that is a part of another.
@@ -250,7 +257,7 @@ def discover(candidates: Iterable[str], named: Iterable[str] = ()) -> tuple[list
     """
     candidates, named = list(candidates), list(named)
     paths = list(dict.fromkeys(candidates + named))
-    found = _off_process(lambda: [_layer_arcs(p) for p in paths])
+    found = _off_process(lambda: [_arcs_or_none(p) for p in paths])
     facts = dict(zip(paths, found if found is not None else [None] * len(paths)))
     real = {p: _real(p) for p in facts}
     kind_of = {real[p]: (f[1] if f else None) for p, f in facts.items()}
