@@ -21,7 +21,7 @@ from ._args import (
 )
 
 EPILOG = """\
-which stages (see docs/ci.md): a glob finds assets -- of the files it matches, those that
+which stages (the README's CI section walks through a layout): a glob finds assets -- of the files it matches, those that
 another one sublayers or payloads, or references without being a model itself (a defaultPrim
 of kind component or assembly), are parts of an asset and left out (--every-layer keeps them);
 a path you name is rendered as named. A stage with nothing to draw is reported and skipped.

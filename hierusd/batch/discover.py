@@ -16,8 +16,8 @@ draw (a camera-only layer, an empty one) is reported and skipped when it renders
 failing the batch. Layers are read with ``Sdf`` only (their own opinions, nothing composed).
 
 **Names are file stems, qualified by folders only where stems collide**: ``a/model.usda`` and
-``b/model.usda`` are ``a/model`` and ``b/model`` (the shortest trailing folders that tell them
-apart, the same depth for every file of that stem), ``chair.usda`` is ``chair``. An asset
+``b/model.usda`` are ``a/model`` and ``b/model`` (each file gets the fewest trailing folders that
+no other file of its stem shares), ``chair.usda`` is ``chair``. An asset
 named ``a/model`` is written to ``OUT/a/model/model.0001.png`` and checked against
 ``GOLDEN/a/model/``. A manifest may name an asset itself.
 
@@ -293,8 +293,9 @@ def discover(candidates: Iterable[str], named: Iterable[str] = ()) -> tuple[list
 
 def qualified_names(stages: Iterable[str]) -> dict[str, str]:
     """
-    Each stage's asset name: its file stem, or where stems collide, the shortest trailing folders
-    that tell every stage of that stem apart, joined by ``/`` (``a/model``, ``b/model``).
+    Each stage's asset name: its file stem; where several stages share a stem, each is named by the
+    fewest trailing folders that no other stage of that stem shares, joined by ``/``
+    (``a/model``, ``b/model``; ``x/a/model``, ``y/a/model`` next to ``b/model``).
     """
     stages = list(dict.fromkeys(stages))
     by_stem: dict[str, list] = {}
@@ -306,15 +307,15 @@ def qualified_names(stages: Iterable[str]) -> dict[str, str]:
             names[group[0]] = stem
             continue
         folders = {s: Path(os.path.abspath(s)).parent.parts[1:] for s in group}
-        depth = 1
-        while True:
-            cand = {s: "/".join(list(folders[s][len(folders[s]) - depth:] if depth <= len(folders[s])
-                                     else folders[s]) + [stem]) for s in group}
-            if len(set(cand.values())) == len(group) or depth > max(len(f) for f in folders.values()):
-                break
-            depth += 1
+
+        def tail(s, d):
+            return folders[s][max(0, len(folders[s]) - d):]
+
         for s in group:
-            names[s] = cand[s]
+            d = 1
+            while d < len(folders[s]) and any(tail(o, d) == tail(s, d) for o in group if o != s):
+                d += 1
+            names[s] = "/".join(list(tail(s, d)) + [stem])
     return names
 
 
