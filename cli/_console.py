@@ -28,6 +28,7 @@ class Console:
         self.verbosity = verbosity
         self.out = out if out is not None else sys.stdout
         self.err = err if err is not None else sys.stderr
+        self.warned: list[str] = []  # the warnings said, in order (USD's copy of one is not said again)
 
     # data ---------------------------------------------------------------
     def print(self, text: str = "") -> None:
@@ -47,6 +48,7 @@ class Console:
             self.err.write(text + "\n")
 
     def warn(self, text: str) -> None:
+        self.warned.append(text)
         if self.verbosity >= 0:
             self.err.write(f"{self.prog}: warning: {text}\n")
 

@@ -137,11 +137,19 @@ def main(argv: list[str] | None = None, out=None, err=None) -> int:
 
 
 def _say_usd_diagnostics(console) -> None:
-    """USD's own diagnostics of the command (captured, not printed by USD), one warning line each."""
+    """
+    USD's own diagnostics of the command (captured, not printed by USD), one warning line each; one about
+    a prim the command has warned about already (``a.usda:</PI>: ...``) is shown only with -v.
+    """
     from hierusd import take_usd_diagnostics
 
     for line in take_usd_diagnostics():
-        console.warn(line)
+        cut = line.find(">: ")
+        where = line[:cut + 3] if cut > 0 and ":<" in line[:cut] else None
+        if where and any(w.startswith(where) for w in console.warned):
+            console.debug(f"{console.prog}: warning: {line}")
+        else:
+            console.warn(line)
 
 
 def entry() -> None:

@@ -224,47 +224,7 @@ def test_killed_run_resumes_with_only_the_missing_frames(assets, tmp_path):
     assert "turntable 1/1 ok apple: 8 frames (5 rendered, 3 kept)\n" in r.stderr
 
 
-def _workflow_commands():
-    """The ``hierusd ...`` command lines of samples/ci/turntables.yml, continuation lines joined."""
-    lines, out, cur = (ROOT / "samples" / "ci" / "turntables.yml").read_text().splitlines(), [], None
-    for line in lines:
-        s = line.strip()
-        if cur is not None:
-            cur += " " + s.rstrip("\\").strip()
-            if not s.endswith("\\"):
-                out.append(cur)
-                cur = None
-        elif s.startswith("hierusd "):
-            cur = s.rstrip("\\").strip()
-            if not s.endswith("\\"):
-                out.append(cur)
-                cur = None
-    return out
-
-
-def test_ci_workflow_commands_run(cli, assets, tmp_path, monkeypatch):
-    import shlex
-
-    cmds = _workflow_commands()
-    assert len(cmds) == 2
-    env = {"$ASSETS": str(assets / "*.usda"), "$GOLDENS": str(tmp_path / "goldens"), "$FRAMES": "2",
-           "$SIZE": "32x32", "${{ matrix.shard }}": "1"}
-    monkeypatch.chdir(tmp_path)
-    check, update = cmds[0], cmds[1]
-    for cmd in (update.replace("new-goldens", str(tmp_path / "goldens")), check):
-        for k, v in env.items():
-            cmd = cmd.replace(k, v)
-        argv = shlex.split(cmd.split(">")[0])[1:]
-        (tmp_path / "out").mkdir(exist_ok=True)
-        code, so, se = cli(*argv)
-        assert code == 0, (cmd, se)
-    doc = json.loads(so)
-    assert doc["shard"] == "1/3" and [a["name"] for a in doc["assets"]] == ["apple"]
-    assert doc["summary"]["golden_checks"] == 2 and doc["summary"]["golden_failed"] == 0
-    assert (tmp_path / "out" / "junit-1.xml").exists()
-    assert sorted(p.name for p in (tmp_path / "out" / "turntables" / "apple").glob("apple.*")) == \
-        ["apple.0001.png", "apple.0002.png", "apple.gif", "apple.sheet.png", "apple.turntable.json",
-         "apple.turntable.usda"]
+# the CI workflow's own command lines are run by tests/test_ci.py (read from the YAML, against a studio layout)
 
 
 def test_run_unit_is_a_plain_picklable_function_that_never_raises(tmp_path):

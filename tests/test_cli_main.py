@@ -58,3 +58,23 @@ def test_a_command_module_that_fails_to_import_is_an_internal_error(monkeypatch,
     assert text.endswith("hierusd: error: internal error (a bug in hierusd; please report it with the "
                          "traceback above)\n")
     assert out.getvalue() == ""
+
+
+@pytest.mark.parametrize("word, hint", [("rendr", "; did you mean 'render'?"), ("turntabel", "; did you mean 'turntable'?"),
+                                        ("xform", "; did you mean 'xforms'?"), ("zzz", "")])
+def test_a_mistyped_command_gets_did_you_mean(word, hint):
+    out, err = io.StringIO(), io.StringIO()
+    assert main([word, "x.usda"], out=out, err=err) == 2
+    assert out.getvalue() == ""
+    assert err.getvalue() == f"hierusd: error: unknown command {word!r}{hint} (see 'hierusd --help')\n"
+
+
+@pytest.mark.parametrize("argv, unknown", [(["render", "s.usda", "-o", "x.png", "--azimut", "3"], "--azimut 3"),
+                                           (["turntable", "s.usda", "-o", "o", "--frame", "3"], "--frame 3"),
+                                           (["check", "s.usda", "--warn"], "--warn")])
+def test_option_abbreviations_are_not_accepted(argv, unknown):
+    """--azimut is not --azimuth: a prefix would change meaning the day an option sharing it is added."""
+    out, err = io.StringIO(), io.StringIO()
+    assert main(argv, out=out, err=err) == 2
+    assert err.getvalue() == (f"hierusd {argv[0]}: error: unrecognized arguments: {unknown} "
+                              f"(see 'hierusd {argv[0]} --help')\n")

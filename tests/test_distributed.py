@@ -198,7 +198,8 @@ def test_golden_checks_on_the_cluster_and_with_collect(cli, cluster, assets, tmp
     code, so, se = cli("turntable", assets / "apple.usda", "-o", tmp_path / "a", *SMALL, "--golden", gold,
                        "--update-golden", "--scheduler", addr, "--collect")
     assert code == 0, se
-    assert sorted(p.name for p in (gold / "apple").iterdir()) == [f"apple.000{i}.png" for i in range(1, 5)]
+    assert sorted(p.name for p in (gold / "apple").iterdir()) == \
+        [f"apple.000{i}.png" for i in range(1, 5)] + ["apple.golden.json"]  # the frames and their options
     make_stage(assets / "apple.usda", "Z")  # the ball is now up +Z: the frames differ from the goldens
     docs, juni = {}, {}
     for tag, extra in (("local", ()), ("dask", ("--scheduler", addr)), ("collect", ("--scheduler", addr, "--collect"))):
@@ -236,7 +237,8 @@ def test_worker_killed_mid_batch_the_batch_still_completes(cli, cluster, assets,
     assert any(not psutil.pid_exists(p) for p in before)
     doc = json.loads(so)
     assert doc["summary"] == {"assets": 4, "ok": 4, "failed": 0, "frames": 16, "rendered": 16, "kept": 0,
-                              "golden_checks": 0, "golden_failed": 0, "skipped_by_shard": 0}
+                              "golden_checks": 0, "golden_failed": 0, "skipped_by_shard": 0, "skipped": 0,
+                              "stale_goldens": 0}
     code, so, se = cli("turntable", assets / "*.usda", "-o", tmp_path / "local", *SMALL)
     assert code == 0, se
     assert _bytes(tmp_path / "o") == _bytes(tmp_path / "local")

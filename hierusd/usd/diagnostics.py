@@ -35,6 +35,7 @@ _CONTEXT: list = [None]  # the last stage opened: the layer named where USD name
 _KINDS = {"TF_DIAGNOSTIC_WARNING_TYPE": "warning", "TF_DIAGNOSTIC_STATUS_TYPE": "status"}
 _ON_STAGE = re.compile(r"\s*\([^()]*\bon stage @([^@]*)@ <0x[0-9a-fA-F]+>\)\s*$")
 _IN_PRIM = re.compile(r"^In <(/[^>]*)>:\s*")
+_DASH_PRIM = re.compile(r"^(/[^\s<>]*) -- ")  # "/World/PI -- invalid prototype index: 5..."
 _INTRODUCED = re.compile(r" introduced by @([^@]*)@<(/[^>]*)>")
 _FOUND_IN = re.compile(r" found in layer @([^@]*)@")
 _PRIM = re.compile(r"<(/[^>]*)>")
@@ -120,7 +121,7 @@ def parse(commentary: str, code: str = "TF_DIAGNOSTIC_WARNING_TYPE", context: st
     if m:
         layer = m.group(1)
         text = text[:m.start()]
-    m = _IN_PRIM.match(text)
+    m = _IN_PRIM.match(text) or _DASH_PRIM.match(text)
     if m:
         prim = m.group(1)
         text = text[m.end():]
