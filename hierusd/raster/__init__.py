@@ -22,17 +22,19 @@ from .pipeline import render  # noqa: E402
 from .shading import Lights  # noqa: E402
 from .vertex import serial_only, set_serial  # noqa: E402
 from . import _jitcache, encode, framebuffer, kernels, pipeline, shading, vertex  # noqa: E402
+from .warm import warmup  # noqa: E402
 from ..images import srgb as _srgb  # noqa: E402
 from numba import config as _numba_config  # noqa: E402
 
 # before any kernel is loaded: cached kernels made from another version of any of these files go
 _jitcache.check([encode, framebuffer, kernels, pipeline, shading, vertex])
-# 8-bit frames through the compiled loop from now on (the same bytes as srgb's numpy path; with the
-# JIT disabled the loop would run as Python, slower than numpy)
+# 8-bit frames through the compiled loop (the same bytes as srgb's numpy path; with the JIT
+# disabled the loop would run as Python, slower than numpy): from now on where it is cached, else
+# once this process has drawn a few frames (a still pays no compile for a few ms of encoding)
 if not _numba_config.DISABLE_JIT:
-    _srgb.use_kernel(encode.encode8_pixels)
+    _jitcache.when_worth_compiling(encode.encode8_pixels, encode.typical_args(), _srgb.use_kernel)
 
 #: ``hierusd.rasterize``: the same function under an unambiguous top-level name.
 rasterize = render
 
-__all__ = ["render", "rasterize", "Frame", "Lights", "DEFAULT_BACKGROUND", "set_serial", "serial_only"]
+__all__ = ["render", "rasterize", "Frame", "Lights", "DEFAULT_BACKGROUND", "set_serial", "serial_only", "warmup"]

@@ -11,6 +11,7 @@ loaded (at import: numba loads a cached kernel at its first call, not before).
 """
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import os
 from pathlib import Path
@@ -92,3 +93,89 @@ def check(modules: Iterable) -> list[str]:
     modules = list(modules)
     stems = {m.__name__.rsplit(".", 1)[-1] for m in modules}
     return sync(cache_folders(modules), source_digest(), stems)
+
+
+#: a parallel kernel that is neither compiled in this process nor in the cache is compiled only
+#: once this process has drawn this many frames; until then its serial twin runs (the same bytes).
+#: A still image never pays for compiling the parallel kernels (a large part of all compiling); a
+#: turntable or the poser does, from its third frame, once; a warm cache has them from the first.
+PARALLEL_AFTER = 2
+
+_STATE = {"frames": 0, "force": False}
+_READY: dict = {}
+
+
+_LATER: list = []
+
+
+def frame_drawn() -> None:
+    """Count a frame drawn by this process (`parallel_ready`, `when_worth_compiling`)."""
+    _STATE["frames"] += 1
+    if _LATER and _STATE["frames"] >= PARALLEL_AFTER:
+        for kernel, use in _LATER:
+            use(kernel)
+        _LATER.clear()
+
+
+def when_worth_compiling(kernel, args, use) -> None:
+    """
+    ``use(kernel)`` now if `kernel` runs on arguments like `args` without compiling (`ready`), else
+    once this process has drawn `PARALLEL_AFTER` frames (an optional kernel: what it replaces is
+    not worth a compile in a process that draws a frame or two).
+    """
+    if ready(kernel, args) or _STATE["frames"] >= PARALLEL_AFTER:
+        use(kernel)
+    else:
+        _LATER.append((kernel, use))
+
+
+def parallel_ready(kernel, args) -> bool:
+    """
+    Whether parallel `kernel` should run `args` now: it runs without compiling (`ready`), or this
+    process has drawn `PARALLEL_AFTER` frames and compiling it pays off. Decided once per kernel
+    (per process) once true; while false, probed again only after a frame.
+    """
+    got = _READY.get(kernel)
+    if got is True or _STATE["force"]:
+        return True
+    frames = _STATE["frames"]
+    if got == frames:  # probed during this frame: not ready
+        return False
+    ok = frames >= PARALLEL_AFTER or ready(kernel, args)
+    _READY[kernel] = True if ok else frames
+    return ok
+
+
+@contextlib.contextmanager
+def forcing_parallel(flag: bool = True):
+    """Within: `parallel_ready` is True (where `flag`), whatever the kernels' state (``warm.warmup``)."""
+    was = _STATE["force"]
+    _STATE["force"] = bool(flag) or was
+    try:
+        yield
+    finally:
+        _STATE["force"] = was
+
+
+def ready(kernel, args) -> bool:
+    """
+    Whether jitted `kernel` runs on `args` without compiling: compiled (or loaded) in this process
+    for their types, or in numba's on-disk cache for them. True without the JIT (plain Python).
+
+    Reads numba's cache index the way numba does before it compiles (``Cache._index_key``, the
+    index file); where that fails (another numba), False: the caller then runs the serial twin.
+    """
+    overloads = getattr(kernel, "overloads", None)
+    if overloads is None:
+        return True
+    try:
+        from numba.core.typing.typeof import Purpose, typeof
+
+        sig = tuple(typeof(a, Purpose.argument) for a in args)
+        if sig in overloads:
+            return True
+        cache = kernel._cache
+        key = cache._index_key(sig, kernel.targetctx.codegen())
+        return key in cache._cache_file._load_index()
+    except Exception:  # pragma: no cover - a numba whose cache internals differ
+        return False

@@ -63,3 +63,10 @@ def encode8_pixels(px, bits, base, thr, one_bits, shift, out):
         elif a > one:
             a = one
         out[iu, 3] = int(a * s255 + half)
+
+
+def typical_args() -> tuple:
+    """Arguments of the types :func:`hierusd.srgb.encode8` calls `encode8_pixels` with (a read-only frame)."""
+    px = np.zeros((1, 4), np.float32)
+    px.flags.writeable = False
+    return (px, px.view(np.int32), np.zeros(1, np.uint8), np.zeros(1, np.int32), 0, 0, np.zeros((1, 4), np.uint8))

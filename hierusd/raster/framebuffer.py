@@ -10,6 +10,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit, prange
 
+from . import _jitcache
 from .vertex import _serial
 
 #: Default background, linear RGBA: a dark slate (sRGB about (63, 66, 72)).
@@ -155,9 +156,13 @@ def clear_pending(pending: np.ndarray, drawn: np.ndarray, zbuf, rgba, nrm, pid, 
     """
     tiles = pending.nonzero()[0].astype(np.int64, copy=False)
     if len(tiles):
-        bg = np.asarray(background, dtype=np.float32)
-        (clear_tiles if parallel and len(tiles) * tile * tile > (1 << 18) else _clear_tiles_serial)(
-            tiles, tile, zbuf, rgba, nrm, pid, iid, bg)
+        # float64, as the raster kernel clears with it: one compiled `clear_row` (the same float32 values)
+        bg = np.asarray(background, dtype=np.float64)
+        args = (tiles, tile, zbuf, rgba, nrm, pid, iid, bg)
+        if parallel and len(tiles) * tile * tile > (1 << 18) and _jitcache.parallel_ready(clear_tiles, args):
+            clear_tiles(*args)
+        else:
+            _clear_tiles_serial(*args)
     np.copyto(pending, drawn)
 
 
@@ -166,7 +171,7 @@ def release_buffers() -> None:
     _POOL.sets = None
 
 
-@njit(cache=True)
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def clear_row(y, x0, x1, zbuf, rgba, nrm, pid, iid, bg):
     """The clear values into row `y`, columns ``x0 .. x1 - 1``."""
     want_n = nrm.shape[0] > 0
@@ -275,6 +280,10 @@ def finish(aa: int, zbuf, rgba, nrm, pid, iid, parallel: bool = True, ro=None) -
     o_n = np.empty((h, w, 3) if nrm.shape[0] else (0, 0, 3), np.float32)
     o_pid = np.empty((h, w), np.int32)
     o_iid = np.empty((h, w), np.int32)
-    (resolve if parallel else _resolve_serial)(aa, zbuf, rgba, nrm, pid, iid, o_z, o_rgba, o_n, o_pid, o_iid)
+    args = (aa, zbuf, rgba, nrm, pid, iid, o_z, o_rgba, o_n, o_pid, o_iid)
+    if parallel and _jitcache.parallel_ready(resolve, args):
+        resolve(*args)
+    else:
+        _resolve_serial(*args)
     return Frame(rgba=frozen(o_rgba), depth=frozen(o_z), normal=frozen(o_n) if o_n.shape[0] else None,
                  prim_id=frozen(o_pid), instance_id=frozen(o_iid))

@@ -11,6 +11,27 @@ A chunk (one batch, a range of its instances) is drawn in three passes:
    z-test against the shared depth buffer (no two threads touch the same pixel),
    then shades the pixels this chunk won.
 
+How the kernels are built, so that a cold cache compiles fast (the rules for whoever adds one):
+
+- Each parallel kernel is a thin ``prange`` loop calling its serial twin on one block or tile
+  (`setup_range`, `bin_write_range`, `raster_range`, ``vertex.transform_range``); the twin called
+  with ``(0, ALL)`` runs them all on the calling thread. The block code is compiled once, numba's
+  parallel passes only see a loop of one call, and a frame whose parallel kernels are not compiled
+  yet runs the twins (``_jitcache.parallel_ready``): a still image never compiles a parallel kernel.
+- A tile is its visibility pass (coverage and z-test, in `raster_range`) and then its shading
+  pass, :func:`hierusd.raster.shading.shade_tile`, with a small interface between them: per
+  pixel of the tile the piece that won it, two barycentrics, back-facing, distance to the
+  nearest edge (``tid, ob0, ob1, bk, ed``), and per piece what shading needs of its triangle
+  (``pd``, filled by :func:`hierusd.raster.shading.shade_setup`). `tile_kernels` builds the raster
+  kernels around another shading pass, compiled only when a frame calls them.
+- Every call has fewer than 30 arguments (CPython passes more as one ``*args`` tuple, which numba
+  builds per call, counting references to every array in it), so the raster kernels take four
+  tuples; helpers are called with int64 values, never literal constants (numba compiles a helper
+  once per distinct literal); small helpers are ``forceinline`` (LLVM inlining) rather than
+  numba's ``inline='always'`` (which types the callee again at every call site); helpers called
+  only from other kernels have no CPython or C wrapper, and those called per pixel no
+  reference counting (``_nrt=False``).
+
 A piece id is ``2 * slot + piece``; a slot holds the triangle, its pixel box, the
 instance in the chunk (kept, not recomputed: an integer division per pixel run costs more
 than the column) and, for a small box, the pixels `tight_box` found covered (the raster
@@ -29,9 +50,9 @@ try:
 except ImportError:  # pragma: no cover - a numba without it: the table below
     _trailing_zeros = None
 
-from .framebuffer import clear_row
-from .shading import lambert
-from .vertex import CD, CW, PB0, PQ, PX, PY, PZQ, SX, SY, cull6, cull_bbox, edge4, signed_area, tight_box, triangle_piece
+from .shading import shade_setup, shade_tile
+from .vertex import ALL, CD, CW, PB0, PQ, PX, PY, PZQ, SX, SY, cull6, cull_bbox, edge4, signed_area, tight_box, \
+    triangle_piece, variant, _0, _1, _2, _4
 
 
 #: ``slots[s, 1]`` of a triangle crossing the near plane (its pieces are recomputed where needed)
@@ -39,6 +60,8 @@ CLIPPED = -2
 
 #: columns of a slot: ``t, px0, px1, py0, py1, i, cov`` (`cov`: the covered pixels of a small box, see `tight_box`)
 SLOT_COLS = 7
+
+_7, _8, _16 = np.int64(7), np.int64(8), np.int64(16)
 
 # lowest set bit -> its index (de Bruijn; without the JIT), and bit index -> (row, column) in a box of width 1..16
 _DEBRUIJN = np.array([0, 1, 28, 2, 29, 14, 24, 3, 30, 22, 20, 15, 25, 17, 4, 8,
@@ -57,7 +80,7 @@ else:
     _lowest_bit = _trailing_zeros  # one tzcnt instruction
 
 
-@njit(cache=True)
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def _shift(tile):
     """log2 of the tile edge (a power of two): pixel -> tile is a shift, not an integer division."""
     sh = 0
@@ -66,7 +89,7 @@ def _shift(tile):
     return sh
 
 
-@njit(cache=True)
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def _item(vs, vc, tris, n, i, t, piece, near, far, width, height, flips, double_sided, poly, out):
     base = i * n
     if not triangle_piece(vs, vc, base + tris[t, 0], base + tris[t, 1], base + tris[t, 2], piece,
@@ -97,10 +120,20 @@ def setup_and_count(vs, vc, tris, n, nitems, near, far, width, height, flips, do
       Zeroed on entry; block b covers items ``[b * nitems // nblocks, (b + 1) * nitems // nblocks)``
       (a fixed split, so the bins do not depend on the thread count).
     """
+    for blk in prange(counts.shape[0]):
+        # (the loop index is unsigned here: as int64, the type of the serial calls, one compiled body)
+        setup_range(np.int64(blk), np.int64(blk) + 1, vs, vc, tris, n, nitems, near, far, width, height, flips,
+                    double_sided, tile, ntx, slots, nslots, counts)
+
+
+@njit(cache=True)
+def setup_range(b0, b1, vs, vc, tris, n, nitems, near, far, width, height, flips, double_sided, tile, ntx,
+                slots, nslots, counts):
+    """Blocks ``b0 <= b < min(b1, nblocks)`` of `setup_and_count`, on the calling thread (``(0, ALL)``: its serial twin)."""
     m = tris.shape[0]
     nblocks = counts.shape[0]
     tsh = _shift(tile)
-    for blk in prange(nblocks):
+    for blk in range(b0, min(b1, nblocks)):
         poly = np.empty((4, 7))
         out = np.empty((3, 7))
         f0 = blk * nitems // nblocks
@@ -216,9 +249,18 @@ def bin_write(slots, nslots, nitems, vs, vc, tris, n, near, far, width, height, 
     """
     Write piece ids (``2 * slot + piece``) into `items` at the per-(block, tile) cursors `pos` (advanced in place).
     """
+    for blk in prange(pos.shape[0]):
+        bin_write_range(np.int64(blk), np.int64(blk) + 1, slots, nslots, nitems, vs, vc, tris, n, near, far, width,
+                        height, flips, double_sided, tile, ntx, pos, items)
+
+
+@njit(cache=True)
+def bin_write_range(b0, b1, slots, nslots, nitems, vs, vc, tris, n, near, far, width, height, flips, double_sided,
+                    tile, ntx, pos, items):
+    """Blocks ``b0 <= b < min(b1, nblocks)`` of `bin_write`, on the calling thread (``(0, ALL)``: its serial twin)."""
     nblocks = pos.shape[0]
     tsh = _shift(tile)
-    for blk in prange(nblocks):
+    for blk in range(b0, min(b1, nblocks)):
         poly = np.empty((4, 7))
         out = np.empty((3, 7))
         f0 = blk * nitems // nblocks
@@ -232,8 +274,8 @@ def bin_write(slots, nslots, nitems, vs, vc, tris, n, near, far, width, height, 
                         pos[blk, t] += 1
                 continue
             for piece in range(2):
-                ok, back, x0, x1, y0, y1 = _item(vs, vc, tris, n, slots[sl, 5], slots[sl, 0], piece, near, far,
-                                                 width, height, flips, double_sided, poly, out)
+                ok, back, x0, x1, y0, y1 = _item(vs, vc, tris, n, np.int64(slots[sl, 5]), np.int64(slots[sl, 0]), piece,
+                                                 near, far, width, height, flips, double_sided, poly, out)
                 if not ok:
                     continue
                 for ty in range((y0 >> tsh), (y1 >> tsh) + 1):
@@ -243,7 +285,7 @@ def bin_write(slots, nslots, nitems, vs, vc, tris, n, near, far, width, height, 
                         pos[blk, t] += 1
 
 
-@njit(cache=True)
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def _is_orig_edge(out, i, j):
     for c in range(3):
         if out[i, PB0 + c] == 0.0 and out[j, PB0 + c] == 0.0:
@@ -251,7 +293,7 @@ def _is_orig_edge(out, i, j):
     return False
 
 
-@njit(cache=True)
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def _edge_distance(l0, l1, l2, area, il0, il1, il2):
     """Pixels from a point with barycentrics (l0, l1, l2) to the nearest drawn edge (``il > 0``: 1 / edge length)."""
     dmin = np.inf
@@ -267,25 +309,7 @@ def _edge_distance(l0, l1, l2, area, il0, il1, il2):
     return dmin
 
 
-@njit(cache=True)
-def _mat3(nmat, i, x, y, z):
-    """Row-major 3x3 matrix `nmat[i]` times (x, y, z)."""
-    return (nmat[i, 0, 0] * x + nmat[i, 0, 1] * y + nmat[i, 0, 2] * z,
-            nmat[i, 1, 0] * x + nmat[i, 1, 1] * y + nmat[i, 1, 2] * z,
-            nmat[i, 2, 0] * x + nmat[i, 2, 1] * y + nmat[i, 2, 2] * z)
-
-
-@njit(cache=True)
-def _unit(x, y, z):
-    """(x, y, z) scaled to length 1 (unchanged when zero)."""
-    ln = math.sqrt(x * x + y * y + z * z)
-    if ln > 0.0:
-        rl = 1.0 / ln
-        return x * rl, y * rl, z * rl
-    return x, y, z
-
-
-@njit(cache=True, inline='always')
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True, forceinline=True)
 def _lane_mask(x0, y0, lw, lh, w, h, a0x, a0y, e0x, e0y, s0, a1x, a1y, e1x, e1y, s1, a2x, a2y, e2x, e2y, s2, ra):
     """
     The pixel centres of the ``w x h`` box at (x0, y0) that a triangle covers, as bits
@@ -311,80 +335,72 @@ def _lane_mask(x0, y0, lw, lh, w, h, a0x, a0y, e0x, e0y, s0, a1x, a1y, e1x, e1y,
 
 
 @njit(parallel=True, cache=True)
-def raster_tiles(tile_start, items, slots, ntx, tile, width, height,
-                 vs, vc, points, tris, normals, colors, opacity, inst_colors, inst_ids, color,
-                 nmat, flips, double_sided, left_handed, smooth, inst_base, prim_id,
-                 near, far, light_dirs, light_int, ambient, background,
-                 wire, wire_width, wire_color,
-                 zbuf, rgba, nrm, pid, iid, pending):
+def raster_tiles(bins, scene, look, fb):
     """
-    Draw the binned pieces of one chunk into the frame buffers, tile by tile.
+    Draw the binned pieces of one chunk into the frame buffers, tile by tile (`raster_range`).
+
+    Four tuples, so that no call inside has more than 30 arguments (CPython passes a longer
+    argument list as one ``*args`` tuple, which numba builds per call, and which its IR inliner
+    refuses), and so that a value added to one of them changes no call site in between:
 
     Parameters
     ----------
-    tile_start : (ntiles + 1,) int64
-      ``items[tile_start[t]:tile_start[t + 1]]`` are tile t's piece ids, in order.
-    slots : (nitems, SLOT_COLS) int32
-      From `setup_and_count`: triangle, pixel box, instance and covered pixels per slot (a piece id is
-      ``2 * slot + piece``).
-    vs, vc : (k * n, 4), (k * n, 2) float64
-      Transformed vertices of the chunk.
-    points, normals, colors, opacity :
-      Object-space batch attributes; empty (0, ...) arrays mean absent.
-    inst_colors : (K, 3) float32
-      Per-instance colours for the whole batch (indexed by ``inst_base + i``), or empty.
-    inst_ids : (K, 2) int32
-      Per instance of the whole batch, the prim id and instance id written to `pid` and `iid`
-      (instead of `prim_id` and ``inst_base + i``), or empty.
-    color : (3,) float64
-      Fallback colour.
-    nmat : (k, 3, 3) float64
-      Normal matrices of the chunk's instances.
-    smooth : bool
-      Interpolate authored normals (when present); otherwise face normals.
-    light_dirs, light_int : (2, 3), (2,) float64
-      The rig's two lights in world space (`Lights.world`).
-    zbuf : (H, W) float32
-      View depth, +inf where empty; updated in place.
-    rgba, nrm, pid, iid :
-      Output buffers (``nrm`` may be (0, 0, 3) when the normal AOV is not wanted).
-    pending : (ntiles,) bool
-      Tiles holding another frame's values: cleared here (to `background`) as this chunk
-      draws into them — depth first, the other buffers by the shading pass wherever the
-      chunk drew nothing, so each pixel is written once — and their flag reset (see
-      `framebuffer.allocate`).
+    bins : tuple
+      ``(tile_start, items, slots, ntx, tile, width, height)``: ``items[tile_start[t]:tile_start[t + 1]]``
+      are tile t's piece ids (int64 (ntiles + 1,), int32 or int64), in order; `slots` (nitems, SLOT_COLS)
+      int32 from `setup_and_count` (a piece id is ``2 * slot + piece``); `ntx` tiles per row of
+      `tile` x `tile` samples; the raster size.
+    scene : tuple
+      ``(vs, vc, points, tris, normals, colors, opacity, inst_colors, inst_ids, color, nmat, flips,
+      double_sided, left_handed, smooth, inst_base, prim_id, near, far)``: the chunk's transformed
+      vertices (`transform_vertices`); the batch's object-space attributes (empty (0, ...) arrays
+      mean absent); per-instance colours (K, 3) float32 and ids (K, 2) int32 of the whole batch
+      (indexed by ``inst_base + i``; the ids are written to the id buffers instead of `prim_id` and
+      ``inst_base + i``), or empty; the fallback `color` (3,) float64; the chunk's normal matrices
+      (k, 3, 3) float64 and winding flips (k,) int8; `smooth`: interpolate authored normals (when
+      present), else face normals; the clipping planes.
+    look : tuple
+      ``(light_dirs, light_int, ambient, background, wire, wire_width, wire_color)``: the rig's two
+      lights in world space ((2, 3), (2,) float64, `Lights.world`), the background (4,) float64, the
+      wireframe overlay.
+    fb : tuple
+      ``(zbuf, rgba, nrm, pid, iid, pending)``: the frame buffers (`zbuf` (H, W) float32 view
+      depth, +inf where empty; ``nrm`` may be (0, 0, 3) when the normal AOV is not wanted), and
+      `pending` (ntiles,) bool: tiles holding another frame's values, cleared here (to
+      `background`) as this chunk draws into them — depth first, the other buffers by the shading
+      pass wherever the chunk drew nothing, so each pixel is written once — and their flag reset
+      (see `framebuffer.allocate`).
     """
+    for tl in prange(bins[0].shape[0] - 1):
+        # (the loop index is unsigned here: as int64, the type of the serial calls, one compiled body)
+        raster_range(np.int64(tl), np.int64(tl) + 1, bins, scene, look, fb)
+
+
+@njit(cache=True)
+def raster_range(t0, t1, bins, scene, look, fb):
+    """
+    Tiles ``t0 <= t < min(t1, ntiles)`` of `raster_tiles`, on the calling thread (``(0, ALL)``: its
+    serial twin). A tile is its visibility pass (written out here), then its shading pass
+    (`shade_tile`) over the pixels it won.
+    """
+    tile_start, items, slots, ntx, tile, width, height = bins
+    vs, vc, points, tris = scene[0], scene[1], scene[2], scene[3]
     n = points.shape[0]
-    ntiles = tile_start.shape[0] - 1
-    has_n = normals.shape[0] > 0 and smooth
-    has_c = colors.shape[0] > 0
-    has_o = opacity.shape[0] > 0
-    has_ic = inst_colors.shape[0] > 0
-    has_ids = inst_ids.shape[0] > 0
-    want_n = nrm.shape[0] > 0
-    hw = 0.5 * wire_width
-    # the two lights of the rig (`Lights.world`), read once
-    l0x = light_dirs[0, 0]
-    l0y = light_dirs[0, 1]
-    l0z = light_dirs[0, 2]
-    l1x = light_dirs[1, 0]
-    l1y = light_dirs[1, 1]
-    l1z = light_dirs[1, 2]
-    i0 = light_int[0]
-    i1 = light_int[1]
-    # indices known to be >= 0 are made unsigned where they index arrays in the hot loops: numba
-    # then emits no negative-index wrap-around (a compare and select per index in the hot loops)
-    for tl in prange(ntiles):
+    flips, double_sided, near, far = scene[11], scene[12], scene[17], scene[18]
+    wire = look[4]
+    zbuf = fb[0]
+    pending = fb[5]
+    for tl in range(t0, min(t1, tile_start.shape[0] - 1)):
         s = tile_start[tl]
         e = tile_start[tl + 1]
+        if s == e:
+            continue
         X0 = (tl % ntx) * tile
         Y0 = (tl // ntx) * tile
         X1 = min(X0 + tile, width) - 1
         Y1 = min(Y0 + tile, height) - 1
-        if s == e:
-            continue
         # a tile holding another frame's values: its depth is cleared now, its other buffers
-        # by the shading pass below (which visits every pixel anyway), each pixel written once
+        # by the shading pass (which visits every pixel anyway), each pixel written once
         fresh = pending[tl]
         if fresh:
             for y in range(Y0, Y1 + 1):
@@ -393,20 +409,23 @@ def raster_tiles(tile_start, items, slots, ntx, tile, width, height,
             pending[tl] = False
         # per-tile scratch: only `tid` needs clearing (the others are read where tid >= 0)
         tid = np.full(tile * tile, -1, np.int32)
-        # per piece of this tile (``it - s``, what tid holds): what shading needs of its triangle
-        # (columns: instance, corners a b c, albedo, world normals at the corners or the face
-        # normal), looked up once per piece by the depth pass instead of once per run of pixels
-        # by the shading pass (a mispredicted branch and a chain of dependent loads per run);
-        # a tile of more pieces than pixels (a dense mesh: most never seen) keeps the lookup per run
-        npc = e - s
-        eager = npc <= tile * tile
-        pd = np.empty((npc if eager else 0, 16))
         ob0 = np.empty(tile * tile)
         ob1 = np.empty(tile * tile)
         bk = np.empty(tile * tile, np.bool_)
         ed = np.empty(tile * tile if wire else 0)
+        # the shading pass's table of the tile's pieces (`shade_setup`), when they are fewer than its pixels
+        eager = e - s <= tile * tile
+        pd = np.empty((e - s if eager else 0, 16))
+        # the visibility pass: the tile's pieces in order, z-tested. Where a piece wins pixel (px, py)
+        # (``loc = (py - Y0) * tile + (px - X0)``), `tid` gets the piece's index in the tile (``it - s``),
+        # `ob0`/`ob1` the barycentrics of the original triangle's first two corners, `bk` whether it
+        # faces away, and `ed` (when `wire`) the distance to its nearest drawn edge in pixels: all
+        # the shading pass reads, with `pd`. (Written out here, not a function of its own: numba
+        # would optimise and compile its machine code twice, on its own and inside this kernel.)
         poly = np.empty((4, 7))
         out = np.empty((3, 7))
+        # indices known to be >= 0 are made unsigned where they index arrays in the hot loops: numba
+        # then emits no negative-index wrap-around (a compare and select per index in the hot loops)
         for it in range(s, e):
             item = items[it]
             sl = item >> 1
@@ -444,8 +463,8 @@ def raster_tiles(tile_start, items, slots, ntx, tile, width, height,
                 clipped = False
                 cov = np.int64(slots[su, 6])  # int64 (as without the JIT): bit arithmetic below
             else:
-                ok, back, x0, x1, y0, y1 = _item(vs, vc, tris, n, ci, ct, item & 1, near, far, width, height,
-                                                 flips, double_sided, poly, out)
+                ok, back, x0, x1, y0, y1 = _item(vs, vc, tris, n, np.int64(ci), np.int64(ct), np.int64(item & 1),
+                                                 near, far, width, height, flips, double_sided, poly, out)
                 if not ok:
                     continue
                 x0 = max(x0, X0)
@@ -470,50 +489,7 @@ def raster_tiles(tile_start, items, slots, ntx, tile, width, height,
                 clipped = True
                 cov = np.int64(0)
             if eager:
-                ku = np.uint64(it - s)
-                ctu = np.uint64(ct)
-                i = np.uint64(ci)
-                a = np.uint64(tris[ctu, 0])
-                b = np.uint64(tris[ctu, 1])
-                c = np.uint64(tris[ctu, 2])
-                pd[ku, 0] = ci
-                if has_c or has_o:
-                    pd[ku, 1] = a
-                    pd[ku, 2] = b
-                    pd[ku, 3] = c
-                if has_n:
-                    n0x, n0y, n0z = _mat3(nmat, i, normals[a, 0], normals[a, 1], normals[a, 2])
-                    n1x, n1y, n1z = _mat3(nmat, i, normals[b, 0], normals[b, 1], normals[b, 2])
-                    n2x, n2y, n2z = _mat3(nmat, i, normals[c, 0], normals[c, 1], normals[c, 2])
-                    pd[ku, 7] = n0x
-                    pd[ku, 8] = n0y
-                    pd[ku, 9] = n0z
-                    pd[ku, 10] = n1x
-                    pd[ku, 11] = n1y
-                    pd[ku, 12] = n1z
-                    pd[ku, 13] = n2x
-                    pd[ku, 14] = n2y
-                    pd[ku, 15] = n2z
-                else:
-                    ux = np.float64(points[b, 0]) - points[a, 0]
-                    uy = np.float64(points[b, 1]) - points[a, 1]
-                    uz = np.float64(points[b, 2]) - points[a, 2]
-                    vx = np.float64(points[c, 0]) - points[a, 0]
-                    vy = np.float64(points[c, 1]) - points[a, 1]
-                    vz = np.float64(points[c, 2]) - points[a, 2]
-                    nx = uy * vz - uz * vy
-                    ny = uz * vx - ux * vz
-                    nz = ux * vy - uy * vx
-                    if left_handed:
-                        nx, ny, nz = -nx, -ny, -nz
-                    fx, fy, fz = _unit(*_mat3(nmat, i, nx, ny, nz))
-                    pd[ku, 7] = fx
-                    pd[ku, 8] = fy
-                    pd[ku, 9] = fz
-                if has_ic:
-                    pd[ku, 4] = np.float64(inst_colors[np.uint64(inst_base) + i, 0])
-                    pd[ku, 5] = np.float64(inst_colors[np.uint64(inst_base) + i, 1])
-                    pd[ku, 6] = np.float64(inst_colors[np.uint64(inst_base) + i, 2])
+                shade_setup(pd, np.uint64(it - s), np.uint64(ct), np.uint64(ci), scene)
             kit = np.int32(it - s)
             ra = -1.0 / area
             a0x, a0y, e0x, e0y, s0 = edge4(bx, by, cx, cy)
@@ -523,12 +499,15 @@ def raster_tiles(tile_start, items, slots, ntx, tile, width, height,
             il1 = 0.0
             il2 = 0.0
             if wire:
-                if not clipped or _is_orig_edge(out, 1, 2):
+                if not clipped or _is_orig_edge(out, _1, _2):
                     il0 = 1.0 / math.sqrt(e0x * e0x + e0y * e0y)
-                if not clipped or _is_orig_edge(out, 2, 0):
+                if not clipped or _is_orig_edge(out, _2, _0):
                     il1 = 1.0 / math.sqrt(e1x * e1x + e1y * e1y)
-                if not clipped or _is_orig_edge(out, 0, 1):
+                if not clipped or _is_orig_edge(out, _0, _1):
                     il2 = 1.0 / math.sqrt(e2x * e2x + e2y * e2y)
+            E = (a0x, e0y, s0, a1x, e1y, s1, a2x, e2y, s2, ra)
+            Q = (q0, q1, q2, z0, z1, z2)
+            W = (area, il0, il1, il2)
             if cov != 0:
                 # an unclipped small box whose covered pixels setup_and_count found (by the same
                 # test as the loop below, so the same verdicts): visit just those, the set bits of
@@ -536,7 +515,7 @@ def raster_tiles(tile_start, items, slots, ntx, tile, width, height,
                 bw = cov >> 16
                 bits = cov & 0xFFFF
                 bx0 = code
-                by0 = slots[sl, 3]
+                by0 = slots[su, 3]
                 while bits != 0:
                     bit = np.uint64(_lowest_bit(bits))
                     bits &= bits - 1
@@ -545,29 +524,8 @@ def raster_tiles(tile_start, items, slots, ntx, tile, width, height,
                     if px > x1 or py > y1 or px < x0 or py < y0:
                         continue  # in a neighbouring tile
                     yc = py + 0.5
-                    xc = px + 0.5
-                    t0 = (yc - a0y) * e0x
-                    t1 = (yc - a1y) * e1x
-                    t2 = (yc - a2y) * e2x
-                    l0 = s0 * ((xc - a0x) * e0y - t0) * ra
-                    l1 = s1 * ((xc - a1x) * e1y - t1) * ra
-                    l2 = s2 * ((xc - a2x) * e2y - t2) * ra
-                    riq = 1.0 / (l0 * q0 + l1 * q1 + l2 * q2)
-                    z = (l0 * z0 + l1 * z1 + l2 * z2) * riq
-                    if not (z <= far):
-                        continue
-                    z32 = np.float32(z)
-                    pyu = np.uint64(py)
-                    pxu = np.uint64(px)
-                    if z32 < zbuf[pyu, pxu]:
-                        zbuf[pyu, pxu] = z32
-                        loc = np.uint64((py - Y0) * tile + (px - X0))
-                        tid[loc] = kit
-                        ob0[loc] = l0 * q0 * riq  # unclipped: the barycentrics themselves
-                        ob1[loc] = l1 * q1 * riq
-                        bk[loc] = back
-                        if wire:
-                            ed[loc] = _edge_distance(l0, l1, l2, area, il0, il1, il2)
+                    _visit(px, py, (yc - a0y) * e0x, (yc - a1y) * e1x, (yc - a2y) * e2x, E, Q, far, zbuf, X0, Y0, tile,
+                           tid, ob0, ob1, bk, ed, kit, back, wire, W)
                 continue
             bwid = x1 - x0 + 1
             bht = y1 - y0 + 1
@@ -578,11 +536,11 @@ def raster_tiles(tile_start, items, slots, ntx, tile, width, height,
                 # as set bits ``(row << csh) + column``
                 if bwid <= 4:
                     csh = 2
-                    m = _lane_mask(x0, y0, 4, 8, bwid, bht, a0x, a0y, e0x, e0y, s0, a1x, a1y, e1x, e1y, s1,
+                    m = _lane_mask(x0, y0, _4, _8, bwid, bht, a0x, a0y, e0x, e0y, s0, a1x, a1y, e1x, e1y, s1,
                                    a2x, a2y, e2x, e2y, s2, ra)
                 else:
                     csh = 3
-                    m = _lane_mask(x0, y0, 8, 7, bwid, bht, a0x, a0y, e0x, e0y, s0, a1x, a1y, e1x, e1y, s1,
+                    m = _lane_mask(x0, y0, _8, _7, bwid, bht, a0x, a0y, e0x, e0y, s0, a1x, a1y, e1x, e1y, s1,
                                    a2x, a2y, e2x, e2y, s2, ra)
                 while m != 0:
                     # (`_lowest_bit` takes 32 bits at most without the JIT; m < 2**56)
@@ -595,29 +553,8 @@ def raster_tiles(tile_start, items, slots, ntx, tile, width, height,
                     py = y0 + (bit >> csh)
                     px = x0 + (bit & ((1 << csh) - 1))
                     yc = py + 0.5
-                    xc = px + 0.5
-                    t0 = (yc - a0y) * e0x
-                    t1 = (yc - a1y) * e1x
-                    t2 = (yc - a2y) * e2x
-                    l0 = s0 * ((xc - a0x) * e0y - t0) * ra
-                    l1 = s1 * ((xc - a1x) * e1y - t1) * ra
-                    l2 = s2 * ((xc - a2x) * e2y - t2) * ra
-                    riq = 1.0 / (l0 * q0 + l1 * q1 + l2 * q2)
-                    z = (l0 * z0 + l1 * z1 + l2 * z2) * riq
-                    if not (z <= far):
-                        continue
-                    z32 = np.float32(z)
-                    pyu = np.uint64(py)
-                    pxu = np.uint64(px)
-                    if z32 < zbuf[pyu, pxu]:
-                        zbuf[pyu, pxu] = z32
-                        loc = np.uint64((py - Y0) * tile + (px - X0))
-                        tid[loc] = kit
-                        ob0[loc] = l0 * q0 * riq  # unclipped: the barycentrics themselves
-                        ob1[loc] = l1 * q1 * riq
-                        bk[loc] = back
-                        if wire:
-                            ed[loc] = _edge_distance(l0, l1, l2, area, il0, il1, il2)
+                    _visit(px, py, (yc - a0y) * e0x, (yc - a1y) * e1x, (yc - a2y) * e2x, E, Q, far, zbuf, X0, Y0, tile,
+                           tid, ob0, ob1, bk, ed, kit, back, wire, W)
                 continue
             if not clipped and bwid <= 16:
                 # wider boxes: each row's coverage in 16 fixed lanes, then its set bits
@@ -626,31 +563,13 @@ def raster_tiles(tile_start, items, slots, ntx, tile, width, height,
                     t0 = (yc - a0y) * e0x
                     t1 = (yc - a1y) * e1x
                     t2 = (yc - a2y) * e2x
-                    rm = _lane_mask(x0, py, 16, 1, bwid, 1, a0x, a0y, e0x, e0y, s0, a1x, a1y, e1x, e1y, s1,
+                    rm = _lane_mask(x0, py, _16, _1, bwid, _1, a0x, a0y, e0x, e0y, s0, a1x, a1y, e1x, e1y, s1,
                                     a2x, a2y, e2x, e2y, s2, ra)
                     while rm != 0:
                         px = x0 + _lowest_bit(rm)
                         rm &= rm - 1
-                        xc = px + 0.5
-                        l0 = s0 * ((xc - a0x) * e0y - t0) * ra
-                        l1 = s1 * ((xc - a1x) * e1y - t1) * ra
-                        l2 = s2 * ((xc - a2x) * e2y - t2) * ra
-                        riq = 1.0 / (l0 * q0 + l1 * q1 + l2 * q2)
-                        z = (l0 * z0 + l1 * z1 + l2 * z2) * riq
-                        if not (z <= far):
-                            continue
-                        z32 = np.float32(z)
-                        pyu = np.uint64(py)
-                        pxu = np.uint64(px)
-                        if z32 < zbuf[pyu, pxu]:
-                            zbuf[pyu, pxu] = z32
-                            loc = np.uint64((py - Y0) * tile + (px - X0))
-                            tid[loc] = kit
-                            ob0[loc] = l0 * q0 * riq  # unclipped: the barycentrics themselves
-                            ob1[loc] = l1 * q1 * riq
-                            bk[loc] = back
-                            if wire:
-                                ed[loc] = _edge_distance(l0, l1, l2, area, il0, il1, il2)
+                        _visit(px, py, t0, t1, t2, E, Q, far, zbuf, X0, Y0, tile, tid, ob0, ob1, bk, ed, kit, back, wire,
+                               W)
                 continue
             for py in range(y0, y1 + 1):
                 yc = py + 0.5
@@ -687,139 +606,54 @@ def raster_tiles(tile_start, items, slots, ntx, tile, width, height,
                         bk[loc] = back
                         if wire:
                             ed[loc] = _edge_distance(l0, l1, l2, area, il0, il1, il2)
-        # shade the pixels this chunk won: the triangle of a pixel from `pd` (an `eager` tile), else
-        # looked up once per run (neighbouring pixels mostly share a triangle)
-        last = -1
-        i = np.uint64(0)
-        a = np.uint64(0)
-        b = np.uint64(0)
-        c = np.uint64(0)
-        # per triangle: world normals at its corners, or its unit face normal; its albedo when constant
-        n0x = n0y = n0z = n1x = n1y = n1z = n2x = n2y = n2z = 0.0
-        fx = fy = fz = 0.0
-        ar = ag = ab = 0.0
-        if not has_ic and not has_c:
-            ar = color[0]
-            ag = color[1]
-            ab = color[2]
-        for py in range(Y0, Y1 + 1):
-            pyu = np.uint64(py)
-            for px in range(X0, X1 + 1):
-                loc = np.uint64((py - Y0) * tile + (px - X0))
-                pxu = np.uint64(px)
-                item = tid[loc]
-                if item < 0:
-                    if fresh:
-                        clear_row(py, px, px + 1, zbuf, rgba, nrm, pid, iid, background)
-                    continue
-                if eager:
-                    ku = np.uint64(item)
-                    i = np.uint64(pd[ku, 0])
-                    if has_c or has_o:
-                        a = np.uint64(pd[ku, 1])
-                        b = np.uint64(pd[ku, 2])
-                        c = np.uint64(pd[ku, 3])
-                    if has_n:
-                        n0x = pd[ku, 7]
-                        n0y = pd[ku, 8]
-                        n0z = pd[ku, 9]
-                        n1x = pd[ku, 10]
-                        n1y = pd[ku, 11]
-                        n1z = pd[ku, 12]
-                        n2x = pd[ku, 13]
-                        n2y = pd[ku, 14]
-                        n2z = pd[ku, 15]
-                    else:
-                        fx = pd[ku, 7]
-                        fy = pd[ku, 8]
-                        fz = pd[ku, 9]
-                    if has_ic:
-                        ar = pd[ku, 4]
-                        ag = pd[ku, 5]
-                        ab = pd[ku, 6]
-                elif items[np.uint64(s + item)] >> 1 != last:
-                    last = items[np.uint64(s + item)] >> 1
-                    lu = np.uint64(last)
-                    t = np.uint64(slots[lu, 0])
-                    i = np.uint64(slots[lu, 5])
-                    a = np.uint64(tris[t, 0])
-                    b = np.uint64(tris[t, 1])
-                    c = np.uint64(tris[t, 2])
-                    if has_n:
-                        n0x, n0y, n0z = _mat3(nmat, i, normals[a, 0], normals[a, 1], normals[a, 2])
-                        n1x, n1y, n1z = _mat3(nmat, i, normals[b, 0], normals[b, 1], normals[b, 2])
-                        n2x, n2y, n2z = _mat3(nmat, i, normals[c, 0], normals[c, 1], normals[c, 2])
-                    else:
-                        ux = np.float64(points[b, 0]) - points[a, 0]
-                        uy = np.float64(points[b, 1]) - points[a, 1]
-                        uz = np.float64(points[b, 2]) - points[a, 2]
-                        vx = np.float64(points[c, 0]) - points[a, 0]
-                        vy = np.float64(points[c, 1]) - points[a, 1]
-                        vz = np.float64(points[c, 2]) - points[a, 2]
-                        nx = uy * vz - uz * vy
-                        ny = uz * vx - ux * vz
-                        nz = ux * vy - uy * vx
-                        if left_handed:
-                            nx, ny, nz = -nx, -ny, -nz
-                        fx, fy, fz = _unit(*_mat3(nmat, i, nx, ny, nz))
-                    if has_ic:
-                        ar = np.float64(inst_colors[np.uint64(inst_base) + i, 0])
-                        ag = np.float64(inst_colors[np.uint64(inst_base) + i, 1])
-                        ab = np.float64(inst_colors[np.uint64(inst_base) + i, 2])
-                    elif not has_c:
-                        ar = color[0]
-                        ag = color[1]
-                        ab = color[2]
-                w0 = ob0[loc]
-                w1 = ob1[loc]
-                w2 = 1.0 - w0 - w1
-                if has_n:
-                    wx, wy, wz = _unit(w0 * n0x + w1 * n1x + w2 * n2x, w0 * n0y + w1 * n1y + w2 * n2y,
-                                       w0 * n0z + w1 * n1z + w2 * n2z)
-                else:
-                    wx = fx
-                    wy = fy
-                    wz = fz
-                if bk[loc]:
-                    wx, wy, wz = -wx, -wy, -wz
-                if has_c and not has_ic:
-                    ar = w0 * colors[a, 0] + w1 * colors[b, 0] + w2 * colors[c, 0]
-                    ag = w0 * colors[a, 1] + w1 * colors[b, 1] + w2 * colors[c, 1]
-                    ab = w0 * colors[a, 2] + w1 * colors[b, 2] + w2 * colors[c, 2]
-                op = 1.0
-                if has_o:
-                    op = w0 * opacity[a] + w1 * opacity[b] + w2 * opacity[c]
-                    op = min(max(op, 0.0), 1.0)
-                r, g, bl = lambert(wx, wy, wz, ar, ag, ab, l0x, l0y, l0z, i0, l1x, l1y, l1z, i1, ambient)
-                if wire and ed[loc] < hw:
-                    r = wire_color[0]
-                    g = wire_color[1]
-                    bl = wire_color[2]
-                ba = background[3]
-                alpha = op + ba * (1.0 - op)
-                if op >= 1.0:
-                    pass  # opaque: the surface colour as shaded
-                elif alpha > 0.0:
-                    kb = ba * (1.0 - op)
-                    r = (r * op + background[0] * kb) / alpha
-                    g = (g * op + background[1] * kb) / alpha
-                    bl = (bl * op + background[2] * kb) / alpha
-                else:
-                    r = 0.0
-                    g = 0.0
-                    bl = 0.0
-                rgba[pyu, pxu, 0] = r
-                rgba[pyu, pxu, 1] = g
-                rgba[pyu, pxu, 2] = bl
-                rgba[pyu, pxu, 3] = alpha
-                if want_n:
-                    nrm[pyu, pxu, 0] = wx
-                    nrm[pyu, pxu, 1] = wy
-                    nrm[pyu, pxu, 2] = wz
-                if has_ids:
-                    gi = np.uint64(inst_base) + i
-                    pid[pyu, pxu] = inst_ids[gi, 0]
-                    iid[pyu, pxu] = inst_ids[gi, 1]
-                else:
-                    pid[pyu, pxu] = prim_id
-                    iid[pyu, pxu] = inst_base + np.int64(i)
+        shade_tile(s, e, X0, Y0, X1, Y1, tile, fresh, items, slots, tid, ob0, ob1, bk, ed, pd, scene, look, fb)
+
+
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True, forceinline=True, _nrt=False)
+def _visit(px, py, t0, t1, t2, E, Q, far, zbuf, X0, Y0, tile, tid, ob0, ob1, bk, ed, kit, back, wire, W):
+    """
+    The z-test of pixel (px, py), known to be covered, of an unclipped piece, and what the tile keeps of it
+    when it wins (the three coverage paths of `raster_range` share it; ``t = (yc - ay) * ex`` of the
+    pixel's row). `E`: the piece's edge terms ``(a0x, e0y, s0, a1x, e1y, s1, a2x, e2y, s2, ra)``, `Q`:
+    ``(q0, q1, q2, z0, z1, z2)``, `W`: ``(area, il0, il1, il2)`` (tuples: fewer than 30 arguments, or
+    CPython passes them as one ``*args`` tuple, built per pixel; no reference counting: ``_nrt=False``).
+    """
+    a0x, e0y, s0, a1x, e1y, s1, a2x, e2y, s2, ra = E
+    q0, q1, q2, z0, z1, z2 = Q
+    xc = px + 0.5
+    l0 = s0 * ((xc - a0x) * e0y - t0) * ra
+    l1 = s1 * ((xc - a1x) * e1y - t1) * ra
+    l2 = s2 * ((xc - a2x) * e2y - t2) * ra
+    riq = 1.0 / (l0 * q0 + l1 * q1 + l2 * q2)
+    z = (l0 * z0 + l1 * z1 + l2 * z2) * riq
+    if not (z <= far):
+        return
+    z32 = np.float32(z)
+    pyu = np.uint64(py)
+    pxu = np.uint64(px)
+    if z32 < zbuf[pyu, pxu]:
+        zbuf[pyu, pxu] = z32
+        loc = np.uint64((py - Y0) * tile + (px - X0))
+        tid[loc] = kit
+        ob0[loc] = l0 * q0 * riq  # unclipped: the barycentrics themselves
+        ob1[loc] = l1 * q1 * riq
+        bk[loc] = back
+        if wire:
+            area, il0, il1, il2 = W
+            ed[loc] = _edge_distance(l0, l1, l2, area, il0, il1, il2)
+
+
+def tile_kernels(shade, name: str, setup=None):
+    """
+    `raster_tiles` and its serial twin drawing through another shading pass `shade` (a jitted
+    function with `shade_tile`'s parameters; `setup`, with `shade_setup`'s, fills its per-piece
+    table), as kernel variants of their own: only a frame that calls them compiles them. `name`
+    names their cache entries (one name per shading pass).
+
+    Returns
+    -------
+    parallel, serial : jitted functions
+      With the parameters of `raster_tiles` and `raster_range`.
+    """
+    serial = variant(raster_range, name, shade_tile=shade, shade_setup=shade_setup if setup is None else setup)
+    return variant(raster_tiles, name, raster_range=serial), serial

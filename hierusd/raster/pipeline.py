@@ -15,18 +15,21 @@ from numba import set_parallel_chunksize as _numba_set_chunksize
 
 from ..geometry.camera import Camera, projection_matrix
 from ..geometry.drawlist import AOVS, MAX_SIZE, DrawList, MeshBatch
+from . import _jitcache
 from .framebuffer import DEFAULT_BACKGROUND, Frame, allocate, clear_pending, finish, release_buffers
-from .kernels import SLOT_COLS, bin_cursors, bin_write, raster_tiles, setup_and_count
+from .kernels import SLOT_COLS, bin_cursors, bin_write, bin_write_range, raster_range, raster_tiles, \
+    setup_and_count, setup_range
 from .shading import Lights
-from .vertex import _serial, camera_matrices, normal_matrices, serial_only, transform_vertices
+from .vertex import ALL, camera_matrices, normal_matrices, serial_only, transform_range, transform_vertices
 
-# serial twins (same code, same bytes): below SMALL elements, waking the worker threads
-# costs more than the work, and on a loaded machine a wake-up can take milliseconds
+# serial twins (same code, same bytes; called with ``0, ALL`` first): below SMALL elements, waking
+# the worker threads costs more than the work, and on a loaded machine a wake-up can take
+# milliseconds. Each parallel kernel is a thin loop over its twin's blocks.
 SMALL = 1 << 13
-_transform_serial = _serial(transform_vertices)
-_setup_serial = _serial(setup_and_count)
-_bin_write_serial = _serial(bin_write)
-_raster_serial = _serial(raster_tiles)
+_transform_serial = transform_range
+_setup_serial = setup_range
+_bin_write_serial = bin_write_range
+_raster_serial = raster_range
 #: below this many (tile, piece) entries a chunk is drawn on the calling thread
 SMALL_RASTER = 1024
 #: tiles handed to a raster thread at a time (dynamic scheduling)
@@ -279,6 +282,8 @@ def render(drawlist: DrawList, camera: Camera, width: int, height: int, *, aa: i
     wire_color = _BLACK if isinstance(wire_color, tuple) and wire_color == (0.0, 0.0, 0.0) \
         else np.asarray(wire_color, dtype=np.float64)
     wire_width = wire_width * aa
+    look = (ldirs, lint, float(lights.ambient), bg, bool(wireframe), float(wire_width), wire_color)
+    fb = (zbuf, rgba, nrm, pid, iid, pending)
     try:
         for batch in _drawn_batches(drawlist):
             m = len(batch.triangles)
@@ -291,7 +296,7 @@ def render(drawlist: DrawList, camera: Camera, width: int, height: int, *, aa: i
             opacity = batch.opacity if batch.opacity is not None else _E1
             icol = batch.instance_colors if batch.instance_colors is not None else _E3
             ids = batch.instance_ids if batch.instance_ids is not None else _EI2
-            color = np.asarray(batch.color, dtype=np.float64)
+            color = np.array(batch.color, dtype=np.float64)  # (a new array: writable, one kernel signature)
             per = max(1, min(CHUNK_INSTANCES, CHUNK_TRIANGLES // m))
             kept = _normal_data(batch)
             for i0 in range(0, k, per):
@@ -307,8 +312,11 @@ def render(drawlist: DrawList, camera: Camera, width: int, height: int, *, aa: i
                     nmat, flips = kept[0][i0:i0 + per], kept[1][i0:i0 + per]
                 vs = _scratch("vs", (kc * n, 4), np.float32)
                 vc = _scratch("vc", (kc * n, 2), np.float64)
-                (transform_vertices if par and kc * n > SMALL else _transform_serial)(
-                    batch.points, pvm, vm, near, W, H, vs, vc)
+                args = (batch.points, pvm, vm, near, W, H, vs, vc)
+                if par and kc * n > SMALL and _jitcache.parallel_ready(transform_vertices, args):
+                    transform_vertices(*args)
+                else:
+                    _transform_serial(0, ALL, *args)
                 nitems = kc * m
                 ds = bool(batch.double_sided)
                 nblocks = int(min(BIN_BLOCKS, max(1, nitems // 2048)))
@@ -316,8 +324,11 @@ def render(drawlist: DrawList, camera: Camera, width: int, height: int, *, aa: i
                 nslots = np.zeros(nblocks, np.int64)
                 counts = _scratch("counts", (nblocks, ntiles), np.int64)
                 counts.fill(0)
-                (setup_and_count if par and nitems > SMALL else _setup_serial)(
-                    vs, vc, batch.triangles, n, nitems, near, far, W, H, flips, ds, TILE, ntx, slots, nslots, counts)
+                args = (vs, vc, batch.triangles, n, nitems, near, far, W, H, flips, ds, TILE, ntx, slots, nslots, counts)
+                if par and nitems > SMALL and _jitcache.parallel_ready(setup_and_count, args):
+                    setup_and_count(*args)
+                else:
+                    _setup_serial(0, ALL, *args)
                 args = (slots, nslots, nitems, vs, vc, batch.triangles, n, near, far, W, H, flips, ds, TILE, ntx)
                 tile_start = _scratch("tile_start", (ntiles + 1,), np.int64)
                 pos = _scratch("pos", (nblocks, ntiles), np.int64)
@@ -325,19 +336,24 @@ def render(drawlist: DrawList, camera: Camera, width: int, height: int, *, aa: i
                 if total == 0:
                     continue
                 items = _scratch("items", (total,), np.int32 if 2 * nitems < 2**31 else np.int64)
-                (bin_write if par and nitems > SMALL else _bin_write_serial)(*args, pos, items)
-                parallel = par and total >= SMALL_RASTER
+                if par and nitems > SMALL and _jitcache.parallel_ready(bin_write, args + (pos, items)):
+                    bin_write(*args, pos, items)
+                else:
+                    _bin_write_serial(0, ALL, *args, pos, items)
+                args = ((tile_start, items, slots, ntx, TILE, W, H),
+                        (vs, vc, batch.points, batch.triangles, normals, colors, opacity, icol, ids, color,
+                         nmat, flips, bool(batch.double_sided), bool(batch.left_handed), shading == "smooth",
+                         i0, int(batch.prim_id), near, far),
+                        look, fb)
+                parallel = par and total >= SMALL_RASTER and _jitcache.parallel_ready(raster_tiles, args)
                 # tiles differ wildly in work (empty sky, a dense silhouette): hand them to the
                 # threads a few at a time instead of one fixed half each (the bytes do not depend on it)
                 prev = set_parallel_chunksize(TILE_CHUNK) if parallel else None
                 try:
-                    (raster_tiles if parallel else _raster_serial)(
-                             tile_start, items, slots, ntx, TILE, W, H,
-                             vs, vc, batch.points, batch.triangles, normals, colors, opacity, icol, ids, color,
-                             nmat, flips, bool(batch.double_sided), bool(batch.left_handed), shading == "smooth",
-                             i0, int(batch.prim_id), near, far, ldirs, lint, float(lights.ambient), bg,
-                             bool(wireframe), float(wire_width), wire_color,
-                             zbuf, rgba, nrm, pid, iid, pending)
+                    if parallel:
+                        raster_tiles(*args)
+                    else:
+                        _raster_serial(0, ALL, *args)
                 finally:
                     if prev is not None:
                         set_parallel_chunksize(prev)
@@ -345,4 +361,6 @@ def render(drawlist: DrawList, camera: Camera, width: int, height: int, *, aa: i
         pending[:] = True  # drawn into but maybe not all flagged: the next frame clears everything
         raise
     clear_pending(pending, drawn, zbuf, rgba, nrm, pid, iid, bg, par, TILE)
-    return finish(aa, zbuf, rgba, nrm, pid, iid, par, ro)
+    frame = finish(aa, zbuf, rgba, nrm, pid, iid, par, ro)
+    _jitcache.frame_drawn()
+    return frame

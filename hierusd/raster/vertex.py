@@ -25,6 +25,11 @@ SX, SY, CD, CW = range(4)
 CX, CY = range(2)
 # column layout of a piece (3 rows, one per vertex)
 PX, PY, PQ, PZQ, PB0, PB1, PB2 = range(7)
+# small integers as int64 values, not literals: a jitted helper called with a literal argument is
+# compiled once per distinct value (numba specialises on literals); with these, once
+_0, _1, _2, _3, _4 = (np.int64(k) for k in range(5))
+#: `b1` of the range kernels (`transform_range`, ...) for all blocks: their serial twins
+ALL = 1 << 62
 
 
 def instance_matrices(instances: np.ndarray, view: np.ndarray, proj: np.ndarray):
@@ -77,6 +82,9 @@ def transform_vertices(points, pvm, vm, near, width, height, vs, vc):
     """
     Transform all points of all instances of a chunk.
 
+    A thin parallel loop over the fixed blocks of `transform_range`, whose call over all of
+    them is its serial twin (the same bytes; the block code is compiled once, for both).
+
     Parameters
     ----------
     points : (n, 3) float32
@@ -90,11 +98,28 @@ def transform_vertices(points, pvm, vm, near, width, height, vs, vc):
     vc : (k * n, 2) float64
       Clip x, y (for near-plane clipping).
     """
+    for blk in prange(_vertex_blocks(pvm.shape[0] * points.shape[0])):
+        # (the loop index is unsigned here: as int64, the type of the serial calls, one compiled body)
+        transform_range(np.int64(blk), np.int64(blk) + 1, points, pvm, vm, near, width, height, vs, vc)
+
+
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True, forceinline=True)
+def _vertex_blocks(total):
+    """The fixed blocks of `transform_vertices` for `total` vertices."""
+    return min(256, max(1, total // 4096))
+
+
+@njit(cache=True)
+def transform_range(b0, b1, points, pvm, vm, near, width, height, vs, vc):
+    """
+    Blocks ``b0 <= b < min(b1, nblocks)`` of `transform_vertices`, on the calling thread: block b
+    is the vertices ``[b * total // nblocks, (b + 1) * total // nblocks)``. ``(0, ALL)`` is the
+    serial twin of `transform_vertices`.
+    """
     n = points.shape[0]
-    k = pvm.shape[0]
-    total = k * n
-    nblocks = min(256, max(1, total // 4096))
-    for blk in prange(nblocks):
+    total = pvm.shape[0] * n
+    nblocks = _vertex_blocks(total)
+    for blk in range(b0, min(b1, nblocks)):
         i0 = blk * total // nblocks
         i1 = (blk + 1) * total // nblocks
         idx = i0
@@ -173,18 +198,41 @@ def _serial(kernel):
     """
     The same kernel compiled without threads, for inputs too small to pay for waking them.
 
-    A renamed copy of the Python function, so its JIT cache entry does not collide with
-    the parallel one (numba keys cache files by qualified name, not by options).
+    Every parallel kernel of this package is a thin ``prange`` loop over a serial body
+    (`transform_block`, `kernels.setup_block`, ...), so the twin is a copy of that loop only:
+    the body is compiled once and shared by both.
+    """
+    return variant(kernel, "serial", parallel=False)
+
+
+def variant(kernel, suffix: str, *, parallel: bool | None = None, **names):
+    """
+    A copy of jitted `kernel` compiled on its own, with global `names` replaced (a kernel variant).
+
+    A renamed copy of the Python function (``<name>_<suffix>``), so its JIT cache entry does not
+    collide with the original's (numba keys cache files by qualified name, not by options or
+    globals): each set of replacements needs a `suffix` of its own. `parallel` overrides the
+    kernel's own option. ``variant(raster_range, "pbr", shade_tile=shade_tile_pbr)`` is the
+    tile kernel drawing through another shading pass, compiled only when a frame calls it
+    (``kernels.tile_kernels``).
     """
     f = getattr(kernel, "py_func", kernel)
-    g = types.FunctionType(f.__code__, f.__globals__, f.__name__ + "_serial", f.__defaults__, f.__closure__)
-    g.__qualname__ = f.__qualname__ + "_serial"
+    glb = {**f.__globals__, **names} if names else f.__globals__
+    g = types.FunctionType(f.__code__, glb, f"{f.__name__}_{suffix}", f.__defaults__, f.__closure__)
+    g.__qualname__ = f"{f.__qualname__}_{suffix}"
     g.__module__ = f.__module__
     g.__doc__ = f.__doc__
-    return njit(cache=True)(g)
+    opts = dict(getattr(kernel, "targetoptions", {}))
+    opts.pop("nopython", None)  # njit's own
+    opts["cache"] = True  # (a dispatcher's option, not among its targetoptions)
+    if parallel is not None:
+        opts.pop("parallel", None)
+        if parallel:
+            opts["parallel"] = True
+    return njit(**opts)(g)
 
 
-@njit(cache=True)
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def _emit(poly, j, vs, vc, a, c):
     poly[j, 0] = vc[a, CX]
     poly[j, 1] = vc[a, CY]
@@ -196,7 +244,7 @@ def _emit(poly, j, vs, vc, a, c):
     poly[j, 4 + c] = 1.0
 
 
-@njit(cache=True)
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def _emit_cut(poly, j, vs, vc, a, b, ia, ib, near):
     # point on edge a->b where d == near; ia, ib are the corner numbers (0..2)
     da = np.float64(vs[a, CD])
@@ -212,7 +260,7 @@ def _emit_cut(poly, j, vs, vc, a, b, ia, ib, near):
     poly[j, 4 + ib] += t
 
 
-@njit(cache=True)
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def _project(poly, j, out, r, width, height):
     cw = poly[j, 2]
     out[r, PX] = (poly[j, 0] / cw + 1.0) * 0.5 * width
@@ -224,7 +272,7 @@ def _project(poly, j, out, r, width, height):
     out[r, PB2] = poly[j, 6]
 
 
-@njit(cache=True)
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def _load(out, r, vs, v):
     cw = np.float64(vs[v, CW])
     out[r, PX] = vs[v, SX]
@@ -237,7 +285,7 @@ def _load(out, r, vs, v):
     out[r, PB0 + r] = 1.0
 
 
-@njit(cache=True)
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def triangle_piece(vs, vc, va, vb, vcc, piece, near, far, width, height, poly, out):
     """
     Piece `piece` (0 or 1) of the triangle with vertex rows `va, vb, vcc`.
@@ -272,14 +320,14 @@ def triangle_piece(vs, vc, va, vb, vcc, piece, near, far, width, height, poly, o
     if ina and inb and inc:
         if piece != 0:
             return False
-        _load(out, 0, vs, va)
-        _load(out, 1, vs, vb)
-        _load(out, 2, vs, vcc)
+        _load(out, _0, vs, va)
+        _load(out, _1, vs, vb)
+        _load(out, _2, vs, vcc)
         return True
     if not (ina or inb or inc):
         return False
     # Sutherland-Hodgman against d >= near
-    j = 0
+    j = _0
     ids = (va, vb, vcc)
     ins = (ina, inb, inc)
     for e in range(3):
@@ -293,26 +341,26 @@ def triangle_piece(vs, vc, va, vb, vcc, piece, near, far, width, height, poly, o
             _emit_cut(poly, j, vs, vc, a, b, e, f, near)
             j += 1
     if piece == 0:
-        _project(poly, 0, out, 0, width, height)
-        _project(poly, 1, out, 1, width, height)
-        _project(poly, 2, out, 2, width, height)
+        _project(poly, _0, out, _0, width, height)
+        _project(poly, _1, out, _1, width, height)
+        _project(poly, _2, out, _2, width, height)
         return True
     if j < 4:
         return False
-    _project(poly, 0, out, 0, width, height)
-    _project(poly, 2, out, 1, width, height)
-    _project(poly, 3, out, 2, width, height)
+    _project(poly, _0, out, _0, width, height)
+    _project(poly, _2, out, _1, width, height)
+    _project(poly, _3, out, _2, width, height)
     return True
 
 
-@njit(cache=True)
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def signed_area(out):
     """Twice the signed screen area of a piece (> 0: clockwise on screen = counter-clockwise in NDC)."""
     return (out[1, PX] - out[0, PX]) * (out[2, PY] - out[0, PY]) - \
         (out[2, PX] - out[0, PX]) * (out[1, PY] - out[0, PY])
 
 
-@njit(cache=True)
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def cull6(x0, y0, x1, y1, x2, y2, flip, double_sided, width, height):
     """
     Cull a screen triangle and find the pixels whose centres its bounding box contains.
@@ -359,14 +407,14 @@ def cull6(x0, y0, x1, y1, x2, y2, flip, double_sided, width, height):
     return True, back, px0, px1, py0, py1
 
 
-@njit(cache=True)
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def cull_bbox(out, flip, double_sided, width, height):
     """`cull6` on a piece from `triangle_piece`."""
     return cull6(out[0, PX], out[0, PY], out[1, PX], out[1, PY], out[2, PX], out[2, PY],
                  flip, double_sided, width, height)
 
 
-@njit(cache=True)
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def edge4(xi, yi, xj, yj):
     """
     Edge function coefficients of the edge from (xi, yi) to (xj, yj), in a canonical order.
@@ -389,7 +437,7 @@ def edge4(xi, yi, xj, yj):
     return ax, ay, bx - ax, by - ay, 1.0 if fw else -1.0
 
 
-@njit(cache=True, inline='always')
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True, forceinline=True)
 def _edges(ax, ay, bx, by, cx, cy):
     """The three `edge4` of a screen triangle, as `raster_tiles` sets them up, each with its sign
     folded into ``-1 / area``: ``s * e * ra == e * (s * ra)`` bit for bit (``s = +-1``: both are
@@ -402,7 +450,7 @@ def _edges(ax, ay, bx, by, cx, cy):
     return (a0x, a0y, e0x, e0y, s0 * ra, a1x, a1y, e1x, e1y, s1 * ra, a2x, a2y, e2x, e2y, s2 * ra)
 
 
-@njit(cache=True, inline='always')
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True, forceinline=True)
 def _covers(px, py, edges):
     """Whether pixel (px, py)'s centre is inside: `raster_tiles`' edge test, with its operands in its
     order (``l = s * e * ra`` there, the same value as ``e * (s * ra)`` here)."""
@@ -419,7 +467,7 @@ def _covers(px, py, edges):
 TIGHT_MAX = 16
 
 
-@njit(cache=True, inline='always')
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True, inline='always')
 def tight_box(ax, ay, bx, by, cx, cy, px0, px1, py0, py1):
     """
     The box of the pixel centres a small screen triangle covers, by the rasteriser's own test.
@@ -444,45 +492,45 @@ def tight_box(ax, ay, bx, by, cx, cy, px0, px1, py0, py1):
     # fixed lanes, no branch on coverage: two for one or two pixels (most boxes of a dense
     # mesh at a low resolution), sixteen (vector code) for the rest of 4 x 4 and for the
     # thin shapes 16 x 1, 8 x 2, 1 x 16, 2 x 8; the loop for 3 x 5 and 5 x 3 only.
-    # Inlined (numba IR) into setup_and_count: LLVM did not, and the call showed in its profile
+    # Inlined (numba IR) into setup_range: LLVM did not, and the call showed in its profile
     n = w * h
     if n <= 2:
         return _tight_2(ax, ay, bx, by, cx, cy, px0, px1, py0, py1)
     if w <= 4 and h <= 4:
-        return _tight_16(ax, ay, bx, by, cx, cy, px0, py0, w, h, 2)
+        return _tight_16(ax, ay, bx, by, cx, cy, px0, py0, w, h, _2)
     if n > TIGHT_MAX:
         return px0, px1, py0, py1, 0
     if h == 1:
-        return _tight_16(ax, ay, bx, by, cx, cy, px0, py0, w, h, 4)
+        return _tight_16(ax, ay, bx, by, cx, cy, px0, py0, w, h, _4)
     if h == 2:
-        return _tight_16(ax, ay, bx, by, cx, cy, px0, py0, w, h, 3)
+        return _tight_16(ax, ay, bx, by, cx, cy, px0, py0, w, h, _3)
     if w == 1:
-        return _tight_16(ax, ay, bx, by, cx, cy, px0, py0, w, h, 0)
+        return _tight_16(ax, ay, bx, by, cx, cy, px0, py0, w, h, _0)
     if w == 2:
-        return _tight_16(ax, ay, bx, by, cx, cy, px0, py0, w, h, 1)
+        return _tight_16(ax, ay, bx, by, cx, cy, px0, py0, w, h, _1)
     return _tight_loop(ax, ay, bx, by, cx, cy, px0, px1, py0, py1)
 
 
-@njit(cache=True)
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def _tight_loop(ax, ay, bx, by, cx, cy, px0, px1, py0, py1):
     """`tight_box` for any box, one pixel centre at a time."""
     w = px1 - px0 + 1
     if w * (py1 - py0 + 1) > TIGHT_MAX:
         return px0, px1, py0, py1, 0
     edges = _edges(ax, ay, bx, by, cx, cy)
-    box = (px1 + 1, px0 - 1, py1 + 1, py0 - 1, 0)
+    box = (px1 + 1, px0 - 1, py1 + 1, py0 - 1, _0)
     for py in range(py0, py1 + 1):
         for px in range(px0, px1 + 1):
             box = _grow(box, _covers(px, py, edges), px, py, (py - py0) * w + (px - px0))
     return _shrunk(box, px0, py0, w)
 
 
-@njit(cache=True, inline='always')
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True, forceinline=True)
 def _tight_16(ax, ay, bx, by, cx, cy, px0, py0, w, h, cl):
     """`tight_box` for a box of at most ``2**cl`` columns and ``16 >> cl`` rows: 16 fixed lanes
     (lane k at column ``k & (2**cl - 1)``, row ``k >> cl``), those outside the box masked off."""
     edges = _edges(ax, ay, bx, by, cx, cy)
-    box = (px0 + w, px0 - 1, py0 + h, py0 - 1, 0)
+    box = (px0 + w, px0 - 1, py0 + h, py0 - 1, _0)
     cm = (1 << cl) - 1
     for k in range(16):
         c = k & cm
@@ -491,7 +539,7 @@ def _tight_16(ax, ay, bx, by, cx, cy, px0, py0, w, h, cl):
     return _shrunk(box, px0, py0, w)
 
 
-@njit(cache=True, inline='always')
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True, forceinline=True)
 def _grow(box, inside, px, py, bit):
     """The covered box and bits ``(nx0, nx1, ny0, ny1, bits)``, with pixel (px, py) added when
     `inside` (selects, not branches)."""
@@ -500,7 +548,7 @@ def _grow(box, inside, px, py, bit):
             min(ny0, py) if inside else ny0, max(ny1, py) if inside else ny1, mk | (np.int64(inside) << bit))
 
 
-@njit(cache=True, inline='always')
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True, forceinline=True)
 def _shrunk(box, px0, py0, w):
     """`tight_box`'s result from a grown box: bits re-based on the shrunk box's corner, its row stride `w` on top."""
     nx0, nx1, ny0, ny1, mk = box
@@ -510,7 +558,7 @@ def _shrunk(box, px0, py0, w):
     return nx0, nx1, ny0, ny1, mk | (w << 16)
 
 
-@njit(cache=True, inline='always')
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True, forceinline=True)
 def _tight_2(ax, ay, bx, by, cx, cy, px0, px1, py0, py1):
     """`tight_box` for a box of one or two pixels: its first and last pixel as two lanes (the same
     one for one pixel)."""
