@@ -50,7 +50,7 @@ try:
 except ImportError:  # pragma: no cover - a numba without it: the table below
     _trailing_zeros = None
 
-from .shading import shade_setup, shade_tile
+from .shading import keep, shade_setup, shade_tile
 from .vertex import ALL, CD, CW, PB0, PQ, PX, PY, PZQ, SX, SY, cull6, cull_bbox, edge4, signed_area, tight_box, \
     triangle_piece, variant, _0, _1, _2, _4
 
@@ -129,7 +129,7 @@ def setup_and_count(vs, vc, tris, n, nitems, near, far, width, height, flips, do
 @njit(cache=True)
 def setup_range(b0, b1, vs, vc, tris, n, nitems, near, far, width, height, flips, double_sided, tile, ntx,
                 slots, nslots, counts):
-    """Blocks ``b0 <= b < min(b1, nblocks)`` of `setup_and_count`, on the calling thread (``(0, ALL)``: its serial twin)."""
+    """Blocks ``b0 <= b < min(b1, nblocks)`` of `setup_and_count`, on the calling thread (``(0, ALL)``: its twin)."""
     m = tris.shape[0]
     nblocks = counts.shape[0]
     tsh = _shift(tile)
@@ -257,7 +257,7 @@ def bin_write(slots, nslots, nitems, vs, vc, tris, n, near, far, width, height, 
 @njit(cache=True)
 def bin_write_range(b0, b1, slots, nslots, nitems, vs, vc, tris, n, near, far, width, height, flips, double_sided,
                     tile, ntx, pos, items):
-    """Blocks ``b0 <= b < min(b1, nblocks)`` of `bin_write`, on the calling thread (``(0, ALL)``: its serial twin)."""
+    """Blocks ``b0 <= b < min(b1, nblocks)`` of `bin_write`, on the calling thread (``(0, ALL)``: its twin)."""
     nblocks = pos.shape[0]
     tsh = _shift(tile)
     for blk in range(b0, min(b1, nblocks)):
@@ -335,7 +335,7 @@ def _lane_mask(x0, y0, lw, lh, w, h, a0x, a0y, e0x, e0y, s0, a1x, a1y, e1x, e1y,
 
 
 @njit(parallel=True, cache=True)
-def raster_tiles(bins, scene, look, fb):
+def raster_tiles(bins, scene, look, fb, extra):
     """
     Draw the binned pieces of one chunk into the frame buffers, tile by tile (`raster_range`).
 
@@ -370,14 +370,17 @@ def raster_tiles(bins, scene, look, fb):
       `background`) as this chunk draws into them — depth first, the other buffers by the shading
       pass wherever the chunk drew nothing, so each pixel is written once — and their flag reset
       (see `framebuffer.allocate`).
+    extra : tuple
+      Empty for the plain shading pass; the values of another pass's `shade_tile`, `shade_setup` and
+      `keep` (`tile_kernels`), passed through unread.
     """
     for tl in prange(bins[0].shape[0] - 1):
         # (the loop index is unsigned here: as int64, the type of the serial calls, one compiled body)
-        raster_range(np.int64(tl), np.int64(tl) + 1, bins, scene, look, fb)
+        raster_range(np.int64(tl), np.int64(tl) + 1, bins, scene, look, fb, extra)
 
 
 @njit(cache=True)
-def raster_range(t0, t1, bins, scene, look, fb):
+def raster_range(t0, t1, bins, scene, look, fb, extra):
     """
     Tiles ``t0 <= t < min(t1, ntiles)`` of `raster_tiles`, on the calling thread (``(0, ALL)``: its
     serial twin). A tile is its visibility pass (written out here), then its shading pass
@@ -489,7 +492,7 @@ def raster_range(t0, t1, bins, scene, look, fb):
                 clipped = True
                 cov = np.int64(0)
             if eager:
-                shade_setup(pd, np.uint64(it - s), np.uint64(ct), np.uint64(ci), scene)
+                shade_setup(pd, np.uint64(it - s), np.uint64(ct), np.uint64(ci), scene, extra)
             kit = np.int32(it - s)
             ra = -1.0 / area
             a0x, a0y, e0x, e0y, s0 = edge4(bx, by, cx, cy)
@@ -506,6 +509,7 @@ def raster_range(t0, t1, bins, scene, look, fb):
                 if not clipped or _is_orig_edge(out, _0, _1):
                     il2 = 1.0 / math.sqrt(e2x * e2x + e2y * e2y)
             E = (a0x, e0y, s0, a1x, e1y, s1, a2x, e2y, s2, ra)
+            T = (np.uint64(ct), np.uint64(ci))
             Q = (q0, q1, q2, z0, z1, z2)
             W = (area, il0, il1, il2)
             if cov != 0:
@@ -525,7 +529,7 @@ def raster_range(t0, t1, bins, scene, look, fb):
                         continue  # in a neighbouring tile
                     yc = py + 0.5
                     _visit(px, py, (yc - a0y) * e0x, (yc - a1y) * e1x, (yc - a2y) * e2x, E, Q, far, zbuf, X0, Y0, tile,
-                           tid, ob0, ob1, bk, ed, kit, back, wire, W)
+                           tid, ob0, ob1, bk, ed, kit, back, wire, W, T, scene, extra)
                 continue
             bwid = x1 - x0 + 1
             bht = y1 - y0 + 1
@@ -554,7 +558,7 @@ def raster_range(t0, t1, bins, scene, look, fb):
                     px = x0 + (bit & ((1 << csh) - 1))
                     yc = py + 0.5
                     _visit(px, py, (yc - a0y) * e0x, (yc - a1y) * e1x, (yc - a2y) * e2x, E, Q, far, zbuf, X0, Y0, tile,
-                           tid, ob0, ob1, bk, ed, kit, back, wire, W)
+                           tid, ob0, ob1, bk, ed, kit, back, wire, W, T, scene, extra)
                 continue
             if not clipped and bwid <= 16:
                 # wider boxes: each row's coverage in 16 fixed lanes, then its set bits
@@ -568,8 +572,8 @@ def raster_range(t0, t1, bins, scene, look, fb):
                     while rm != 0:
                         px = x0 + _lowest_bit(rm)
                         rm &= rm - 1
-                        _visit(px, py, t0, t1, t2, E, Q, far, zbuf, X0, Y0, tile, tid, ob0, ob1, bk, ed, kit, back, wire,
-                               W)
+                        _visit(px, py, t0, t1, t2, E, Q, far, zbuf, X0, Y0, tile, tid, ob0, ob1, bk, ed, kit, back,
+                               wire, W, T, scene, extra)
                 continue
             for py in range(y0, y1 + 1):
                 yc = py + 0.5
@@ -591,26 +595,32 @@ def raster_range(t0, t1, bins, scene, look, fb):
                     pyu = np.uint64(py)
                     pxu = np.uint64(px)
                     if z32 < zbuf[pyu, pxu]:
-                        zbuf[pyu, pxu] = z32
-                        loc = np.uint64((py - Y0) * tile + (px - X0))
-                        tid[loc] = kit
                         p0 = l0 * q0 * riq
                         p1 = l1 * q1 * riq
                         if clipped:
                             p2 = l2 * q2 * riq
-                            ob0[loc] = p0 * out[0, PB0] + p1 * out[1, PB0] + p2 * out[2, PB0]
-                            ob1[loc] = p0 * out[0, PB0 + 1] + p1 * out[1, PB0 + 1] + p2 * out[2, PB0 + 1]
+                            w0 = p0 * out[0, PB0] + p1 * out[1, PB0] + p2 * out[2, PB0]
+                            w1 = p0 * out[0, PB0 + 1] + p1 * out[1, PB0 + 1] + p2 * out[2, PB0 + 1]
                         else:
-                            ob0[loc] = p0
-                            ob1[loc] = p1
+                            w0 = p0
+                            w1 = p1
+                        if not keep(T[0], T[1], w0, w1, px, py, scene, extra):
+                            continue
+                        zbuf[pyu, pxu] = z32
+                        loc = np.uint64((py - Y0) * tile + (px - X0))
+                        tid[loc] = kit
+                        ob0[loc] = w0
+                        ob1[loc] = w1
                         bk[loc] = back
                         if wire:
                             ed[loc] = _edge_distance(l0, l1, l2, area, il0, il1, il2)
-        shade_tile(s, e, X0, Y0, X1, Y1, tile, fresh, items, slots, tid, ob0, ob1, bk, ed, pd, scene, look, fb)
+        shade_tile(s, e, X0, Y0, X1, Y1, tile, fresh, items, slots, tid, ob0, ob1, bk, ed, pd, scene, look, fb,
+                   extra)
 
 
 @njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True, forceinline=True, _nrt=False)
-def _visit(px, py, t0, t1, t2, E, Q, far, zbuf, X0, Y0, tile, tid, ob0, ob1, bk, ed, kit, back, wire, W):
+def _visit(px, py, t0, t1, t2, E, Q, far, zbuf, X0, Y0, tile, tid, ob0, ob1, bk, ed, kit, back, wire, W, T, scene,
+           extra):
     """
     The z-test of pixel (px, py), known to be covered, of an unclipped piece, and what the tile keeps of it
     when it wins (the three coverage paths of `raster_range` share it; ``t = (yc - ay) * ex`` of the
@@ -632,28 +642,41 @@ def _visit(px, py, t0, t1, t2, E, Q, far, zbuf, X0, Y0, tile, tid, ob0, ob1, bk,
     pyu = np.uint64(py)
     pxu = np.uint64(px)
     if z32 < zbuf[pyu, pxu]:
+        w0 = l0 * q0 * riq  # unclipped: the barycentrics themselves
+        w1 = l1 * q1 * riq
+        if not keep(T[0], T[1], w0, w1, px, py, scene, extra):
+            return
         zbuf[pyu, pxu] = z32
         loc = np.uint64((py - Y0) * tile + (px - X0))
         tid[loc] = kit
-        ob0[loc] = l0 * q0 * riq  # unclipped: the barycentrics themselves
-        ob1[loc] = l1 * q1 * riq
+        ob0[loc] = w0
+        ob1[loc] = w1
         bk[loc] = back
         if wire:
             area, il0, il1, il2 = W
             ed[loc] = _edge_distance(l0, l1, l2, area, il0, il1, il2)
 
 
-def tile_kernels(shade, name: str, setup=None):
+def tile_kernels(shade, name: str, setup=None, keep=None):
     """
-    `raster_tiles` and its serial twin drawing through another shading pass `shade` (a jitted
-    function with `shade_tile`'s parameters; `setup`, with `shade_setup`'s, fills its per-piece
-    table), as kernel variants of their own: only a frame that calls them compiles them. `name`
-    names their cache entries (one name per shading pass).
+    `raster_tiles` and its serial twin drawing through another shading pass, as kernel variants of
+    their own: only a frame that calls them compiles them.
+
+    Parameters
+    ----------
+    shade : jitted function
+      The shading pass, with `shade_tile`'s parameters (its `extra` is the kernels' last argument).
+    name : str
+      Names their cache entries: one name per set of functions.
+    setup, keep : jitted functions, optional
+      With the parameters of `shade_setup` (the per-piece table) and `keep` (the per-fragment
+      test of the visibility pass); default those of the plain pass.
 
     Returns
     -------
     parallel, serial : jitted functions
       With the parameters of `raster_tiles` and `raster_range`.
     """
-    serial = variant(raster_range, name, shade_tile=shade, shade_setup=shade_setup if setup is None else setup)
+    serial = variant(raster_range, name, shade_tile=shade, shade_setup=shade_setup if setup is None else setup,
+                     keep=globals()["keep"] if keep is None else keep)
     return variant(raster_tiles, name, raster_range=serial), serial

@@ -324,7 +324,8 @@ def render(drawlist: DrawList, camera: Camera, width: int, height: int, *, aa: i
                 nslots = np.zeros(nblocks, np.int64)
                 counts = _scratch("counts", (nblocks, ntiles), np.int64)
                 counts.fill(0)
-                args = (vs, vc, batch.triangles, n, nitems, near, far, W, H, flips, ds, TILE, ntx, slots, nslots, counts)
+                args = (vs, vc, batch.triangles, n, nitems, near, far, W, H, flips, ds, TILE, ntx, slots, nslots,
+                        counts)
                 if par and nitems > SMALL and _jitcache.parallel_ready(setup_and_count, args):
                     setup_and_count(*args)
                 else:
@@ -344,7 +345,7 @@ def render(drawlist: DrawList, camera: Camera, width: int, height: int, *, aa: i
                         (vs, vc, batch.points, batch.triangles, normals, colors, opacity, icol, ids, color,
                          nmat, flips, bool(batch.double_sided), bool(batch.left_handed), shading == "smooth",
                          i0, int(batch.prim_id), near, far),
-                        look, fb)
+                        look, fb, ())
                 parallel = par and total >= SMALL_RASTER and _jitcache.parallel_ready(raster_tiles, args)
                 # tiles differ wildly in work (empty sky, a dense silhouette): hand them to the
                 # threads a few at a time instead of one fixed half each (the bytes do not depend on it)

@@ -164,7 +164,18 @@ def triangle_shading(t, i, points, tris, normals, nmat, inst_colors, inst_base, 
 
 
 @njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True, forceinline=True, _nrt=False)
-def shade_setup(pd, k, t, i, scene):
+def keep(t, i, w0, w1, px, py, scene, extra):
+    """
+    Whether the fragment of triangle `t` of the chunk's instance `i` (uint64) at pixel (px, py), with
+    barycentrics ``(w0, w1, 1 - w0 - w1)`` of the triangle's corners, may win the depth test (it is
+    nearer than what the pixel holds). Always, for this shading model; a pass with cut-outs
+    (opacityThreshold) rejects fragments here (``kernels.tile_kernels(..., keep=...)``).
+    """
+    return True
+
+
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True, forceinline=True, _nrt=False)
+def shade_setup(pd, k, t, i, scene, extra):
     """
     Row `k` of the shading pass's table of a tile's pieces, for triangle `t` of the chunk's
     instance `i` (all uint64): what shading needs of it, once per piece (columns: instance, corners
@@ -206,7 +217,7 @@ def shade_setup(pd, k, t, i, scene):
 
 
 @njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True, forceinline=True, _nrt=False)
-def shade_tile(s, e, X0, Y0, X1, Y1, tile, fresh, items, slots, tid, ob0, ob1, bk, ed, pd, scene, look, fb):
+def shade_tile(s, e, X0, Y0, X1, Y1, tile, fresh, items, slots, tid, ob0, ob1, bk, ed, pd, scene, look, fb, extra):
     """
     The shading pass of one tile: every pixel of ``[X0, X1] x [Y0, Y1]`` that a piece of
     ``items[s:e]`` won (``tid >= 0``) gets its colour, alpha, normal and ids; when `fresh` (the
@@ -218,8 +229,9 @@ def shade_tile(s, e, X0, Y0, X1, Y1, tile, fresh, items, slots, tid, ob0, ob1, b
       The tile's pieces are ``items[s:e]``; ``tid[loc]`` is a piece's index ``it - s``.
     tid, ob0, ob1, bk, ed : (tile * tile,) arrays
       The visibility pass's result per pixel (``loc = (py - Y0) * tile + (px - X0)``).
-    scene, look, fb : tuple
-      As :func:`hierusd.raster.kernels.raster_tiles` (`fb`'s depth only to clear).
+    scene, look, fb, extra : tuple
+      As :func:`hierusd.raster.kernels.raster_tiles` (`fb`'s depth only to clear; `extra` is empty
+      for this pass: a pass of another shading model gets its own values through it).
     """
     (vs, vc, points, tris, normals, colors, opacity, inst_colors, inst_ids, color, nmat, flips, double_sided,
      left_handed, smooth, inst_base, prim_id, near, far) = scene
