@@ -138,11 +138,12 @@ RUN = textwrap.dedent("""
     sys.path.insert(0, sys.argv[1])
     from hierusd.raster import _jitcache
     import kmod
-    print(_jitcache.ready(kmod.k, (1.0,)), kmod.k(1.0), _jitcache.ready(kmod.k, (1.0,)))
+    print(_jitcache.ready(kmod.k, (1.0,)), _jitcache.load(kmod.k, (1.0,)), kmod.k(1.0), _jitcache.ready(kmod.k, (1.0,)),
+          "numba.np.arraymath" in sys.modules)
 """)
 
 
-def test_ready_finds_a_kernel_in_numbas_disk_cache(tmp_path):
+def test_a_kernel_in_numbas_disk_cache_is_found_and_loaded_without_the_compiler(tmp_path):
     (tmp_path / "kmod.py").write_text("from numba import njit\n\n@njit(cache=True)\ndef k(x):\n    return x * 2\n")
     env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "cache")}
     env.pop("NUMBA_DISABLE_JIT", None)
@@ -153,8 +154,9 @@ def test_ready_finds_a_kernel_in_numbas_disk_cache(tmp_path):
         assert r.returncode == 0, r.stderr
         return r.stdout.split()
 
-    assert run() == ["False", "2.0", "True"]  # compiled by this process
-    assert run() == ["True", "2.0", "True"]  # in the cache: loaded, not compiled
+    assert run() == ["False", "False", "2.0", "True", "True"]  # compiled by this process (numba's compiler loaded)
+    # in the cache: loaded, not compiled, and without the compiler's implementation registries
+    assert run() == ["True", "True", "2.0", "True", "False"]
 
 
 def test_a_kernel_variant_with_the_same_shading_pass_draws_the_same_bytes(monkeypatch):

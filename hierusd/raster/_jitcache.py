@@ -8,6 +8,9 @@ helper's file, numba would load the old kernel, with the old helper in it. So ea
 folder of this package carries a digest of the whole package's source, and this
 package's cache files in a folder whose digest differs are dropped before any kernel is
 loaded (at import: numba loads a cached kernel at its first call, not before).
+
+It also decides which kernels a frame runs without compiling (`parallel_ready`), and loads
+cached kernels without initialising numba's compiler (`load`).
 """
 from __future__ import annotations
 
@@ -123,7 +126,7 @@ def when_worth_compiling(kernel, args, use) -> None:
     once this process has drawn `PARALLEL_AFTER` frames (an optional kernel: what it replaces is
     not worth a compile in a process that draws a frame or two).
     """
-    if ready(kernel, args) or _STATE["frames"] >= PARALLEL_AFTER:
+    if load(kernel, args) or _STATE["frames"] >= PARALLEL_AFTER:
         use(kernel)
     else:
         _LATER.append((kernel, use))
@@ -141,7 +144,7 @@ def parallel_ready(kernel, args) -> bool:
     frames = _STATE["frames"]
     if got == frames:  # probed during this frame: not ready
         return False
-    ok = frames >= PARALLEL_AFTER or ready(kernel, args)
+    ok = load(kernel, args) or frames >= PARALLEL_AFTER
     _READY[kernel] = True if ok else frames
     return ok
 
@@ -177,5 +180,58 @@ def ready(kernel, args) -> bool:
         cache = kernel._cache
         key = cache._index_key(sig, kernel.targetctx.codegen())
         return key in cache._cache_file._load_index()
+    except Exception:  # pragma: no cover - a numba whose cache internals differ
+        return False
+
+
+_LOADED: set = set()
+
+
+def call(kernel, *args):
+    """``kernel(*args)``, its cached code loaded first with `load` (tried once per kernel and process)."""
+    if kernel not in _LOADED:
+        _LOADED.add(kernel)
+        load(kernel, args)
+    return kernel(*args)
+
+
+def load(kernel, args) -> bool:
+    """
+    Make jitted `kernel` ready for the types of `args` without compiling: True when it is compiled
+    or loaded in this process already, or has now been loaded from numba's on-disk cache.
+
+    Loads the way numba's ``Dispatcher.compile`` does on a cache hit, minus its
+    ``targetctx.refresh()``: before its first compile or cache load numba imports and registers
+    its compiler's implementations (hundreds of modules, and scipy's BLAS where scipy is
+    installed), the largest part of a warm process's start, which a cached kernel does not need
+    (its object code only needs numba's runtime, initialised here). A later compile in the process
+    refreshes them itself. Where loading fails (a numba whose internals differ), False: the call
+    then loads or compiles as numba does.
+    """
+    overloads = getattr(kernel, "overloads", None)
+    if overloads is None:
+        return True  # without the JIT: plain Python
+    try:
+        from numba.core.compiler_lock import global_compiler_lock
+        from numba.core.runtime import rtsys
+        from numba.core.typing.typeof import Purpose, typeof
+
+        sig = tuple(typeof(a, Purpose.argument) for a in args)
+        if sig in overloads:
+            return True
+        with global_compiler_lock:
+            if sig in overloads:
+                return True
+            cache = kernel._cache
+            ctx = kernel.targetctx
+            rtsys.initialize(ctx)
+            data = cache._cache_file.load(cache._index_key(sig, ctx.codegen()))
+            if data is None:
+                return False
+            cres = cache._impl.rebuild(ctx, data)
+            kernel._cache_hits[sig] += 1
+            ctx.insert_user_function(cres.entry_point, cres.fndesc, [cres.library])
+            kernel.add_overload(cres)
+            return True
     except Exception:  # pragma: no cover - a numba whose cache internals differ
         return False

@@ -162,7 +162,7 @@ def clear_pending(pending: np.ndarray, drawn: np.ndarray, zbuf, rgba, nrm, pid, 
         if parallel and len(tiles) * tile * tile > (1 << 18) and _jitcache.parallel_ready(clear_tiles, args):
             clear_tiles(*args)
         else:
-            _clear_tiles_serial(*args)
+            _jitcache.call(_clear_tiles_serial, *args)
     np.copyto(pending, drawn)
 
 
@@ -284,6 +284,6 @@ def finish(aa: int, zbuf, rgba, nrm, pid, iid, parallel: bool = True, ro=None) -
     if parallel and _jitcache.parallel_ready(resolve, args):
         resolve(*args)
     else:
-        _resolve_serial(*args)
+        _jitcache.call(_resolve_serial, *args)
     return Frame(rgba=frozen(o_rgba), depth=frozen(o_z), normal=frozen(o_n) if o_n.shape[0] else None,
                  prim_id=frozen(o_pid), instance_id=frozen(o_iid))

@@ -316,7 +316,7 @@ def render(drawlist: DrawList, camera: Camera, width: int, height: int, *, aa: i
                 if par and kc * n > SMALL and _jitcache.parallel_ready(transform_vertices, args):
                     transform_vertices(*args)
                 else:
-                    _transform_serial(0, ALL, *args)
+                    _jitcache.call(_transform_serial, 0, ALL, *args)
                 nitems = kc * m
                 ds = bool(batch.double_sided)
                 nblocks = int(min(BIN_BLOCKS, max(1, nitems // 2048)))
@@ -329,18 +329,18 @@ def render(drawlist: DrawList, camera: Camera, width: int, height: int, *, aa: i
                 if par and nitems > SMALL and _jitcache.parallel_ready(setup_and_count, args):
                     setup_and_count(*args)
                 else:
-                    _setup_serial(0, ALL, *args)
+                    _jitcache.call(_setup_serial, 0, ALL, *args)
                 args = (slots, nslots, nitems, vs, vc, batch.triangles, n, near, far, W, H, flips, ds, TILE, ntx)
                 tile_start = _scratch("tile_start", (ntiles + 1,), np.int64)
                 pos = _scratch("pos", (nblocks, ntiles), np.int64)
-                total = bin_cursors(counts, tile_start, pos, drawn)
+                total = _jitcache.call(bin_cursors, counts, tile_start, pos, drawn)
                 if total == 0:
                     continue
                 items = _scratch("items", (total,), np.int32 if 2 * nitems < 2**31 else np.int64)
                 if par and nitems > SMALL and _jitcache.parallel_ready(bin_write, args + (pos, items)):
                     bin_write(*args, pos, items)
                 else:
-                    _bin_write_serial(0, ALL, *args, pos, items)
+                    _jitcache.call(_bin_write_serial, 0, ALL, *args, pos, items)
                 args = ((tile_start, items, slots, ntx, TILE, W, H),
                         (vs, vc, batch.points, batch.triangles, normals, colors, opacity, icol, ids, color,
                          nmat, flips, bool(batch.double_sided), bool(batch.left_handed), shading == "smooth",
@@ -354,7 +354,7 @@ def render(drawlist: DrawList, camera: Camera, width: int, height: int, *, aa: i
                     if parallel:
                         raster_tiles(*args)
                     else:
-                        _raster_serial(0, ALL, *args)
+                        _jitcache.call(_raster_serial, 0, ALL, *args)
                 finally:
                     if prev is not None:
                         set_parallel_chunksize(prev)

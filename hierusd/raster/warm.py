@@ -13,13 +13,14 @@ import time
 import numpy as np
 from numba import config as numba_config
 
+from ..geometry.camera import Camera, look_at
+from ..geometry.drawlist import DrawList, MeshBatch
+from ..images import srgb
 from . import _jitcache, encode, pipeline, vertex
 
 
 def _scene():
     """A small DrawList whose batches have the attribute types real scenes have (all, and none)."""
-    from ..geometry.drawlist import DrawList, MeshBatch
-
     # an octahedron, subdivided: enough triangles that every tile kernel has work
     v = np.array([[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]], np.float64)
     f = np.array([[0, 2, 4], [2, 1, 4], [1, 3, 4], [3, 0, 4], [2, 0, 5], [1, 2, 5], [3, 1, 5], [0, 3, 5]])
@@ -61,9 +62,6 @@ def warmup(parallel: bool = True) -> dict:
     stats : dict
       ``seconds`` (wall), ``parallel`` (whether the parallel kernels were included).
     """
-    from ..geometry.camera import Camera, look_at
-    from ..images import srgb
-
     t0 = time.perf_counter()
     scene = _scene()
     far = Camera(to_world=look_at((3.0, 6.0, 21.0), (0.0, 0.0, 0.0)), near=0.1, far=100.0)
