@@ -63,16 +63,27 @@ def triangulate(face_counts, face_indices, n_points: int, *, holes=None,
     ValueError
       Counts and indices disagree, an index is out of range, or a count is negative.
     """
-    counts = np.asarray(face_counts, dtype=np.int64).reshape(-1)
-    idx = np.asarray(face_indices, dtype=np.int64).reshape(-1)
+    counts = _ints(face_counts)
+    idx = _ints(face_indices)
     if counts.size and counts.min() < 0:
         raise ValueError("faceVertexCounts has a negative count")
-    total = int(counts.sum())
+    total = int(counts.sum(dtype=np.int64))
     if total != idx.size:
         raise ValueError(f"faceVertexCounts sum to {total} but faceVertexIndices has {idx.size} entries")
     if idx.size and (idx.min() < 0 or idx.max() >= n_points):
         bad = idx[(idx < 0) | (idx >= n_points)][0]
         raise ValueError(f"face vertex index {int(bad)} is out of range 0..{n_points - 1}")
+    if (holes is None or len(holes) == 0) and counts.size and counts.min() == 3 and counts.max() == 3 \
+            and idx.dtype == np.int32:
+        # all triangles (what exporters mostly write): what the fan gives, without its index arrays
+        corners = np.arange(idx.size, dtype=np.int32).reshape(-1, 3)
+        tris = idx.reshape(-1, 3)  # a view of the caller's indices (USD's own array, read-only)
+        if left_handed:
+            corners = corners[:, [0, 2, 1]]
+            tris = tris[:, [0, 2, 1]]
+        return Triangulation(tris, corners, np.arange(counts.size, dtype=np.int32), 0)
+    counts = counts.astype(np.int64, copy=False)
+    idx = idx.astype(np.int64, copy=False)
     starts = np.zeros(counts.size, dtype=np.int64)
     if counts.size > 1:
         np.cumsum(counts[:-1], out=starts[1:])
@@ -95,6 +106,14 @@ def triangulate(face_counts, face_indices, n_points: int, *, holes=None,
     tris = idx[corners] if corners.size else np.zeros((0, 3), dtype=np.int64)
     return Triangulation(tris.astype(np.int32).reshape(-1, 3), corners.astype(np.int32).reshape(-1, 3),
                          tri_face.astype(np.int32), skipped)
+
+
+def _ints(a) -> np.ndarray:
+    """`a` as a flat int32 or int64 array: USD's int arrays (int32) as views, anything else as int64."""
+    a = np.asarray(a).reshape(-1)
+    if a.dtype not in (np.int32, np.int64):
+        a = np.asarray(a, dtype=np.int64)
+    return a
 
 
 def face_normals(points, triangles) -> tuple[np.ndarray, np.ndarray]:
@@ -154,4 +173,38 @@ def smooth_normals(points, triangles) -> np.ndarray:
 def total_area(points, triangles) -> float:
     """Sum of the triangle areas."""
     return float(face_normals(points, triangles)[1].sum())
+
+
+#: `area_check` looks at the triangles this many at a time
+AREA_CHUNK = 1 << 16
+
+
+def area_check(points, triangles) -> str:
+    """
+    Whether `total_area` is positive and finite, computing it only as far as that takes.
+
+    With coordinates below 1e100 in magnitude the sum cannot overflow (each triangle's is below
+    1e201), and it is positive as soon as one triangle's area is (the same per-triangle value as
+    `face_normals`): a mesh's first chunk of triangles usually says so. Otherwise the whole sum is
+    computed, as `total_area`.
+
+    Returns
+    -------
+    status : {"ok", "overflow", "degenerate"}
+      ``"overflow"`` where the total area is not finite, ``"degenerate"`` where it is zero.
+    """
+    p = np.asarray(points)
+    t = np.asarray(triangles)
+    if p.size and max(float(p.max()), -float(p.min())) < 1e100:
+        k, step = 0, 256  # a few triangles first: one with an area is usually among them
+        while k < len(t):
+            if np.any(face_normals(p, t[k:k + step])[1] > 0):
+                return "ok"
+            k += step
+            step = min(2 * step, AREA_CHUNK)
+        return "degenerate"
+    area = total_area(p, t)
+    if not np.isfinite(area):
+        return "overflow"
+    return "ok" if area > 0 else "degenerate"
 

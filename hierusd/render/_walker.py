@@ -418,18 +418,18 @@ class Extractor:
         pts = mesh.GetPointsAttr().Get(t)
         if pts is None or len(pts) == 0:
             raise _Skip("the mesh has no points")
-        p = np.asarray(pts, dtype=np.float64).reshape(-1, 3)
+        p = _view(pts, np.float32).reshape(-1, 3)  # USD's arrays as they are (float32, int32): no copies
         if not np.all(np.isfinite(p)):
             raise _Skip(f"{int(np.count_nonzero(~np.all(np.isfinite(p), axis=1)))} points are not finite")
-        counts = np.asarray(mesh.GetFaceVertexCountsAttr().Get(t) or [], dtype=np.int64)
-        idx = np.asarray(mesh.GetFaceVertexIndicesAttr().Get(t) or [], dtype=np.int64)
+        counts = _view(mesh.GetFaceVertexCountsAttr().Get(t), np.int32)
+        idx = _view(mesh.GetFaceVertexIndicesAttr().Get(t), np.int32)
         holes = mesh.GetHoleIndicesAttr().Get(t)
         left = mesh.GetOrientationAttr().Get(t) == UsdGeom.Tokens.leftHanded
         nrm = self.own_primvar(prim, "normals")
         if nrm is None:
             a = mesh.GetNormalsAttr().Get(t)
             if a is not None and len(a):
-                nrm = (str(mesh.GetNormalsInterpolation()), np.asarray(a, dtype=np.float64))
+                nrm = (str(mesh.GetNormalsInterpolation()), _view(a, np.float32))
         smooth = mesh.GetSubdivisionSchemeAttr().Get(t) != UsdGeom.Tokens.none
         return self.polygons(prim, stop, p, counts, idx, None if holes is None else np.asarray(holes), left, nrm,
                              smooth, bool(mesh.GetDoubleSidedAttr().Get(t)), implicit=False)
@@ -488,9 +488,14 @@ class Extractor:
 
     def polygons(self, prim, stop, p, counts, idx, holes, left, nrm, smooth, double_sided, implicit) -> _Geom:
         """Triangulate a polygon mesh and lay out its colours, opacity and normals for one batch."""
-        p = np.asarray(p, dtype=np.float64)
-        counts = np.asarray(counts, dtype=np.int64)
-        idx = np.asarray(idx, dtype=np.int64)
+        # float32 or float64 points and int32 or int64 indices as they come (a mesh's from USD, an
+        # implicit surface's from the tessellation): each array is read once more at most, and the
+        # batch's float32 / int32 arrays are the same memory where they already are
+        p = np.asarray(p)
+        if p.dtype not in (np.float32, np.float64):
+            p = p.astype(np.float64)
+        counts = _view(counts, np.int64)
+        idx = _view(idx, np.int64)
         try:
             tri = _tess.triangulate(counts, idx, len(p), holes=holes, left_handed=left)
         except ValueError as exc:
@@ -499,10 +504,10 @@ class Extractor:
             self.warn(prim.GetPath(), f"{tri.skipped_faces} faces with fewer than 3 vertices are not drawn")
         if len(tri.triangles) == 0:
             raise _Skip("the mesh has no faces to draw")
-        area = _tess.total_area(p, tri.triangles)
-        if not math.isfinite(area):
+        area = _tess.area_check(p, tri.triangles)
+        if area == "overflow":
             raise _Skip("the geometry is too large to draw (its area overflows a float)")
-        if not area > 0:
+        if area == "degenerate":
             raise _Skip("the geometry is degenerate (zero area)")
         nf, nfv = len(counts), len(idx)
         sizes = {"constant": 1, "uniform": nf, "vertex": len(p), "varying": len(p), "faceVarying": nfv}
@@ -519,7 +524,7 @@ class Extractor:
                 nrm = (interp, a)
         interps = {x[0] for x in (color, opac, nrm) if x is not None}
         unweld = bool(interps & {"uniform", "faceVarying"})
-        corner_face = np.repeat(np.arange(nf), counts)
+        corner_face = np.repeat(np.arange(nf), counts) if "uniform" in interps else None
 
         def gather(interp, a):
             if not unweld:
@@ -557,6 +562,19 @@ class Extractor:
 
 class _Skip(Exception):
     """A prim that cannot be drawn; the message goes into a warning."""
+
+
+def _view(a, dtype) -> np.ndarray:
+    """
+    USD array `a` (a Vt array, a list, None) as a numpy array: Vt arrays of float32 or int32 (points,
+    normals, indices) as views of their own memory, read-only; others converted to `dtype`.
+    """
+    if a is None or len(a) == 0:
+        return np.zeros(0, dtype)
+    v = np.asarray(a)
+    if v.dtype not in (np.float32, np.float64, np.int32, np.int64) or v.dtype.kind != np.dtype(dtype).kind:
+        v = np.asarray(v, dtype=dtype)
+    return v
 
 
 # --------------------------------------------------------------------------- implicit surfaces
