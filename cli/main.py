@@ -18,7 +18,7 @@ from ._console import Console
 #: in this table (an unlistable folder cannot hide one) and a module that fails to import
 #: fails loudly instead of vanishing from --help.
 COMMANDS = ("convert", "table", "build", "pose", "animate", "tree", "xforms", "flatten", "check",
-            "render", "turntable", "diff", "poser")
+            "render", "turntable", "diff", "poser", "warmup")
 
 
 def _command_modules(only: str | None = None):

@@ -129,6 +129,7 @@ _API = {
     "DEFAULT_VIEW": "render.stage",  # the automatic camera's azimuth, elevation and fov
     "DrawList": "geometry.drawlist",
     "rasterize": "raster",
+    "warmup_kernels": "raster",  # compile every kernel into numba's cache (hierusd warmup)
     "Frame": "raster",
     "Lights": "raster",
     # interactive posing

@@ -10,7 +10,7 @@ import pytest
 from hierusd.cli.main import COMMANDS, main
 
 THIRTEEN = ("convert", "table", "build", "pose", "animate", "tree", "xforms", "flatten", "check", "render",
-            "turntable", "diff", "poser")
+            "turntable", "diff", "poser", "warmup")
 
 
 def test_help_lists_the_thirteen_commands_in_order():

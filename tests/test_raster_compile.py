@@ -174,3 +174,14 @@ def test_a_kernel_variant_with_the_same_shading_pass_draws_the_same_bytes(monkey
         set_serial(False)
     assert got == want
     assert len(ser.signatures) == 1
+
+
+def test_the_warmup_command_fills_the_cache_and_says_where(cli):
+    code, out, err = cli("warmup", "--serial-only", "--json")
+    assert code == 0, err
+    got = json.loads(out)
+    assert got["parallel"] is False and got["seconds"] >= 0
+    if os.environ.get("NUMBA_DISABLE_JIT") != "1":
+        assert os.path.isdir(got["cache"])
+    code, out, err = cli("warmup", "--serial-only")
+    assert code == 0 and out == "" and "kernels ready in" in err

@@ -36,5 +36,8 @@ if not _numba_config.DISABLE_JIT:
 
 #: ``hierusd.rasterize``: the same function under an unambiguous top-level name.
 rasterize = render
+#: ``hierusd.warmup_kernels``: `warmup` under an unambiguous top-level name.
+warmup_kernels = warmup
 
-__all__ = ["render", "rasterize", "Frame", "Lights", "DEFAULT_BACKGROUND", "set_serial", "serial_only", "warmup"]
+__all__ = ["render", "rasterize", "Frame", "Lights", "DEFAULT_BACKGROUND", "set_serial", "serial_only", "warmup",
+           "warmup_kernels"]

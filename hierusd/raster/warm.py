@@ -16,7 +16,7 @@ from numba import config as numba_config
 from ..geometry.camera import Camera, look_at
 from ..geometry.drawlist import DrawList, MeshBatch
 from ..images import srgb
-from . import _jitcache, encode, pipeline, vertex
+from . import _jitcache, encode, framebuffer, kernels, pipeline, shading, vertex
 
 
 def _scene():
@@ -60,7 +60,8 @@ def warmup(parallel: bool = True) -> dict:
     Returns
     -------
     stats : dict
-      ``seconds`` (wall), ``parallel`` (whether the parallel kernels were included).
+      ``seconds`` (wall), ``parallel`` (whether the parallel kernels were included), ``cache`` (the
+      cache folder, or None without the JIT).
     """
     t0 = time.perf_counter()
     scene = _scene()
@@ -87,5 +88,6 @@ def warmup(parallel: bool = True) -> dict:
     finally:
         vertex.set_serial(was[0])
         pipeline.SMALL, pipeline.SMALL_RASTER = was[1:]
-    return {"seconds": time.perf_counter() - t0, "parallel": len(runs) > 1}
+    folders = sorted(_jitcache.cache_folders([encode, framebuffer, kernels, pipeline, shading, vertex]))
+    return {"seconds": time.perf_counter() - t0, "parallel": len(runs) > 1, "cache": folders[0] if folders else None}
 
