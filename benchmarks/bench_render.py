@@ -22,6 +22,14 @@ kernels; llvmpipe: context, shader compile, upload), peak RSS growth in MB, and 
 covered fraction of the image for both (they must agree), and the 1-minute load average
 after the row. The load average is printed: the machine is shared, and both renderers
 compete for the same 2 cores. The summary lines count the workloads meeting the 2.5x target.
+
+The noise guard: a shared machine's load comes in bursts of seconds, which a median over
+separate processes catches unevenly (one renderer's rounds may meet a burst the other's
+missed). So each row also runs both renderers in one process, frame for frame in turns
+(`--pairs` pairs; which goes first alternates), and reports the median of the per-pair
+ratios, with its lower quartile: two frames drawn a few milliseconds apart see the same load,
+so the ratio keeps little of it ("speed-up paired (q1)"). The target is met by paired frames
+when that median ratio is at least 2.5x.
 """
 from __future__ import annotations
 
@@ -100,20 +108,29 @@ def rss_mb():
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
 
-def run_hierusd(v, f, n, inst, size, reps):
-    import numpy as np
+def setup_hierusd(v, f, n, inst, size):
+    """hierusd's frame of the workload, as a function drawing it (the Frame's arrays are the result)."""
     from hierusd.geometry.drawlist import DrawList, MeshBatch
     from hierusd.raster import render
     dl = DrawList([MeshBatch(points=v, triangles=f, normals=n, instances=inst, color=(0.7, 0.5, 0.3))])
     cam = camera_for(inst, size)
-    base = rss_mb()
-    times, cpu = [], []
-    for i in range(reps + 1):
-        t, c = time.perf_counter(), time.process_time()
+
+    def draw():
         fr = render(dl, cam, size[0], size[1])
         # no readback step: the Frame's arrays are host memory the caller owns (the peer's
         # read is its copy out of the driver); reading them again would time numpy, not us
         _ = (fr.rgba[0, 0, 0], fr.depth[0, 0])
+        return fr
+    return draw
+
+
+def run_hierusd(v, f, n, inst, size, reps):
+    base = rss_mb()
+    draw = setup_hierusd(v, f, n, inst, size)
+    times, cpu = [], []
+    for i in range(reps + 1):
+        t, c = time.perf_counter(), time.process_time()
+        fr = draw()
         times.append(time.perf_counter() - t)
         cpu.append(time.process_time() - c)
     cov = float((fr.prim_id >= 0).mean())
@@ -142,16 +159,14 @@ void main() {
 """
 
 
-def run_llvmpipe(v, f, n, inst, size, reps):
+def setup_llvmpipe(v, f, n, inst, size):
+    """The peer's frame of the workload: (draw function returning (rgba, depth), renderer name)."""
     import moderngl
     import numpy as np
     from hierusd.geometry.camera import projection_matrix
     from hierusd.raster import Lights
     from hierusd.raster.vertex import normal_matrices
     cam = camera_for(inst, size)
-    base = rss_mb()
-    times = []
-    t0 = time.perf_counter()
     ctx = moderngl.create_standalone_context(backend="egl")
     renderer = ctx.info["GL_RENDERER"]
     prog = ctx.program(vertex_shader=VS, fragment_shader=FS)
@@ -175,19 +190,51 @@ def run_llvmpipe(v, f, n, inst, size, reps):
                           depth_attachment=ctx.depth_renderbuffer(size))
     fbo.use()
     ctx.enable(moderngl.DEPTH_TEST | moderngl.CULL_FACE)
-    setup = time.perf_counter() - t0
-    cpu = []
-    for i in range(reps + 1):
-        t, c = time.perf_counter(), time.process_time()
+
+    def draw():
         fbo.clear(0.05, 0.055, 0.065, 1.0, depth=1.0)
         vao.render(moderngl.TRIANGLES, instances=len(inst))
         rgba = np.frombuffer(fbo.read(components=4, dtype="f4"), dtype="f4")
         depth = np.frombuffer(fbo.read(components=1, attachment=-1, dtype="f4"), dtype="f4")
+        return rgba, depth
+    return draw, renderer
+
+
+def run_llvmpipe(v, f, n, inst, size, reps):
+    base = rss_mb()
+    t0 = time.perf_counter()
+    draw, renderer = setup_llvmpipe(v, f, n, inst, size)
+    setup = time.perf_counter() - t0
+    times, cpu = [], []
+    for i in range(reps + 1):
+        t, c = time.perf_counter(), time.process_time()
+        rgba, depth = draw()
         times.append(time.perf_counter() - t)
         cpu.append(time.process_time() - c)
     times[0] += setup
     cov = float((depth.reshape(size[1], size[0]) < 1.0).mean())
     return times, cpu, rss_mb() - base, cov, renderer
+
+
+def run_paired(v, f, n, inst, size, reps):
+    """
+    Both renderers in one process, frame for frame in turns (which goes first alternates): each
+    pair samples the same moment of the machine's load, so their ratio keeps little of its noise.
+    """
+    import statistics as st
+    h = setup_hierusd(v, f, n, inst, size)
+    p, _ = setup_llvmpipe(v, f, n, inst, size)
+    h()
+    p()  # first frames: kernel loads, shader compiles
+    th, tp = [], []
+    for i in range(reps):
+        for which in ((h, th), (p, tp)) if i % 2 == 0 else ((p, tp), (h, th)):
+            t = time.perf_counter()
+            which[0]()
+            which[1].append(time.perf_counter() - t)
+    ratios = [b / a for a, b in zip(th, tp)]
+    return {"ratio": st.median(ratios), "ratio_q1": float(sorted(ratios)[len(ratios) // 4]),
+            "hierusd_ms": st.median(th) * 1e3, "llvmpipe_ms": st.median(tp) * 1e3, "pairs": reps}
 
 
 def child(args):
@@ -197,6 +244,9 @@ def child(args):
     v, f, n = make_mesh(kind, level, cache)
     inst = instances(count)
     size = tuple(args.size)
+    if args.renderer == "paired":
+        print(json.dumps(run_paired(v, f, n, inst, size, args.reps)))
+        return
     if args.renderer == "hierusd":
         times, cpu, mem, cov = run_hierusd(v, f, n, inst, size, args.reps)
         extra = {}
@@ -244,6 +294,9 @@ def main(argv=None):
     ap.add_argument("--json", help="also write the results here")
     ap.add_argument("--rounds", type=int, default=3,
                     help="processes per renderer and row, taking turns with the other renderer (default 3)")
+    ap.add_argument("--pairs", type=int, default=None,
+                    help="frames per renderer of the paired run of each row, the noise guard (default: 30 with "
+                         "--quick, else 60)")
     ap.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
     ap.add_argument("--workload", help=argparse.SUPPRESS)
     ap.add_argument("--renderer", help=argparse.SUPPRESS)
@@ -257,6 +310,7 @@ def main(argv=None):
     cache.mkdir(exist_ok=True)
     sizes = SIZES[:1] if args.quick else SIZES
     reps = 3 if args.quick else 9
+    args.pairs = args.pairs or (30 if args.quick else 60)
     load0 = os.getloadavg()
     rows, results = [], []
     print(f"# cores: {os.cpu_count()}, load average at start: {load0[0]:.2f} {load0[1]:.2f} {load0[2]:.2f}")
@@ -275,21 +329,29 @@ def main(argv=None):
                     else:
                         runs[r].append(json.loads(p.stdout.strip().splitlines()[-1]))
             res = {r: _pooled(got) for r, got in runs.items()}
+            # the noise guard: both renderers in one more process, frame for frame in turns
+            cmd = [sys.executable, __file__, "--child", "--workload", wl, "--renderer", "paired",
+                   "--size", str(size[0]), str(size[1]), "--reps", str(args.pairs), "--cache", str(cache)]
+            p = subprocess.run(cmd, capture_output=True, text=True)
+            paired = json.loads(p.stdout.strip().splitlines()[-1]) if p.returncode == 0 else \
+                {"error": (p.stderr.strip().splitlines() or ["?"])[-1]}
             load = os.getloadavg()[0]
-            results.append({"workload": wl, "size": f"{size[0]}x{size[1]}", "load1": load, **res})
+            results.append({"workload": wl, "size": f"{size[0]}x{size[1]}", "load1": load, **res, "paired": paired})
             h, l = res["hierusd"], res["llvmpipe"]
             if "error" in h or "error" in l:
                 rows.append((wl, f"{size[0]}x{size[1]}", h.get("error", ""), l.get("error", "")))
                 continue
+            pr = "n/a" if "error" in paired else f"{paired['ratio']:.2f}x ({paired['ratio_q1']:.2f}x)"
             rows.append((wl, f"{size[0]}x{size[1]}", f"{h['triangles']:,}",
-                         f"{h['median_ms']:.1f}", f"{l['median_ms']:.1f}", f"{l['median_ms'] / h['median_ms']:.2f}x",
+                         f"{h['median_ms']:.1f}", f"{l['median_ms']:.1f}", f"{l['median_ms'] / h['median_ms']:.2f}x", pr,
                          f"{h['min_ms']:.1f}", f"{l['min_ms']:.1f}", f"{l['min_ms'] / h['min_ms']:.2f}x",
                          f"{h['cpu_ms']:.1f}", f"{l['cpu_ms']:.1f}", f"{l['cpu_ms'] / h['cpu_ms']:.2f}x",
                          f"{h['first_ms']:.0f}", f"{l['first_ms']:.0f}", f"{h['peak_mb']:.0f}", f"{l['peak_mb']:.0f}",
                          f"{h['coverage']:.3f}/{l['coverage']:.3f}", f"{load:.2f}"))
     peer = next((r["llvmpipe"].get("renderer") for r in results if "renderer" in r["llvmpipe"]), "unavailable")
     print(f"# peer: {peer}")
-    head = ("workload", "size", "triangles", "hierusd ms", "llvmpipe ms", "speed-up", "hierusd min",
+    head = ("workload", "size", "triangles", "hierusd ms", "llvmpipe ms", "speed-up", "speed-up paired (q1)",
+            "hierusd min",
             "llvmpipe min", "speed-up (min)", "hierusd CPU ms", "llvmpipe CPU ms", "speed-up (CPU)",
             "hierusd 1st ms", "llvmpipe 1st ms", "hierusd MB", "llvmpipe MB", "coverage h/l", "load 1 min")
     print("| " + " | ".join(head) + " |")
@@ -297,8 +359,11 @@ def main(argv=None):
     for r in rows:
         print("| " + " | ".join(r) + " |")
     ok = [r for r in results if "error" not in r["hierusd"] and "error" not in r["llvmpipe"]]
-    for key, what in (("median_ms", "median wall"), ("cpu_ms", "median CPU")):
-        met = [r for r in ok if r["llvmpipe"][key] >= TARGET * r["hierusd"][key]]
+    for key, what in (("median_ms", "median wall"), ("cpu_ms", "median CPU"), ("paired", "paired frames")):
+        if key == "paired":
+            met = [r for r in ok if "error" not in r["paired"] and r["paired"]["ratio"] >= TARGET]
+        else:
+            met = [r for r in ok if r["llvmpipe"][key] >= TARGET * r["hierusd"][key]]
         print(f"# {TARGET}x target by {what} time: {len(met)}/{len(ok)} workloads"
               + (f" (missed: {', '.join(r['workload'] + ' ' + r['size'] for r in ok if r not in met)})"
                  if len(met) < len(ok) else ""))
