@@ -199,8 +199,8 @@ def clear_tiles(tiles, tile, zbuf, rgba, nrm, pid, iid, bg):
         t = tiles[k]
         x0 = (t % ntx) * tile
         y0 = (t // ntx) * tile
-        for y in range(y0, min(y0 + tile, h)):
-            clear_row(y, x0, min(x0 + tile, w), zbuf, rgba, nrm, pid, iid, bg)
+        for y in range(y0, h if h < y0 + tile else y0 + tile):
+            clear_row(y, x0, w if w < x0 + tile else x0 + tile, zbuf, rgba, nrm, pid, iid, bg)
 
 
 _clear_tiles_serial = _serial(clear_tiles)

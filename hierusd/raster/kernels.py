@@ -133,7 +133,7 @@ def setup_range(b0, b1, vs, vc, tris, n, nitems, near, far, width, height, flips
     m = tris.shape[0]
     nblocks = counts.shape[0]
     tsh = _shift(tile)
-    for blk in range(b0, min(b1, nblocks)):
+    for blk in range(b0, nblocks if nblocks < b1 else b1):
         poly = np.empty((4, 7))
         out = np.empty((3, 7))
         f0 = blk * nitems // nblocks
@@ -260,7 +260,7 @@ def bin_write_range(b0, b1, slots, nslots, nitems, vs, vc, tris, n, near, far, w
     """Blocks ``b0 <= b < min(b1, nblocks)`` of `bin_write`, on the calling thread (``(0, ALL)``: its twin)."""
     nblocks = pos.shape[0]
     tsh = _shift(tile)
-    for blk in range(b0, min(b1, nblocks)):
+    for blk in range(b0, nblocks if nblocks < b1 else b1):
         poly = np.empty((4, 7))
         out = np.empty((3, 7))
         f0 = blk * nitems // nblocks
@@ -393,15 +393,16 @@ def raster_range(t0, t1, bins, scene, look, fb, extra):
     wire = look[4]
     zbuf = fb[0]
     pending = fb[5]
-    for tl in range(t0, min(t1, tile_start.shape[0] - 1)):
+    ntiles = tile_start.shape[0] - 1
+    for tl in range(t0, ntiles if ntiles < t1 else t1):
         s = tile_start[tl]
         e = tile_start[tl + 1]
         if s == e:
             continue
         X0 = (tl % ntx) * tile
         Y0 = (tl // ntx) * tile
-        X1 = min(X0 + tile, width) - 1
-        Y1 = min(Y0 + tile, height) - 1
+        X1 = (width if width < X0 + tile else X0 + tile) - 1
+        Y1 = (height if height < Y0 + tile else Y0 + tile) - 1
         # a tile holding another frame's values: its depth is cleared now, its other buffers
         # by the shading pass (which visits every pixel anyway), each pixel written once
         fresh = pending[tl]
@@ -411,7 +412,9 @@ def raster_range(t0, t1, bins, scene, look, fb, extra):
                     zbuf[y, x] = np.inf
             pending[tl] = False
         # per-tile scratch: only `tid` needs clearing (the others are read where tid >= 0)
-        tid = np.full(tile * tile, -1, np.int32)
+        tid = np.empty(tile * tile, np.int32)
+        for k in range(tile * tile):
+            tid[k] = -1
         ob0 = np.empty(tile * tile)
         ob1 = np.empty(tile * tile)
         bk = np.empty(tile * tile, np.bool_)
@@ -443,10 +446,10 @@ def raster_range(t0, t1, bins, scene, look, fb, extra):
                 va = np.uint64(base + tris[ctu, 0])
                 vb_ = np.uint64(base + tris[ctu, 1])
                 vcc = np.uint64(base + tris[ctu, 2])
-                x0 = max(code, X0)
-                x1 = min(slots[su, 2], X1)
-                y0 = max(slots[su, 3], Y0)
-                y1 = min(slots[su, 4], Y1)
+                x0 = X0 if X0 > code else code
+                x1 = X1 if X1 < slots[su, 2] else slots[su, 2]
+                y0 = Y0 if Y0 > slots[su, 3] else slots[su, 3]
+                y1 = Y1 if Y1 < slots[su, 4] else slots[su, 4]
                 if x1 < x0 or y1 < y0:
                     continue
                 ax = np.float64(vs[va, SX])
@@ -470,10 +473,10 @@ def raster_range(t0, t1, bins, scene, look, fb, extra):
                                                  near, far, width, height, flips, double_sided, poly, out)
                 if not ok:
                     continue
-                x0 = max(x0, X0)
-                x1 = min(x1, X1)
-                y0 = max(y0, Y0)
-                y1 = min(y1, Y1)
+                x0 = X0 if X0 > x0 else x0
+                x1 = X1 if X1 < x1 else x1
+                y0 = Y0 if Y0 > y0 else y0
+                y1 = Y1 if Y1 < y1 else y1
                 if x1 < x0 or y1 < y0:
                     continue
                 ax = out[0, PX]

@@ -334,7 +334,8 @@ def shade_tile(s, e, X0, Y0, X1, Y1, tile, fresh, items, slots, tid, ob0, ob1, b
             op = 1.0
             if has_o:
                 op = w0 * opacity[a] + w1 * opacity[b] + w2 * opacity[c]
-                op = min(max(op, 0.0), 1.0)
+                op = 0.0 if 0.0 > op else op  # (numba's max(op, 0.0), then min(op, 1.0))
+                op = 1.0 if 1.0 < op else op
             r, g, bl = lambert(wx, wy, wz, ar, ag, ab, l0x, l0y, l0z, i0, l1x, l1y, l1z, i1, ambient)
             if wire and ed[loc] < hw:
                 r = wire_color[0]

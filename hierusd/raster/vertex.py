@@ -106,7 +106,9 @@ def transform_vertices(points, pvm, vm, near, width, height, vs, vc):
 @njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True, forceinline=True)
 def _vertex_blocks(total):
     """The fixed blocks of `transform_vertices` for `total` vertices."""
-    return min(256, max(1, total // 4096))
+    nb = total // 4096
+    nb = 1 if 1 > nb else nb
+    return 256 if 256 < nb else nb
 
 
 @njit(cache=True)
@@ -119,7 +121,7 @@ def transform_range(b0, b1, points, pvm, vm, near, width, height, vs, vc):
     n = points.shape[0]
     total = pvm.shape[0] * n
     nblocks = _vertex_blocks(total)
-    for blk in range(b0, min(b1, nblocks)):
+    for blk in range(b0, nblocks if nblocks < b1 else b1):
         i0 = blk * total // nblocks
         i1 = (blk + 1) * total // nblocks
         idx = i0
@@ -128,7 +130,8 @@ def transform_range(b0, b1, points, pvm, vm, near, width, height, vs, vc):
             # vertex); unsigned indices: no negative-index wrap-around code
             i = idx // n
             v0 = idx - i * n
-            v1 = min(n, v0 + (i1 - idx))
+            v1 = v0 + (i1 - idx)
+            v1 = n if n < v1 else v1
             iu = np.uint64(i)
             a00 = pvm[iu, 0, 0]
             a01 = pvm[iu, 0, 1]
@@ -390,18 +393,30 @@ def cull6(x0, y0, x1, y1, x2, y2, flip, double_sided, width, height):
     if back and not double_sided:
         return False, back, 0, -1, 0, -1
     # then the pixel-centre box: it rejects most of the rest of a dense mesh
-    xmin = min(x0, min(x1, x2))
-    xmax = max(x0, max(x1, x2))
-    ymin = min(y0, min(y1, y2))
-    ymax = max(y0, max(y1, y2))
+    # (conditional expressions, not min/max: the same values, as numba's min(a, b) is b if b < a
+    # else a, without compiling its min/max for every combination of argument types)
+    m = x2 if x2 < x1 else x1
+    xmin = m if m < x0 else x0
+    m = x2 if x2 > x1 else x1
+    xmax = m if m > x0 else x0
+    m = y2 if y2 < y1 else y1
+    ymin = m if m < y0 else y0
+    m = y2 if y2 > y1 else y1
+    ymax = m if m > y0 else y0
     if not (xmax >= 0.0 and ymax >= 0.0 and xmin <= width and ymin <= height):
         return False, False, 0, -1, 0, -1
-    px0 = max(int(math.ceil(max(xmin, -1.0) - 0.5)), 0)
-    px1 = min(int(math.floor(min(xmax, width + 1.0) - 0.5)), width - 1)
+    px0 = int(math.ceil((-1.0 if -1.0 > xmin else xmin) - 0.5))
+    px0 = 0 if 0 > px0 else px0
+    wx = width + 1.0
+    px1 = int(math.floor((wx if wx < xmax else xmax) - 0.5))
+    px1 = width - 1 if width - 1 < px1 else px1
     if px1 < px0:
         return False, False, 0, -1, 0, -1
-    py0 = max(int(math.ceil(max(ymin, -1.0) - 0.5)), 0)
-    py1 = min(int(math.floor(min(ymax, height + 1.0) - 0.5)), height - 1)
+    py0 = int(math.ceil((-1.0 if -1.0 > ymin else ymin) - 0.5))
+    py0 = 0 if 0 > py0 else py0
+    hy = height + 1.0
+    py1 = int(math.floor((hy if hy < ymax else ymax) - 0.5))
+    py1 = height - 1 if height - 1 < py1 else py1
     if py1 < py0:
         return False, False, 0, -1, 0, -1
     return True, back, px0, px1, py0, py1
@@ -544,8 +559,9 @@ def _grow(box, inside, px, py, bit):
     """The covered box and bits ``(nx0, nx1, ny0, ny1, bits)``, with pixel (px, py) added when
     `inside` (selects, not branches)."""
     nx0, nx1, ny0, ny1, mk = box
-    return (min(nx0, px) if inside else nx0, max(nx1, px) if inside else nx1,
-            min(ny0, py) if inside else ny0, max(ny1, py) if inside else ny1, mk | (np.int64(inside) << bit))
+    return ((px if px < nx0 else nx0) if inside else nx0, (px if px > nx1 else nx1) if inside else nx1,
+            (py if py < ny0 else ny0) if inside else ny0, (py if py > ny1 else ny1) if inside else ny1,
+            mk | (np.int64(inside) << bit))
 
 
 @njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True, forceinline=True)
