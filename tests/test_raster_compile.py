@@ -185,3 +185,19 @@ def test_the_warmup_command_fills_the_cache_and_says_where(cli):
         assert os.path.isdir(got["cache"])
     code, out, err = cli("warmup", "--serial-only")
     assert code == 0 and out == "" and "kernels ready in" in err
+
+
+def test_parallel_kernels_give_way_when_other_work_holds_the_cores(monkeypatch):
+    cores = len(os.sched_getaffinity(0))
+    monkeypatch.setattr(_jitcache, "_STATE", {"frames": 0, "force": False, "room_at": -1.0, "room": True})
+    monkeypatch.setattr(_jitcache, "_START", (_jitcache.time.monotonic() - 1e6, _jitcache.time.process_time()))
+    monkeypatch.setattr(os, "getloadavg", lambda: (float(cores) + 1.0, 0.0, 0.0))
+    assert not _jitcache.room_for_threads(2)  # every core busy with other work
+    monkeypatch.setattr(_jitcache, "_STATE", {"frames": 0, "force": False, "room_at": -1.0, "room": True})
+    monkeypatch.setattr(os, "getloadavg", lambda: (0.2, 0.0, 0.0))
+    assert _jitcache.room_for_threads(min(2, cores))
+    monkeypatch.setattr(os, "getloadavg", lambda: (99.0, 0.0, 0.0))
+    assert _jitcache.room_for_threads(2)  # the verdict is kept for ROOM_EVERY seconds
+    with _jitcache.forcing_parallel():
+        monkeypatch.setattr(_jitcache, "_STATE", {"frames": 0, "force": True, "room_at": -1.0, "room": False})
+        assert _jitcache.room_for_threads(2)

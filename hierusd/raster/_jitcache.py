@@ -17,6 +17,7 @@ from __future__ import annotations
 import contextlib
 import hashlib
 import os
+import time
 from pathlib import Path
 from typing import Iterable
 
@@ -104,7 +105,7 @@ def check(modules: Iterable) -> list[str]:
 #: turntable or the poser does, from its third frame, once; a warm cache has them from the first.
 PARALLEL_AFTER = 2
 
-_STATE = {"frames": 0, "force": False}
+_STATE = {"frames": 0, "force": False, "room_at": -1.0, "room": True}
 _READY: dict = {}
 
 
@@ -147,6 +148,38 @@ def parallel_ready(kernel, args) -> bool:
     ok = load(kernel, args) or frames >= PARALLEL_AFTER
     _READY[kernel] = True if ok else frames
     return ok
+
+
+#: seconds a `room_for_threads` verdict is kept
+ROOM_EVERY = 1.0
+_START = (time.monotonic(), time.process_time())
+
+
+def room_for_threads(threads: int) -> bool:
+    """
+    Whether a parallel kernel's `threads` threads find cores of their own now: the machine's
+    1-minute load average, less this process's own average use of the cores since it started,
+    leaves at least ``threads - 0.5`` cores. Where it does not (other work holds the cores),
+    the serial twins run: a parallel kernel's threads then wait for a core at every kernel's
+    end, which made small frames several times slower on a loaded machine; the bytes are the
+    same either way. Re-read every `ROOM_EVERY` seconds; True where the load is unknown.
+    """
+    if _STATE["force"]:
+        return True
+    now = time.monotonic()
+    if now - _STATE["room_at"] < ROOM_EVERY:
+        return _STATE["room"]
+    _STATE["room_at"] = now
+    try:
+        load = os.getloadavg()[0]
+        cores = len(os.sched_getaffinity(0))
+    except (OSError, AttributeError):  # pragma: no cover - no load average here
+        _STATE["room"] = True
+        return True
+    ours = (time.process_time() - _START[1]) / max(now - _START[0], 1.0)
+    others = load - min(ours, float(threads))
+    _STATE["room"] = cores - others >= threads - 0.5
+    return _STATE["room"]
 
 
 @contextlib.contextmanager

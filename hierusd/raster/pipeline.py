@@ -11,7 +11,7 @@ import threading
 from typing import Sequence
 
 import numpy as np
-from numba import set_parallel_chunksize as _numba_set_chunksize
+from numba import config as _numba_config, set_parallel_chunksize as _numba_set_chunksize
 
 from ..geometry.camera import Camera, projection_matrix
 from ..geometry.drawlist import AOVS, MAX_SIZE, DrawList, MeshBatch
@@ -74,6 +74,8 @@ def set_parallel_chunksize(n: int) -> int:
 
 
 _FAST_CHUNKSIZE = [None]
+#: numba's thread count (read once, at its import)
+_THREADS = int(_numba_config.NUMBA_NUM_THREADS)
 _SCRATCH = threading.local()
 #: the default rig (a frozen dataclass: one instance serves every frame)
 _DEFAULT_LIGHTS = Lights()
@@ -272,7 +274,7 @@ def render(drawlist: DrawList, camera: Camera, width: int, height: int, *, aa: i
     lights = _DEFAULT_LIGHTS if lights is None else lights
     W, H = width * aa, height * aa
     view, proj, ldirs, lint = _camera_constants(camera, width / height, fit, lights)
-    par = not serial_only()
+    par = not serial_only() and _jitcache.room_for_threads(_THREADS)
     zbuf, rgba, nrm, pid, iid, pending, ro = allocate(W, H, bg, "normal" in aovs, par, TILE)
     ntx = (W + TILE - 1) // TILE
     nty = (H + TILE - 1) // TILE
