@@ -125,6 +125,7 @@ def setup_hierusd(v, f, n, inst, size):
 
 
 def run_hierusd(v, f, n, inst, size, reps):
+    import hierusd.raster  # noqa: F401  (imported before the baseline, as the peer's moderngl)
     base = rss_mb()
     draw = setup_hierusd(v, f, n, inst, size)
     times, cpu = [], []
@@ -201,6 +202,8 @@ def setup_llvmpipe(v, f, n, inst, size):
 
 
 def run_llvmpipe(v, f, n, inst, size, reps):
+    import moderngl  # noqa: F401  (imported before the baseline)
+    from hierusd.raster import Lights  # noqa: F401  (its camera and lights: not the peer's memory)
     base = rss_mb()
     t0 = time.perf_counter()
     draw, renderer = setup_llvmpipe(v, f, n, inst, size)
