@@ -83,12 +83,19 @@ class Extractor:
         self.geoms: dict = {}
         self.implicit_cache: dict = {}
         self.material_cache: dict = {}
+        self.proto_alias: list = []  # (prototype path, the instance walked through it), innermost last
         self._pred = Usd.PrimDefaultPredicate
         self._invisible = UsdGeom.Tokens.invisible
 
     # messages
     def warn(self, path, message: str) -> None:
-        text = str(InputError(self.source, str(path), message))
+        path = str(path)
+        # inside a scenegraph prototype: name the prim under the instance being walked (a path the
+        # user can open), not ``/__Prototype_N/...`` (a runtime path that is in no file)
+        for proto, inst in reversed(self.proto_alias):
+            if path == proto or path.startswith(proto + "/"):
+                path = inst + path[len(proto):]
+        text = str(InputError(self.source, path, message))
         self.warnings.append(text)
         # a caller that collects the warnings prints them itself (hierusd render): log them only once
         (log.debug if self.collected else log.warning)(text)
@@ -140,7 +147,11 @@ class Extractor:
         parts = self.proto_parts.get(key)
         if parts is None:
             parts = []
-            self.walk_children(proto, proto, proto, info, parts)
+            self.proto_alias.append((str(proto.GetPath()), str(prim.GetPath())))
+            try:
+                self.walk_children(proto, proto, proto, info, parts)
+            finally:
+                self.proto_alias.pop()
             self.proto_parts[key] = parts
         if not parts:
             return
@@ -241,10 +252,10 @@ class Extractor:
         parts = self.proto_parts.get(key)
         if parts is None:
             parts = []
-            if pimg and pimg.ComputeVisibility(self.time) == self._invisible:
-                pass  # an invisible prototype draws nothing
-            else:
-                self.visit(tprim, tprim, parent, pinfo, parts)
+            # visibility counts from the prototype root down, the root included; its ancestors' does
+            # not (UsdImaging's point instancer adapter: prototypes are often kept under an invisible
+            # Scope so that they are drawn only through the instancer)
+            self.visit(tprim, tprim, parent, pinfo, parts)
             self.proto_parts[key] = parts
         return parts
 
@@ -271,11 +282,17 @@ class Extractor:
         pv = UsdGeom.PrimvarsAPI(p).GetPrimvar(name)
         if pv and pv.HasValue() and pv.GetInterpolation() == UsdGeom.Tokens.constant:
             v = pv.ComputeFlattened(self.time)
-            if v is not None and len(v):
-                val = np.asarray(v, dtype=np.float64).reshape(len(v), -1)[0]
-                if np.all(np.isfinite(val)):
-                    val.flags.writeable = False  # shared between the prims that inherit it
-                    return val if val.size > 1 else float(val[0])
+            if v is None:
+                return None
+            if pv.GetTypeName().isArray:  # an array: its first element (a Vec3f, a float)
+                if not len(v):
+                    return None
+                v = v[0]
+            # a scalar ``color3f`` is one Vec3f (not three values to take the first of)
+            val = np.asarray(v, dtype=np.float64).ravel()
+            if val.size and np.all(np.isfinite(val)):
+                val.flags.writeable = False  # shared between the prims that inherit it
+                return val if val.size > 1 else float(val[0])
         return None
 
     def per_instance(self, prim, name: str, n: int, width: int):
@@ -285,7 +302,7 @@ class Extractor:
         if not (pv and pv.HasValue()) or pv.GetInterpolation() not in (UsdGeom.Tokens.vertex,
                                                                         UsdGeom.Tokens.varying):
             return None
-        v = pv.ComputeFlattened(self.time)
+        v = pv.ComputeFlattened(self.time) if pv.GetTypeName().isArray else None
         if v is None or len(v) != n:
             self.warn(prim.GetPath(), f"primvars:{name} has {0 if v is None else len(v)} values for "
                                       f"{n} instances; ignored")
