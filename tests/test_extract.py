@@ -662,7 +662,9 @@ def _looks(batches):
 
 def test_bound_preview_surface_gives_the_colour_and_opacity():
     """UsdPreviewSurface constants win over displayColor (as in usdview); an interface input is followed;
-    the shader's fallback is 0.18 grey; a primvar reader or a texture leaves displayColor (a texture warns)."""
+    the shader's fallback is 0.18 grey; a primvar reader of displayColor reads the prim's constant displayColor;
+    a texture whose file is missing is its node's fallback (0, 0, 0), with one warning naming the material and
+    the file."""
     dc = "        color3f[] primvars:displayColor = [(0.3, 0.3, 0.9)]\n"
     s = _stage("#usda 1.0\n" + _LOOKS + 'def Xform "W"\n{\n'
                + _bound("Red", "Red", dc) + _bound("Iface", "Iface") + _bound("Plain", "Plain", dc)
@@ -675,9 +677,9 @@ def test_bound_preview_surface_gives_the_colour_and_opacity():
     assert got["Red"] == ((0.8, 0.1, 0.05), 0.5)
     assert got["Iface"][0] == (0.1, 0.6, 0.2) and got["Kid"][0] == (0.1, 0.6, 0.2)  # inherited binding
     assert got["Plain"][0] == (0.18, 0.18, 0.18)
-    assert got["Reader"][0] == (0.3, 0.3, 0.9) and got["Tex"][0] == (0.3, 0.3, 0.9)
-    assert [w for w in warn if "Textured" in w] and not [w for w in warn if "FromPrimvar" in w]
-    assert all("UsdUVTexture" in w for w in warn), warn
+    assert got["Reader"][0] == (0.3, 0.3, 0.9) and got["Tex"][0] == (0.0, 0.0, 0.0)
+    assert warn == ["</Looks/Textured>: texture 'wood.png' is not found (relative to the layer that authors it); "
+                    "the fallback is used"], warn
 
 
 def test_a_material_bound_on_an_instance_colours_its_prototype_per_instance():

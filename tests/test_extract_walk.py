@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 from pxr import Usd, UsdGeom
 
-from hierusd.extract import extract_scene
+from hierusd.render.extract import extract_scene
 
 
 def _stage(text: str):

@@ -13,6 +13,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from .._types import read_only
+from .looks import Material, SceneLights, TextureSet
+
 
 #: The largest frame side, in pixels, the rasteriser draws.
 MAX_SIZE = 16384
@@ -55,6 +57,10 @@ class MeshBatch:
       tessellation as one batch this way, each keeping its own ids).
     name : str
       The prim path, for messages.
+    material : looks.Material or None
+      The bound UsdPreviewSurface, resolved (None: shaded with the colour fields above).
+    varyings : (v, n, 4) float32 or None
+      Per-vertex primvars the material reads, slot order ``material.primvars``.
     """
 
     points: np.ndarray
@@ -70,6 +76,8 @@ class MeshBatch:
     prim_id: int = 0
     name: str = ""
     instance_ids: np.ndarray | None = None
+    material: Material | None = None
+    varyings: np.ndarray | None = None
 
     def __post_init__(self):
         pts = np.ascontiguousarray(self.points, dtype=np.float32)
@@ -108,6 +116,13 @@ class MeshBatch:
             if ids.shape != (len(inst), 2):
                 raise ValueError(f"instance_ids must be ({len(inst)}, 2), got {ids.shape}")
             object.__setattr__(self, "instance_ids", read_only(ids))
+        if self.material is not None and not isinstance(self.material, Material):
+            raise ValueError(f"material must be a looks.Material, got {type(self.material).__name__}")
+        if self.varyings is not None:
+            v = np.ascontiguousarray(self.varyings, dtype=np.float32)
+            if v.ndim != 3 or v.shape[1:] != (n, 4):
+                raise ValueError(f"varyings must be (v, {n}, 4), got {v.shape}")
+            object.__setattr__(self, "varyings", read_only(v))
 
     def __getstate__(self):
         # the fields only: what the rasteriser keeps on a batch (``_hierusd_*``) is made again where it is drawn
@@ -141,12 +156,18 @@ class DrawList:
       World-space axis-aligned bound (min, max) of what is drawn (from BBoxCache where known).
     up_axis : {"Y", "Z"}
       The stage's up axis, for automatic cameras.
+    textures : looks.TextureSet or None
+      Every texture the batches' materials read (loaded once for all frames).
+    lights : looks.SceneLights or None
+      The stage's UsdLux lights (None: it has none).
     """
 
     batches: tuple = ()
     prim_paths: tuple = ()
     bounds: np.ndarray | None = None
     up_axis: str = "Y"
+    textures: TextureSet | None = None
+    lights: SceneLights | None = None
 
     def __getstate__(self):
         # the fields only: what the rasteriser keeps on a DrawList (``_hierusd_*``) is made again where it is drawn

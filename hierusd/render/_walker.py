@@ -19,6 +19,7 @@ from ..errors import InputError
 from ..geometry import primitives as _prims
 from ..geometry import tessellate as _tess
 from ..usd.gf import from_gf, from_gf_array
+from .materials import MaterialResolver, reader_primvar_names
 from ..usd.stageio import stage_source
 
 log = logging.getLogger("hierusd.extract")
@@ -48,6 +49,9 @@ class _Geom:
     opacity_const: float | None
     double_sided: bool
     path: str
+    faces: np.ndarray | None = None  # (m,) the face of each triangle (GeomSubsets)
+    primvars: dict | None = None  # name -> (n, w) float32 per vertex or (w,) constant: what materials read
+    subsets: tuple = ()  # ((face indices, subset prim name), ...) of familyName "materialBind"
 
 
 @dataclass
@@ -60,6 +64,7 @@ class Part:
     opacity: np.ndarray  # (k,), NaN where not yet resolved
     path: str
     direct: bool = True  # drawn where it stands (not through an instance or a PointInstancer)
+    looks: tuple = ()  # bound materials: (the gprim's, then one per geom.subsets), None where unbound
 
 
 # --------------------------------------------------------------------------- the walker
@@ -82,7 +87,9 @@ class Extractor:
         self.pi_targets: set = set()
         self.geoms: dict = {}
         self.implicit_cache: dict = {}
-        self.material_cache: dict = {}
+        self.mr = MaterialResolver(stage, time, self.warn)
+        self.reader_names = reader_primvar_names(stage, time)
+        self.looks_cache: dict = {}
         self.proto_alias: list = []  # (prototype path, the instance walked through it), innermost last
         self._pred = Usd.PrimDefaultPredicate
         self._invisible = UsdGeom.Tokens.invisible
@@ -136,7 +143,7 @@ class Extractor:
                 if geom is not None:
                     m = self.rel(prim, root)
                     out.append(Part(geom, m[None], np.full((1, 3), np.nan), np.full(1, np.nan),
-                                     str(prim.GetPath())))
+                                     str(prim.GetPath()), looks=self.looks(prim, geom)))
         elif type_name and prim.IsA(UsdGeom.Gprim):
             self.warn(prim.GetPath(), f"not drawn: {type_name} is not supported by the rasteriser")
         self.walk_children(prim, root, stop, info, out)
@@ -156,12 +163,12 @@ class Extractor:
         if not parts:
             return
         w = self.rel(prim, root)
-        mat = self.material(prim)  # bound on the instance or above it: reaches the prototype's gprims
-        color = mat[0] if mat is not None and mat[0] is not None else \
-            self.inherited_constant(prim, "displayColor", stop)
-        opac = mat[1] if mat is not None and mat[1] is not None else \
-            self.inherited_constant(prim, "displayOpacity", stop)
+        color = self.inherited_constant(prim, "displayColor", stop)
+        opac = self.inherited_constant(prim, "displayOpacity", stop)
         ppath, ipath = str(proto.GetPath()), str(prim.GetPath())
+        # bindings on the instance or above it reach the prototype's gprims: resolved by USD on the
+        # instance proxies (the same for every instance under the same bindings, unless collections)
+        chain, collections = self.mr.chain(prim)
         for p in parts:
             cols = p.colors
             if color is not None:
@@ -171,7 +178,16 @@ class Extractor:
             if opac is not None:
                 ops = ops.copy()
                 ops[np.isnan(ops)] = opac
-            out.append(Part(p.geom, w @ p.mats, cols, ops, ipath + p.path[len(ppath):], False))
+            looks = p.looks
+            proxy = ipath + p.path[len(ppath):]
+            if chain:
+                key = None if collections else (p.path, chain)
+                looks = self.looks_cache.get(key) if key is not None else None
+                if looks is None:
+                    looks = self.looks(self.stage.GetPrimAtPath(proxy), p.geom)
+                    if key is not None:
+                        self.looks_cache[key] = looks
+            out.append(Part(p.geom, w @ p.mats, cols, ops, proxy, False, looks))
 
     def visit_point_instancer(self, prim, root, stop, info, out: list) -> None:
         from pxr import UsdGeom
@@ -238,7 +254,7 @@ class Extractor:
                     ops[fill] = np.broadcast_to(inst_opac[sel][:, None], ops.shape)[fill]
                 elif pi_opac is not None:
                     ops[fill] = pi_opac
-                out.append(Part(p.geom, m, cols.reshape(-1, 3), ops.reshape(-1), p.path, False))
+                out.append(Part(p.geom, m, cols.reshape(-1, 3), ops.reshape(-1), p.path, False, p.looks))
 
     def pi_prototype(self, tprim) -> list:
         from pxr import UsdGeom
@@ -341,17 +357,11 @@ class Extractor:
 
     def shading(self, prim, stop, counts: dict):
         """
-        Colours and opacity of a gprim: its bound material's UsdPreviewSurface values where
-        they are constants, else its own primvars checked against `counts`, else inherited.
+        displayColor and displayOpacity of a gprim: its own primvars checked against `counts`,
+        else inherited constants. (A bound material is the batch's: see `looks`.)
         """
-        mat = self.material(prim)
         out = {}
         for name, width in (("displayColor", 3), ("displayOpacity", 1)):
-            value = mat[0 if width == 3 else 1] if mat is not None else None
-            if value is not None:
-                out[name] = ("constant", np.asarray(value, dtype=np.float64).reshape(1, -1) if width > 1
-                             else np.array([value], dtype=np.float64))
-                continue
             own = self.own_primvar(prim, name)
             if own is not None:
                 interp, a = own
@@ -374,58 +384,53 @@ class Extractor:
         return out["displayColor"], out["displayOpacity"]
 
     # materials
-    def material(self, prim):
+    def looks(self, prim, geom) -> tuple:
+        """The materials bound to `prim` (a gprim or its instance proxy) and to each of its GeomSubsets."""
+        first = self.mr.material_of(prim)
+        rest = []
+        for _faces, name in geom.subsets:
+            sub = prim.GetChild(name)
+            rest.append(self.mr.material_of(sub) if sub else first)
+        return (first, *rest)
+
+    def reader_primvars(self, prim, stop, sizes: dict) -> dict:
         """
-        ``(colour, opacity)`` of the UsdPreviewSurface bound to `prim` (material binding
-        inherited down namespace, per UsdShade), each None where the material does not fix it
-        as a constant; None without a bound material.
+        The primvars of `prim` that material primvar readers may read: name -> (interpolation,
+        (k, w) float64), checked against `sizes`; inherited constants too.
         """
+        out = {}
+        for name in sorted(self.reader_names):
+            own = self.own_primvar(prim, name)
+            if own is not None:
+                interp, a = own
+                want = sizes.get(interp)
+                a2 = a.reshape(want if interp != "constant" else 1, -1) if want and a.size % want == 0 else None
+                if a2 is None or not np.all(np.isfinite(a2)):
+                    self.warn(prim.GetPath(), f"primvars:{name} ({interp}) has {a.size} values, which do not "
+                                              f"divide into {sizes.get(interp, '?')}; ignored")
+                    continue
+                out[name] = (interp, a2)
+                continue
+            c = self.inherited_constant(prim.GetParent(), name, stop) if prim.GetParent() else None
+            if c is not None:
+                out[name] = ("constant", np.asarray(c, dtype=np.float64).reshape(1, -1))
+        return out
+
+    def subsets(self, prim, nfaces: int) -> tuple:
+        """The ``materialBind`` GeomSubsets of a mesh: ((face indices, subset name), ...), checked."""
         from pxr import UsdShade
 
-        mat, _rel = UsdShade.MaterialBindingAPI(prim).ComputeBoundMaterial()
-        if not mat:
-            return None
-        key = str(mat.GetPath())
-        if key not in self.material_cache:
-            self.material_cache[key] = self._preview_surface(mat)
-        return self.material_cache[key]
-
-    def _preview_surface(self, mat):
-        from pxr import UsdShade
-
-        shader = mat.ComputeSurfaceSource()[0]
-        if not shader:
-            return None
-        sid = shader.GetShaderId()
-        if sid != "UsdPreviewSurface":
-            self.warn(mat.GetPath(), f"surface shader {sid or shader.GetPath()} is not a UsdPreviewSurface; "
-                                     "its prims are drawn with their displayColor")
-            return None
-        found = []
-        for name, default in (("diffuseColor", (0.18, 0.18, 0.18)), ("opacity", 1.0)):
-            inp = shader.GetInput(name)
-            attrs = inp.GetValueProducingAttributes() if inp else []
-            if not attrs:
-                found.append(default)  # the shader's own fallback
-                continue
-            a = attrs[0]
-            if UsdShade.Output.IsOutput(a):  # computed by another shader: a texture, a primvar reader
-                src = UsdShade.Shader(a.GetPrim())
-                if src and src.GetShaderId() != "UsdPrimvarReader_float3" and name == "diffuseColor":
-                    self.warn(mat.GetPath(), f"diffuseColor comes from {src.GetShaderId() or src.GetPath()}, "
-                                             "which the rasteriser does not evaluate; drawn with displayColor")
-                found.append(None)
-                continue
-            v = a.Get(self.time)
-            if v is None:
-                found.append(default)
-            else:
-                v = np.asarray(v, dtype=np.float64).ravel()
-                found.append(tuple(float(x) for x in v[:3]) if name == "diffuseColor" and v.size >= 3
-                             else float(v[0]) if v.size else default)
-        if all(f is None for f in found):
-            return None
-        return found[0], found[1]
+        out = []
+        for sub in UsdShade.MaterialBindingAPI(prim).GetMaterialBindSubsets():
+            idx = sub.GetIndicesAttr().Get(self.time)
+            idx = np.asarray(idx if idx is not None else [], dtype=np.int64)
+            bad = (idx < 0) | (idx >= nfaces)
+            if bad.any():
+                self.warn(sub.GetPrim().GetPath(), f"{int(bad.sum())} face indices are outside 0..{nfaces - 1}; "
+                                                   "ignored")
+                idx = idx[~bad]
+            out.append((idx, sub.GetPrim().GetName()))
+        return tuple(out)
 
     def mesh(self, prim, stop) -> _Geom:
         from pxr import UsdGeom
@@ -448,8 +453,10 @@ class Extractor:
             if a is not None and len(a):
                 nrm = (str(mesh.GetNormalsInterpolation()), _view(a, np.float32))
         smooth = mesh.GetSubdivisionSchemeAttr().Get(t) != UsdGeom.Tokens.none
-        return self.polygons(prim, stop, p, counts, idx, None if holes is None else np.asarray(holes), left, nrm,
-                             smooth, bool(mesh.GetDoubleSidedAttr().Get(t)), implicit=False)
+        g = self.polygons(prim, stop, p, counts, idx, None if holes is None else np.asarray(holes), left, nrm,
+                          smooth, bool(mesh.GetDoubleSidedAttr().Get(t)), implicit=False)
+        g.subsets = self.subsets(prim, len(counts))
+        return g
 
     def implicit(self, prim, type_name: str, stop) -> _Geom:
         from pxr import UsdGeom
@@ -498,10 +505,12 @@ class Extractor:
             return g
         # same parameters as an earlier gprim: share its arrays, resolve this prim's own colours
         color, opac = self.shading(prim, stop, {"constant": 1})
+        pvs = {k: np.asarray(a[0], dtype=np.float32) for k, (_i, a) in
+               self.reader_primvars(prim, stop, {"constant": 1}).items()}
         return _Geom(points=shared.points, triangles=shared.triangles, normals=shared.normals, colors=None,
                      opacity=None, color=None if color is None else tuple(float(x) for x in color[1][0]),
                      opacity_const=None if opac is None else float(opac[1][0]), double_sided=double_sided,
-                     path=str(prim.GetPath()))
+                     path=str(prim.GetPath()), faces=shared.faces, primvars=pvs)
 
     def polygons(self, prim, stop, p, counts, idx, holes, left, nrm, smooth, double_sided, implicit) -> _Geom:
         """Triangulate a polygon mesh and lay out its colours, opacity and normals for one batch."""
@@ -529,6 +538,7 @@ class Extractor:
         nf, nfv = len(counts), len(idx)
         sizes = {"constant": 1, "uniform": nf, "vertex": len(p), "varying": len(p), "faceVarying": nfv}
         color, opac = self.shading(prim, stop, {"constant": 1} if implicit else sizes)
+        pvs = self.reader_primvars(prim, stop, {"constant": 1} if implicit else sizes)
         if nrm is not None:
             interp, a = nrm
             a = a.reshape(-1, 3)
@@ -539,7 +549,7 @@ class Extractor:
                 nrm = None
             else:
                 nrm = (interp, a)
-        interps = {x[0] for x in (color, opac, nrm) if x is not None}
+        interps = {x[0] for x in (color, opac, nrm) if x is not None} | {x[0] for x in pvs.values()}
         unweld = bool(interps & {"uniform", "faceVarying"})
         corner_face = np.repeat(np.arange(nf), counts) if "uniform" in interps else None
 
@@ -573,8 +583,10 @@ class Extractor:
         # stored as the batch will hold them (float32 / int32), so batches share these arrays
         f32 = lambda a: None if a is None else np.ascontiguousarray(a, dtype=np.float32)  # noqa: E731
         kw["colors"], kw["opacity"] = f32(kw["colors"]), f32(kw["opacity"])
+        kw["primvars"] = {name: (np.asarray(a[0], dtype=np.float32) if interp == "constant" else f32(gather(interp, a)))
+                          for name, (interp, a) in pvs.items()}
         return _Geom(points=f32(pts), triangles=np.ascontiguousarray(tris, dtype=np.int32), normals=f32(normals),
-                     double_sided=double_sided, path=str(prim.GetPath()), **kw)
+                     double_sided=double_sided, path=str(prim.GetPath()), faces=tri.faces, **kw)
 
 
 class _Skip(Exception):

@@ -34,7 +34,10 @@ from ..geometry.drawlist import DrawList, MeshBatch
 from ..usd.gf import from_gf
 from ..usd import diagnostics
 from ..usd.stageio import stage_source, time_code
+from ..geometry.looks import C_KIND, C_VALUE, I_DIFFUSE, I_OPACITY, I_OPACITY_THRESHOLD, K_CONST
 from ._walker import Extractor, Part
+from .lights import scene_lights
+from .materials import for_batch
 
 DEFAULT_PURPOSES = ("default", "render")
 PURPOSES = ("default", "render", "proxy", "guide")
@@ -99,7 +102,13 @@ def extract_scene(stage, *, time=None, purposes=DEFAULT_PURPOSES, camera_path: s
                  if not (p.direct and any(p.path == x or p.path.startswith(x + "/") for x in targets))]
     batches, paths = _batches(parts)
     up = "Z" if UsdGeom.GetStageUpAxis(stage) == UsdGeom.Tokens.z else "Y"
-    return DrawList(batches=batches, prim_paths=paths, bounds=_world_bound(stage, t, purposes), up_axis=up)
+    textures = ex.mr.texture_set() if any(b.material is not None and b.material.textured for b in batches) else None
+    return DrawList(batches=batches, prim_paths=paths, bounds=_world_bound(stage, t, purposes), up_axis=up,
+                    textures=textures, lights=_lights(stage, t, ex))
+
+
+def _lights(stage, t, ex):
+    return scene_lights(stage, t, ex.warn)
 
 
 def _composition_problems(stage) -> list[tuple[str, str]]:
@@ -123,19 +132,23 @@ def _composition_problems(stage) -> list[tuple[str, str]]:
 def _batches(parts):
     groups: dict = {}
     for p in parts:
+        lk = tuple(id(m) if m is not None else None for m in p.looks)  # resolved once per material path
         if p.geom.opacity is not None or p.geom.opacity_const is not None:
-            groups.setdefault((id(p.geom), None), []).append(p)
+            groups.setdefault((id(p.geom), lk, None), []).append(p)
             continue
         ops = np.where(np.isnan(p.opacity), 1.0, p.opacity)
         if len(ops) == 1:  # one instance (the common case): no np.unique per part
-            groups.setdefault((id(p.geom), float(ops[0])), []).append(p)
+            groups.setdefault((id(p.geom), lk, float(ops[0])), []).append(p)
             continue
         for v in np.unique(ops):
             sel = ops == v
-            part = p if sel.all() else Part(p.geom, p.mats[sel], p.colors[sel], p.opacity[sel], p.path)
-            groups.setdefault((id(p.geom), float(v)), []).append(part)
+            part = p if sel.all() else Part(p.geom, p.mats[sel], p.colors[sel], p.opacity[sel], p.path,
+                                             p.direct, p.looks)
+            groups.setdefault((id(p.geom), lk, float(v)), []).append(part)
     batches, paths = [], []
-    for (_gid, outside_opacity), ps in groups.items():
+    pieces_cache: dict = {}
+    specialised: dict = {}
+    for (_gid, _lk, outside_opacity), ps in groups.items():
         g = ps[0].geom
         mats = np.concatenate([p.mats for p in ps]) if len(ps) > 1 else ps[0].mats
         kw = {}
@@ -159,10 +172,79 @@ def _batches(parts):
             v = g.opacity_const if g.opacity_const is not None else outside_opacity
             if v is not None and v != 1.0:
                 kw["opacity"] = np.full(len(g.points), v, dtype=np.float32)
-        batches.append(MeshBatch(points=g.points, triangles=g.triangles, instances=mats, normals=g.normals,
-                                 double_sided=g.double_sided, prim_id=len(paths), name=ps[0].path, **kw))
-        paths.append(ps[0].path)
+        drawn = False
+        for material, tris in _pieces(g, ps[0].looks, pieces_cache):
+            bkw = dict(kw)
+            if material is not None:
+                key = (id(g), id(material))
+                got = specialised.get(key)
+                if got is None:
+                    got = specialised[key] = _specialise(material, g)
+                material, varyings, fallback = got
+                if fallback is False:
+                    continue  # a constant opacity below a cut-out threshold: nothing shows
+                bkw.update(fallback)
+                bkw["material"], bkw["varyings"] = material, varyings
+            else:
+                st = (g.primvars or {}).get("st")
+                if st is not None and np.ndim(st) == 2 and st.shape[1] >= 2:
+                    v4 = np.zeros((1, len(st), 4), np.float32)
+                    v4[0, :, :2] = st[:, :2]
+                    bkw["varyings"] = v4
+            batches.append(MeshBatch(points=g.points, triangles=tris, instances=mats, normals=g.normals,
+                                     double_sided=g.double_sided, prim_id=len(paths), name=ps[0].path, **bkw))
+            drawn = True
+        if drawn:
+            paths.append(ps[0].path)
     return batches, paths
+
+
+def _pieces(g, looks, cache):
+    """(material, triangles) per material of a geometry: one piece, or one per GeomSubset material."""
+    first = looks[0] if looks else None
+    if not g.subsets or all(m is first for m in looks[1:]):
+        return [(first, g.triangles)]
+    key = (id(g), tuple(id(m) for m in looks))
+    got = cache.get(key)
+    if got is None:
+        nf = int(g.faces.max()) + 1 if len(g.faces) else 0
+        for faces, _name in g.subsets:
+            if len(faces):
+                nf = max(nf, int(faces.max()) + 1)
+        piece = np.zeros(nf, np.int64)
+        for j, (faces, _name) in enumerate(g.subsets, 1):
+            piece[faces] = j
+        tri_piece = piece[g.faces]
+        order: dict = {}
+        for j, m in enumerate(looks):
+            order.setdefault(id(m), (m, []))[1].append(j)
+        got = []
+        for m, js in order.values():
+            sel = np.isin(tri_piece, js)
+            if sel.any():
+                got.append((m, np.ascontiguousarray(g.triangles[sel])))
+        cache[key] = got
+    return got
+
+
+def _specialise(material, g):
+    """The material for geometry `g` (primvars folded, varyings laid out) and the colour fields the
+    rasteriser falls back to; ``fallback`` False when nothing shows (constant opacity under a cut-out)."""
+    m, varyings = for_batch(material, g.primvars or {})
+    t = m.table
+    fallback: dict = {}
+    if t[I_DIFFUSE, C_KIND] == K_CONST:
+        fallback.update(colors=None, instance_colors=None,
+                        color=tuple(float(x) for x in t[I_DIFFUSE, C_VALUE:C_VALUE + 3]))
+    if t[I_OPACITY, C_KIND] == K_CONST:
+        op = float(t[I_OPACITY, C_VALUE])
+        thr = t[I_OPACITY_THRESHOLD]
+        if thr[C_KIND] == K_CONST and thr[C_VALUE] > 0.0:
+            if op < thr[C_VALUE]:
+                return m, varyings, False
+            op = 1.0
+        fallback["opacity"] = None if op == 1.0 else np.full(len(g.points), op, dtype=np.float32)
+    return m, varyings, fallback
 
 
 def _world_bound(stage, t, purposes):
