@@ -4,7 +4,7 @@ import math
 import numpy as np
 import pytest
 
-from hierusd import looks
+from hierusd.geometry import looks
 from hierusd.raster import textures as tx
 
 HALF = looks.half_table()
@@ -14,7 +14,7 @@ def _set(img, slots=None, budget=looks.DEFAULT_TEXTURE_BUDGET):
     return looks.TextureSet.build([("img", img)], slots or [[0]], budget)
 
 
-def _lookup(ts, s, t, wrap=(tx.WRAP_REPEAT, tx.WRAP_REPEAT), d=(0.0, 0.0, 0.0, 0.0), slot=0, fb=(9, 9, 9, 9)):
+def _lookup(ts, s, t, wrap=(looks.WRAP_REPEAT, looks.WRAP_REPEAT), d=(0.0, 0.0, 0.0, 0.0), slot=0, fb=(9, 9, 9, 9)):
     return tx.lookup(ts.texels, HALF, ts.levels, ts.nlevels, ts.slots, slot, s, t, *d, *wrap, *fb)
 
 
@@ -49,7 +49,7 @@ def _ref_bilinear(img_bottom_up, s, t, wrap):
     return out
 
 
-MODES = {"repeat": tx.WRAP_REPEAT, "mirror": tx.WRAP_MIRROR, "clamp": tx.WRAP_CLAMP, "black": tx.WRAP_BLACK}
+MODES = {"repeat": looks.WRAP_REPEAT, "mirror": looks.WRAP_MIRROR, "clamp": looks.WRAP_CLAMP, "black": looks.WRAP_BLACK}
 
 
 @pytest.mark.parametrize("ws", list(MODES))

@@ -28,9 +28,14 @@ from numba import njit
  S_OPACITY) = range(17)
 SURF_LEN = 17
 
-# light rows (hierusd.looks.C_L*)
-_KIND, _POS, _DIR, _COLOR, _DIFF, _SPEC, _FALLOFF = 0, 1, 4, 7, 10, 11, 12
-L_DISTANT, L_SPHERE, L_DISK, L_RECT = 0, 1, 2, 3
+from ..geometry.looks import C_LCOLOR as _COLOR
+from ..geometry.looks import C_LDIFFUSE as _DIFF
+from ..geometry.looks import C_LDIR as _DIR
+from ..geometry.looks import C_LFALLOFF as _FALLOFF
+from ..geometry.looks import C_LKIND as _KIND
+from ..geometry.looks import C_LPOS as _POS
+from ..geometry.looks import C_LSPECULAR as _SPEC
+from ..geometry.looks import L_DISK, L_DISTANT, L_RECT
 
 
 @njit(cache=True)

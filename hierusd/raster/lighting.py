@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .. import looks as _looks
+from ..geometry import looks as _looks
 from .shading import Lights
 
 MODES = ("auto", "stage", "camera", "studio", "none")

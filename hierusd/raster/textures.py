@@ -15,7 +15,7 @@ import math
 
 from numba import njit
 
-WRAP_BLACK, WRAP_CLAMP, WRAP_REPEAT, WRAP_MIRROR = 0, 1, 2, 3
+from ..geometry.looks import WRAP_CLAMP, WRAP_MIRROR, WRAP_REPEAT
 
 
 @njit(cache=True)
