@@ -1,0 +1,126 @@
+"""The shading models against the UsdPreviewSurface specification's formulas, written again in numpy."""
+import math
+
+import numpy as np
+import pytest
+
+from hierusd.geometry import looks
+from hierusd.raster import brdf
+
+
+def _unit(v):
+    v = np.asarray(v, dtype=np.float64)
+    return v / np.linalg.norm(v)
+
+
+def _ref_direct(n, v, l, e, diffuse, specular, metallic, rough, cc, ccr, ior, occ, use_spec):
+    """One light, as the specification and Storm's previewSurface describe it (numpy, no shortcuts)."""
+    h = _unit(l + v)
+    nl, nv, nh, vh = max(n @ l, 0.0), max(n @ v, 0.0), max(n @ h, 0.0), max(v @ h, 0.0)
+    if nl <= 0:
+        return np.zeros(3)
+    fres = (1.0 - vh) ** 5
+
+    def lobe(f0, f90, r):
+        a = max(r, 0.001) ** 2
+        d = a * a / (math.pi * (nh * nh * (a * a - 1) + 1) ** 2)
+        k = a / 2
+        g = nv / (nv * (1 - k) + k) * nl / (nl * (1 - k) + k)
+        f = f0 + (f90 - f0) * fres
+        return f * d * g / (4 * nl * nv) if nv > 0 else np.zeros(3), f
+
+    r2 = ((1 - ior) / (1 + ior)) ** 2
+    diffuse = np.asarray(diffuse, dtype=np.float64)
+    if use_spec:
+        f0, f90, kd = np.asarray(specular, np.float64), np.ones(3), diffuse / math.pi
+    else:
+        sc = 1 + (diffuse - 1) * metallic
+        f0, f90, kd = r2 * sc + (sc - r2 * sc) * metallic, sc, diffuse / math.pi * (1 - metallic)
+    s1, f = lobe(f0, f90, rough)
+    s2 = cc * lobe(np.full(3, r2), np.ones(3), ccr)[0] if cc > 0 else np.zeros(3)
+    kd = kd * (1 - f)
+    return occ * nl * (kd + s1 + s2) * np.asarray(e, np.float64)
+
+
+def _surf(diffuse, specular, metallic, rough, cc, ccr, ior, occ, use_spec, emissive=(0, 0, 0), opacity=1.0):
+    s = np.zeros(brdf.SURF_LEN)
+    s[brdf.S_DR:brdf.S_DB + 1] = diffuse
+    s[brdf.S_SR:brdf.S_SB + 1] = specular
+    s[brdf.S_MET], s[brdf.S_ROUGH], s[brdf.S_CC], s[brdf.S_CCR] = metallic, rough, cc, ccr
+    s[brdf.S_IOR], s[brdf.S_OCC], s[brdf.S_USESPEC] = ior, occ, use_spec
+    s[brdf.S_ER:brdf.S_EB + 1] = emissive
+    s[brdf.S_OPACITY] = opacity
+    return s
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_one_light_matches_the_formulas(seed):
+    rng = np.random.default_rng(seed)
+    for _ in range(200):
+        n = _unit(rng.normal(size=3))
+        v = _unit(n + rng.normal(size=3) * 0.7)
+        l = _unit(n + rng.normal(size=3) * 0.7)
+        params = dict(diffuse=rng.random(3), specular=rng.random(3), metallic=rng.random(), rough=rng.random(),
+                      cc=rng.random() * (seed % 2), ccr=rng.random(), ior=1 + rng.random() * 2,
+                      occ=rng.random(), use_spec=float(seed % 3 == 0))
+        e = rng.random(3) * 3
+        got = brdf.preview_direct(_surf(**params), *n, *v, *l, *e, 1.0, 1.0)
+        np.testing.assert_allclose(got, _ref_direct(n, v, l, e, **params), rtol=1e-9, atol=1e-12)
+
+
+def test_diffuse_and_specular_multipliers_split_the_lobes():
+    n, v, l = np.array([0, 0, 1.0]), _unit([0.3, 0, 1]), _unit([-0.2, 0.1, 1])
+    p = dict(diffuse=(0.5, 0.4, 0.3), specular=(0, 0, 0), metallic=0.0, rough=0.3, cc=0.0, ccr=0.1, ior=1.5,
+             occ=1.0, use_spec=0.0)
+    both = np.array(brdf.preview_direct(_surf(**p), *n, *v, *l, 1, 1, 1, 1.0, 1.0))
+    dif = np.array(brdf.preview_direct(_surf(**p), *n, *v, *l, 1, 1, 1, 1.0, 0.0))
+    spec = np.array(brdf.preview_direct(_surf(**p), *n, *v, *l, 1, 1, 1, 0.0, 1.0))
+    np.testing.assert_allclose(dif + spec, both, rtol=1e-12)
+    assert np.all(dif > 0) and np.all(spec > 0)
+
+
+def test_lights_fall_off_as_their_kind_says():
+    rows = np.stack([looks.light_row(looks.L_DISTANT, (0, 0, 0), (0, 0, -1), (1, 1, 1), falloff=0),
+                     looks.light_row(looks.L_SPHERE, (0, 0, 2), (0, 0, -1), (1, 1, 1)),
+                     looks.light_row(looks.L_RECT, (0, 3, 4), (0, 0, -1), (1, 1, 1))])
+    lx, ly, lz, f = brdf.light_dir(rows, 0, 5.0, 5.0, 5.0)
+    assert (lx, ly, lz, f) == (0.0, 0.0, 1.0, 1.0)
+    lx, ly, lz, f = brdf.light_dir(rows, 1, 0.0, 0.0, 0.0)
+    assert (lx, ly, lz) == (0.0, 0.0, 1.0) and f == pytest.approx(1 / 4)
+    lx, ly, lz, f = brdf.light_dir(rows, 2, 0.0, 0.0, 0.0)  # 5 away, the emitter's cosine 4/5
+    assert f == pytest.approx((1 / 25) * 0.8)
+
+
+def test_a_constant_dome_lights_a_lambertian_with_its_radiance():
+    """Specular workflow with specularColor 0 and the dome's specular multiplier 0: radiance = albedo x L."""
+    env = looks.Environment.constant((0.5, 1.0, 2.0))
+    s = _surf(diffuse=(0.2, 0.4, 0.8), specular=(0, 0, 0), metallic=0, rough=0.5, cc=0, ccr=0.01, ior=1.5, occ=1,
+              use_spec=1.0)
+    lut = looks.brdf_lut()
+    for n in ((0, 0, 1.0), _unit([1, 2, 3]), _unit([-1, 0.2, -0.4])):
+        n = np.asarray(n)
+        got = brdf.preview_dome(s, *n, *n, env.sh, env.prefiltered, np.eye(3), 1.0, 0.0, lut)
+        np.testing.assert_allclose(got, (0.1, 0.4, 1.6), rtol=1e-5)
+
+
+def test_split_sum_table_is_the_lobes_integral_for_a_white_furnace():
+    """A white constant dome seen by a perfect white mirror-ish lobe: F0 A + B with F0 = 1 is the lobe's
+    directional albedo, at most 1 and close to it for smooth surfaces."""
+    lut = looks.brdf_lut()
+    a, b = lut[..., 0], lut[..., 1]
+    assert np.all(a + b <= 1.0 + 1e-6)
+    assert (a + b)[-1, 0] > 0.98  # n.v near 1, roughness near 0
+
+
+def test_simple_lighting_is_storms_blinn_phong():
+    rows = looks.light_row(looks.L_SPHERE, (0, 0, 5), (0, 0, -1), (1, 1, 1), falloff=0)[None]
+    n = _unit([0.2, 0.1, 1])
+    p = np.array([0.1, -0.2, 0.0])
+    back = np.array([0.0, 0.0, 1.0])
+    got = brdf.simple_lighting(0.5, 0.25, 0.125, *n, *p, *back, rows, 0.004, 0.0, 0.1, 32.0, False,
+                               np.zeros((9, 3)), np.zeros((1, 1, 1, 3), np.float32), np.eye(3), 1.0, 1.0,
+                               looks.brdf_lut())
+    l = _unit(np.array([0, 0, 5.0]) - p)
+    h = _unit(l + back)
+    want = 0.004 + max(n @ l, 0) * np.array([0.5, 0.25, 0.125]) + max(n @ h, 0) ** 32 * 0.1
+    np.testing.assert_allclose(got, want, rtol=1e-12)
