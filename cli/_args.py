@@ -4,7 +4,7 @@ from __future__ import annotations
 import argparse
 import re
 
-from hierusd import DEFAULT_VIEW, MAX_SIZE
+from hierusd import DEFAULT_VIEW, LIGHTING_MODES, MAX_SIZE
 
 
 def parse_size(text: str) -> tuple[int, int]:
@@ -141,6 +141,18 @@ def background_value(text: str | None, flag: str = "--background"):
         raise InputError(None, flag, f"background must be R,G,B or R,G,B,A with values in 0..1, "
                                      f"or 'transparent', got {text!r}")
     return vals
+
+
+LIGHTS_HELP = ("lighting: auto = the stage's UsdLux lights when it has any, else camera; stage = only the "
+               "stage's lights; camera = usdview's default camera light (a point light at the eye, ambient 0.01, "
+               "usdview's default material for prims without one); studio = hierusd's earlier headlight + key "
+               "light rig; none = unlit base colours (default: auto, so a lit asset looks as its author lit it "
+               "and an unlit one as usdview shows it)")
+
+
+def add_lights_arg(group) -> None:
+    """``--lights MODE``: how a stage is lit (render, turntable, poser)."""
+    group.add_argument("--lights", choices=LIGHTING_MODES, default="auto", metavar="MODE", help=LIGHTS_HELP)
 
 
 def add_camera_args(parser: argparse.ArgumentParser, size: tuple[int, int] = (512, 512), *,

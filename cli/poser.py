@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import argparse
 
-from ._args import parse_size
+from ._args import add_lights_arg, parse_size
 
 
 def register(sub) -> argparse.ArgumentParser:
@@ -28,13 +28,15 @@ def register(sub) -> argparse.ArgumentParser:
                    help="where edits go: 'layer' = STEM.pose.usda beside the stage, sublayering it "
                         "(the stage is untouched); 'stage' = the stage's own file (default: layer)")
     p.add_argument("--open", action="store_true", help="open the page in the default web browser")
+    add_lights_arg(p)
     return p
 
 
 def run(args, console) -> int:
     from hierusd import make_poser
 
-    server = make_poser(args.stage, port=args.port, edit=args.edit, size=args.size, log=console.debug)
+    server = make_poser(args.stage, port=args.port, edit=args.edit, size=args.size, log=console.debug,
+                        lights=args.lights)
     session = server.session
     try:
         if session.continued:

@@ -11,6 +11,7 @@ from ._args import (
     add_camera_args,
     add_framing_args,
     add_json_arg,
+    add_lights_arg,
     background_value,
     size_value,
     time_help,
@@ -59,6 +60,7 @@ def register(sub):
                         "(default: only 'default' and 'render')")
     g.add_argument("--wireframe", action="store_true", help="overlay the triangle edges")
     g.add_argument("--flat", action="store_true", help="flat shading (face normals) instead of smooth")
+    add_lights_arg(g)
     add_json_arg(p)
     return p
 
@@ -89,7 +91,7 @@ def run(args, console) -> int:
                          background=background, purposes=purposes, wireframe=args.wireframe,
                          shading="flat" if args.flat else "smooth", azimuth=getattr(args, "azimuth", DEFAULT_VIEW["azimuth"]),
                          elevation=getattr(args, "elevation", DEFAULT_VIEW["elevation"]), fov=args.fov, warnings=warnings,
-                         ids=ids, fit=args.fit, padding=args.padding)
+                         ids=ids, fit=args.fit, padding=args.padding, lights=args.lights)
     seconds = _time.perf_counter() - t0
     for w in warnings:
         console.warn(w)
@@ -99,6 +101,7 @@ def run(args, console) -> int:
             "output": str(args.output), "stage": str(args.stage), "width": size[0], "height": size[1],
             "camera": args.camera, "time": used,
             "time_source": source, "aa": args.aa, "aovs": list(aovs), "purposes": list(purposes),
+            "lights": args.lights,
             "coverage": round(covered, 6), "seconds": round(seconds, 3), "warnings": warnings,
             "ids": ids,
         }, indent=2))

@@ -13,6 +13,7 @@ from ._args import (
     background_value,
     add_hidden_alias,
     add_json_arg,
+    add_lights_arg,
     finite_float,
     parse_size,
     positive_int,
@@ -90,6 +91,7 @@ def register(sub):
                    help="supersampling, N x N samples per pixel (default: 1)")
     g.add_argument("--background", default=None, metavar="R,G,B[,A]",
                    help="linear background colour in 0..1, or 'transparent' (default: the rasteriser's dark slate)")
+    add_lights_arg(g)
     g = p.add_argument_group("extra outputs")
     g.add_argument("--gif", action="store_true", help="also write NAME.gif")
     g.add_argument("--webp", action="store_true",
@@ -180,7 +182,7 @@ def run(args, console) -> int:
         pattern=args.pattern, fmt=args.fmt, start_frame=args.start_frame, fov=args.fov, aa=args.aa,
         gif=args.gif, webp=args.webp, sheet=args.sheet or bool(args.report), sheet_tile=args.sheet_tile, fps=args.fps,
         golden=args.golden,
-        update_golden=args.update_golden,
+        update_golden=args.update_golden, lights=args.lights,
         thresholds=Thresholds(fail=args.fail, failpercent=args.failpercent, hardfail=args.hardfail,
                               warn=args.warn, warnpercent=args.warnpercent))
 

@@ -132,6 +132,8 @@ _API = {
     "warmup_kernels": "raster",  # compile every kernel into numba's cache (hierusd warmup)
     "Frame": "raster",
     "Lights": "raster",
+    "Lighting": "raster.lighting",
+    "LIGHTING_MODES": "geometry.looks",  # --lights: auto, stage, camera, studio, none
     # interactive posing
     "make_poser": "poser.http",
     "PoserSession": "poser.session",

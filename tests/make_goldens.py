@@ -40,7 +40,9 @@ def render_golden(name: str, out: Path) -> None:
     from hierusd.render.stage import render_stage
 
     stage, camera, time, extra = GOLDENS[name]
-    render_stage(STAGES / stage, out, size=SIZE, camera=camera, time=time, **extra)
+    # the studio rig they were made with (hierusd's lighting before usdview's camera light became the
+    # default), whose shading tests/test_raster.py checks against the Lambert formula
+    render_stage(STAGES / stage, out, size=SIZE, camera=camera, time=time, **{"lights": "studio", **extra})
 
 
 def main(argv=None) -> int:

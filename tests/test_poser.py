@@ -230,7 +230,10 @@ def test_frames_are_the_pixels_write_image_writes(running, tmp_path):
 
     server, c, arm = running
     s = server.session
-    frame = raster.render(extract_scene(s.stage), s.camera(30.0, 20.0, 96, 64), 96, 64)
+    from hierusd.raster.lighting import for_drawlist
+
+    dl = extract_scene(s.stage)
+    frame = raster.render(dl, s.camera(30.0, 20.0, 96, 64), 96, 64, lights=for_drawlist("auto", dl))  # the default
     imageio.write_image(tmp_path / "f.png", frame)
     want = decode_png((tmp_path / "f.png").read_bytes())
     np.testing.assert_array_equal(decode_png(srgb.encode_png(frame)), want)

@@ -312,6 +312,9 @@ def pyramid_bytes(width: int, height: int, channels: int) -> int:
 
 # --------------------------------------------------------------------------- lights
 
+#: How a stage is lit (``--lights``; :mod:`hierusd.raster.lighting` draws each).
+LIGHTING_MODES = ("auto", "stage", "camera", "studio", "none")
+
 L_DISTANT, L_SPHERE, L_DISK, L_RECT = 0, 1, 2, 3
 LIGHT_KINDS = {"DistantLight": L_DISTANT, "SphereLight": L_SPHERE, "DiskLight": L_DISK, "RectLight": L_RECT}
 C_LKIND = 0

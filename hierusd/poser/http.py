@@ -210,7 +210,8 @@ class PoserServer(ThreadingHTTPServer):
 
 
 def make_poser(stage_path: PathLike, *, port: int = 8000, edit: str = "layer",
-               size: tuple[int, int] = (640, 480), log: Callable[[str], None] | None = None) -> "PoserServer":
+               size: tuple[int, int] = (640, 480), log: Callable[[str], None] | None = None,
+               lights: str = "auto") -> "PoserServer":
     """
     Open `stage_path` for posing and bind the server on 127.0.0.1 (not yet serving).
 
@@ -226,6 +227,8 @@ def make_poser(stage_path: PathLike, *, port: int = 8000, edit: str = "layer",
       The page's image size in pixels.
     log : callable, optional
       Receives one line per request.
+    lights : {"auto", "stage", "camera", "studio", "none"}
+      How the stage is lit (see :mod:`hierusd.raster.lighting`).
 
     Returns
     -------
@@ -242,7 +245,7 @@ def make_poser(stage_path: PathLike, *, port: int = 8000, edit: str = "layer",
     if not (1 <= size[0] <= MAX_SIDE and 1 <= size[1] <= MAX_SIDE):
         raise InputError(None, None, f"--size must be at most {MAX_SIDE}x{MAX_SIDE} for the poser, "
                                      f"got {size[0]}x{size[1]}")
-    session = PoserSession(stage_path, edit=edit, size=size)
+    session = PoserSession(stage_path, edit=edit, size=size, lights=lights)
     try:
         return PoserServer(session, port=port, log=log)
     except OSError as exc:

@@ -40,6 +40,7 @@ from .._types import PathLike
 from ..authoring import articulation
 from ..errors import InputError
 from ..geometry import camera as cam
+from ..geometry.looks import LIGHTING_MODES
 from ..images import srgb
 from ..render.extract import extract_scene
 from ..usd import stageio
@@ -103,14 +104,21 @@ class PoserSession:
       the stage's own root layer, saved back in place.
     size : (int, int)
       Default image size for the page, in pixels.
+    lights : {"auto", "stage", "camera", "studio", "none"}
+      How the stage is lit (see :mod:`hierusd.raster.lighting`).
     """
 
-    def __init__(self, stage_path: PathLike, *, edit: str = "layer", size: tuple[int, int] = (640, 480)):
+    def __init__(self, stage_path: PathLike, *, edit: str = "layer", size: tuple[int, int] = (640, 480),
+                 lights: str = "auto"):
         from pxr import Sdf, Usd
 
 
         if edit not in EDIT_MODES:
             raise ValueError(f"edit must be one of {EDIT_MODES}, got {edit!r}")
+        if lights not in LIGHTING_MODES:
+            raise InputError(None, None, f"--lights must be one of {', '.join(LIGHTING_MODES)}, got {lights!r}")
+        self.lights = lights
+        self._lighting = (None, None)  # (the drawlist, its Lighting)
         base = stageio.open_stage(stage_path)  # InputError naming the file as given
         self.path = Path(stage_path).resolve()
         self.folder = self.path.parent
@@ -469,8 +477,12 @@ class PoserSession:
     def _render(self, az, el, w, h, zoom, time_code=None) -> bytes:
         from .. import raster  # numba: loaded with the first frame
 
+        from ..raster.lighting import for_drawlist  # (numba, as above)
+
         drawlist = self._scene.get(time_code)
-        frame = raster.render(drawlist, self.camera(az, el, w, h, zoom), w, h)
+        if self._lighting[0] is not drawlist:
+            self._lighting = (drawlist, for_drawlist(self.lights, drawlist))
+        frame = raster.render(drawlist, self.camera(az, el, w, h, zoom), w, h, lights=self._lighting[1])
         return srgb.encode_png(srgb.encode8(frame.rgba))
 
 

@@ -23,9 +23,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..geometry import looks as _looks
+from ..geometry.looks import LIGHTING_MODES
 from .shading import Lights
 
-MODES = ("auto", "stage", "camera", "studio", "none")
 SCENE_AMBIENT = 0.01
 MATERIAL_AMBIENT = 0.2
 MATERIAL_SPECULAR = 0.1
@@ -46,8 +46,8 @@ def brdf_table() -> np.ndarray:
 
 def resolve_mode(mode: str, drawlist) -> str:
     """``auto`` -> ``stage`` when `drawlist` has lights, else ``camera``; other modes are kept."""
-    if mode not in MODES:
-        raise ValueError(f"unknown lighting mode {mode!r}; known: {', '.join(MODES)}")
+    if mode not in LIGHTING_MODES:
+        raise ValueError(f"unknown lighting mode {mode!r}; known: {', '.join(LIGHTING_MODES)}")
     if mode == "auto":
         return "stage" if getattr(drawlist, "lights", None) is not None and len(drawlist.lights) else "camera"
     return mode
@@ -94,8 +94,28 @@ class Lighting:
     rig: Lights = field(default_factory=Lights)
 
     def __post_init__(self):
-        if self.mode not in MODES[1:]:
-            raise ValueError(f"mode must be one of {', '.join(MODES[1:])} (resolve 'auto' first), got {self.mode!r}")
+        if self.mode not in LIGHTING_MODES[1:]:
+            raise ValueError(f"mode must be one of {', '.join(LIGHTING_MODES[1:])} (resolve 'auto' first), got {self.mode!r}")
+
+    @property
+    def ambient(self) -> float:
+        """The ambient term of the plain shading pass's two-light form (`world`)."""
+        return self.rig.ambient if self.mode == "studio" else (1.0 if self.mode == "none" else
+                                                                2 * SCENE_AMBIENT * MATERIAL_AMBIENT)
+
+    def world(self, camera_to_world):
+        """
+        The plain shading pass's two-light form (`Lights.world`): exact for ``studio``; for the others
+        the light along the view axis (the camera light of a distant subject) until the tile kernels
+        draw through `frame`.
+        """
+        if self.mode == "studio":
+            return self.rig.world(camera_to_world)
+        R = np.asarray(camera_to_world, dtype=np.float64)[:3, :3]
+        d = R @ np.array([0.0, 0.0, 1.0])
+        d = d / np.linalg.norm(d)
+        on = 0.0 if self.mode == "none" else 1.0
+        return np.array([d, d]), np.array([on, 0.0])
 
     def frame(self, camera_to_world) -> FrameLights:
         """The frame's arrays for a camera at `camera_to_world` (4, 4)."""
@@ -126,3 +146,14 @@ class Lighting:
             kw.update(albedo_ambient=self.rig.ambient, light_scale=math.pi, brdf_dome=self.rig.ambient > 0,
                       sh=amb.sh, prefiltered=amb.prefiltered)
         return FrameLights(lights=np.ascontiguousarray(rows, dtype=np.float64), **kw)
+
+
+def for_drawlist(lights, drawlist) -> "Lighting | Lights":
+    """
+    What `render` draws `drawlist` with: a mode name (``auto`` resolved on the DrawList), a
+    `Lighting`, or a `Lights` rig (the studio mode with that rig).
+    """
+    if isinstance(lights, (Lighting, Lights)):
+        return lights
+    mode = resolve_mode("auto" if lights is None else str(lights), drawlist)
+    return Lighting(mode, scene=getattr(drawlist, "lights", None))

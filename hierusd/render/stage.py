@@ -19,6 +19,7 @@ from .._version import __version__
 from ..errors import InputError
 from ..geometry.camera import frame_bounds
 from ..geometry.drawlist import AOVS, MAX_SIZE
+from ..geometry.looks import LIGHTING_MODES
 from ..images import imageio as _imageio
 from ..images.imageio import BYTE_FORMATS, FLOAT_FORMATS
 from ..usd.stageio import AUTO_TIME, open_stage, resolve_time, time_code
@@ -128,7 +129,7 @@ def render_stage(stage_or_path, output: PathLike | None = None, *, size: tuple[i
                  camera: str | None = None, time: float | None | str = AUTO_TIME, aa: int = 1, aovs: Sequence[str] = (),
                  background: Sequence[float] | None = None, purposes: Sequence[str] = ("default", "render"),
                  wireframe: bool = False, shading: str = "smooth", azimuth: float = DEFAULT_VIEW["azimuth"],
-                 elevation: float = DEFAULT_VIEW["elevation"], fov: float = DEFAULT_VIEW["fov"], lights=None,
+                 elevation: float = DEFAULT_VIEW["elevation"], fov: float = DEFAULT_VIEW["fov"], lights="auto",
                  warnings: list | None = None, ids: list | None = None, fit: str = "box", padding: float = 0.1):
     """
     Render a stage to a Frame, and to `output` when given.
@@ -162,7 +163,10 @@ def render_stage(stage_or_path, output: PathLike | None = None, *, size: tuple[i
     shading : {"smooth", "flat"}
     azimuth, elevation, fov : float
       The automatic camera's view, in degrees (ignored with `camera`).
-    lights : hierusd.raster.Lights, optional
+    lights : str or hierusd.raster.Lighting or hierusd.raster.Lights
+      ``auto`` (the default: the stage's UsdLux lights when it has any, else usdview's camera
+      light), ``stage``, ``camera``, ``studio`` (hierusd's earlier rig) or ``none`` (unlit);
+      see :mod:`hierusd.raster.lighting`.
     fit : {"box", "sphere"}
       How close the automatic camera comes (see `stage_camera`); ignored with `camera`.
     padding : float
@@ -184,11 +188,14 @@ def render_stage(stage_or_path, output: PathLike | None = None, *, size: tuple[i
       A bad option, an unreadable stage, an unknown camera; nothing is written.
     """
     from ..raster import render as _render  # numba: loaded when a frame is drawn
+    from ..raster.lighting import for_drawlist  # (numba, as above)
 
     aovs = tuple(aovs)
     width, height = check_render_args(output, size, aa, aovs, background)
     if shading not in ("smooth", "flat"):
         raise InputError(None, None, f"shading must be smooth or flat, got {shading!r}")
+    if isinstance(lights, str) and lights not in LIGHTING_MODES:
+        raise InputError(None, None, f"lights must be one of {', '.join(LIGHTING_MODES)}, got {lights!r}")
     if not isinstance(time, str):
         time_code(time, where=None)  # InputError on a bad time, before the stage is opened
     if isinstance(stage_or_path, (str, Path)):
@@ -211,7 +218,10 @@ def render_stage(stage_or_path, output: PathLike | None = None, *, size: tuple[i
     cam, cam_desc = stage_camera(stage, drawlist, camera, time, width, height,
                                  azimuth=azimuth, elevation=elevation, fov=fov, fit=fit, padding=padding)
     kw = {} if background is None else {"background": tuple(float(x) for x in background)}
-    frame = _render(drawlist, cam, width, height, aa=int(aa), lights=lights, aovs=aovs, wireframe=wireframe,
+    lighting = for_drawlist(lights, drawlist)
+    if lights == "stage" and drawlist.lights is None:
+        warnings.append(f"{stage_name}: the stage has no lights (--lights stage): only the ambient light shows")
+    frame = _render(drawlist, cam, width, height, aa=int(aa), lights=lighting, aovs=aovs, wireframe=wireframe,
                     shading=shading, **kw)
     if output is not None:
         meta = {"hierusd:stage": stage_name, "hierusd:camera": cam_desc,

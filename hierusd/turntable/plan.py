@@ -20,6 +20,7 @@ from typing import Sequence
 from .._fs import may_access
 from .._types import PathLike
 from ..errors import InputError
+from ..geometry.looks import LIGHTING_MODES as LIGHT_MODES
 from ..usd.stageio import AUTO_TIME
 from .golden import Thresholds
 
@@ -96,6 +97,9 @@ class TurntableOptions:
     update_golden : bool
       Write the produced frames into `golden` instead of comparing.
     thresholds : Thresholds
+    lights : {"auto", "stage", "camera", "studio", "none"}
+      How the asset is lit (see :mod:`hierusd.raster.lighting`): ``auto`` is the stage's UsdLux
+      lights when it has any, else usdview's camera light.
     """
 
     frames: int = 36
@@ -121,6 +125,7 @@ class TurntableOptions:
     golden: str | None = None
     update_golden: bool = False
     thresholds: Thresholds = field(default_factory=Thresholds)
+    lights: str = "auto"
 
     def __post_init__(self):
         if not isinstance(self.frames, int) or isinstance(self.frames, bool) or self.frames < 1:
@@ -175,6 +180,8 @@ class TurntableOptions:
             raise InputError(None, None, f"--sheet-tile must be a whole number >= 8, got {self.sheet_tile!r}")
         if self.sheet_columns is not None and self.sheet_columns < 1:
             raise InputError(None, None, f"--sheet-columns must be >= 1, got {self.sheet_columns}")
+        if self.lights not in LIGHT_MODES:
+            raise InputError(None, None, f"--lights must be one of {', '.join(LIGHT_MODES)}, got {self.lights!r}")
         # validates the pattern against the frame count before anything renders
         frame_names(self.resolved_pattern, "x", self.frames, self.start_frame)
 
@@ -202,7 +209,7 @@ class TurntableOptions:
         """The options that change the pixels of a frame (the resume key's part)."""
         return {k: v for k, v in self.to_dict().items()
                 if k in ("frames", "elevation", "start_azimuth", "fit", "padding", "size", "time", "animate",
-                         "pattern", "fmt", "start_frame", "fov", "aa", "background")} | {"pattern": self.resolved_pattern}
+                         "pattern", "fmt", "start_frame", "fov", "aa", "background", "lights")} | {"pattern": self.resolved_pattern}
 
 
 _HASHES = re.compile(r"#+")

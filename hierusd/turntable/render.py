@@ -275,6 +275,7 @@ def render_frames(stage_path: PathLike, plan: TurntablePlan, options: TurntableO
         stage = open_stage(stage_path)
         prepared = prepare_turntable(stage_path, options, scene=False, stage=stage)
     from .. import raster as _raster  # numba: loaded when frames are drawn
+    from ..raster.lighting import for_drawlist  # (numba, as above)
     key, times, cameras = prepared["key"], prepared["times"], prepared["cameras"]
     out_dir = Path(plan.out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -284,6 +285,7 @@ def render_frames(stage_path: PathLike, plan: TurntablePlan, options: TurntableO
     kwargs: dict[str, Any] = {"aa": options.aa}
     if options.background is not None:
         kwargs["background"] = options.background
+    lighting = None  # (the scene, its Lighting)
     # one frame at a time in flight on the writer thread: the frame-buffer pool's two sets are then
     # enough (the frame being written, the frame being rendered); decided on the best render and
     # write times of the second and third frames rendered (the first also pays for the scene's first draw)
@@ -317,7 +319,9 @@ def render_frames(stage_path: PathLike, plan: TurntablePlan, options: TurntableO
                 dl = _scene(stage, stage_path, key, times[i])
             extract_s += _time.perf_counter() - te
             tr = _time.perf_counter()
-            frame = _raster.render(dl, cameras[i], w, h, **kwargs)
+            if lighting is None or lighting[0] is not dl:
+                lighting = (dl, for_drawlist(options.lights, dl))  # one per scene: the rasteriser keeps its arrays
+            frame = _raster.render(dl, cameras[i], w, h, lights=lighting[1], **kwargs)
             meta = {KEY_ATTRIBUTE: key, "hierusd:frame": str(plan.frame_numbers[i])}
             if writer is None:
                 tw = _time.perf_counter()
@@ -555,7 +559,7 @@ def render_turntable(stage_path: PathLike, out_dir: PathLike, *, frames: int = 3
                      fail: float = 0.02, failpercent: float = 0.1, hardfail: float | None = 0.5,
                      warn: float = 0.01, warnpercent: float = 0.0, fps: float = 12.0,
                      start_frame: int = 1, sheet_tile: int = 256, sheet_columns: int | None = None,
-                     resume: bool = False, name: str | None = None) -> TurntableResult:
+                     resume: bool = False, name: str | None = None, lights: str = "auto") -> TurntableResult:
     """
     Render a turntable of one stage into `out_dir`.
 
@@ -572,7 +576,7 @@ def render_turntable(stage_path: PathLike, out_dir: PathLike, *, frames: int = 3
     frames, elevation, start_azimuth, fit, padding, size, time, animate, fmt, pattern, gif, webp, sheet, aa,
     fov, background,
     golden, update_golden, fail, failpercent, hardfail, warn, warnpercent, fps, start_frame, sheet_tile,
-    sheet_columns
+    sheet_columns, lights
       As :class:`TurntableOptions` / :class:`Thresholds`.
     resume : bool
       Keep frames that already exist with the same inputs.
@@ -589,7 +593,7 @@ def render_turntable(stage_path: PathLike, out_dir: PathLike, *, frames: int = 3
         padding=float(padding), size=tuple(size), time=time, animate=animate, fmt=fmt,
         pattern=pattern, gif=gif, webp=webp, sheet=sheet, aa=aa, fov=float(fov), background=background,
         golden=None if golden is None else str(golden), update_golden=update_golden, fps=float(fps),
-        start_frame=start_frame, sheet_tile=sheet_tile, sheet_columns=sheet_columns,
+        start_frame=start_frame, sheet_tile=sheet_tile, sheet_columns=sheet_columns, lights=lights,
         thresholds=Thresholds(fail=fail, failpercent=failpercent, hardfail=hardfail, warn=warn,
                               warnpercent=warnpercent))
     check_out_folder(out_dir)

@@ -18,7 +18,9 @@ from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parents[2]
-OPTIONS = ["--frames", "4", "--size", "64x64", "--elevation", "20"]
+# the goldens were made under the studio rig (hierusd's lighting before the camera-light default), whose
+# shading tests/test_raster.py checks against the Lambert formula; they keep it
+OPTIONS = ["--frames", "4", "--size", "64x64", "--elevation", "20", "--lights", "studio"]
 
 
 def sample_stages(folder: Path) -> list[str]:
