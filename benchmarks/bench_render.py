@@ -291,6 +291,81 @@ def start_to_png(cache_dir: str | None) -> float:
         return time.perf_counter() - t
 
 
+def looks_rows(cache: Path, size=(512, 512), reps: int = 9) -> list:
+    """
+    Issue 16's costs, measured in one process, the configurations taking turns frame by frame:
+    the 320k-triangle icosphere untextured vs. with one 2048^2 texture on its diffuseColor (its st
+    from the sphere's longitude and latitude), and lit by the camera light vs. the stage's lights
+    (one distant light and a dome). Returns rows (name, median ms, ratio to its baseline).
+    """
+    import numpy as np
+    from hierusd.geometry import looks
+    from hierusd.geometry.drawlist import DrawList, MeshBatch
+    from hierusd.raster import render
+    from hierusd.raster.lighting import Lighting
+
+    v, f, n = make_mesh("ico", 7, cache)
+    st = np.stack([np.arctan2(v[:, 0], v[:, 2]) / (2 * np.pi) + 0.5, np.arccos(np.clip(v[:, 1], -1, 1)) / np.pi], 1)
+    varyings = np.zeros((1, len(v), 4), np.float32)
+    varyings[0, :, :2] = st
+    yy, xx = np.mgrid[0:2048, 0:2048] / 2048.0
+    img = np.stack([0.5 + 0.5 * np.sin(40 * xx), 0.5 + 0.5 * np.sin(30 * yy), 0.5 + 0.25 * np.sin(50 * (xx + yy))],
+                   -1).astype(np.float32)
+    ts = looks.TextureSet.build([("bench", img)], [[0]])
+    table = looks.default_table()
+    row = looks.constant_row(0.0)
+    row[looks.C_KIND], row[looks.C_SLOT], row[looks.C_WIDTH], row[looks.C_TEX] = looks.K_TEXTURE, 0, 3, 0
+    row[looks.C_WRAP_S] = row[looks.C_WRAP_T] = looks.WRAP_REPEAT
+    table[looks.I_DIFFUSE] = row
+    textured = looks.Material(table=table, primvars=("st",), name="/bench/textured", st_slot=0)
+    plain_m = looks.Material(table=looks.default_table(), primvars=(), name="/bench/plain")
+    inst = np.eye(4)[None]
+    dls = {
+        "untextured": DrawList([MeshBatch(points=v, triangles=f, normals=n, instances=inst, material=plain_m)]),
+        "textured 2048^2": DrawList([MeshBatch(points=v, triangles=f, normals=n, instances=inst, material=textured,
+                                               varyings=varyings)], textures=ts),
+    }
+    scene = looks.SceneLights(lights=[looks.light_row(looks.L_DISTANT, (0, 0, 0), (-0.3, -1, -0.5), (2.0,) * 3,
+                                                      falloff=0)],
+                              dome=looks.Environment.constant((0.3, 0.35, 0.4)), names=("/sun", "/sky"))
+    configs = {"camera light": ("untextured", Lighting("camera")),
+               "stage lights (distant + dome)": ("untextured", Lighting("stage", scene=scene)),
+               "textured 2048^2 (camera light)": ("textured 2048^2", Lighting("camera"))}
+    cam = camera_for(inst, size)
+    times: dict = {k: [] for k in configs}
+    for k, (dl, lt) in configs.items():  # first frames: compile / load the kernels
+        render(dls[dl], cam, size[0], size[1], lights=lt)
+    for _ in range(reps):
+        for k, (dl, lt) in configs.items():
+            t = time.perf_counter()
+            render(dls[dl], cam, size[0], size[1], lights=lt)
+            times[k].append(time.perf_counter() - t)
+    med = {k: statistics.median(t) * 1e3 for k, t in times.items()}
+    return [("ico-320k untextured, camera light", med["camera light"], 1.0),
+            ("ico-320k, one 2048^2 texture", med["textured 2048^2 (camera light)"],
+             med["textured 2048^2 (camera light)"] / med["camera light"]),
+            ("ico-320k, stage lights: distant + dome", med["stage lights (distant + dome)"],
+             med["stage lights (distant + dome)"] / med["camera light"])]
+
+
+def print_looks(cache: Path, size=(512, 512), reps: int = 9) -> None:
+    from hierusd.geometry import looks
+
+    rows = looks_rows(cache, size, reps)
+    print(f"\n# materials and lights, {size[0]}x{size[1]}, one process, configurations taking turns "
+          f"(targets: texture <= 1.5x, stage lights <= 1.3x the camera light)")
+    print("| frame | median ms | x the untextured camera-light frame |")
+    print("|---|---|---|")
+    for name, ms, ratio in rows:
+        print(f"| {name} | {ms:.1f} | {ratio:.2f}x |")
+    full = looks.pyramid_bytes(2048, 2048, 3)
+    kept = looks.pyramid_bytes(1024, 1024, 3)
+    print(f"# texture memory: one 2048^2 RGB texture with its mip levels {full / 2**20:.1f} MiB (half floats); "
+          f"50 of them {50 * full / 2**30:.2f} GiB, over the default budget of "
+          f"{looks.DEFAULT_TEXTURE_BUDGET / 2**30:.0f} GiB, so each is kept at 1024^2: "
+          f"{50 * kept / 2**20:.0f} MiB in all; load average {os.getloadavg()[0]:.2f}")
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--quick", action="store_true", help="fewer repetitions, 512x512 only")
@@ -300,6 +375,8 @@ def main(argv=None):
     ap.add_argument("--pairs", type=int, default=None,
                     help="frames per renderer of the paired run of each row, the noise guard (default: 30 with "
                          "--quick, else 60)")
+    ap.add_argument("--looks", action="store_true",
+                    help="only the materials and lights rows (textured vs untextured, stage lights vs camera light)")
     ap.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
     ap.add_argument("--workload", help=argparse.SUPPRESS)
     ap.add_argument("--renderer", help=argparse.SUPPRESS)
@@ -311,6 +388,9 @@ def main(argv=None):
         return child(args)
     cache = Path(tempfile.gettempdir()) / "hierusd-bench-meshes"
     cache.mkdir(exist_ok=True)
+    if args.looks:
+        print_looks(cache)
+        return 0
     sizes = SIZES[:1] if args.quick else SIZES
     reps = 3 if args.quick else 9
     args.pairs = args.pairs or (30 if args.quick else 60)
@@ -377,6 +457,7 @@ def main(argv=None):
     print(f"\nprocess start -> written 512x512 PNG (hierusd render samples/stages/gprims.usda): warm JIT cache "
           f"{statistics.median(warm):.2f} s (median of 3), cold (empty NUMBA_CACHE_DIR, compiling) {cold:.2f} s")
     print(f"# load average at end: {load1[0]:.2f} {load1[1]:.2f} {load1[2]:.2f}")
+    print_looks(cache)
     if args.json:
         Path(args.json).write_text(json.dumps({"results": results, "start_to_png_warm_s": warm,
                                                "start_to_png_cold_s": cold, "load": [load0, load1]}, indent=1))

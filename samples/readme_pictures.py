@@ -62,6 +62,11 @@ def main(argv=None) -> int:
         _run(["pose", models["sample_arm"], "--set", "turntable=30", "--set", "shoulder_pitch=35", "--set", "elbow=70",
               "--set", "wrist_twist=60", "--set", "finger_left_joint=0.03", "-o", tmp / "sample_arm.usda"])
         _run(["render", tmp / "sample_arm.usda", "-o", docs / "urdf_arm.png", "--size", "320x320", "--aa", "3"])
+        from textured_sample import write_textured_sample
+
+        textured = write_textured_sample(tmp / "textured")
+        _run(["render", textured, "-o", docs / "textured.png", "--size", "480x320", "--aa", "3",
+              "--elevation", "25", "--azimuth", "20"])
     print("\nWritten:")
     for p in sorted(docs.iterdir()):
         print(f"  {p.relative_to(Path.cwd()) if p.is_relative_to(Path.cwd()) else p}")
