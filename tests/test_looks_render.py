@@ -1,16 +1,25 @@
 """Rendered looks against independent references: ray casts, the specification's formulas, exact irradiance."""
+import math
+
 import numpy as np
 import pytest
 import trimesh
 from pxr import Sdf, Usd, UsdGeom, UsdLux, UsdShade, UsdUtils
 from trimesh.ray.ray_triangle import RayMeshIntersector
 
-from hierusd.geometry.camera import look_at
+from hierusd.geometry.camera import Camera, look_at
 from hierusd.images.srgb import srgb_encode
 from hierusd.render.extract import extract_scene
 
 from _preview import direct, unit
 from _raycast import pixel_rays
+
+
+def _cam(eye, target, fov_deg, near=0.1, far=20.0):
+    """A perspective camera at `eye` looking at `target` with a vertical field of view (square images)."""
+    vap = 20.0
+    return Camera(to_world=look_at(eye, target, (0, 1, 0)), focal_length=vap / (2 * math.tan(math.radians(fov_deg) / 2)),
+                  horizontal_aperture=vap, vertical_aperture=vap, near=near, far=far)
 
 
 def _png(path, pixels):
@@ -89,7 +98,7 @@ def test_texture_lookup_matches_a_ray_cast_and_nearest_texels(tmp_path):
     m, pts, quads, st = _wavy_grid(s, "/Sheet")
     _bind(m.GetPrim(), _textured(s, "/Looks/Card", "./card.png"))
     dl = extract_scene(s)
-    cam = look_at((0.4, -0.6, 2.6), (0, 0, 0), (0, 1, 0), fov_deg=45, near=0.1, far=10)
+    cam = _cam((0.4, -0.6, 2.6), (0, 0, 0), 45, 0.1, 10)
     w, h = 160, 160
     from hierusd.raster import render
     from hierusd.raster.lighting import Lighting
@@ -145,7 +154,7 @@ def test_preview_surface_on_an_analytic_sphere_under_a_distant_light(tmp_path, m
     s, light = _sphere_stage(tmp_path, **material)
     dl = extract_scene(s)
     w = h = 96
-    cam = look_at((0.0, 0.4, 3.2), (0, 0, 0), (0, 1, 0), fov_deg=45, near=0.1, far=10)
+    cam = _cam((0.0, 0.4, 3.2), (0, 0, 0), 45, 0.1, 10)
     frame = render(dl, cam, w, h, lights=for_drawlist("stage", dl), background=(0, 0, 0, 1))
     got = srgb_encode(frame.rgba[..., :3]).astype(int).reshape(-1, 3)
     org, d = pixel_rays(cam, w, h)
@@ -190,7 +199,7 @@ def test_a_constant_dome_gives_its_exact_irradiance(tmp_path):
     dome.CreateIntensityAttr(1.5)
     dome.CreateSpecularAttr(0.0)
     dl = extract_scene(s)
-    cam = look_at((0, 0, 4), (0, 0, 0), (0, 1, 0), fov_deg=40, near=0.1, far=10)
+    cam = _cam((0, 0, 4), (0, 0, 0), 40, 0.1, 10)
     frame = render(dl, cam, 64, 64, lights=for_drawlist("auto", dl))
     inside = frame.prim_id >= 0
     want = np.array([0.5, 0.25, 0.8]) * np.array([0.4, 0.8, 0.6]) * 1.5
@@ -210,7 +219,7 @@ def test_geom_subset_faces_render_their_own_material(tmp_path):
     sub = UsdShade.MaterialBindingAPI(m.GetPrim()).CreateMaterialBindSubset("right", right)
     _bind(sub.GetPrim(), blue)
     dl = extract_scene(s)
-    cam = look_at((0, 0, 3), (0, 0, 0), (0, 1, 0), fov_deg=50, near=0.1, far=10)
+    cam = _cam((0, 0, 3), (0, 0, 0), 50, 0.1, 10)
     f = render(dl, cam, 80, 80, lights=Lighting("none"))
     # the oracle: the face each pixel's ray hits, from a ray cast
     tris = np.concatenate([quads[:, [0, 1, 2]], quads[:, [0, 2, 3]]])
@@ -240,7 +249,7 @@ def test_usdz_textures_load_and_render(tmp_path):
     z = Usd.Stage.Open(str(tmp_path / "pkg.usdz"))
     dl = extract_scene(z, warnings=(warn := []))
     assert warn == []
-    cam = look_at((0, 0, 3), (0, 0, 0), (0, 1, 0), fov_deg=50, near=0.1, far=10)
+    cam = _cam((0, 0, 3), (0, 0, 0), 50, 0.1, 10)
     f = render(dl, cam, 32, 32, lights=Lighting("none"))
     inside = f.prim_id >= 0
     np.testing.assert_allclose(f.rgba[inside][:, :3], np.broadcast_to((0.0, 1.0, 0.0), (inside.sum(), 3)), atol=1e-3)
@@ -267,7 +276,7 @@ def test_cutouts_show_what_is_behind(tmp_path):
     back.AddTranslateOp().Set((0, 0, -2))
     back.CreateDisplayColorAttr([(1, 0, 0)])
     dl = extract_scene(s)
-    cam = look_at((0, 0, 3), (0, 0, 0), (0, 1, 0), fov_deg=40, near=0.1, far=20)
+    cam = _cam((0, 0, 3), (0, 0, 0), 40, 0.1, 20)
     f = render(dl, cam, 64, 64, lights=Lighting("none"), background=(0, 0, 0, 1))
     names = dict(enumerate(dl.prim_paths))
     row = f.prim_id[32]
@@ -288,7 +297,7 @@ def test_camera_light_is_storms_simple_lighting_on_display_colors(tmp_path):
     UsdGeom.Gprim(s.GetPrimAtPath("/Ball")).CreateDisplayColorAttr([(0.7, 0.4, 0.2)])
     dl = extract_scene(s)
     w = h = 96
-    cam = look_at((0.0, 0.4, 3.2), (0, 0, 0), (0, 1, 0), fov_deg=45, near=0.1, far=10)
+    cam = _cam((0.0, 0.4, 3.2), (0, 0, 0), 45, 0.1, 10)
     frame = render(dl, cam, w, h, lights=for_drawlist("auto", dl), background=(0, 0, 0, 1))
     got = srgb_encode(frame.rgba[..., :3]).astype(int).reshape(-1, 3)
     org, d = pixel_rays(cam, w, h)

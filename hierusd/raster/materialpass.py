@@ -100,8 +100,6 @@ def shade_pixel(mat, varyings, st_slot, tri, a, b, c, w0, w1, w2, nx, ny, nz, x,
         return (surf[S_DR] + surf[S_ER], surf[S_DG] + surf[S_EG], surf[S_DB] + surf[S_EB], op, ar, ag, ab, s, t,
                 nx, ny, nz)
     vx, vy, vz = _unit(-dx, -dy, -dz)
-    if nx * vx + ny * vy + nz * vz < 0.0 and mat[I_NORMAL, C_KIND] == K_CONST:
-        pass
     r, g, bl = preview_surface(surf, nx, ny, nz, vx, vy, vz, px, py, pz, lights, fp[F_LIGHT_SCALE],
                                fp[F_BRDF_DOME] != 0.0, sh, pf, rot, fp[F_DOME_KD], fp[F_DOME_KS], lut)
     return r, g, bl, op, ar, ag, ab, s, t, nx, ny, nz
@@ -139,5 +137,150 @@ def composite(r, g, b, op, background):
     return 0.0, 0.0, 0.0, 0.0
 
 
-__all__ = ["shade_pixel", "simple_pixel", "composite", "ray_constants", "frame_params", "triangle_setup",
-           "new_scratch", "clear_row"]
+@njit(cache=True)
+def _corner_normals(t, i, points, tris, normals, nmat, has_n, left_handed):
+    """Corners a, b, c of triangle t and its world normals at them (or its face normal three times)."""
+    a = tris[t, 0]
+    b = tris[t, 1]
+    c = tris[t, 2]
+    out = np.empty(9)
+    if has_n:
+        for k, v in enumerate((a, b, c)):
+            x = np.float64(normals[v, 0])
+            y = np.float64(normals[v, 1])
+            z = np.float64(normals[v, 2])
+            for r in range(3):
+                out[3 * k + r] = nmat[i, r, 0] * x + nmat[i, r, 1] * y + nmat[i, r, 2] * z
+    else:
+        ux = np.float64(points[b, 0]) - points[a, 0]
+        uy = np.float64(points[b, 1]) - points[a, 1]
+        uz = np.float64(points[b, 2]) - points[a, 2]
+        vx = np.float64(points[c, 0]) - points[a, 0]
+        vy = np.float64(points[c, 1]) - points[a, 1]
+        vz = np.float64(points[c, 2]) - points[a, 2]
+        nx = uy * vz - uz * vy
+        ny = uz * vx - ux * vz
+        nz = ux * vy - uy * vx
+        if left_handed:
+            nx, ny, nz = -nx, -ny, -nz
+        wx = nmat[i, 0, 0] * nx + nmat[i, 0, 1] * ny + nmat[i, 0, 2] * nz
+        wy = nmat[i, 1, 0] * nx + nmat[i, 1, 1] * ny + nmat[i, 1, 2] * nz
+        wz = nmat[i, 2, 0] * nx + nmat[i, 2, 1] * ny + nmat[i, 2, 2] * nz
+        wx, wy, wz = _unit(wx, wy, wz)
+        for k in range(3):
+            out[3 * k] = wx
+            out[3 * k + 1] = wy
+            out[3 * k + 2] = wz
+    return a, b, c, out
+
+
+@njit(cache=True)
+def lit_tile(s, e, X0, Y0, X1, Y1, tile, fresh, items, slots, tid, ob0, ob1, bk, ed,
+             points, tris, normals, colors, opacity, inst_colors, inst_ids, color, nmat, left_handed, smooth,
+             inst_base, prim_id, background, wire, wire_width, wire_color, zbuf, rgba, nrm, pid, iid,
+             use_material, mat, varyings, st_slot, inst, texels, half, levels, nlevels, tslots,
+             lights, fp, sh, pf, rot, lut, rays, alb, stb):
+    """
+    The shading pass of one tile under the frame's lights (`lighting.Lighting.frame`): a material batch
+    (`use_material`) through UsdPreviewSurface, any other through Storm's simple lighting; writes colour,
+    alpha, normal, ids and (where allocated) the albedo and st AOVs. Same visibility inputs as the plain pass.
+    """
+    has_n = normals.shape[0] > 0 and smooth
+    has_c = colors.shape[0] > 0
+    has_o = opacity.shape[0] > 0
+    has_ic = inst_colors.shape[0] > 0
+    has_ids = inst_ids.shape[0] > 0
+    want_n = nrm.shape[0] > 0
+    want_alb = alb.shape[0] > 0
+    want_st = stb.shape[0] > 0
+    hw = 0.5 * wire_width
+    tri, surf, val = new_scratch()
+    last = -1
+    i = 0
+    a = b = c = 0
+    cn = np.zeros(9)
+    for py in range(Y0, Y1 + 1):
+        for px in range(X0, X1 + 1):
+            loc = (py - Y0) * tile + (px - X0)
+            item = tid[loc]
+            if item < 0:
+                if fresh:
+                    clear_row(py, px, px + 1, zbuf, rgba, nrm, pid, iid, background)
+                    if want_alb:
+                        alb[py, px, 0] = 0.0
+                        alb[py, px, 1] = 0.0
+                        alb[py, px, 2] = 0.0
+                    if want_st:
+                        stb[py, px, 0] = 0.0
+                        stb[py, px, 1] = 0.0
+                continue
+            sl = items[s + item] >> 1
+            if sl != last:
+                last = sl
+                t = slots[sl, 0]
+                i = slots[sl, 5]
+                a, b, c, cn = _corner_normals(t, i, points, tris, normals, nmat, has_n, left_handed)
+                triangle_setup(inst, i, points, a, b, c, tri)
+            w0 = ob0[loc]
+            w1 = ob1[loc]
+            w2 = 1.0 - w0 - w1
+            wx, wy, wz = _unit(w0 * cn[0] + w1 * cn[3] + w2 * cn[6], w0 * cn[1] + w1 * cn[4] + w2 * cn[7],
+                               w0 * cn[2] + w1 * cn[5] + w2 * cn[8])
+            if bk[loc]:
+                wx, wy, wz = -wx, -wy, -wz
+            x = px + 0.5
+            y = py + 0.5
+            sst = tst = 0.0
+            if use_material:
+                r, g, bl, op, ar, ag, ab, sst, tst, wx, wy, wz = shade_pixel(
+                    mat, varyings, st_slot, tri, a, b, c, w0, w1, w2, wx, wy, wz, x, y, rays, texels, half, levels,
+                    nlevels, tslots, lights, fp, sh, pf, rot, lut, surf, val)
+            else:
+                if has_ic:
+                    ar = np.float64(inst_colors[inst_base + i, 0])
+                    ag = np.float64(inst_colors[inst_base + i, 1])
+                    ab = np.float64(inst_colors[inst_base + i, 2])
+                elif has_c:
+                    ar = w0 * colors[a, 0] + w1 * colors[b, 0] + w2 * colors[c, 0]
+                    ag = w0 * colors[a, 1] + w1 * colors[b, 1] + w2 * colors[c, 1]
+                    ab = w0 * colors[a, 2] + w1 * colors[b, 2] + w2 * colors[c, 2]
+                else:
+                    ar = color[0]
+                    ag = color[1]
+                    ab = color[2]
+                op = 1.0
+                if has_o:
+                    op = min(max(w0 * opacity[a] + w1 * opacity[b] + w2 * opacity[c], 0.0), 1.0)
+                r, g, bl = simple_pixel(ar, ag, ab, wx, wy, wz, x, y, rays, tri, lights, fp, sh, pf, rot, lut)
+                r *= op
+                g *= op
+                bl *= op
+                if st_slot >= 0:
+                    sst = w0 * varyings[st_slot, a, 0] + w1 * varyings[st_slot, b, 0] + w2 * varyings[st_slot, c, 0]
+                    tst = w0 * varyings[st_slot, a, 1] + w1 * varyings[st_slot, b, 1] + w2 * varyings[st_slot, c, 1]
+            if wire and ed[loc] < hw:
+                r = wire_color[0] * op
+                g = wire_color[1] * op
+                bl = wire_color[2] * op
+            r, g, bl, alpha = composite(r, g, bl, op, background)
+            rgba[py, px, 0] = r
+            rgba[py, px, 1] = g
+            rgba[py, px, 2] = bl
+            rgba[py, px, 3] = alpha
+            if want_n:
+                nrm[py, px, 0] = wx
+                nrm[py, px, 1] = wy
+                nrm[py, px, 2] = wz
+            if want_alb:
+                alb[py, px, 0] = ar
+                alb[py, px, 1] = ag
+                alb[py, px, 2] = ab
+            if want_st:
+                stb[py, px, 0] = sst
+                stb[py, px, 1] = tst
+            if has_ids:
+                pid[py, px] = inst_ids[inst_base + i, 0]
+                iid[py, px] = inst_ids[inst_base + i, 1]
+            else:
+                pid[py, px] = prim_id
+                iid[py, px] = inst_base + i
