@@ -3,11 +3,35 @@ import math
 
 import numpy as np
 import pytest
+from numba import njit
 
 from hierusd.geometry import looks
 from hierusd.raster import brdf
 
 from _preview import direct as _ref_direct
+
+
+@njit
+def _preview_direct(surf, nx, ny, nz, vx, vy, vz, lx, ly, lz, er, eg, eb, kd, ks):
+    """The compiled lobe (the helpers have no Python wrapper of their own)."""
+    return brdf.preview_direct(surf, nx, ny, nz, vx, vy, vz, lx, ly, lz, er, eg, eb, kd, ks)
+
+
+@njit
+def _light_dir(lights, i, px, py, pz):
+    return brdf.light_dir(lights, i, px, py, pz)
+
+
+@njit
+def _preview_dome(surf, nx, ny, nz, vx, vy, vz, sh, pf, rot, kd, ks, lut):
+    return brdf.preview_dome(surf, nx, ny, nz, vx, vy, vz, sh, pf, rot, kd, ks, lut)
+
+
+@njit
+def _simple_lighting(ar, ag, ab, nx, ny, nz, px, py, pz, wx, wy, wz, lights, ambient, albedo_ambient, mat_specular,
+                     shininess, has_dome, sh, pf, rot, dome_kd, dome_ks, lut):
+    return brdf.simple_lighting(ar, ag, ab, nx, ny, nz, px, py, pz, wx, wy, wz, lights, ambient, albedo_ambient,
+                                mat_specular, shininess, has_dome, sh, pf, rot, dome_kd, dome_ks, lut)
 
 
 def _unit(v):
@@ -37,7 +61,7 @@ def test_one_light_matches_the_formulas(seed):
                       cc=rng.random() * (seed % 2), ccr=rng.random(), ior=1 + rng.random() * 2,
                       occ=rng.random(), use_spec=float(seed % 3 == 0))
         e = rng.random(3) * 3
-        got = brdf.preview_direct(_surf(**params), *n, *v, *l, *e, 1.0, 1.0)
+        got = _preview_direct(_surf(**params), *n, *v, *l, *e, 1.0, 1.0)
         np.testing.assert_allclose(got, _ref_direct(n, v, l, e, **params), rtol=1e-9, atol=1e-12)
 
 
@@ -45,9 +69,9 @@ def test_diffuse_and_specular_multipliers_split_the_lobes():
     n, v, l = np.array([0, 0, 1.0]), _unit([0.3, 0, 1]), _unit([-0.2, 0.1, 1])
     p = dict(diffuse=(0.5, 0.4, 0.3), specular=(0, 0, 0), metallic=0.0, rough=0.3, cc=0.0, ccr=0.1, ior=1.5,
              occ=1.0, use_spec=0.0)
-    both = np.array(brdf.preview_direct(_surf(**p), *n, *v, *l, 1, 1, 1, 1.0, 1.0))
-    dif = np.array(brdf.preview_direct(_surf(**p), *n, *v, *l, 1, 1, 1, 1.0, 0.0))
-    spec = np.array(brdf.preview_direct(_surf(**p), *n, *v, *l, 1, 1, 1, 0.0, 1.0))
+    both = np.array(_preview_direct(_surf(**p), *n, *v, *l, 1, 1, 1, 1.0, 1.0))
+    dif = np.array(_preview_direct(_surf(**p), *n, *v, *l, 1, 1, 1, 1.0, 0.0))
+    spec = np.array(_preview_direct(_surf(**p), *n, *v, *l, 1, 1, 1, 0.0, 1.0))
     np.testing.assert_allclose(dif + spec, both, rtol=1e-12)
     assert np.all(dif > 0) and np.all(spec > 0)
 
@@ -56,11 +80,11 @@ def test_lights_fall_off_as_their_kind_says():
     rows = np.stack([looks.light_row(looks.L_DISTANT, (0, 0, 0), (0, 0, -1), (1, 1, 1), falloff=0),
                      looks.light_row(looks.L_SPHERE, (0, 0, 2), (0, 0, -1), (1, 1, 1)),
                      looks.light_row(looks.L_RECT, (0, 3, 4), (0, 0, -1), (1, 1, 1))])
-    lx, ly, lz, f = brdf.light_dir(rows, 0, 5.0, 5.0, 5.0)
+    lx, ly, lz, f = _light_dir(rows, 0, 5.0, 5.0, 5.0)
     assert (lx, ly, lz, f) == (0.0, 0.0, 1.0, 1.0)
-    lx, ly, lz, f = brdf.light_dir(rows, 1, 0.0, 0.0, 0.0)
+    lx, ly, lz, f = _light_dir(rows, 1, 0.0, 0.0, 0.0)
     assert (lx, ly, lz) == (0.0, 0.0, 1.0) and f == pytest.approx(1 / 4)
-    lx, ly, lz, f = brdf.light_dir(rows, 2, 0.0, 0.0, 0.0)  # 5 away, the emitter's cosine 4/5
+    lx, ly, lz, f = _light_dir(rows, 2, 0.0, 0.0, 0.0)  # 5 away, the emitter's cosine 4/5
     assert f == pytest.approx((1 / 25) * 0.8)
 
 
@@ -72,7 +96,7 @@ def test_a_constant_dome_lights_a_lambertian_with_its_radiance():
     lut = looks.brdf_lut()
     for n in ((0, 0, 1.0), _unit([1, 2, 3]), _unit([-1, 0.2, -0.4])):
         n = np.asarray(n)
-        got = brdf.preview_dome(s, *n, *n, env.sh, env.prefiltered, np.eye(3), 1.0, 0.0, lut)
+        got = _preview_dome(s, *n, *n, env.sh, env.prefiltered, np.eye(3), 1.0, 0.0, lut)
         np.testing.assert_allclose(got, (0.1, 0.4, 1.6), rtol=1e-5)
 
 
@@ -90,7 +114,7 @@ def test_simple_lighting_is_storms_blinn_phong():
     n = _unit([0.2, 0.1, 1])
     p = np.array([0.1, -0.2, 0.0])
     back = np.array([0.0, 0.0, 1.0])
-    got = brdf.simple_lighting(0.5, 0.25, 0.125, *n, *p, *back, rows, 0.004, 0.0, 0.1, 32.0, False,
+    got = _simple_lighting(0.5, 0.25, 0.125, *n, *p, *back, rows, 0.004, 0.0, 0.1, 32.0, False,
                                np.zeros((9, 3)), np.zeros((1, 1, 1, 3), np.float32), np.eye(3), 1.0, 1.0,
                                looks.brdf_lut())
     l = _unit(np.array([0, 0, 5.0]) - p)

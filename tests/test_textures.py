@@ -3,6 +3,7 @@ import math
 
 import numpy as np
 import pytest
+from numba import njit
 
 from hierusd.geometry import looks
 from hierusd.raster import textures as tx
@@ -10,12 +11,23 @@ from hierusd.raster import textures as tx
 HALF = looks.half_table()
 
 
+@njit
+def _compiled_lookup(texels, half, levels, nlevels, slots, slot, s, t, d0, d1, d2, d3, ws, wt, f0, f1, f2, f3):
+    """The compiled lookup (the helpers have no Python wrapper of their own)."""
+    return tx.lookup(texels, half, levels, nlevels, slots, slot, s, t, d0, d1, d2, d3, ws, wt, f0, f1, f2, f3)
+
+
+@njit
+def _compiled_lod(levels, t, a, b, c, d):
+    return tx.level_of_detail(levels, t, a, b, c, d)
+
+
 def _set(img, slots=None, budget=looks.DEFAULT_TEXTURE_BUDGET):
     return looks.TextureSet.build([("img", img)], slots or [[0]], budget)
 
 
 def _lookup(ts, s, t, wrap=(looks.WRAP_REPEAT, looks.WRAP_REPEAT), d=(0.0, 0.0, 0.0, 0.0), slot=0, fb=(9, 9, 9, 9)):
-    return tx.lookup(ts.texels, HALF, ts.levels, ts.nlevels, ts.slots, slot, s, t, *d, *wrap, *fb)
+    return _compiled_lookup(ts.texels, HALF, ts.levels, ts.nlevels, ts.slots, slot, s, t, *d, *wrap, *fb)
 
 
 def _ref_bilinear(img_bottom_up, s, t, wrap):
@@ -82,7 +94,7 @@ def test_minification_is_trilinear_between_box_filtered_levels():
     lv = looks.mip_pyramid(img[::-1])
     np.testing.assert_allclose(lv[1][0, 0, 0], img[::-1][:2, :2, 0].mean(), rtol=1e-6)
     # one pixel step covering 4 texels: level of detail 2 exactly
-    lod = tx.level_of_detail(ts.levels, 0, 4 / 16, 0.0, 0.0, 4 / 16)
+    lod = _compiled_lod(ts.levels, 0, 4 / 16, 0.0, 0.0, 4 / 16)
     assert lod == pytest.approx(2.0)
     for s, t, step in ((0.3, 0.6, 2.8), (0.51, 0.2, 6.0), (0.9, 0.9, 16.0)):
         d = (step / 16, 0.0, 0.0, step / 16)

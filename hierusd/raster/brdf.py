@@ -38,7 +38,7 @@ from ..geometry.looks import C_LSPECULAR as _SPEC
 from ..geometry.looks import L_DISK, L_DISTANT, L_RECT
 
 
-@njit(cache=True)
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def ggx(rough, nh):
     """GGX normal distribution D for roughness `rough` (alpha = rough^2)."""
     alpha = rough * rough
@@ -47,14 +47,14 @@ def ggx(rough, nh):
     return a2 / (math.pi * q * q)
 
 
-@njit(cache=True)
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def smith(rough, nl, nv):
     """Smith-Schlick geometry term with k = alpha / 2."""
     k = rough * rough * 0.5
     return (nv / (nv * (1.0 - k) + k)) * (nl / (nl * (1.0 - k) + k))
 
 
-@njit(cache=True)
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def light_dir(lights, i, px, py, pz):
     """Direction to light `i` from (px, py, pz) and its irradiance factor (falloff, emitter cosine)."""
     kind = lights[i, _KIND]
@@ -77,7 +77,7 @@ def light_dir(lights, i, px, py, pz):
     return lx, ly, lz, f
 
 
-@njit(cache=True)
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def preview_direct(surf, nx, ny, nz, vx, vy, vz, lx, ly, lz, er, eg, eb, kd, ks):
     """One light's UsdPreviewSurface contribution (irradiance e, diffuse/specular multipliers kd, ks)."""
     nl = nx * lx + ny * ly + nz * lz
@@ -144,7 +144,7 @@ def preview_direct(surf, nx, ny, nz, vx, vy, vz, lx, ly, lz, er, eg, eb, kd, ks)
     return (k * (dr * er * kd + sr * er * ks), k * (dg * eg * kd + sg * eg * ks), k * (db * eb * kd + sb * eb * ks))
 
 
-@njit(cache=True)
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def sh_irradiance(sh, x, y, z):
     """Irradiance / pi from band 0-2 SH coefficients (9, 3) at unit direction (x, y, z): (r, g, b)."""
     b0 = 0.282095
@@ -169,7 +169,7 @@ def sh_irradiance(sh, x, y, z):
     return max(out0, 0.0), max(out1, 0.0), max(out2, 0.0)
 
 
-@njit(cache=True)
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def latlong(pf, level, x, y, z):
     """Bilinear lookup of lat-long level `level` in dome-frame direction (x, y, z) (OpenEXR's layout)."""
     h = pf.shape[1]
@@ -199,7 +199,7 @@ def latlong(pf, level, x, y, z):
     return r, g, b
 
 
-@njit(cache=True)
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def prefiltered(pf, rough, x, y, z):
     """Pre-filtered radiance for `rough`, between the levels of roughness k / (R - 1)."""
     top = pf.shape[0] - 1
@@ -213,7 +213,7 @@ def prefiltered(pf, rough, x, y, z):
     return r0 + t * (r1 - r0), g0 + t * (g1 - g0), b0 + t * (b1 - b0)
 
 
-@njit(cache=True)
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def split_sum(lut, nv, rough):
     """(A, B) of the split-sum table at n.v and roughness (bilinear, texel centres at (i + 0.5) / size)."""
     n = lut.shape[0]
@@ -235,13 +235,13 @@ def split_sum(lut, nv, rough):
     return a, b
 
 
-@njit(cache=True)
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def to_dome(rot, x, y, z):
     return (rot[0, 0] * x + rot[0, 1] * y + rot[0, 2] * z, rot[1, 0] * x + rot[1, 1] * y + rot[1, 2] * z,
             rot[2, 0] * x + rot[2, 1] * y + rot[2, 2] * z)
 
 
-@njit(cache=True)
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def preview_dome(surf, nx, ny, nz, vx, vy, vz, sh, pf, rot, kd, ks, lut):
     """The dome's UsdPreviewSurface contribution (Storm's evaluateIndirectLighting, n = v at h: fresnel 0)."""
     nv = nx * vx + ny * vy + nz * vz
@@ -290,7 +290,7 @@ def preview_dome(surf, nx, ny, nz, vx, vy, vz, sh, pf, rot, kd, ks, lut):
     return occ * (dr * ir * kd + sr * ks), occ * (dg * ig * kd + sg * ks), occ * (db * ib * kd + sb * ks)
 
 
-@njit(cache=True)
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def preview_surface(surf, nx, ny, nz, vx, vy, vz, px, py, pz, lights, light_scale, has_dome, sh, pf, rot,
                     dome_kd, dome_ks, lut):
     """UsdPreviewSurface under the frame's lights (world space): emission + lights + dome."""
@@ -316,7 +316,7 @@ def preview_surface(surf, nx, ny, nz, vx, vy, vz, px, py, pz, lights, light_scal
     return r, g, b
 
 
-@njit(cache=True)
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def simple_lighting(ar, ag, ab, nx, ny, nz, px, py, pz, wx, wy, wz, lights, ambient, albedo_ambient,
                     mat_specular, shininess, has_dome, sh, pf, rot, dome_kd, dome_ks, lut):
     """
@@ -349,22 +349,43 @@ def simple_lighting(ar, ag, ab, nx, ny, nz, px, py, pz, wx, wy, wz, lights, ambi
                     g += ks * lights[i, _COLOR + 1]
                     b += ks * lights[i, _COLOR + 2]
     if has_dome:
-        ux, uy, uz = to_dome(rot, nx, ny, nz)
-        ir, ig, ib = sh_irradiance(sh, ux, uy, uz)
-        r += ar * ir * dome_kd
-        g += ag * ig * dome_kd
-        b += ab * ib * dome_kd
-        if mat_specular > 0.0:
-            vx, vy, vz = wx, wy, wz
-            nv = nx * vx + ny * vy + nz * vz
-            nv = nv if nv > 0.0 else 0.0
-            d = 2.0 * nv
-            rx, ry, rz = to_dome(rot, d * nx - vx, d * ny - vy, d * nz - vz)
-            pr, pg, pb = prefiltered(pf, 0.0, rx, ry, rz)
-            a, bb = split_sum(lut, nv, 0.0)
-            f0 = 0.04 * mat_specular
-            k = (f0 * a + bb) * dome_ks * mat_specular
-            r += pr * k
-            g += pg * k
-            b += pb * k
+        dr, dg, db = simple_dome(ar, ag, ab, nx, ny, nz, wx, wy, wz, mat_specular, sh, pf, rot, dome_kd, dome_ks, lut)
+        r += dr
+        g += dg
+        b += db
     return r, g, b
+
+
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
+def simple_dome(ar, ag, ab, nx, ny, nz, wx, wy, wz, mat_specular, sh, pf, rot, dome_kd, dome_ks, lut):
+    """The dome's part of simple lighting: irradiance times albedo, the pre-filtered mirror direction
+    times the default material's specular (Storm's evaluateIndirectLight with roughness 0)."""
+    ux, uy, uz = to_dome(rot, nx, ny, nz)
+    ir, ig, ib = sh_irradiance(sh, ux, uy, uz)
+    r = ar * ir * dome_kd
+    g = ag * ig * dome_kd
+    b = ab * ib * dome_kd
+    if mat_specular > 0.0:
+        nv = nx * wx + ny * wy + nz * wz
+        nv = nv if nv > 0.0 else 0.0
+        d = 2.0 * nv
+        rx, ry, rz = to_dome(rot, d * nx - wx, d * ny - wy, d * nz - wz)
+        pr, pg, pb = prefiltered(pf, 0.0, rx, ry, rz)
+        a, bb = split_sum(lut, nv, 0.0)
+        k = (0.04 * mat_specular * a + bb) * dome_ks * mat_specular
+        r += pr * k
+        g += pg * k
+        b += pb * k
+    return r, g, b
+
+
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
+def no_dome(ar, ag, ab, nx, ny, nz, wx, wy, wz, mat_specular, sh, pf, rot, dome_kd, dome_ks, lut):
+    """`simple_dome`'s stand-in for frames without a dome (kernel variants that never compile the dome)."""
+    return 0.0, 0.0, 0.0
+
+
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
+def no_preview_dome(surf, nx, ny, nz, vx, vy, vz, sh, pf, rot, kd, ks, lut):
+    """`preview_dome`'s stand-in in kernel variants for frames without a dome (never called there)."""
+    return 0.0, 0.0, 0.0

@@ -63,7 +63,7 @@ def ray_constants(view, proj, width: int, height: int) -> np.ndarray:
     return np.stack([o0, o1 - o0, o2 - o0, d0, d1 - d0, d2 - d0])
 
 
-@njit(cache=True)
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def _unit(x, y, z):
     ln = math.sqrt(x * x + y * y + z * z)
     if ln > 0.0:
@@ -71,7 +71,7 @@ def _unit(x, y, z):
     return x, y, z
 
 
-@njit(cache=True)
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def shade_pixel(mat, varyings, st_slot, tri, a, b, c, w0, w1, w2, nx, ny, nz, x, y, rays,
                 texels, half, levels, nlevels, tslots, lights, fp, sh, pf, rot, lut, surf, val):
     """
@@ -105,7 +105,7 @@ def shade_pixel(mat, varyings, st_slot, tri, a, b, c, w0, w1, w2, nx, ny, nz, x,
     return r, g, bl, op, ar, ag, ab, s, t, nx, ny, nz
 
 
-@njit(cache=True)
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def simple_pixel(ar, ag, ab, nx, ny, nz, x, y, rays, tri, lights, fp, sh, pf, rot, lut):
     """Colour of one pixel of a batch without a material under the frame's lights (simple lighting)."""
     if fp[F_UNLIT] != 0.0:
@@ -117,13 +117,13 @@ def simple_pixel(ar, ag, ab, nx, ny, nz, x, y, rays, tri, lights, fp, sh, pf, ro
                            fp[F_SIMPLE_DOME] != 0.0, sh, pf, rot, fp[F_DOME_KD], fp[F_DOME_KS], lut)
 
 
-@njit(cache=True)
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def new_scratch():
     """Per-tile scratch of `shade_pixel`: (triangle, surface, input value)."""
     return np.empty(13), np.empty(SURF_LEN), np.empty(4)
 
 
-@njit(cache=True)
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def composite(r, g, b, op, background):
     """Straight colour and alpha of a surface of (premultiplied diffuse) colour rgb and opacity `op` over the background."""
     ba = background[3]
@@ -137,7 +137,7 @@ def composite(r, g, b, op, background):
     return 0.0, 0.0, 0.0, 0.0
 
 
-@njit(cache=True)
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def _corner_normals(t, i, points, tris, normals, nmat, has_n, left_handed):
     """Corners a, b, c of triangle t and its world normals at them (or its face normal three times)."""
     a = tris[t, 0]
@@ -284,3 +284,155 @@ def lit_tile(s, e, X0, Y0, X1, Y1, tile, fresh, items, slots, tid, ob0, ob1, bk,
             else:
                 pid[py, px] = prim_id
                 iid[py, px] = inst_base + i
+
+
+@njit(cache=True)
+def simple_tile(s, e, X0, Y0, X1, Y1, tile, fresh, items, slots, tid, ob0, ob1, bk, ed,
+             points, tris, normals, colors, opacity, inst_colors, inst_ids, color, nmat, left_handed, smooth,
+             inst_base, prim_id, background, wire, wire_width, wire_color, zbuf, rgba, nrm, pid, iid,
+             use_material, mat, varyings, st_slot, inst, texels, half, levels, nlevels, tslots,
+             lights, fp, sh, pf, rot, lut, rays, alb, stb):
+    """
+    `lit_tile` for batches without a material (Storm's simple lighting only): the frames of stages without
+    materials compile this small pass, not the UsdPreviewSurface one. `use_material` and `mat` are ignored.
+    """
+    has_n = normals.shape[0] > 0 and smooth
+    has_c = colors.shape[0] > 0
+    has_o = opacity.shape[0] > 0
+    has_ic = inst_colors.shape[0] > 0
+    has_ids = inst_ids.shape[0] > 0
+    want_n = nrm.shape[0] > 0
+    want_alb = alb.shape[0] > 0
+    want_st = stb.shape[0] > 0
+    hw = 0.5 * wire_width
+    tri = np.empty(13)
+    last = -1
+    i = 0
+    a = b = c = 0
+    cn = np.zeros(9)
+    for py in range(Y0, Y1 + 1):
+        for px in range(X0, X1 + 1):
+            loc = (py - Y0) * tile + (px - X0)
+            item = tid[loc]
+            if item < 0:
+                if fresh:
+                    clear_row(py, px, px + 1, zbuf, rgba, nrm, pid, iid, background)
+                    if want_alb:
+                        alb[py, px, 0] = 0.0
+                        alb[py, px, 1] = 0.0
+                        alb[py, px, 2] = 0.0
+                    if want_st:
+                        stb[py, px, 0] = 0.0
+                        stb[py, px, 1] = 0.0
+                continue
+            sl = items[s + item] >> 1
+            if sl != last:
+                last = sl
+                t = slots[sl, 0]
+                i = slots[sl, 5]
+                a, b, c, cn = _corner_normals(t, i, points, tris, normals, nmat, has_n, left_handed)
+                triangle_setup(inst, i, points, a, b, c, tri)
+            w0 = ob0[loc]
+            w1 = ob1[loc]
+            w2 = 1.0 - w0 - w1
+            wx, wy, wz = _unit(w0 * cn[0] + w1 * cn[3] + w2 * cn[6], w0 * cn[1] + w1 * cn[4] + w2 * cn[7],
+                               w0 * cn[2] + w1 * cn[5] + w2 * cn[8])
+            if bk[loc]:
+                wx, wy, wz = -wx, -wy, -wz
+            x = px + 0.5
+            y = py + 0.5
+            sst = tst = 0.0
+            if has_ic:
+                ar = np.float64(inst_colors[inst_base + i, 0])
+                ag = np.float64(inst_colors[inst_base + i, 1])
+                ab = np.float64(inst_colors[inst_base + i, 2])
+            elif has_c:
+                ar = w0 * colors[a, 0] + w1 * colors[b, 0] + w2 * colors[c, 0]
+                ag = w0 * colors[a, 1] + w1 * colors[b, 1] + w2 * colors[c, 1]
+                ab = w0 * colors[a, 2] + w1 * colors[b, 2] + w2 * colors[c, 2]
+            else:
+                ar = color[0]
+                ag = color[1]
+                ab = color[2]
+            op = 1.0
+            if has_o:
+                op = min(max(w0 * opacity[a] + w1 * opacity[b] + w2 * opacity[c], 0.0), 1.0)
+            r, g, bl = simple_pixel(ar, ag, ab, wx, wy, wz, x, y, rays, tri, lights, fp, sh, pf, rot, lut)
+            r *= op
+            g *= op
+            bl *= op
+            if st_slot >= 0:
+                sst = w0 * varyings[st_slot, a, 0] + w1 * varyings[st_slot, b, 0] + w2 * varyings[st_slot, c, 0]
+                tst = w0 * varyings[st_slot, a, 1] + w1 * varyings[st_slot, b, 1] + w2 * varyings[st_slot, c, 1]
+            if wire and ed[loc] < hw:
+                r = wire_color[0] * op
+                g = wire_color[1] * op
+                bl = wire_color[2] * op
+            r, g, bl, alpha = composite(r, g, bl, op, background)
+            rgba[py, px, 0] = r
+            rgba[py, px, 1] = g
+            rgba[py, px, 2] = bl
+            rgba[py, px, 3] = alpha
+            if want_n:
+                nrm[py, px, 0] = wx
+                nrm[py, px, 1] = wy
+                nrm[py, px, 2] = wz
+            if want_alb:
+                alb[py, px, 0] = ar
+                alb[py, px, 1] = ag
+                alb[py, px, 2] = ab
+            if want_st:
+                stb[py, px, 0] = sst
+                stb[py, px, 1] = tst
+            if has_ids:
+                pid[py, px] = inst_ids[inst_base + i, 0]
+                iid[py, px] = inst_ids[inst_base + i, 1]
+            else:
+                pid[py, px] = prim_id
+                iid[py, px] = inst_base + i
+
+
+def _variant(kernel, suffix: str, **names):
+    """A copy of jitted `kernel` with global `names` replaced, compiled (and cached) on its own."""
+    import types
+
+    from numba import njit as _njit
+
+    f = kernel.py_func
+    g = types.FunctionType(f.__code__, {**f.__globals__, **names}, f"{f.__name__}_{suffix}", f.__defaults__,
+                           f.__closure__)
+    g.__qualname__ = f"{f.__qualname__}_{suffix}"
+    g.__module__ = f.__module__
+    g.__doc__ = f.__doc__
+    opts = dict(kernel.targetoptions)
+    opts.pop("nopython", None)
+    return _njit(cache=True, **opts)(g)
+
+
+def _no_dome_variants():
+    from . import brdf as _brdf
+
+    lighting = _variant(_brdf.simple_lighting, "nodome", simple_dome=_brdf.no_dome)
+    pixel = _variant(simple_pixel, "nodome", simple_lighting=lighting)
+    return _variant(simple_tile, "nodome", simple_pixel=pixel)
+
+
+#: `simple_tile` for frames without a dome: the dome's code is never compiled for them
+simple_tile_nodome = _no_dome_variants()
+
+
+def _constant_variants():
+    from . import brdf as _brdf
+    from . import surface as _surface
+    from . import textures as _textures
+
+    ev = _variant(_surface.eval_input, "plain", lookup=_textures.no_lookup)
+    sa = _variant(_surface.surface_at, "plain", eval_input=ev)
+    pn = _variant(_surface.perturb_normal, "plain")
+    ps = _variant(_brdf.preview_surface, "plain", preview_dome=_brdf.no_preview_dome)
+    px = _variant(shade_pixel, "plain", surface_at=sa, preview_surface=ps, perturb_normal=pn)
+    return _variant(lit_tile, "plain", shade_pixel=px)
+
+
+#: `lit_tile` for materials without textures in frames without a dome
+lit_tile_plain = _constant_variants()

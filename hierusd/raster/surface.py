@@ -25,7 +25,7 @@ from .textures import lookup
 # are O0 + x Ox + y Oy and D0 + x Dx + y Dy, in world space (rows of a (6, 3) array)
 
 
-@njit(cache=True)
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def ray(rays, x, y):
     """Origin and direction (not unit) of the world ray through sample position (x, y)."""
     ox = rays[0, 0] + x * rays[1, 0] + y * rays[2, 0]
@@ -37,7 +37,7 @@ def ray(rays, x, y):
     return ox, oy, oz, dx, dy, dz
 
 
-@njit(cache=True)
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def plane_bary(tri, ox, oy, oz, dx, dy, dz):
     """
     Where the ray meets the plane of `tri` (a (13,) array from `triangle_setup`): the barycentrics
@@ -66,7 +66,7 @@ def plane_bary(tri, ox, oy, oz, dx, dy, dz):
     return 1.0 - w1 - w2, w1, w2, px, py, pz
 
 
-@njit(cache=True)
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def triangle_setup(inst, i, points, a, b, c, tri):
     """World corners of triangle (a, b, c) of instance `i` (column-form matrices `inst`), its plane
     normal and the Gram determinant, into `tri` (13,)."""
@@ -87,7 +87,7 @@ def triangle_setup(inst, i, points, a, b, c, tri):
     tri[12] = d00 * d11 - d01 * d01
 
 
-@njit(cache=True)
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def _st_at(mat, row, varyings, a, b, c, w0, w1, w2):
     """The (transformed) st a texture row reads at barycentrics (w0, w1, w2)."""
     slot = int(mat[row, C_SLOT])
@@ -99,7 +99,7 @@ def _st_at(mat, row, varyings, a, b, c, w0, w1, w2):
             mat[row, C_XF + 3] * s + mat[row, C_XF + 4] * t + mat[row, C_XF + 5])
 
 
-@njit(cache=True)
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def eval_input(mat, row, varyings, a, b, c, w0, w1, w2, dw0x, dw1x, dw2x, dw0y, dw1y, dw2y,
                texels, half, levels, nlevels, slots, out):
     """Input `row` of the material table at the pixel into `out` (4,): a constant, a primvar, a texture."""
@@ -147,7 +147,7 @@ def eval_input(mat, row, varyings, a, b, c, w0, w1, w2, dw0x, dw1x, dw2x, dw0y, 
         out[2] = v0
 
 
-@njit(cache=True)
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def surface_at(mat, varyings, a, b, c, w0, w1, w2, dw0x, dw1x, dw2x, dw0y, dw1y, dw2y,
                texels, half, levels, nlevels, slots, surf, val):
     """Every input at the pixel into `surf` (brdf.S_*); returns the tangent-space normal (x, y, z) and the cut-out
@@ -184,7 +184,7 @@ def surface_at(mat, varyings, a, b, c, w0, w1, w2, dw0x, dw1x, dw2x, dw0y, dw1y,
     return val[0], val[1], val[2], thr
 
 
-@njit(cache=True)
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def perturb_normal(mat, varyings, tri, a, b, c, nx, ny, nz, tx, ty, tz):
     """The world normal for tangent-space normal (tx, ty, tz) on a triangle with interpolated normal n: the
     tangent from the triangle's positions and the st of the normal input's texture, orthogonalised."""

@@ -18,7 +18,7 @@ from numba import njit
 from ..geometry.looks import WRAP_CLAMP, WRAP_MIRROR, WRAP_REPEAT
 
 
-@njit(cache=True)
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def wrap_index(i, n, mode):
     """Texel index `i` of a row of `n` under `mode`; -1 for a black border texel."""
     if mode == WRAP_REPEAT:
@@ -35,7 +35,7 @@ def wrap_index(i, n, mode):
     return i if 0 <= i < n else -1
 
 
-@njit(cache=True)
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def _texel(texels, half, off, w, c, x, y):
     """Texel (x, y) of a level as RGBA (channel expansion: 1 -> v v v 1, 2 -> v v v a, 3 -> r g b 1)."""
     base = off + (y * w + x) * c
@@ -49,7 +49,7 @@ def _texel(texels, half, off, w, c, x, y):
     return half[texels[base]], half[texels[base + 1]], half[texels[base + 2]], a
 
 
-@njit(cache=True)
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def sample_level(texels, half, levels, t, k, s, tt, wrap_s, wrap_t):
     """Bilinear lookup of texture `t` level `k` at (s, tt): (r, g, b, a)."""
     off = levels[t, k, 0]
@@ -81,7 +81,7 @@ def sample_level(texels, half, levels, t, k, s, tt, wrap_s, wrap_t):
     return r, g, b, a
 
 
-@njit(cache=True)
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def sample(texels, half, levels, nlevels, t, s, tt, lod, wrap_s, wrap_t):
     """Trilinear lookup at level of detail `lod` (<= 0: bilinear on level 0): (r, g, b, a)."""
     if not (lod > 0.0):
@@ -97,7 +97,7 @@ def sample(texels, half, levels, nlevels, t, s, tt, lod, wrap_s, wrap_t):
     return r0 + f * (r1 - r0), g0 + f * (g1 - g0), b0 + f * (b1 - b0), a0 + f * (a1 - a0)
 
 
-@njit(cache=True)
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def level_of_detail(levels, t, dsdx, dtdx, dsdy, dtdy):
     """log2 of the texels one pixel step covers on level 0 (the longer of the two screen axes)."""
     w = levels[t, 0, 1]
@@ -110,7 +110,7 @@ def level_of_detail(levels, t, dsdx, dtdx, dsdy, dtdy):
     return math.log2(rho)
 
 
-@njit(cache=True)
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def lookup(texels, half, levels, nlevels, slots, slot, s, tt, dsdx, dtdx, dsdy, dtdy, wrap_s, wrap_t,
            f0, f1, f2, f3):
     """
@@ -132,3 +132,10 @@ def lookup(texels, half, levels, nlevels, slots, slot, s, tt, dsdx, dtdx, dsdy, 
     lod = level_of_detail(levels, t, dsdx, dtdx, dsdy, dtdy)
     r, g, b, a = sample(texels, half, levels, nlevels, t, s, tt, lod, wrap_s, wrap_t)
     return True, r, g, b, a
+
+
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
+def no_lookup(texels, half, levels, nlevels, slots, slot, s, tt, dsdx, dtdx, dsdy, dtdy, wrap_s, wrap_t,
+              f0, f1, f2, f3):
+    """`lookup`'s stand-in in kernel variants for materials without textures (never called there)."""
+    return False, f0, f1, f2, f3
