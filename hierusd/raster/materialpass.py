@@ -436,3 +436,64 @@ def _constant_variants():
 
 #: `lit_tile` for materials without textures in frames without a dome
 lit_tile_plain = _constant_variants()
+
+
+_E3 = np.zeros((0, 3), np.float32)
+_E1 = np.zeros(0, np.float32)
+_EV = np.zeros((0, 0, 4), np.float32)
+_ET = np.zeros(0, np.uint16)
+_EL = np.zeros((0, 16, 4), np.int64)
+_EN = np.zeros(0, np.int64)
+_ES = np.zeros((0, 101), np.int64)
+_EMAT = np.zeros((13, 31))
+for _a in (_E3, _E1, _EV, _ET, _EL, _EN, _ES, _EMAT):
+    _a.flags.writeable = False
+_HALF = []
+
+
+def half_table() -> np.ndarray:
+    """The half-float decoding table (made once per process)."""
+    if not _HALF:
+        from ..geometry.looks import half_table as _make
+
+        t = _make()
+        t.flags.writeable = False
+        _HALF.append(t)
+    return _HALF[0]
+
+
+def frame_arrays(drawlist, lighting, view, proj, camera_to_world, width: int, height: int) -> tuple:
+    """
+    What every batch of a frame shares in the lit passes: (texels, half, levels, nlevels, slots, lights, params,
+    sh, prefiltered, to_dome, lut, rays), and whether the frame has a dome.
+    """
+    fl = lighting.frame(camera_to_world)
+    ts = getattr(drawlist, "textures", None)
+    tex = (_ET, _EMPTY_HALF, _EL, _EN, _ES) if ts is None else (ts.texels, half_table(), ts.levels, ts.nlevels,
+                                                                  ts.slots)
+    dome = bool(fl.brdf_dome or fl.simple_dome)
+    return (*tex, fl.lights, frame_params(fl), fl.sh, fl.prefiltered, fl.to_dome, fl.lut,
+            ray_constants(view, proj, width, height)), dome
+
+
+_EMPTY_HALF = np.zeros(1, np.float32)
+_EMPTY_HALF.flags.writeable = False
+
+
+def batch_arrays(batch) -> tuple:
+    """(use_material, mat, varyings, st_slot) of a batch for the lit passes."""
+    m = batch.material
+    v = batch.varyings if batch.varyings is not None else _EV
+    if m is None:
+        return False, _EMAT, v, (0 if batch.varyings is not None else -1)
+    return True, m.table, v, int(m.st_slot)
+
+
+def pass_for(batch, dome: bool):
+    """The lit tile pass that draws `batch` in a frame with or without a dome (the smallest that can)."""
+    m = batch.material
+    if m is None:
+        return simple_tile if dome else simple_tile_nodome
+    if m.textured or dome:
+        return lit_tile
+    return lit_tile_plain
