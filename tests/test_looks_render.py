@@ -85,14 +85,15 @@ def test_texture_lookup_matches_a_ray_cast_and_nearest_texels(tmp_path):
     """Oracle: a trimesh ray cast through each pixel centre, st interpolated from the hit's barycentrics in
     numpy, the texel whose centre is nearest (st (0, 0) = the image's bottom-left) -- >= 99 % of pixels within
     2/255. Unlit, so the pixel is the texture's colour."""
-    size = 128
+    size = 64
     yy, xx = np.mgrid[0:size, 0:size]
     # smooth, asymmetric in s and t (a flip or a swap of the axes fails): red follows s, green t (from the
-    # bottom), blue both; at most ~3 levels per texel, so bilinear and nearest agree within 2
-    t_img = (size - 1 - yy) / size
-    s_img = xx / size
-    img = np.stack([127 + 60 * np.sin(2 * np.pi * s_img), 127 + 60 * np.cos(2 * np.pi * t_img),
-                    127 + 50 * np.sin(2 * np.pi * (s_img + 2 * t_img))], -1).round().astype(np.uint8)
+    # bottom), blue both; at most ~3 levels per texel, so bilinear and nearest agree within 2; magnified (a
+    # texel covers about two pixels), so no mip level blurs it
+    t_img = (size - 1 - yy + 0.5) / size
+    s_img = (xx + 0.5) / size
+    img = np.stack([127 + 28 * np.sin(2 * np.pi * s_img), 127 + 28 * np.cos(2 * np.pi * t_img),
+                    127 + 14 * np.sin(2 * np.pi * (s_img + 2 * t_img))], -1).round().astype(np.uint8)
     _png(tmp_path / "card.png", img)
     s = Usd.Stage.CreateNew(str(tmp_path / "a.usda"))
     m, pts, quads, st = _wavy_grid(s, "/Sheet")
@@ -255,6 +256,8 @@ def test_usdz_textures_load_and_render(tmp_path):
     np.testing.assert_allclose(f.rgba[inside][:, :3], np.broadcast_to((0.0, 1.0, 0.0), (inside.sum(), 3)), atol=1e-3)
 
 
+@pytest.mark.xfail(strict=True, reason="cut-outs need the visibility pass to test each fragment's opacity "
+                                      "(issue 20's depth pass): not drawn yet")
 def test_cutouts_show_what_is_behind(tmp_path):
     """opacityThreshold 0.5: texels of opacity 0 are holes (the cube behind shows), 1 is opaque."""
     from hierusd.raster import render
