@@ -25,8 +25,8 @@ from numba import njit
 
 # surface parameters of a pixel, in a small per-tile scratch array
 (S_DR, S_DG, S_DB, S_SR, S_SG, S_SB, S_MET, S_ROUGH, S_CC, S_CCR, S_IOR, S_OCC, S_USESPEC, S_ER, S_EG, S_EB,
- S_OPACITY) = range(17)
-SURF_LEN = 17
+ S_OPACITY, S_THR, S_NX, S_NY, S_NZ) = range(21)
+SURF_LEN = 21
 
 from ..geometry.looks import C_LCOLOR as _COLOR
 from ..geometry.looks import C_LDIFFUSE as _DIFF

@@ -15,9 +15,10 @@ import numpy as np
 from numba import njit
 
 from ..geometry.looks import C_KIND, I_NORMAL, K_CONST
-from .brdf import SURF_LEN, S_DB, S_DG, S_DR, S_EB, S_EG, S_ER, S_OPACITY, preview_surface, simple_lighting
+from .brdf import (SURF_LEN, S_DB, S_DG, S_DR, S_EB, S_EG, S_ER, S_NX, S_NY, S_NZ, S_OPACITY, preview_surface,
+                   simple_lighting)
 from .framebuffer import clear_row
-from .surface import perturb_normal, plane_bary, ray, surface_at, triangle_setup
+from .surface import finish, perturb_normal, plane_bary, ray, set_rows, split_rows, triangle_setup
 
 # per-frame parameters (`frame_params`)
 F_UNLIT, F_LIGHT_SCALE, F_BRDF_DOME, F_SIMPLE_DOME, F_DOME_KD, F_DOME_KS, F_AMBIENT, F_ALBEDO_AMBIENT, \
@@ -72,22 +73,30 @@ def _unit(x, y, z):
 
 
 @njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
-def shade_pixel(mat, varyings, st_slot, tri, a, b, c, w0, w1, w2, nx, ny, nz, x, y, rays,
+def shade_pixel(mat, base, dyn, nd, has_tex, varyings, st_slot, tri, a, b, c, w0, w1, w2, nx, ny, nz, x, y, rays,
                 texels, half, levels, nlevels, tslots, lights, fp, sh, pf, rot, lut, surf, val):
     """
     Colour of one pixel of a material batch: (r, g, b, opacity, albedo r g b, s, t, world normal x y z).
+    `base` holds the material's constant inputs, ``dyn[:nd]`` the rows that vary (textures with `has_tex`);
     (x, y) is the sample position (pixel centre), n the interpolated world normal facing the viewer.
     """
     ox, oy, oz, dx, dy, dz = ray(rays, x, y)
     b0, b1, b2, px, py, pz = plane_bary(tri, ox, oy, oz, dx, dy, dz)
-    rx = ray(rays, x + 1.0, y)
-    ry = ray(rays, x, y + 1.0)
-    c0x, c1x, c2x, _, _, _ = plane_bary(tri, rx[0], rx[1], rx[2], rx[3], rx[4], rx[5])
-    c0y, c1y, c2y, _, _, _ = plane_bary(tri, ry[0], ry[1], ry[2], ry[3], ry[4], ry[5])
-    tnx, tny, tnz, _thr = surface_at(mat, varyings, a, b, c, w0, w1, w2, c0x - b0, c1x - b1, c2x - b2,
-                                     c0y - b0, c1y - b1, c2y - b2, texels, half, levels, nlevels, tslots, surf, val)
+    for q in range(SURF_LEN):
+        surf[q] = base[q]
+    if nd > 0:
+        d0x = d1x = d2x = d0y = d1y = d2y = 0.0
+        if has_tex:  # the screen derivatives of the barycentrics: the rays of the next pixels
+            rx = ray(rays, x + 1.0, y)
+            ry = ray(rays, x, y + 1.0)
+            c0x, c1x, c2x, _, _, _ = plane_bary(tri, rx[0], rx[1], rx[2], rx[3], rx[4], rx[5])
+            c0y, c1y, c2y, _, _, _ = plane_bary(tri, ry[0], ry[1], ry[2], ry[3], ry[4], ry[5])
+            d0x, d1x, d2x, d0y, d1y, d2y = c0x - b0, c1x - b1, c2x - b2, c0y - b0, c1y - b1, c2y - b2
+        set_rows(mat, dyn, nd, varyings, a, b, c, w0, w1, w2, d0x, d1x, d2x, d0y, d1y, d2y,
+                 texels, half, levels, nlevels, tslots, surf, val)
+    finish(surf)
     if mat[I_NORMAL, C_KIND] != K_CONST:
-        nx, ny, nz = perturb_normal(mat, varyings, tri, a, b, c, nx, ny, nz, tnx, tny, tnz)
+        nx, ny, nz = perturb_normal(mat, varyings, tri, a, b, c, nx, ny, nz, surf[S_NX], surf[S_NY], surf[S_NZ])
     op = surf[S_OPACITY]
     s = t = 0.0
     if st_slot >= 0:
@@ -121,6 +130,7 @@ def simple_pixel(ar, ag, ab, nx, ny, nz, x, y, rays, tri, lights, fp, sh, pf, ro
 def new_scratch():
     """Per-tile scratch of `shade_pixel`: (triangle, surface, input value)."""
     return np.empty(13), np.empty(SURF_LEN), np.empty(4)
+
 
 
 @njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
@@ -195,9 +205,24 @@ def lit_tile(s, e, X0, Y0, X1, Y1, tile, fresh, items, slots, tid, ob0, ob1, bk,
     want_st = stb.shape[0] > 0
     hw = 0.5 * wire_width
     tri, surf, val = new_scratch()
+    a = b = c = 0
+    # the material's constant inputs once per tile; the rows that vary, per pixel
+    base = np.zeros(SURF_LEN)
+    dyn = np.empty(mat.shape[0], np.int64)
+    nd = 0
+    has_tex = False
+    if use_material:
+        nd, has_tex = split_rows(mat, dyn)
+        cst = np.empty(mat.shape[0], np.int64)
+        nc = 0
+        for row in range(mat.shape[0]):
+            if mat[row, C_KIND] == K_CONST:
+                cst[nc] = row
+                nc += 1
+        set_rows(mat, cst, nc, varyings, a, b, c, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+                 texels, half, levels, nlevels, tslots, base, val)
     last = -1
     i = 0
-    a = b = c = 0
     cn = np.zeros(9)
     for py in range(Y0, Y1 + 1):
         for px in range(X0, X1 + 1):
@@ -233,7 +258,7 @@ def lit_tile(s, e, X0, Y0, X1, Y1, tile, fresh, items, slots, tid, ob0, ob1, bk,
             sst = tst = 0.0
             if use_material:
                 r, g, bl, op, ar, ag, ab, sst, tst, wx, wy, wz = shade_pixel(
-                    mat, varyings, st_slot, tri, a, b, c, w0, w1, w2, wx, wy, wz, x, y, rays, texels, half, levels,
+                    mat, base, dyn, nd, has_tex, varyings, st_slot, tri, a, b, c, w0, w1, w2, wx, wy, wz, x, y, rays, texels, half, levels,
                     nlevels, tslots, lights, fp, sh, pf, rot, lut, surf, val)
             else:
                 if has_ic:
@@ -308,7 +333,6 @@ def simple_tile(s, e, X0, Y0, X1, Y1, tile, fresh, items, slots, tid, ob0, ob1, 
     tri = np.empty(13)
     last = -1
     i = 0
-    a = b = c = 0
     cn = np.zeros(9)
     for py in range(Y0, Y1 + 1):
         for px in range(X0, X1 + 1):
@@ -427,11 +451,10 @@ def _constant_variants():
     from . import textures as _textures
 
     ev = _variant(_surface.eval_input, "plain", lookup=_textures.no_lookup)
-    sa = _variant(_surface.surface_at, "plain", eval_input=ev)
-    pn = _variant(_surface.perturb_normal, "plain")
+    sr = _variant(_surface.set_rows, "plain", eval_input=ev)
     ps = _variant(_brdf.preview_surface, "plain", preview_dome=_brdf.no_preview_dome)
-    px = _variant(shade_pixel, "plain", surface_at=sa, preview_surface=ps, perturb_normal=pn)
-    return _variant(lit_tile, "plain", shade_pixel=px)
+    px = _variant(shade_pixel, "plain", set_rows=sr, preview_surface=ps)
+    return _variant(lit_tile, "plain", shade_pixel=px, set_rows=sr)
 
 
 #: `lit_tile` for materials without textures in frames without a dome

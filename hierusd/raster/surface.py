@@ -14,11 +14,9 @@ import math
 from numba import njit
 
 from ..geometry.looks import (C_BIAS, C_CHAN, C_FALLBACK, C_KIND, C_SCALE, C_SLOT, C_ST, C_TEX, C_VALUE, C_WIDTH,
-                              C_WRAP_S, C_WRAP_T, C_XF, I_CLEARCOAT, I_CLEARCOAT_ROUGHNESS, I_DIFFUSE, I_EMISSIVE,
-                              I_IOR, I_METALLIC, I_NORMAL, I_OCCLUSION, I_OPACITY, I_OPACITY_THRESHOLD, I_ROUGHNESS,
-                              I_SPECULAR, I_USE_SPECULAR, K_CONST, K_PRIMVAR)
-from .brdf import (S_CC, S_CCR, S_DB, S_DG, S_DR, S_EB, S_EG, S_ER, S_IOR, S_MET, S_OCC, S_OPACITY, S_ROUGH, S_SB,
-                   S_SG, S_SR, S_USESPEC)
+                              C_WRAP_S, C_WRAP_T, C_XF, I_NORMAL, INPUTS, K_CONST, K_PRIMVAR)
+from .brdf import (S_CC, S_CCR, S_DB, S_DG, S_DR, S_ER, S_IOR, S_MET, S_NX, S_OCC, S_OPACITY, S_ROUGH, S_SR, S_THR,
+                   S_USESPEC)
 from .textures import lookup
 
 # the frame's ray constants (`ray_constants`): origin and direction of the ray through sample (x, y)
@@ -147,41 +145,50 @@ def eval_input(mat, row, varyings, a, b, c, w0, w1, w2, dw0x, dw1x, dw2x, dw0y, 
         out[2] = v0
 
 
+#: per input row (INPUTS order): its first slot in the surface array and how many it fills
+ROW_SLOT = (S_DR, S_ER, S_SR, S_MET, S_ROUGH, S_CC, S_CCR, S_OPACITY, S_THR, S_IOR, S_OCC, S_NX, S_USESPEC)
+ROW_WIDTH = (3, 3, 3, 1, 1, 1, 1, 1, 1, 1, 1, 3, 1)
+
+
 @njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
-def surface_at(mat, varyings, a, b, c, w0, w1, w2, dw0x, dw1x, dw2x, dw0y, dw1y, dw2y,
-               texels, half, levels, nlevels, slots, surf, val):
-    """Every input at the pixel into `surf` (brdf.S_*); returns the tangent-space normal (x, y, z) and the cut-out
-    threshold (opacity is surf[S_OPACITY])."""
-    eval_input(mat, I_DIFFUSE, varyings, a, b, c, w0, w1, w2, dw0x, dw1x, dw2x, dw0y, dw1y, dw2y,
-               texels, half, levels, nlevels, slots, val)
-    surf[S_DR], surf[S_DG], surf[S_DB] = val[0], val[1], val[2]
-    eval_input(mat, I_EMISSIVE, varyings, a, b, c, w0, w1, w2, dw0x, dw1x, dw2x, dw0y, dw1y, dw2y,
-               texels, half, levels, nlevels, slots, val)
-    surf[S_ER], surf[S_EG], surf[S_EB] = val[0], val[1], val[2]
-    eval_input(mat, I_SPECULAR, varyings, a, b, c, w0, w1, w2, dw0x, dw1x, dw2x, dw0y, dw1y, dw2y,
-               texels, half, levels, nlevels, slots, val)
-    surf[S_SR], surf[S_SG], surf[S_SB] = val[0], val[1], val[2]
-    for row, k in ((I_METALLIC, S_MET), (I_ROUGHNESS, S_ROUGH), (I_CLEARCOAT, S_CC),
-                   (I_CLEARCOAT_ROUGHNESS, S_CCR), (I_OPACITY, S_OPACITY), (I_IOR, S_IOR), (I_OCCLUSION, S_OCC),
-                   (I_USE_SPECULAR, S_USESPEC)):
+def set_rows(mat, rows, nrows, varyings, a, b, c, w0, w1, w2, dw0x, dw1x, dw2x, dw0y, dw1y, dw2y,
+             texels, half, levels, nlevels, slots, surf, val):
+    """Inputs ``rows[:nrows]`` at the pixel into their slots of `surf` (the raw values, before `finish`)."""
+    for k in range(nrows):
+        row = rows[k]
         eval_input(mat, row, varyings, a, b, c, w0, w1, w2, dw0x, dw1x, dw2x, dw0y, dw1y, dw2y,
                    texels, half, levels, nlevels, slots, val)
-        surf[k] = val[0]
+        first = ROW_SLOT[row]
+        for q in range(ROW_WIDTH[row]):
+            surf[first + q] = val[q]
+
+
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
+def finish(surf):
+    """The specification's rules on raw inputs: opacity in 0..1, cut out below opacityThreshold (0 or 1),
+    useSpecularWorkflow an integer, the diffuse colour pre-multiplied by opacity (as Storm)."""
     surf[S_USESPEC] = 1.0 if surf[S_USESPEC] >= 0.5 else 0.0
     op = min(max(surf[S_OPACITY], 0.0), 1.0)
-    eval_input(mat, I_OPACITY_THRESHOLD, varyings, a, b, c, w0, w1, w2, dw0x, dw1x, dw2x, dw0y, dw1y, dw2y,
-               texels, half, levels, nlevels, slots, val)
-    thr = val[0]
-    if thr > 0.0:
-        op = 0.0 if op < thr else 1.0
+    if surf[S_THR] > 0.0:
+        op = 0.0 if op < surf[S_THR] else 1.0
     surf[S_OPACITY] = op
-    # diffuse pre-multiplied by opacity (Storm's preview surface)
     surf[S_DR] *= op
     surf[S_DG] *= op
     surf[S_DB] *= op
-    eval_input(mat, I_NORMAL, varyings, a, b, c, w0, w1, w2, dw0x, dw1x, dw2x, dw0y, dw1y, dw2y,
-               texels, half, levels, nlevels, slots, val)
-    return val[0], val[1], val[2], thr
+
+
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
+def split_rows(mat, dyn):
+    """The rows that vary over a surface (not constants) into `dyn`; returns (their count, any a texture)."""
+    nd = 0
+    tex = False
+    for row in range(mat.shape[0]):
+        if mat[row, C_KIND] != K_CONST:
+            dyn[nd] = row
+            nd += 1
+            if mat[row, C_KIND] != K_PRIMVAR:
+                tex = True
+    return nd, tex
 
 
 @njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
@@ -232,3 +239,6 @@ def perturb_normal(mat, varyings, tri, a, b, c, nx, ny, nz, tx, ty, tz):
     oz = uz * tx + bz * ty + nz * tz
     lo = math.sqrt(ox * ox + oy * oy + oz * oz)
     return ox / lo, oy / lo, oz / lo
+
+
+assert len(ROW_SLOT) == len(ROW_WIDTH) == len(INPUTS)
