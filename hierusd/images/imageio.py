@@ -30,7 +30,8 @@ from .srgb import _as_image, _encode8, srgb_decode
 FLOAT_FORMATS = (".exr", ".tif", ".tiff")
 BYTE_FORMATS = (".png", ".jpg", ".jpeg", ".webp", ".gif")
 #: AOV name -> channel names in float files.
-AOV_CHANNELS = {"depth": ("Z",), "normal": ("N.x", "N.y", "N.z"), "id": ("id", "instanceId")}
+AOV_CHANNELS = {"depth": ("Z",), "normal": ("N.x", "N.y", "N.z"), "id": ("id", "instanceId"),
+                "albedo": ("albedo.R", "albedo.G", "albedo.B"), "st": ("st.s", "st.t")}
 
 
 def _oiio():
@@ -50,10 +51,11 @@ def _aov_planes(frame, aovs: Sequence[str]):
             raise ValueError(f"AOV {aov!r} needs a rendered frame, not a bare array")
         if aov == "depth":
             planes.append(np.asarray(frame.depth, np.float32)[..., None])
-        elif aov == "normal":
-            if frame.normal is None:
-                raise ValueError("the frame has no normal AOV (render with aovs=('normal',))")
-            planes.append(np.asarray(frame.normal, np.float32))
+        elif aov in ("normal", "albedo", "st"):
+            got = getattr(frame, aov, None)
+            if got is None:
+                raise ValueError(f"the frame has no {aov} AOV (render with aovs=({aov!r},))")
+            planes.append(np.asarray(got, np.float32))
         else:
             planes.append(np.stack([np.asarray(frame.prim_id, np.float32),
                                     np.asarray(frame.instance_id, np.float32)], axis=-1))

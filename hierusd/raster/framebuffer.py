@@ -40,6 +40,12 @@ class Frame:
       ``MeshBatch.prim_id`` of the visible surface, -1 where empty.
     instance_id : (h, w) int32
       Index into the batch's instance stack, -1 where empty.
+    albedo : (h, w, 3) float32 or None
+      The unlit base colour (a material's diffuseColor, else displayColor), linear (None unless asked for);
+      zeros where empty.
+    st : (h, w, 2) float32 or None
+      The texture coordinates a batch's first texture reads (before UsdTransform2d), else its ``st``
+      primvar (None unless asked for); zeros where empty or where a batch has none.
     """
 
     rgba: np.ndarray
@@ -47,6 +53,8 @@ class Frame:
     normal: np.ndarray | None
     prim_id: np.ndarray
     instance_id: np.ndarray
+    albedo: np.ndarray | None = None
+    st: np.ndarray | None = None
 
     @property
     def width(self) -> int:
