@@ -22,6 +22,17 @@ import numpy as np
 
 from .._types import read_only
 
+class _ReadOnlyPickle:
+    """Arrays come out of pickle read-only, as they went in (a batch worker's kernels then meet the argument
+    types they were compiled for, not a writable twin of each)."""
+
+    def __setstate__(self, state):
+        for k, v in state.items():
+            if isinstance(v, np.ndarray):
+                v.flags.writeable = False
+            object.__setattr__(self, k, v)
+
+
 # --------------------------------------------------------------------------- material table
 
 #: UsdPreviewSurface inputs, in table-row order.
@@ -82,7 +93,7 @@ def default_table() -> np.ndarray:
 
 
 @dataclass(frozen=True)
-class Material:
+class Material(_ReadOnlyPickle):
     """
     One UsdPreviewSurface, resolved.
 
@@ -211,7 +222,7 @@ def half_table() -> np.ndarray:
 
 
 @dataclass(frozen=True)
-class TextureSet:
+class TextureSet(_ReadOnlyPickle):
     """
     Every texture of a scene, once: linear half-float mip pyramids in one flat array.
 
@@ -403,7 +414,7 @@ def _ggx_prefilter(img: np.ndarray, dirs: np.ndarray, omega: np.ndarray, roughne
 
 
 @dataclass(frozen=True)
-class Environment:
+class Environment(_ReadOnlyPickle):
     """
     A dome light: diffuse irradiance and pre-filtered specular radiance.
 
@@ -523,7 +534,7 @@ def brdf_lut(size: int = 32, samples: int = 256) -> np.ndarray:
 
 
 @dataclass(frozen=True)
-class SceneLights:
+class SceneLights(_ReadOnlyPickle):
     """
     The stage's lights, in world space.
 
