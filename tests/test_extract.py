@@ -699,8 +699,9 @@ def test_a_material_bound_on_an_instance_colours_its_prototype_per_instance():
 
 
 def test_material_colours_render_as_the_same_display_colours(tmp_path):
-    """Oracle: a stage coloured by materials renders to the very pixels of the same stage coloured by
-    displayColor/displayOpacity with the materials' values."""
+    """Oracle: unlit (``--lights none``: base colours), a stage coloured by materials renders to the very pixels
+    of the same stage coloured by displayColor/displayOpacity with the materials' values (lit, materials follow
+    the UsdPreviewSurface specification instead: tests/test_looks_render.py)."""
     from hierusd.geometry.camera import frame_bounds
     from hierusd.raster import render
 
@@ -713,9 +714,11 @@ def test_material_colours_render_as_the_same_display_colours(tmp_path):
                    '    def Cube "Iface"\n    {\n        color3f[] primvars:displayColor = [(0.1, 0.6, 0.2)]\n'
                    "        double3 xformOp:translate = (1.5, 0, 0)\n"
                    '        uniform token[] xformOpOrder = ["xformOp:translate"]\n    }\n}\n')
+    from hierusd.raster.lighting import Lighting
+
     a, b = extract_scene(with_mat), extract_scene(plain)
     cam = frame_bounds(b.bounds, "Y", 30, 20)
-    fa, fb = render(a, cam, 96, 64), render(b, cam, 96, 64)
+    fa, fb = render(a, cam, 96, 64, lights=Lighting("none")), render(b, cam, 96, 64, lights=Lighting("none"))
     assert (fa.prim_id >= 0).mean() > 0.1
     assert np.array_equal(fa.rgba, fb.rgba)
 

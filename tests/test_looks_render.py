@@ -256,10 +256,9 @@ def test_usdz_textures_load_and_render(tmp_path):
     np.testing.assert_allclose(f.rgba[inside][:, :3], np.broadcast_to((0.0, 1.0, 0.0), (inside.sum(), 3)), atol=1e-3)
 
 
-@pytest.mark.xfail(strict=True, reason="cut-outs need the visibility pass to test each fragment's opacity "
-                                      "(issue 20's depth pass): not drawn yet")
 def test_cutouts_show_what_is_behind(tmp_path):
-    """opacityThreshold 0.5: texels of opacity 0 are holes (the cube behind shows), 1 is opaque."""
+    """opacityThreshold 0.5: texels of opacity 0 are holes (the cube drawn before shows, with its depth and ids),
+    1 is opaque."""
     from hierusd.raster import render
     from hierusd.raster.lighting import Lighting
 

@@ -319,7 +319,7 @@ BAD = [
     (["--size", "big"], "--size: size must be WIDTHxHEIGHT, e.g. 512x512, got 'big'"),
     (["--time", "abc"], "--time: time must be a number or 'default', got 'abc'"),
     (["--time", "nan"], "--time: time must be finite, got 'nan'"),
-    (["--aov", "depth,alpha"], "--aov: unknown value 'alpha' (known: depth, normal, id)"),
+    (["--aov", "depth,alpha"], "--aov: unknown value 'alpha' (known: depth, normal, id, albedo, st)"),
     (["--aov", "depth"], "{out}: AOVs (depth) need a float format: .exr or .tif"),
     (["--background", "2,0,0"], "--background: background must be R,G,B or R,G,B,A with values in 0..1, "
                                 "or 'transparent', got '2,0,0'"),
@@ -375,7 +375,7 @@ def test_auto_camera_respects_up_axis_and_frames_the_bbox(stages):
     ({"size": (10, 16385)}, "size must be at most 16384 per side, got 10x16385"),
     ({"size": (10.5, 10)}, "size must be (width, height) in pixels, got (10.5, 10)"),
     ({"aa": 0}, "aa must be a whole number in 1..16, got 0"),
-    ({"aovs": ("alpha",)}, "unknown AOV 'alpha' (known: depth, normal, id)"),
+    ({"aovs": ("alpha",)}, "unknown AOV 'alpha' (known: depth, normal, id, albedo, st)"),
     ({"time": float("nan")}, "time must be finite, got nan"),
     ({"camera": "/Nope"}, "</Nope>: no camera at this path (the stage has no cameras)"),
     ({"purposes": ("default", "preview")}, "unknown purpose 'preview' (known: default, render, proxy, guide)"),

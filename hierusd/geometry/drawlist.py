@@ -18,8 +18,9 @@ from .looks import Material, SceneLights, TextureSet
 
 #: The largest frame side, in pixels, the rasteriser draws.
 MAX_SIZE = 16384
-#: The render outputs beside colour (arbitrary output variables): view depth, normals, prim and instance ids.
-AOVS = ("depth", "normal", "id")
+#: The render outputs beside colour (arbitrary output variables): view depth, normals, prim and instance ids,
+#: the unlit base colour and the texture coordinates.
+AOVS = ("depth", "normal", "id", "albedo", "st")
 
 
 @dataclass(frozen=True)

@@ -120,7 +120,7 @@ def write_image(path: PathLike, frame_or_rgba, *, aovs: Sequence[str] = (),
       premultiplied by alpha (the OpenEXR convention); all other formats keep straight alpha.
     frame_or_rgba : Frame or (h, w[, c]) array
       Float arrays are linear; uint8 arrays are written as already encoded.
-    aovs : sequence of {"depth", "normal", "id"}
+    aovs : sequence of {"depth", "normal", "id", "albedo", "st"}
       Extra channels (float formats only): depth as ``Z``, normal as ``N.x N.y N.z``,
       ids as ``id`` (prim) and ``instanceId`` (-1 where empty).
     metadata : mapping of str to str, optional

@@ -19,6 +19,8 @@ from . import _jitcache
 from .framebuffer import DEFAULT_BACKGROUND, Frame, allocate, clear_pending, finish, release_buffers
 from .kernels import SLOT_COLS, bin_cursors, bin_write, bin_write_range, raster_range, raster_tiles, \
     setup_and_count, setup_range
+from . import materialpass as _mp
+from .lighting import Lighting
 from .shading import Lights
 from .vertex import ALL, camera_matrices, normal_matrices, serial_only, transform_range, transform_vertices
 
@@ -144,7 +146,7 @@ def _drawn_batches(drawlist: DrawList) -> tuple:
         plain = b.colors is None and b.instance_colors is None
         colour = tuple(np.asarray(b.color, dtype=np.float64).ravel().tolist()) if plain else None  # (a list, an array)
         key = (id(b.points), id(b.triangles), id(b.normals), id(b.colors), id(b.opacity), b.double_sided,
-               b.left_handed, colour, b.instance_colors is not None)
+               b.left_handed, colour, b.instance_colors is not None, id(b.material), id(b.varyings))
         groups.setdefault(key, []).append(b)
     out = []
     for members in groups.values():
@@ -237,6 +239,46 @@ def _check_args(width, height, aa, background, aovs, shading):
     return bg
 
 
+_EZ = np.zeros((0, 0), np.float32)
+
+
+def _lit_frame(drawlist, batches, lights, view, proj, camera, W, H, aovs):
+    """
+    None when every batch takes the plain pass (the studio rig, no materials, no albedo or st AOV); else (the
+    frame's arrays for the lit passes, whether it has a dome, whether every batch takes the lit passes).
+    """
+    every = (isinstance(lights, Lighting) and lights.mode != "studio") or "albedo" in aovs or "st" in aovs
+    if not every and not any(b.material is not None for b in batches):
+        return None
+    lighting = lights if isinstance(lights, Lighting) else Lighting("studio", rig=lights)
+    # kept for the next frame through the same lights and camera (a turntable, the poser): by identity and
+    # bytes, as the frozen values hold arrays (their == is not a truth value)
+    key = (camera.to_world.tobytes(), W, H, view.tobytes(), proj.tobytes())
+    got = drawlist.__dict__.get("_hierusd_lit")
+    if got is not None and got[0] is lights and got[1] is camera and got[2] == key:
+        return got[3]
+    fa, dome = _mp.frame_arrays(drawlist, lighting, view, proj, camera.to_world, W, H)
+    value = (fa, dome, every)
+    object.__setattr__(drawlist, "_hierusd_lit", (lights, camera, key, value))
+    return value
+
+
+def _with_looks_aovs(frame, aa, alb, stb):
+    """`frame` with the albedo and st AOVs, box-filtered like the colour."""
+    import dataclasses
+
+    def resolve(a):
+        if not a.size:
+            return None
+        h, w, c = a.shape
+        r = a.reshape(h // aa, aa, w // aa, aa, c).mean(axis=(1, 3), dtype=np.float64).astype(np.float32) \
+            if aa > 1 else a.copy()
+        r.flags.writeable = False
+        return r
+
+    return dataclasses.replace(frame, albedo=resolve(alb), st=resolve(stb))
+
+
 def render(drawlist: DrawList, camera: Camera, width: int, height: int, *, aa: int = 1,
            background=DEFAULT_BACKGROUND, lights: Lights | None = None, aovs: Sequence[str] = (),
            wireframe: bool = False, shading: str = "smooth", wire_color=(0.0, 0.0, 0.0),
@@ -256,10 +298,12 @@ def render(drawlist: DrawList, camera: Camera, width: int, height: int, *, aa: i
       Supersampling: ``aa x aa`` samples per pixel, box-filtered (1 = off).
     background : (3,) or (4,) float
       Linear RGB(A); alpha 0 gives a transparent background. Default `DEFAULT_BACKGROUND`.
-    lights : Lights, optional
-      Default ``Lights()``: headlight plus key light.
-    aovs : sequence of {"depth", "normal", "id"}
-      Depth and ids are always filled; "normal" allocates the normal buffer.
+    lights : Lights or lighting.Lighting, optional
+      Default ``Lights()``: headlight plus key light (the ``studio`` mode). A `Lighting` of another mode
+      draws every batch through the lit passes (:mod:`hierusd.raster.materialpass`); batches with a
+      material always take them.
+    aovs : sequence of {"depth", "normal", "id", "albedo", "st"}
+      Depth and ids are always filled; the others allocate their buffers.
     wireframe : bool
       Overlay triangle edges (`wire_width` pixels, `wire_color`).
     shading : {"smooth", "flat"}
@@ -286,8 +330,12 @@ def render(drawlist: DrawList, camera: Camera, width: int, height: int, *, aa: i
     wire_width = wire_width * aa
     look = (ldirs, lint, float(lights.ambient), bg, bool(wireframe), float(wire_width), wire_color)
     fb = (zbuf, rgba, nrm, pid, iid, pending)
+    batches = _drawn_batches(drawlist)
+    lit = _lit_frame(drawlist, batches, lights, view, proj, camera, W, H, aovs)
+    alb = np.zeros((H, W, 3) if lit is not None and "albedo" in aovs else (0, 0, 3), np.float32)
+    stb = np.zeros((H, W, 2) if lit is not None and "st" in aovs else (0, 0, 2), np.float32)
     try:
-        for batch in _drawn_batches(drawlist):
+        for batch in batches:
             m = len(batch.triangles)
             n = len(batch.points)
             k = len(batch.instances)
@@ -343,20 +391,25 @@ def render(drawlist: DrawList, camera: Camera, width: int, height: int, *, aa: i
                     bin_write(*args, pos, items)
                 else:
                     _jitcache.call(_bin_write_serial, 0, ALL, *args, pos, items)
+                kernel, serial, blook = raster_tiles, _raster_serial, look
+                if lit is not None and (lit[2] or batch.material is not None):
+                    kernel, serial = _mp.kernels(_mp.pass_for(batch, lit[1]))
+                    zprev = zbuf.copy() if batch.material is not None and batch.material.cutout else _EZ
+                    blook = look + (*_mp.batch_arrays(batch), inst, *lit[0], alb, stb, zprev)
                 args = ((tile_start, items, slots, ntx, TILE, W, H),
                         (vs, vc, batch.points, batch.triangles, normals, colors, opacity, icol, ids, color,
                          nmat, flips, bool(batch.double_sided), bool(batch.left_handed), shading == "smooth",
                          i0, int(batch.prim_id), near, far),
-                        look, fb, ())
-                parallel = par and total >= SMALL_RASTER and _jitcache.parallel_ready(raster_tiles, args)
+                        blook, fb, ())
+                parallel = par and total >= SMALL_RASTER and _jitcache.parallel_ready(kernel, args)
                 # tiles differ wildly in work (empty sky, a dense silhouette): hand them to the
                 # threads a few at a time instead of one fixed half each (the bytes do not depend on it)
                 prev = set_parallel_chunksize(TILE_CHUNK) if parallel else None
                 try:
                     if parallel:
-                        raster_tiles(*args)
+                        kernel(*args)
                     else:
-                        _jitcache.call(_raster_serial, 0, ALL, *args)
+                        _jitcache.call(serial, 0, ALL, *args)
                 finally:
                     if prev is not None:
                         set_parallel_chunksize(prev)
@@ -365,5 +418,7 @@ def render(drawlist: DrawList, camera: Camera, width: int, height: int, *, aa: i
         raise
     clear_pending(pending, drawn, zbuf, rgba, nrm, pid, iid, bg, par, TILE)
     frame = finish(aa, zbuf, rgba, nrm, pid, iid, par, ro)
+    if lit is not None and (alb.size or stb.size):
+        frame = _with_looks_aovs(frame, aa, alb, stb)
     _jitcache.frame_drawn()
     return frame

@@ -152,7 +152,7 @@ def render_stage(stage_or_path, output: PathLike | None = None, *, size: tuple[i
       The time used is written as ``hierusd:time``.
     aa : int
       Supersampling factor per axis, 1..16 (1 = off).
-    aovs : sequence of {"depth", "normal", "id"}
+    aovs : sequence of {"depth", "normal", "id", "albedo", "st"}
       Extra channels to write (float formats only); the Frame always has depth and ids.
     background : (3,) or (4,) float, optional
       Linear RGB(A); alpha 0 is a transparent background. Default: the rasteriser's slate.
