@@ -117,6 +117,25 @@ class Lighting:
         on = 0.0 if self.mode == "none" else 1.0
         return np.array([d, d]), np.array([on, 0.0])
 
+    def camera_light(self, camera_to_world) -> np.ndarray:
+        """
+        ``look[7]`` of the plain pass (`shading.camera_light`): usdview's camera light for the ``camera`` mode
+        (on, eye, backward axis, the default material's specular and shininess, the ambient term), all zeros
+        (off) for the others.
+        """
+        from .shading import CAM_AMBIENT, CAM_BACK, CAM_EYE, CAM_LEN, CAM_ON, CAM_SHININESS, CAM_SPECULAR
+
+        out = np.zeros(CAM_LEN)
+        if self.mode == "camera":
+            m = np.asarray(camera_to_world, dtype=np.float64)
+            out[CAM_ON] = 1.0
+            out[CAM_EYE:CAM_EYE + 3] = m[:3, 3]
+            out[CAM_BACK:CAM_BACK + 3] = m[:3, 2] / (np.linalg.norm(m[:3, 2]) or 1.0)
+            out[CAM_SPECULAR] = MATERIAL_SPECULAR
+            out[CAM_SHININESS] = SHININESS
+            out[CAM_AMBIENT] = 2 * SCENE_AMBIENT * MATERIAL_AMBIENT
+        return out
+
     def frame(self, camera_to_world) -> FrameLights:
         """The frame's arrays for a camera at `camera_to_world` (4, 4)."""
         m = np.asarray(camera_to_world, dtype=np.float64)

@@ -72,10 +72,10 @@ def _unit(x, y, z):
     return x, y, z
 
 
-# what the lit passes read past the plain pass's 7 values of `look` (one flat tuple: numba's parallel
+# what the lit passes read past the plain pass's 9 values of `look` (one flat tuple: numba's parallel
 # kernels take no tuple inside a tuple), built by `batch_arrays` + `frame_arrays`
 (X_USE_MATERIAL, X_MAT, X_VARYINGS, X_ST_SLOT, X_INST, X_TEXELS, X_HALF, X_LEVELS, X_NLEVELS, X_TSLOTS, X_LIGHTS,
- X_FP, X_SH, X_PF, X_ROT, X_LUT, X_RAYS, X_ALB, X_STB, X_ZPREV) = range(7, 27)
+ X_FP, X_SH, X_PF, X_ROT, X_LUT, X_RAYS, X_ALB, X_STB, X_ZPREV) = range(9, 29)
 
 
 @njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
@@ -202,7 +202,7 @@ def lit_tile(s, e, X0, Y0, X1, Y1, tile, fresh, items, slots, tid, ob0, ob1, bk,
     """
     The shading pass of one tile under the frame's lights (`lighting.Lighting.frame`), with the plain pass's
     parameters (`shading.shade_tile`): a material batch through UsdPreviewSurface, any other through Storm's
-    simple lighting; writes colour, alpha, normal, ids and (where allocated) the albedo and st AOVs. ``look[7:]``
+    simple lighting; writes colour, alpha, normal, ids and (where allocated) the albedo and st AOVs. ``look[9:]``
     are `batch_arrays` + `frame_arrays` (``X_*``). A cut-out fragment (opacity 0 under opacityThreshold) leaves
     the pixel as it was before this batch (its depth from ``ex[X_ZPREV]``).
     """

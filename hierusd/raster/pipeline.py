@@ -21,6 +21,7 @@ from .kernels import SLOT_COLS, bin_cursors, bin_write, bin_write_range, raster_
     setup_and_count, setup_range
 from . import materialpass as _mp
 from .lighting import Lighting
+from .shading import CAM_LEN as _CAM_LEN
 from .shading import Lights
 from .vertex import ALL, camera_matrices, normal_matrices, serial_only, transform_range, transform_vertices
 
@@ -240,6 +241,17 @@ def _check_args(width, height, aa, background, aovs, shading):
 
 
 _EZ = np.zeros((0, 0), np.float32)
+_NO_RAYS = np.zeros((6, 3))
+
+
+def _camera_light(lights, camera, view, proj, W, H):
+    """``look[7:9]``: the camera light's values and the frame's rays (zeros when the mode is not ``camera``)."""
+    if isinstance(lights, Lighting):
+        cl = lights.camera_light(camera.to_world)
+        if cl[0] != 0.0:
+            return cl, np.array(_mp.ray_constants(view, proj, W, H))
+        return cl, _NO_RAYS.copy()
+    return np.zeros(_CAM_LEN), _NO_RAYS.copy()
 
 
 def _lit_frame(drawlist, batches, lights, view, proj, camera, W, H, aovs):
@@ -247,7 +259,9 @@ def _lit_frame(drawlist, batches, lights, view, proj, camera, W, H, aovs):
     None when every batch takes the plain pass (the studio rig, no materials, no albedo or st AOV); else (the
     frame's arrays for the lit passes, whether it has a dome, whether every batch takes the lit passes).
     """
-    every = (isinstance(lights, Lighting) and lights.mode != "studio") or "albedo" in aovs or "st" in aovs
+    # the camera light and "none" on batches without a material: the plain pass (`shading.camera_light`, or
+    # the albedo as an ambient of 1), so that stills of stages without materials compile no other pass
+    every = (isinstance(lights, Lighting) and lights.mode == "stage") or "albedo" in aovs or "st" in aovs
     if not every and not any(b.material is not None for b in batches):
         return None
     lighting = lights if isinstance(lights, Lighting) else Lighting("studio", rig=lights)
@@ -328,7 +342,8 @@ def render(drawlist: DrawList, camera: Camera, width: int, height: int, *, aa: i
     wire_color = _BLACK if isinstance(wire_color, tuple) and wire_color == (0.0, 0.0, 0.0) \
         else np.asarray(wire_color, dtype=np.float64)
     wire_width = wire_width * aa
-    look = (ldirs, lint, float(lights.ambient), bg, bool(wireframe), float(wire_width), wire_color)
+    camlight, rays = _camera_light(lights, camera, view, proj, W, H)
+    look = (ldirs, lint, float(lights.ambient), bg, bool(wireframe), float(wire_width), wire_color, camlight, rays)
     fb = (zbuf, rgba, nrm, pid, iid, pending)
     batches = _drawn_batches(drawlist)
     lit = _lit_frame(drawlist, batches, lights, view, proj, camera, W, H, aovs)

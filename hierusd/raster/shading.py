@@ -94,6 +94,43 @@ def lambert(nx, ny, nz, ar, ag, ab, l0x, l0y, l0z, i0, l1x, l1y, l1z, i1, ambien
     return ar * s, ag * s, ab * s
 
 
+#: ``look[7]`` of the plain pass: usdview's camera light (`lighting.Lighting.camera_light`)
+CAM_ON, CAM_EYE, CAM_BACK, CAM_SPECULAR, CAM_SHININESS, CAM_AMBIENT = 0, 1, 4, 7, 8, 9
+CAM_LEN = 10
+
+
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True, forceinline=True)
+def camera_light(nx, ny, nz, ar, ag, ab, x, y, depth, camlight, rays):
+    """
+    Storm's simple lighting of albedo (ar, ag, ab) under usdview's camera light (a point light at the eye,
+    no falloff; ambient, default material specular and shininess from `camlight`): the point from the
+    sample's ray (`rays`, as `materialpass.ray_constants`) at view depth `depth`, h = normalize(l + the
+    camera's backward axis) (a directional viewer).
+    """
+    ox = rays[0, 0] + x * rays[1, 0] + y * rays[2, 0]
+    oy = rays[0, 1] + x * rays[1, 1] + y * rays[2, 1]
+    oz = rays[0, 2] + x * rays[1, 2] + y * rays[2, 2]
+    dx = rays[3, 0] + x * rays[4, 0] + y * rays[5, 0]
+    dy = rays[3, 1] + x * rays[4, 1] + y * rays[5, 1]
+    dz = rays[3, 2] + x * rays[4, 2] + y * rays[5, 2]
+    bx = camlight[CAM_BACK]
+    by = camlight[CAM_BACK + 1]
+    bz = camlight[CAM_BACK + 2]
+    den = -(dx * bx + dy * by + dz * bz)  # the ray's step along the view direction
+    t = depth / den if den > 0.0 else 0.0
+    lx = camlight[CAM_EYE] - (ox + t * dx)
+    ly = camlight[CAM_EYE + 1] - (oy + t * dy)
+    lz = camlight[CAM_EYE + 2] - (oz + t * dz)
+    lx, ly, lz = _unit(lx, ly, lz)
+    d = nx * lx + ny * ly + nz * lz
+    d = d if d > 0.0 else 0.0
+    hx, hy, hz = _unit(lx + bx, ly + by, lz + bz)
+    h = nx * hx + ny * hy + nz * hz
+    s = camlight[CAM_SPECULAR] * (h if h > 0.0 else 0.0) ** camlight[CAM_SHININESS]
+    amb = camlight[CAM_AMBIENT]
+    return amb + d * ar + s, amb + d * ag + s, amb + d * ab + s
+
+
 @njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True, forceinline=True)
 def _mat3(nmat, i, x, y, z):
     """Row-major 3x3 matrix `nmat[i]` times (x, y, z)."""
@@ -235,7 +272,10 @@ def shade_tile(s, e, X0, Y0, X1, Y1, tile, fresh, items, slots, tid, ob0, ob1, b
     """
     (vs, vc, points, tris, normals, colors, opacity, inst_colors, inst_ids, color, nmat, flips, double_sided,
      left_handed, smooth, inst_base, prim_id, near, far) = scene
-    light_dirs, light_int, ambient, background, wire, wire_width, wire_color = look
+    light_dirs, light_int, ambient, background, wire, wire_width, wire_color = look[0], look[1], look[2], look[3], \
+        look[4], look[5], look[6]
+    camlight, rays = look[7], look[8]
+    cam_on = camlight[0] != 0.0
     zbuf, rgba, nrm, pid, iid, pending = fb
     has_n = normals.shape[0] > 0 and smooth
     has_c = colors.shape[0] > 0
@@ -336,7 +376,11 @@ def shade_tile(s, e, X0, Y0, X1, Y1, tile, fresh, items, slots, tid, ob0, ob1, b
                 op = w0 * opacity[a] + w1 * opacity[b] + w2 * opacity[c]
                 op = 0.0 if 0.0 > op else op  # (numba's max(op, 0.0), then min(op, 1.0))
                 op = 1.0 if 1.0 < op else op
-            r, g, bl = lambert(wx, wy, wz, ar, ag, ab, l0x, l0y, l0z, i0, l1x, l1y, l1z, i1, ambient)
+            if cam_on:
+                r, g, bl = camera_light(wx, wy, wz, ar, ag, ab, px + 0.5, py + 0.5, np.float64(zbuf[pyu, pxu]),
+                                        camlight, rays)
+            else:
+                r, g, bl = lambert(wx, wy, wz, ar, ag, ab, l0x, l0y, l0z, i0, l1x, l1y, l1z, i1, ambient)
             if wire and ed[loc] < hw:
                 r = wire_color[0]
                 g = wire_color[1]
