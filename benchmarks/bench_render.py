@@ -321,6 +321,7 @@ def looks_rows(cache: Path, size=(512, 512), reps: int = 9) -> list:
     plain_m = looks.Material(table=looks.default_table(), primvars=(), name="/bench/plain")
     inst = np.eye(4)[None]
     dls = {
+        "displayColor": DrawList([MeshBatch(points=v, triangles=f, normals=n, instances=inst, color=(0.7, 0.5, 0.3))]),
         "untextured": DrawList([MeshBatch(points=v, triangles=f, normals=n, instances=inst, material=plain_m)]),
         "textured 2048^2": DrawList([MeshBatch(points=v, triangles=f, normals=n, instances=inst, material=textured,
                                                varyings=varyings)], textures=ts),
@@ -328,7 +329,9 @@ def looks_rows(cache: Path, size=(512, 512), reps: int = 9) -> list:
     scene = looks.SceneLights(lights=[looks.light_row(looks.L_DISTANT, (0, 0, 0), (-0.3, -1, -0.5), (2.0,) * 3,
                                                       falloff=0)],
                               dome=looks.Environment.constant((0.3, 0.35, 0.4)), names=("/sun", "/sky"))
-    configs = {"camera light": ("untextured", Lighting("camera")),
+    configs = {"displayColor, studio rig": ("displayColor", Lighting("studio")),
+               "displayColor, camera light": ("displayColor", Lighting("camera")),
+               "camera light": ("untextured", Lighting("camera")),
                "stage lights (distant + dome)": ("untextured", Lighting("stage", scene=scene)),
                "textured 2048^2 (camera light)": ("textured 2048^2", Lighting("camera"))}
     cam = camera_for(inst, size)
@@ -341,7 +344,11 @@ def looks_rows(cache: Path, size=(512, 512), reps: int = 9) -> list:
             render(dls[dl], cam, size[0], size[1], lights=lt)
             times[k].append(time.perf_counter() - t)
     med = {k: statistics.median(t) * 1e3 for k, t in times.items()}
-    return [("ico-320k untextured, camera light", med["camera light"], 1.0),
+    return [("ico-320k displayColor, studio rig (the plain pass)", med["displayColor, studio rig"],
+             med["displayColor, studio rig"] / med["camera light"]),
+            ("ico-320k displayColor, camera light (the plain pass)", med["displayColor, camera light"],
+             med["displayColor, camera light"] / med["camera light"]),
+            ("ico-320k untextured UsdPreviewSurface, camera light", med["camera light"], 1.0),
             ("ico-320k, one 2048^2 texture", med["textured 2048^2 (camera light)"],
              med["textured 2048^2 (camera light)"] / med["camera light"]),
             ("ico-320k, stage lights: distant + dome", med["stage lights (distant + dome)"],
@@ -354,7 +361,7 @@ def print_looks(cache: Path, size=(512, 512), reps: int = 9) -> None:
     rows = looks_rows(cache, size, reps)
     print(f"\n# materials and lights, {size[0]}x{size[1]}, one process, configurations taking turns "
           f"(targets: texture <= 1.5x, stage lights <= 1.3x the camera light)")
-    print("| frame | median ms | x the untextured camera-light frame |")
+    print("| frame | median ms | x the untextured material's camera-light frame |")
     print("|---|---|---|")
     for name, ms, ratio in rows:
         print(f"| {name} | {ms:.1f} | {ratio:.2f}x |")

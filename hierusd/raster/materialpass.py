@@ -354,8 +354,12 @@ def _variants():
     ps = variant(_brdf.preview_surface, "plain", preview_dome=_brdf.no_preview_dome)
     px = variant(shade_pixel, "plain", set_rows=sr, preview_surface=ps)
     plain = variant(lit_tile, "plain", shade_pixel=px, set_rows=sr, simple_pixel=sp)
+    # textured materials, no dome
+    tx = variant(shade_pixel, "tex", preview_surface=ps)
+    textured = variant(lit_tile, "tex", shade_pixel=tx, simple_pixel=sp)
     return {name: tile_kernels(fn, "lit_" + name, setup=no_setup)
-            for name, fn in (("simple", simple), ("simpledome", simple_dome), ("plain", plain), ("full", lit_tile))}
+            for name, fn in (("simple", simple), ("simpledome", simple_dome), ("plain", plain), ("textured", textured),
+                             ("full", lit_tile))}
 
 
 @njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
@@ -368,7 +372,8 @@ _KERNELS: dict = {}
 
 
 def kernels(name: str):
-    """(parallel, serial) raster kernels of lit pass `name` (``simple``, ``simpledome``, ``plain``, ``full``)."""
+    """(parallel, serial) raster kernels of lit pass `name` (``simple``, ``simpledome``, ``plain``, ``textured``,
+    ``full``)."""
     if not _KERNELS:
         _KERNELS.update(_variants())
     return _KERNELS[name]
@@ -438,6 +443,6 @@ def pass_for(batch, dome: bool) -> str:
     m = batch.material
     if m is None:
         return "simpledome" if dome else "simple"
-    if m.textured or dome:
+    if dome:
         return "full"
-    return "plain"
+    return "textured" if m.textured else "plain"
