@@ -267,7 +267,8 @@ def test_constant_base_colour_reaches_the_render(tmp_path):
     out = _convert(tmp_path, "red.glb")
     from hierusd import read_image, render_stage
 
-    frame = render_stage(out, size=(64, 64))  # linear light: a white rig scales the colour
+    frame = render_stage(out, size=(64, 64), lights="none")  # unlit: the base colour itself (lit, the
+    # UsdPreviewSurface's uncoloured specular adds to it: tests/test_looks_render.py checks that)
     centre = frame.rgba[32, 32, :3].astype(np.float64)
     assert centre.max() > 0.05
     assert np.allclose(centre / centre[0], np.array([0.9, 0.2, 0.1]) / 0.9, atol=2e-3), centre
