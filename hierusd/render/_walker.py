@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import logging
 import math
+import weakref
 from dataclasses import dataclass
 
 import numpy as np
@@ -87,7 +88,10 @@ class Extractor:
         self.pi_targets: set = set()
         self.geoms: dict = {}
         self.implicit_cache: dict = {}
-        self.mr = MaterialResolver(stage, time, self.warn)
+        # through a weak reference: a cycle (walker -> resolver -> walker.warn) would keep the stage, and so its
+        # layers, alive until a garbage collection, and USD would open the old layers again if the file changed
+        warn = weakref.WeakMethod(self.warn)
+        self.mr = MaterialResolver(stage, time, lambda path, message: warn()(path, message))
         self.reader_names = reader_primvar_names(stage, time)
         self.looks_cache: dict = {}
         self.proto_alias: list = []  # (prototype path, the instance walked through it), innermost last
