@@ -192,13 +192,13 @@ def corner_normals(t, i, points, tris, normals, nmat, has_n, left_handed):
 
 
 @njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
-def no_setup(pd, k, t, i, scene):
+def no_setup(pd, k, t, i, scene, extra):
     """The lit passes keep no per-piece table (they look a triangle up once per run of pixels)."""
     pass
 
 
 @njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
-def lit_tile(s, e, X0, Y0, X1, Y1, tile, fresh, items, slots, tid, ob0, ob1, bk, ed, pd, scene, look, fb):
+def lit_tile(s, e, X0, Y0, X1, Y1, tile, fresh, items, slots, tid, ob0, ob1, bk, ed, pd, scene, look, fb, extra):
     """
     The shading pass of one tile under the frame's lights (`lighting.Lighting.frame`), with the plain pass's
     parameters (`shading.shade_tile`): a material batch through UsdPreviewSurface, any other through Storm's
