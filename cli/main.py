@@ -8,7 +8,7 @@ import signal
 import sys
 import traceback
 
-from hierusd import __version__
+from hierusd import WRITE_ERRNOS, __version__
 from hierusd.errors import HierusdError, InputError
 
 from ._console import Console
@@ -25,6 +25,31 @@ def _command_modules(only: str | None = None):
     """(name, module) of every command, or only `only`; an import failure propagates (it is a bug)."""
     names = [n for n in COMMANDS if only is None or n == only]
     return [(n, importlib.import_module(f"hierusd.cli.{n}")) for n in names]
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised in the main thread like Ctrl-C, so that the same clean-up runs (temporaries removed)."""
+
+
+def _on_sigterm(signum, frame):
+    raise Terminated()
+
+
+#: the C stack the command line asks for (soft limit), so that USD can open deeply nested stages
+#: (its composition recurses per level): 8 MiB, a common default, stops near 60,000 levels
+STACK_BYTES = 64 << 20
+
+
+def _raise_stack_limit() -> None:
+    try:
+        import resource
+
+        soft, hard = resource.getrlimit(resource.RLIMIT_STACK)
+        want = STACK_BYTES if hard == resource.RLIM_INFINITY else min(STACK_BYTES, hard)
+        if soft != resource.RLIM_INFINITY and soft < want:
+            resource.setrlimit(resource.RLIMIT_STACK, (want, hard))
+    except (ImportError, ValueError, OSError):  # not POSIX, or not allowed: keep what there is
+        pass
 
 
 class _Parser(argparse.ArgumentParser):
@@ -80,7 +105,8 @@ def main(argv: list[str] | None = None, out=None, err=None) -> int:
     """
     Run the command line with `argv`; return the exit code.
 
-    Exit codes: 0 ok, 2 bad input or usage, 1 internal failure (traceback shown), 130 interrupted.
+    Exit codes: 0 ok, 2 bad input or usage (or a file that cannot be written: a full disk, no
+    permission), 1 internal failure (traceback shown), 130 interrupted, 143 terminated (SIGTERM).
     """
     out = out if out is not None else sys.stdout
     err = err if err is not None else sys.stderr
@@ -122,13 +148,23 @@ def main(argv: list[str] | None = None, out=None, err=None) -> int:
     except InputError as exc:
         console.error(str(exc))
         return 2
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as exc:
+        if isinstance(exc, Terminated):
+            console.error("terminated")
+            return 143
         console.error("interrupted")
         return 130
     except BrokenPipeError:
         return 0
     except HierusdError as exc:
         console.error(str(exc))
+        return 1
+    except OSError as exc:
+        if exc.errno in WRITE_ERRNOS:  # a full disk, no permission, an I/O error: the machine's problem
+            console.error(f"{exc.filename}: {_reason(exc)}" if exc.filename else _reason(exc))
+            return 2
+        err.write(traceback.format_exc())
+        console.error("internal error (a bug in hierusd; please report it with the traceback above)")
         return 1
     except Exception:  # a bug: show it
         err.write(traceback.format_exc())
@@ -152,10 +188,21 @@ def _say_usd_diagnostics(console) -> None:
             console.warn(line)
 
 
+def _reason(exc: OSError) -> str:
+    text = exc.strerror or str(exc)
+    return text[:1].lower() + text[1:]
+
+
 def entry() -> None:
-    """Console-script entry: restores SIGPIPE so ``hierusd xforms big.usda | head`` is quiet."""
+    """
+    Console-script entry: restores SIGPIPE so ``hierusd xforms big.usda | head`` is quiet (the poser
+    ignores it again: a vanished browser is routine there), turns SIGTERM into a clean stop (exit
+    143, temporaries removed, as Ctrl-C), and asks for a C stack deep stages fit in.
+    """
     if hasattr(signal, "SIGPIPE"):
         signal.signal(signal.SIGPIPE, signal.SIG_DFL)
+    signal.signal(signal.SIGTERM, _on_sigterm)
+    _raise_stack_limit()
     leave(main())
 
 

@@ -35,6 +35,11 @@ def register(sub) -> argparse.ArgumentParser:
 def run(args, console) -> int:
     from hierusd import make_poser
 
+    import signal
+    import threading
+
+    if hasattr(signal, "SIGPIPE") and threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGPIPE, signal.SIG_IGN)  # a browser that goes away mid-answer is routine here
     server = make_poser(args.stage, port=args.port, edit=args.edit, size=args.size, log=console.debug,
                         lights=args.lights)
     session = server.session
@@ -42,7 +47,7 @@ def run(args, console) -> int:
         if session.continued:
             console.info(f"continuing from {session.layer_path.name}")
         console.info(f"{args.stage}: {len(session.dofs)} DOFs; edits go to "
-                     f"{session._rel(session.resolve_target(None, session.edit))}; Ctrl-C to stop")
+                     f"{session.default_target(session.edit).relative_to(session.folder).as_posix()}; Ctrl-C to stop")
         console.print(server.url)
         console.out.flush()
         if args.open:

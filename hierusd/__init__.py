@@ -16,6 +16,8 @@ _API = {
     # errors / values
     "InputError": "errors",
     "HierusdError": "errors",
+    "WRITE_ERRNOS": "_fs",  # errno values of a write that are the user's to fix: one line, exit 2
+    "check_not_input": "_fs",
     # L1 math
     "trs": "geometry.xforms",
     "decompose_trs": "geometry.xforms",

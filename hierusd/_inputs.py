@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 from pathlib import Path
 
 from ._fs import may_access
@@ -71,12 +72,119 @@ def read_text(path: PathLike, what: str) -> str:
         raise InputError(path, None, f"not UTF-8 text (byte {exc.start})") from None
 
 
-def load_json(text: str, source) -> object:
-    """Parse JSON `text` from `source`; a syntax error names its line and column."""
+#: deepest nesting of arrays and objects in a JSON input (hierusd's documents need a handful of levels)
+MAX_JSON_DEPTH = 64
+#: longest number in a JSON input, in characters (a double needs at most 24)
+MAX_NUMBER_CHARS = 64
+#: deepest parent chain hierusd builds or walks (model nodes, table rows, stage prims), in levels
+MAX_DEPTH = 10_000
+
+
+class _NumberTooLong(ValueError):
+    pass
+
+
+def _int(text: str):
+    if len(text) > MAX_NUMBER_CHARS:
+        raise _NumberTooLong(text)
+    return int(text)
+
+
+def _float(text: str):
+    if len(text) > MAX_NUMBER_CHARS:
+        raise _NumberTooLong(text)
+    return float(text)
+
+
+def _reject_constant(name: str):
+    raise ValueError(f"{name} is not valid JSON")
+
+
+def _line_col(text: str, pos: int) -> tuple[int, int]:
+    line = text.count("\n", 0, pos) + 1
+    return line, pos - (text.rfind("\n", 0, pos) + 1) + 1
+
+
+def _too_deep_at(text: str, limit: int) -> int:
+    """The position where `text` nests deeper than `limit` (strings skipped), or -1."""
+    depth, i, n = 0, 0, len(text)
+    opening = re.compile(r'[\[\]{}"]')
+    while True:
+        m = opening.search(text, i)
+        if m is None:
+            return -1
+        c, i = m.group(), m.end()
+        if c == '"':
+            while True:  # to the closing quote, over escapes
+                j = text.find('"', i)
+                if j < 0:
+                    return -1
+                k = j
+                while k > i and text[k - 1] == "\\":
+                    k -= 1
+                i = j + 1
+                if (j - k) % 2 == 0:
+                    break
+        elif c in "[{":
+            depth += 1
+            if depth > limit:
+                return m.start()
+        else:
+            depth -= 1
+        if i >= n:
+            return -1
+
+
+def _depth_exceeds(obj, limit: int) -> bool:
+    stack = [(obj, 1)]
+    while stack:
+        o, d = stack.pop()
+        if isinstance(o, dict):
+            if d > limit:
+                return True
+            stack.extend((v, d + 1) for v in o.values() if isinstance(v, (dict, list)))
+        elif isinstance(o, list):
+            if d > limit:
+                return True
+            stack.extend((v, d + 1) for v in o if isinstance(v, (dict, list)))
+    return False
+
+
+def load_json(text: str, source, *, allow_constants: bool = True) -> object:
+    """
+    Parse JSON `text` from `source`; a syntax error names its line and column.
+
+    Nesting deeper than :data:`MAX_JSON_DEPTH` and numbers longer than :data:`MAX_NUMBER_CHARS`
+    characters are refused (a 400-digit integer cannot become a float, and Python's parser
+    recurses per level). With ``allow_constants=False``, ``NaN`` and ``Infinity`` are refused too.
+
+    Raises
+    ------
+    InputError
+      At `source` and the line: not valid JSON, nested too deeply, or a number too long.
+    """
+    def deep(pos):
+        line, col = _line_col(text, pos) if pos >= 0 else (None, None)
+        where = f" (column {col})" if col else ""
+        return InputError(source, line, f"JSON nested deeper than {MAX_JSON_DEPTH} levels, the limit{where}")
+
+    kw = {} if allow_constants else {"parse_constant": _reject_constant}
     try:
-        return json.loads(text)
+        doc = json.loads(text, parse_int=_int, parse_float=_float, **kw)
     except json.JSONDecodeError as exc:
         raise InputError(source, exc.lineno, f"not valid JSON: {exc.msg} (column {exc.colno})") from None
+    except _NumberTooLong as exc:
+        token = str(exc)
+        line, col = _line_col(text, text.find(token))
+        raise InputError(source, line, f"a number of {len(token)} characters (column {col}); numbers are "
+                                       f"limited to {MAX_NUMBER_CHARS}") from None
+    except RecursionError:
+        raise deep(_too_deep_at(text, MAX_JSON_DEPTH)) from None
+    except ValueError as exc:  # a rejected constant
+        raise InputError(source, None, str(exc)) from None
+    if isinstance(doc, (dict, list)) and _depth_exceeds(doc, MAX_JSON_DEPTH):
+        raise deep(_too_deep_at(text, MAX_JSON_DEPTH))
+    return doc
 
 
 def read_json(path: PathLike, what: str) -> object:

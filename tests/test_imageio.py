@@ -104,22 +104,44 @@ def test_bad_requests(tmp_path):
 
 
 def test_atomic_write_leaves_nothing_on_failure(tmp_path, monkeypatch):
+    from hierusd import InputError
+
     target = tmp_path / "out.png"
     write_image(target, np.zeros((4, 4, 3), np.float32))
     before = target.read_bytes()
-
-    def broken(path, tmp, *a, **k):
-        Path(tmp).write_bytes(b"\x89PNG half")
-        raise OSError("disk full")
-
-    monkeypatch.setattr(iio, "_write_array", broken)
-    with pytest.raises(OSError, match="disk full"):
+    monkeypatch.setenv("HIERUSD_FAULT", "enospc:40")  # the disk is full after 40 bytes of the file
+    with pytest.raises(InputError, match=r"out.png: cannot write: no space left on device$"):
         write_image(target, np.ones((4, 4, 3), np.float32))
     assert target.read_bytes() == before
     assert sorted(p.name for p in tmp_path.iterdir()) == ["out.png"]
+    monkeypatch.delenv("HIERUSD_FAULT")
+
+    def broken(path, write_fn):
+        raise OSError(f"{path}: cannot encode the image: the encoded image is incomplete")
+
+    monkeypatch.setattr(iio, "_encode", broken)
+    with pytest.raises(OSError, match="incomplete"):
+        write_image(target, np.ones((4, 4, 3), np.float32))
     with pytest.raises(OSError):
         write_image(tmp_path / "new.exr", np.ones((4, 4, 3), np.float32))
     assert sorted(p.name for p in tmp_path.iterdir()) == ["out.png"]
+    assert target.read_bytes() == before
+
+
+def test_images_are_encoded_in_memory_to_the_same_bytes_as_a_file(tmp_path):
+    """The in-memory encoder gives the bytes OpenImageIO writes to a file of its own (GIF is left out:
+    OpenImageIO's GIF writer gives different bytes for the same pixels from one write to the next)."""
+    import OpenImageIO as oiio
+
+    rgba = np.random.default_rng(3).random((12, 10, 4)).astype(np.float32)
+    for ext in (".png", ".exr", ".tif", ".jpg", ".webp"):
+        out = write_image(tmp_path / f"a{ext}", rgba)
+        pixels, names = iio._pixels(out, rgba, ())
+        spec = iio._image_spec(out, pixels, names, None, None)
+        direct = tmp_path / f"direct{ext}"
+        o = oiio.ImageOutput.create(str(direct))
+        assert o.open(str(direct), spec) and o.write_image(np.ascontiguousarray(pixels)) and o.close()
+        assert out.read_bytes() == direct.read_bytes(), ext
 
 
 def _idiff(a, b, *flags):

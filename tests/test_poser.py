@@ -337,7 +337,7 @@ def test_request_framing_errors(running):
     big = json.dumps({"theta": 1, "pad": "x" * 70000}).encode()
     assert c.post("/api/pose", raw=big)[0] == 413
     conn = http.client.HTTPConnection("127.0.0.1", server.server_address[1], timeout=30)
-    conn.putrequest("POST", "/api/pose")
+    conn.putrequest("POST", f"/{server.token}/api/pose")
     conn.putheader("Content-Type", "application/json")
     conn.endheaders()
     r = conn.getresponse()
@@ -353,17 +353,17 @@ def test_request_framing_errors(running):
 def test_an_error_closes_the_connection_so_an_unread_body_cannot_leak_into_the_next_request(running):
     server, c, arm = running
     conn = http.client.HTTPConnection("127.0.0.1", server.server_address[1], timeout=30)
-    conn.request("POST", "/api/pose", body=b'{"theta": 5}', headers={"Content-Type": "text/plain"})
+    conn.request("POST", f"/{server.token}/api/pose", body=b'{"theta": 5}', headers={"Content-Type": "text/plain"})
     r = conn.getresponse()
     assert r.status == 415 and r.getheader("Connection") == "close"
     r.read()
     conn.close()
     conn = http.client.HTTPConnection("127.0.0.1", server.server_address[1], timeout=30)
-    conn.request("GET", "/api/dofs")  # keep-alive works for good requests
+    conn.request("GET", f"/{server.token}/api/dofs")  # keep-alive works for good requests
     r = conn.getresponse()
     assert r.status == 200 and r.getheader("Connection") != "close"
     r.read()
-    conn.request("GET", "/api/dofs")
+    conn.request("GET", f"/{server.token}/api/dofs")
     assert conn.getresponse().status == 200
     conn.close()
     assert server.session.read_pose()["theta"] == 0.0
@@ -402,13 +402,15 @@ def test_no_file_is_served_from_disk(running):
     (arm.parent / "secret.txt").write_text("top secret")
     for path in ["/robot_arm.usda", "/secret.txt", "/../../../../etc/passwd", "/%2e%2e/%2e%2e/etc/passwd",
                  "/..%2f..%2fetc%2fpasswd", "//etc/passwd", "/api/../secret.txt", "/poser_page.html"]:
-        conn = http.client.HTTPConnection("127.0.0.1", server.server_address[1], timeout=30)
-        conn.request("GET", path)
-        r = conn.getresponse()
-        body = r.read()
-        conn.close()
-        assert r.status == 404, (path, r.status)
-        assert b"root:" not in body and b"top secret" not in body and b"def Xform" not in body
+        # with the token: no such page; without it (or with another): refused
+        for prefix, status in ((f"/{server.token}", 404), ("", 403), ("/x" + server.token[1:], 403)):
+            conn = http.client.HTTPConnection("127.0.0.1", server.server_address[1], timeout=30)
+            conn.request("GET", prefix + path)
+            r = conn.getresponse()
+            body = r.read()
+            conn.close()
+            assert r.status == status, (prefix + path, r.status)
+            assert b"root:" not in body and b"top secret" not in body and b"def Xform" not in body
 
 
 def test_save_layer_writes_a_sublayer_over_and_leaves_the_stage_alone(running):

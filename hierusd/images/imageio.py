@@ -4,22 +4,26 @@ Image files through OpenImageIO: frames with AOVs, comparisons, animations, cont
 Conventions: colour arrays are linear float unless they are ``uint8`` (then they are
 already-encoded 8-bit values and are written as they are). PNG/JPEG/GIF/WebP get
 sRGB-encoded 8-bit colour; EXR/TIFF keep linear float32 and carry AOVs as named
-channels. Row 0 is the top of the image; nothing flips. Every file is written to a
-temporary name beside the target and renamed (``hierusd._fs.atomic_path``). The 8-bit
+channels. Row 0 is the top of the image; nothing flips. Every image is encoded in memory
+first (OpenImageIO's writers do not all report a failed write), checked to be complete,
+then written by :func:`hierusd._fs.write_bytes_atomic` (every byte checked, flushed, renamed
+into place; a full disk is one line naming the file). The 8-bit
 sRGB encoding (and the in-memory PNG of ``hierusd poser``) is :mod:`hierusd.images.srgb`'s.
 """
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 import stat
+import struct
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Mapping, Sequence
 
 import numpy as np
 
-from .._fs import atomic_path
+from .._fs import write_bytes_atomic
 from .._inputs import check_input_file
 from .._optional import require
 from .._types import PathLike
@@ -63,7 +67,94 @@ def _aov_planes(frame, aovs: Sequence[str]):
     return planes, names
 
 
-def _write_array(path: Path, tmp: Path, pixels: np.ndarray, names, metadata, quality):
+@contextlib.contextmanager
+def _memory_file(ext: str):
+    """
+    ``(name, read)``: a file name OpenImageIO can write `ext` data to that lives in memory (a
+    ``memfd`` on Linux; elsewhere a file in the system's temporary folder), and a function
+    returning the bytes written there.
+    """
+    if hasattr(os, "memfd_create") and os.path.isdir("/proc/self/fd"):
+        fd = os.memfd_create("hierusd-image", getattr(os, "MFD_CLOEXEC", 0))
+        try:
+            def read() -> bytes:
+                size = os.fstat(fd).st_size
+                chunks, pos = [], 0
+                while pos < size:
+                    b = os.pread(fd, size - pos, pos)
+                    if not b:
+                        break
+                    chunks.append(b)
+                    pos += len(b)
+                return b"".join(chunks)
+
+            yield f"/proc/self/fd/{fd}", read
+        finally:
+            os.close(fd)
+        return
+    import tempfile
+
+    with tempfile.TemporaryDirectory(prefix="hierusd-image-") as d:
+        name = os.path.join(d, "image" + ext)
+        yield name, lambda: Path(name).read_bytes()
+
+
+def _incomplete(ext: str, data: bytes, name: str) -> str | None:
+    """Why the encoded `data` of a `ext` file is not a whole file (None when it is)."""
+    if not data:
+        return "the encoder wrote nothing"
+    if ext == ".png":
+        ok = data[:8] == b"\x89PNG\r\n\x1a\n" and data[-12:] == b"\x00\x00\x00\x00IEND\xaeB`\x82"
+    elif ext in (".jpg", ".jpeg"):
+        ok = data[:2] == b"\xff\xd8" and data[-2:] == b"\xff\xd9"
+    elif ext == ".gif":
+        ok = data[:3] == b"GIF" and data[-1:] == b";"
+    elif ext == ".webp":
+        ok = data[:4] == b"RIFF" and len(data) >= 12 and struct.unpack("<I", data[4:8])[0] + 8 == len(data)
+    else:  # .exr, .tif: read it back
+        oiio = _oiio()
+        inp = oiio.ImageInput.open(name)
+        ok = inp is not None
+        if ok:
+            try:
+                ok = inp.read_image(format="float") is not None
+            finally:
+                inp.close()
+    return None if ok else "the encoded image is incomplete"
+
+
+def _encode(path: Path, write_fn) -> bytes:
+    """
+    The bytes of an image file of `path`'s format, made by ``write_fn(out, name)`` with an
+    OpenImageIO ``ImageOutput`` on a file `name` in memory (see `_memory_file`).
+
+    Raises
+    ------
+    ValueError
+      OpenImageIO has no writer for the format.
+    OSError
+      The encoder failed (out of memory): its message.
+    """
+    oiio = _oiio()
+    ext = path.suffix.lower()
+    with _memory_file(ext) as (name, read):
+        out = oiio.ImageOutput.create(ext.lstrip(".") if name.startswith("/proc/") else name)
+        if out is None:
+            raise ValueError(f"{path}: OpenImageIO cannot write this format ({oiio.geterror()})")
+        try:
+            write_fn(out, name)
+        finally:
+            closed = out.close()
+        if not closed:
+            raise OSError(f"{path}: cannot encode the image: {out.geterror() or 'the encoder failed'}")
+        data = read()
+        problem = _incomplete(ext, data, name)
+    if problem:
+        raise OSError(f"{path}: cannot encode the image: {problem}")
+    return data
+
+
+def _image_spec(path: Path, pixels: np.ndarray, names, metadata, quality):
     oiio = _oiio()
     h, w, nc = pixels.shape
     fmt = oiio.UINT8 if pixels.dtype == np.uint8 else oiio.FLOAT
@@ -95,16 +186,55 @@ def _write_array(path: Path, tmp: Path, pixels: np.ndarray, names, metadata, qua
     spec.attribute("DateTime", "")
     for k, v in (metadata or {}).items():
         spec.attribute(str(k), str(v))
-    out = oiio.ImageOutput.create(str(tmp))
-    if out is None:
-        raise ValueError(f"{path}: OpenImageIO cannot write this format ({oiio.geterror()})")
-    try:
-        if not out.open(str(tmp), spec):
+    return spec
+
+
+def _encode_array(path: Path, pixels: np.ndarray, names, metadata, quality) -> bytes:
+    """The file bytes of `pixels` in `path`'s format (see `_encode`)."""
+    spec = _image_spec(path, pixels, names, metadata, quality)
+
+    def write(out, name):
+        if not out.open(name, spec):
             raise OSError(f"{path}: {out.geterror()}")
         if not out.write_image(np.ascontiguousarray(pixels)):
             raise OSError(f"{path}: {out.geterror()}")
-    finally:
-        out.close()
+
+    return _encode(path, write)
+
+
+def encode_image(path: PathLike, frame_or_rgba, *, aovs: Sequence[str] = (),
+                 metadata: Mapping[str, str] | None = None, quality: int | None = None) -> bytes:
+    """
+    The bytes :func:`write_image` writes to `path` (whose extension picks the format), made in
+    memory; nothing is written. Parameters as :func:`write_image`.
+    """
+    path = Path(path)
+    pixels, names = _pixels(path, frame_or_rgba, aovs)
+    return _encode_array(path, pixels, names, metadata, quality)
+
+
+def _pixels(path: Path, frame_or_rgba, aovs):
+    ext = path.suffix.lower()
+    if ext not in FLOAT_FORMATS + BYTE_FORMATS:
+        raise ValueError(f"{path}: unsupported image format {ext or '(none)'!r}; "
+                         f"use one of {', '.join(FLOAT_FORMATS + BYTE_FORMATS)}")
+    img = _as_image(frame_or_rgba)
+    names = list(_names(img.shape[2]))
+    if ext in BYTE_FORMATS:
+        if aovs:
+            raise ValueError(f"{path}: AOVs ({', '.join(aovs)}) need a float format (.exr or .tif)")
+        pixels = _encode8(img)
+        if ext in (".jpg", ".jpeg") and "A" in names:
+            pixels = pixels[..., :-1]
+            names = names[:-1]
+    else:
+        planes, extra = _aov_planes(frame_or_rgba, aovs)
+        base = img.astype(np.float32) / 255.0 if img.dtype == np.uint8 else img
+        if ext == ".exr" and base.shape[2] in (2, 4):  # OpenEXR stores premultiplied colour
+            base = np.concatenate([base[..., :-1] * base[..., -1:], base[..., -1:]], axis=-1)
+        pixels = np.concatenate([base] + planes, axis=-1) if planes else base
+        names += extra
+    return pixels, names
 
 
 def write_image(path: PathLike, frame_or_rgba, *, aovs: Sequence[str] = (),
@@ -133,28 +263,8 @@ def write_image(path: PathLike, frame_or_rgba, *, aovs: Sequence[str] = (),
     path : Path
     """
     path = Path(path)
-    ext = path.suffix.lower()
-    if ext not in FLOAT_FORMATS + BYTE_FORMATS:
-        raise ValueError(f"{path}: unsupported image format {ext or '(none)'!r}; "
-                         f"use one of {', '.join(FLOAT_FORMATS + BYTE_FORMATS)}")
-    img = _as_image(frame_or_rgba)
-    names = list(_names(img.shape[2]))
-    if ext in BYTE_FORMATS:
-        if aovs:
-            raise ValueError(f"{path}: AOVs ({', '.join(aovs)}) need a float format (.exr or .tif)")
-        pixels = _encode8(img)
-        if ext in (".jpg", ".jpeg") and "A" in names:
-            pixels = pixels[..., :-1]
-            names = names[:-1]
-    else:
-        planes, extra = _aov_planes(frame_or_rgba, aovs)
-        base = img.astype(np.float32) / 255.0 if img.dtype == np.uint8 else img
-        if ext == ".exr" and base.shape[2] in (2, 4):  # OpenEXR stores premultiplied colour
-            base = np.concatenate([base[..., :-1] * base[..., -1:], base[..., -1:]], axis=-1)
-        pixels = np.concatenate([base] + planes, axis=-1) if planes else base
-        names += extra
-    with atomic_path(path) as tmp:
-        _write_array(path, tmp, pixels, names, metadata, quality)
+    data = encode_image(path, frame_or_rgba, aovs=aovs, metadata=metadata, quality=quality)
+    write_bytes_atomic(path, data)
     return path
 
 
@@ -345,9 +455,8 @@ def compare_images(a, b, *, fail: float = 1e-6, failpercent: float = 0.0, hardfa
         dpath = Path(diff)
         if dpath.suffix.lower() in BYTE_FORMATS:
             arr = np.floor(np.clip(arr, 0, 1) * 255 + 0.5).astype(np.uint8)
-        with atomic_path(dpath) as tmp:
-            _write_array(dpath, tmp, arr, _names(arr.shape[2]) if arr.shape[2] <= 4 else
-                         [f"c{i}" for i in range(arr.shape[2])], None, None)
+        write_bytes_atomic(dpath, _encode_array(dpath, arr, _names(arr.shape[2]) if arr.shape[2] <= 4 else
+                                                [f"c{i}" for i in range(arr.shape[2])], None, None))
     return CompareResult(float(cr.meanerror), float(cr.rms_error), float(cr.PSNR), float(cr.maxerror),
                          int(cr.maxx), int(cr.maxy), int(cr.nfail), int(cr.nwarn), npix, status,
                          status != "FAILURE", reason)
@@ -401,40 +510,30 @@ def write_animation(path: PathLike, frames: Sequence, fps: float = 12.0, *, loop
         spec.attribute("oiio:Movie", 1)
         spec.attribute("oiio:LoopCount", int(loop))
         specs.append(spec)
-    with atomic_path(path) as tmp:
-        out = oiio.ImageOutput.create(str(tmp))
-        try:
-            if not out.open(str(tmp), specs):
+    def write(out, name):
+        if not out.open(name, specs):
+            raise OSError(f"{path}: {out.geterror()}")
+        for i, im in enumerate(imgs):
+            if i and not out.open(name, specs[i], "AppendSubimage"):
                 raise OSError(f"{path}: {out.geterror()}")
-            for i, im in enumerate(imgs):
-                if i and not out.open(str(tmp), specs[i], "AppendSubimage"):
-                    raise OSError(f"{path}: {out.geterror()}")
-                if not out.write_image(np.ascontiguousarray(im)):
-                    raise OSError(f"{path}: {out.geterror()}")
-        finally:
-            out.close()
+            if not out.write_image(np.ascontiguousarray(im)):
+                raise OSError(f"{path}: {out.geterror()}")
+
+    write_bytes_atomic(path, _encode(path, write))
     return path
 
 
 def _write_webp_animation(path: Path, imgs: list, fps: float, loop: int) -> Path:
-    import tempfile
-
     h, w, nc = imgs[0].shape
     if nc in (1, 2):  # WebP has no grey: repeat the channel
         imgs = [np.concatenate([im[..., :1]] * 3 + ([im[..., 1:]] if nc == 2 else []), axis=2) for im in imgs]
-    stills = []
-    with tempfile.TemporaryDirectory(prefix="hierusd-webp-") as d:
-        for i, im in enumerate(imgs):
-            f = Path(d) / f"{i}.webp"
-            _write_array(f, f, im, _names(im.shape[2]), None, None)
-            stills.append(f.read_bytes())
+    stills = [_encode_array(path, im, _names(im.shape[2]), None, None) for im in imgs]
     alpha = imgs[0].shape[2] == 4 and any(bool((im[..., 3] < 255).any()) for im in imgs)
     try:
         data = _webp.animated(stills, w, h, max(1, int(round(1000.0 / fps))), loop=int(loop), alpha=alpha)
     except ValueError as exc:
         raise ValueError(f"{path}: {exc}") from None
-    with atomic_path(path) as tmp:
-        tmp.write_bytes(data)
+    write_bytes_atomic(path, data)
     return path
 
 

@@ -12,10 +12,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .._fs import atomic_path
 from .._types import PathLike
 from ..errors import STRICT, HierusdError, InputError
-from ..usd.stageio import check_usd_output, relative_asset_paths, stage_and_source
+from ..usd.stageio import check_usd_output, export_layer, relative_asset_paths, stage_and_source
 
 
 @dataclass(frozen=True)
@@ -103,7 +102,7 @@ def flatten_stage(src, out: PathLike, *, deinstance: bool = False) -> FlattenRep
     InputError
       Unreadable input or an output name without a USD extension.
     """
-    from pxr import Sdf, Usd, UsdUtils
+    from pxr import Usd
 
     out = check_usd_output(out)
     original, source = stage_and_source(src)
@@ -112,27 +111,16 @@ def flatten_stage(src, out: PathLike, *, deinstance: bool = False) -> FlattenRep
     flat = stage.Flatten()  # its asset paths are absolute: written relative to the output's folder
     if out.suffix.lower() != ".usdz":
         relative_asset_paths(flat, out.resolve().parent)
-    with atomic_path(out) as tmp:
-        if out.suffix.lower() == ".usdz":
-            layer = Sdf.Layer.CreateAnonymous(".usdc")
-            layer.TransferContent(flat)
-            tmp_usdc = tmp.with_suffix(".usdc")
-            try:
-                if not layer.Export(str(tmp_usdc)) or not UsdUtils.CreateNewUsdzPackage(str(tmp_usdc), str(tmp)):
-                    raise OSError(f"cannot write {out}")
-            finally:
-                tmp_usdc.unlink(missing_ok=True)
-        elif not flat.Export(str(tmp)):
-            raise OSError(f"cannot write {out}")
-        result = Usd.Stage.Open(str(tmp))
-        prims = sum(1 for _ in Usd.PrimRange.Stage(result, Usd.TraverseInstanceProxies()))
-        n_inst = sum(1 for p in Usd.PrimRange.Stage(result, Usd.TraverseInstanceProxies()) if p.IsInstance())
-        if deinstance:
-            if result.GetPrototypes() or n_inst:
-                raise HierusdError(f"{out}: de-instancing left {n_inst} instances")
-            if STRICT:
-                _assert_same_worlds(original, result, source)
-        del result
+    result = Usd.Stage.Open(flat)  # what the file will hold, checked before it is written
+    prims = sum(1 for _ in Usd.PrimRange.Stage(result, Usd.TraverseInstanceProxies()))
+    n_inst = sum(1 for p in Usd.PrimRange.Stage(result, Usd.TraverseInstanceProxies()) if p.IsInstance())
+    if deinstance:
+        if result.GetPrototypes() or n_inst:
+            raise HierusdError(f"{out}: de-instancing left {n_inst} instances")
+        if STRICT:
+            _assert_same_worlds(original, result, source)
+    del result
+    export_layer(flat, out)
     return FlattenReport(out, prims, n_inst, made)
 
 

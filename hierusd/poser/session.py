@@ -19,12 +19,17 @@ API (all JSON unless noted; errors are ``{"error": message}`` with a 4xx status 
 =======================  ==============================================================
 
 No file outside the stage's folder is ever served or written: the page is the only file
-served, and save paths must resolve inside the stage's folder. The HTTP side (routes,
-request checks, the server, :func:`make_poser`) is ``hierusd.poser.http``; this module is the session.
+served, and save paths must resolve inside the stage's folder. A save never replaces a layer the
+stage uses (its sublayers, references, payloads; the stage itself only with ``edit="stage"``), nor
+a file this session did not write, unless the request says ``"overwrite": true`` (the page asks
+first). A save that the disk refuses (full, read-only, no permission) is an error message naming
+the file, and changes nothing. The HTTP side (routes, request checks, the server, :func:`make_poser`)
+is ``hierusd.poser.http``; this module is the session.
 """
 from __future__ import annotations
 
 import dataclasses
+import errno
 import json
 import math
 import os
@@ -35,7 +40,7 @@ from typing import Any
 
 import numpy as np
 
-from .._fs import atomic_path
+from .._fs import os_reason
 from .._types import PathLike
 from ..authoring import articulation
 from ..errors import InputError
@@ -49,6 +54,8 @@ from ..usd.stageio import up_axis
 HOST = "127.0.0.1"
 MAX_BODY = 64 * 1024
 MAX_SIDE = 4096
+#: largest time code a frame or a keyframe may name: whole frames stay exact in a double (2**53)
+MAX_TIME = 1e15
 PAGE = Path(__file__).with_name("page.html")
 EDIT_MODES = ("layer", "stage")
 
@@ -56,10 +63,11 @@ EDIT_MODES = ("layer", "stage")
 class RequestError(Exception):
     """A bad request: answered with `status` and a JSON message; nothing was changed."""
 
-    def __init__(self, status: int, message: str):
+    def __init__(self, status: int, message: str, details: dict | None = None):
         super().__init__(message)
         self.status = int(status)
         self.message = message
+        self.details = dict(details or {})
 
 
 @dataclasses.dataclass(frozen=True)
@@ -128,6 +136,7 @@ class PoserSession:
         self.layer_path = self.folder / f"{self.path.stem}.pose.usda"
         self.json_path = self.folder / f"{self.path.stem}.pose.json"
         self.continued = False
+        self.written: set[Path] = set()  # files this session wrote (or continues): saving may replace them
         if edit == "stage":
             if self.path.suffix.lower() == ".usdz":
                 raise InputError(stage_path, None, "a .usdz package cannot be edited in place; "
@@ -167,6 +176,7 @@ class PoserSession:
                              f"exists but does not sublayer {self.path.name} alone; move it away or use --edit stage")
         root.TransferContent(src)
         self.continued = True
+        self.written.add(self.layer_path)  # this session continues it: its saves go back there
 
     def resolve_target(self, relpath: str | None, to: str) -> Path:
         """
@@ -175,11 +185,25 @@ class PoserSession:
         Raises
         ------
         RequestError
-          403 for a path outside the folder, 400 for a bad name or extension.
+          403 for a path outside the folder or a layer the stage uses, 400 for a bad name or extension.
         """
-        defaults = {"layer": self.layer_path, "json": self.json_path, "stage": self.path}
+        try:
+            return self._resolve_target(relpath, to)
+        except OSError as exc:  # a name the file system refuses (too long, ...)
+            raise RequestError(400, f"'path' {str(relpath)[:80]!r}{'...' if len(str(relpath)) > 80 else ''} "
+                                    f"cannot be used: {os_reason(exc)}") from None
+
+    def default_target(self, to: str) -> Path:
+        """Where a save `to` goes without a path: the edit layer, the pose JSON or the stage itself."""
+        return {"layer": self.layer_path, "json": self.json_path, "stage": self.path}[to]
+
+    def _resolve_target(self, relpath: str | None, to: str) -> Path:
         if relpath is None:
-            return defaults[to]
+            target = self.default_target(to)
+            if to != "stage" and target in self._used_layers():
+                raise RequestError(403, f"{self._rel(target)} is a layer the stage uses; it is never overwritten "
+                                        "by a pose save (give another path)")
+            return target
         if to == "stage":
             raise RequestError(400, "'path' is not allowed with to=stage: the stage is saved in place")
         if not isinstance(relpath, str) or not relpath.strip() or "\0" in relpath:
@@ -194,7 +218,7 @@ class PoserSession:
             raise RequestError(400, f"a {to} save must end in {' or '.join(want)}, got {relpath!r}")
         if target.is_dir():
             raise RequestError(400, f"{relpath!r} is a folder")
-        protected = {Path(p).resolve() for p in _layer_paths(self.stage)} | {self.path}
+        protected = self._used_layers() | {self.path}
         if target in protected:
             raise RequestError(403, f"{relpath!r} is one of the stage's own layers; it is never overwritten "
                                     "by a pose save (start with --edit stage to edit the stage itself)")
@@ -202,7 +226,15 @@ class PoserSession:
             raise RequestError(400, f"folder of {relpath!r} does not exist")
         return target
 
-    def save(self, to: str | None = None, relpath: str | None = None) -> Path:
+    def _used_layers(self) -> set[Path]:
+        """Every file the stage reads (its layer stack, references, payloads), resolved."""
+        out = set()
+        for layer in self.stage.GetUsedLayers():
+            if not layer.anonymous and layer.realPath:
+                out.add(Path(layer.realPath).resolve())
+        return out | {Path(p).resolve() for p in _layer_paths(self.stage)}
+
+    def save(self, to: str | None = None, relpath: str | None = None, *, overwrite: bool = False) -> Path:
         """
         Write the current edits; return the path written.
 
@@ -212,6 +244,14 @@ class PoserSession:
           ``None`` is the edit mode's own target.
         relpath : str or None
           Target inside the stage's folder (``layer`` and ``json`` only).
+        overwrite : bool
+          Replace an existing file that this session did not write (never a layer the stage uses).
+
+        Raises
+        ------
+        RequestError
+          400/403 for a bad target, 409 for an existing file without `overwrite` (details
+          ``{"exists": true}``), 403/507 when the disk refuses the file (nothing is changed).
         """
         to = self.edit if to is None else to
         if to not in ("layer", "stage", "json"):
@@ -221,10 +261,18 @@ class PoserSession:
                                     f"save to {self.edit} or json")
         with self.lock:
             target = self.resolve_target(relpath, to)
+            if to != "stage" and not overwrite and target not in self.written and os.path.lexists(target):
+                raise RequestError(409, f"{self._rel(target)} exists and this poser did not write it; "
+                                        "save again with overwrite to replace it", {"exists": True})
             try:
                 self._write(to, target)
-            except PermissionError:
-                raise RequestError(403, f"cannot write {self._rel(target)}: permission denied") from None
+            except InputError as exc:  # the disk said no: full, read-only, no permission
+                code = getattr(exc, "errno", None)
+                status = 507 if code in (errno.ENOSPC, getattr(errno, "EDQUOT", -1)) else \
+                    403 if code in (errno.EACCES, errno.EPERM, errno.EROFS) else 400
+                raise RequestError(status, f"cannot write {self._rel(target)}: {exc.message.split(': ', 1)[-1]}") \
+                    from None
+            self.written.add(target)
             return target
 
     def _write(self, to: str, target: Path) -> None:
@@ -240,9 +288,7 @@ class PoserSession:
             layer = Sdf.Layer.CreateAnonymous(target.suffix)
             layer.TransferContent(self.stage.GetRootLayer())
             layer.subLayerPaths = [Path(os.path.relpath(self.path, target.parent)).as_posix()]
-        with atomic_path(target) as tmp:
-            if not layer.Export(str(tmp)):
-                raise OSError(f"cannot write {target}")
+        stageio.export_layer(layer, target)
         self.dirty = False
 
     def free_pose(self) -> dict[str, float]:
@@ -313,6 +359,8 @@ class PoserSession:
         t = float(time_code)
         if not math.isfinite(t):
             raise RequestError(400, f"'time' must be finite, got {t}")
+        if abs(t) > MAX_TIME:
+            raise RequestError(400, f"'time' must be in [{fmt(-MAX_TIME)}, {fmt(MAX_TIME)}], got {fmt(t)}")
 
         with self.lock:
             pose = self.free_pose()
@@ -348,7 +396,7 @@ class PoserSession:
         """What ``GET /api/dofs`` answers."""
         with self.lock:
             pose = self.read_pose()
-            targets = [{"to": self.edit, "path": self._rel(self.resolve_target(None, self.edit))},
+            targets = [{"to": self.edit, "path": self._rel(self.default_target(self.edit))},
                        {"to": "json", "path": self._rel(self.json_path)}]
             return {
                 "stage": self.path.name,
@@ -360,7 +408,8 @@ class PoserSession:
                 "save_targets": targets,
                 "dofs": [{"name": d.name, "prim": d.prim, "op": d.op, "type": d.kind, "unit": d.unit,
                           "lower": _json_num(d.lower), "upper": _json_num(d.upper), "default": d.default,
-                          "step": d.step, "driven_by": d.driven_by, "value": pose.get(d.name, d.default)}
+                          "step": d.step, "driven_by": d.driven_by,
+                          "value": _json_num(pose.get(d.name, d.default))}
                          for d in self.dofs],
             }
 
@@ -540,5 +589,5 @@ def fmt(v: float) -> str:
 
 
 def _json_num(v: float):
-    """JSON has no infinity: unbounded limits go out as null."""
+    """JSON has no infinity or NaN: unbounded limits (and a value that is not a number) go out as null."""
     return v if math.isfinite(v) else None

@@ -21,7 +21,7 @@ from typing import Sequence
 
 import numpy as np
 
-from .._fs import atomic_path
+from .._fs import write_bytes_atomic
 from .._types import PathLike
 from ..errors import InputError
 from ..images import imageio as _imageio
@@ -109,8 +109,6 @@ def compare_frames(frames: Sequence[tuple[int, PathLike]], golden: PathLike, thr
     -------
     checks : list of FrameCheck
     """
-    import shutil
-
     gdir = Path(golden)
     th = thresholds or Thresholds()
     out = []
@@ -118,8 +116,7 @@ def compare_frames(frames: Sequence[tuple[int, PathLike]], golden: PathLike, thr
         path = Path(path)
         gpath = gdir / path.name
         if update:
-            with atomic_path(gpath) as tmp:
-                shutil.copyfile(path, tmp)
+            write_bytes_atomic(gpath, path.read_bytes())
             out.append(FrameCheck(n, str(path), str(gpath), "updated"))
             continue
         if not gpath.exists():

@@ -14,11 +14,11 @@ from typing import Sequence
 
 import numpy as np
 
-from .._fs import atomic_path
 from .._types import PathLike
 from .._version import __version__
 from ..errors import InputError
 from ..usd.gf import to_gf
+from ..usd.stageio import export_layer
 
 CAMERA_PRIM = "/HierusdTurntable/Camera"
 
@@ -183,7 +183,4 @@ def write_camera_layer(path: PathLike, stage_path: PathLike, cameras: Sequence, 
     }}
     root.comment = ("hierusd turntable camera: frame N is this layer's camera at time code "
                     "cameraTimes[N - first frame]; the asset is sublayered unchanged")
-    with atomic_path(path) as tmp:
-        if not root.Export(str(tmp)):
-            raise OSError(f"cannot write {path}")
-    return path
+    return export_layer(root, path)

@@ -7,7 +7,7 @@ import warnings
 from pathlib import Path
 from typing import Callable
 
-from .._fs import atomic_path
+from .._fs import WRITE_ERRNOS, atomic_path, write_error, write_text_atomic
 from .._inputs import check_input_file
 from .._types import PathLike
 from ..errors import InputError
@@ -211,11 +211,11 @@ def save_stage(stage, path: PathLike, *, flatten: bool = False) -> Path:
     """
     Write the stage's root layer (or its flattening) to `path` atomically.
 
-    The format follows the extension; nothing is left behind under `path` on failure. Asset
-    paths are written relative to `path`'s folder (:func:`relative_asset_paths`: absolute ones,
-    and relative ones of a layer read from another folder, re-anchored), so the output folder
-    can be moved or committed; the stage in memory is not changed. A ``.usdz`` package carries
-    its assets itself.
+    The format follows the extension; nothing is left behind under `path` on failure
+    (see :func:`export_layer`). Asset paths are written relative to `path`'s folder
+    (:func:`relative_asset_paths`: absolute ones, and relative ones of a layer read from another
+    folder, re-anchored), so the output folder can be moved or committed; the stage in memory is not
+    changed. A ``.usdz`` package carries its assets itself.
 
     Parameters
     ----------
@@ -224,16 +224,22 @@ def save_stage(stage, path: PathLike, *, flatten: bool = False) -> Path:
       Target with a USD extension.
     flatten : bool
       Write ``stage.Flatten()`` instead of the root layer (composes away sublayers).
+
+    Raises
+    ------
+    InputError
+      A non-USD extension, or the file cannot be written (a full disk, no permission...):
+      one line naming `path` and the reason; the previous file is untouched.
     """
     from pxr import Sdf
 
     path = check_usd_output(path)
-    layer = stage.Flatten() if flatten else stage.GetRootLayer()
+    layer = stage.Flatten() if flatten or path.suffix.lower() == ".usdz" else stage.GetRootLayer()
     if path.suffix.lower() != ".usdz":
         folder = path.resolve().parent
         source = None if layer.anonymous or not layer.realPath else Path(layer.realPath).resolve().parent
         marked = bool(layer.customLayerData.get(ABSOLUTE_ASSETS))
-        # the pass costs a Python call per reference (1.6 s for 100k instances): only where paths can change
+        # the pass costs a Python call per reference: done only where paths can change
         if marked or flatten or (source is not None and source != folder):
             if marked or relative_asset_paths(layer, folder, source_folder=source, apply=False):
                 if not flatten:  # a copy: the stage keeps its own paths
@@ -243,24 +249,69 @@ def save_stage(stage, path: PathLike, *, flatten: bool = False) -> Path:
                 relative_asset_paths(layer, folder, source_folder=source)
                 if marked:
                     layer.customLayerData = {k: v for k, v in layer.customLayerData.items() if k != ABSOLUTE_ASSETS}
-    with atomic_path(path) as tmp:
-        if path.suffix.lower() == ".usdz":
-            from pxr import UsdUtils
+    return export_layer(layer, path)
 
-            flat = Sdf.Layer.CreateAnonymous(".usdc")
-            flat.TransferContent(stage.Flatten())
-            tmp_usdc = tmp.with_suffix(".usdc")
-            flat.Export(str(tmp_usdc))
-            try:
-                if not UsdUtils.CreateNewUsdzPackage(str(tmp_usdc), str(tmp)):
-                    raise OSError(f"cannot write {path}")
-            finally:
-                tmp_usdc.unlink(missing_ok=True)
-        elif not layer.Export(str(tmp)):
-            raise OSError(f"cannot write {path}")
+
+#: extensions written as text (everything else USD writes as crate, or as a package)
+TEXT_EXTENSIONS = (".usda",)
+
+
+def export_layer(layer, path: PathLike) -> Path:
+    """
+    Write `layer` to `path` (format from the extension) so that only a complete file appears there.
+
+    ``.usda``: exported to a string and written by :func:`hierusd._fs.write_text_atomic` (every byte
+    checked, flushed, renamed into place). Crate (``.usdc``, ``.usd``): USD writes a temporary beside
+    `path`; its result and errors are checked, the first error ends it. ``.usdz``: `layer` (flattened
+    by the caller) is written as crate and packaged.
+
+    Raises
+    ------
+    InputError
+      ``PATH: cannot write: REASON`` (no space, a quota, an I/O error, no permission...).
+    """
+    from pxr import Sdf, Tf
+
+    path = Path(path)
+    ext = path.suffix.lower()
+    if ext in TEXT_EXTENSIONS:
+        try:
+            text = layer.ExportToString()
+        except Tf.ErrorException as exc:
+            raise InputError(path, None, f"cannot write: {_tf_message(exc)}") from None
+        return write_text_atomic(path, text)
+    with atomic_path(path) as tmp:
+        try:
+            if ext == ".usdz":
+                from pxr import UsdUtils
+
+                flat = Sdf.Layer.CreateAnonymous(".usdc")
+                flat.TransferContent(layer)
+                tmp_usdc = tmp.with_suffix(".usdc")
+                try:
+                    ok = flat.Export(str(tmp_usdc)) and UsdUtils.CreateNewUsdzPackage(str(tmp_usdc), str(tmp))
+                finally:
+                    tmp_usdc.unlink(missing_ok=True)
+            else:
+                ok = layer.Export(str(tmp))
+        except Tf.ErrorException as exc:
+            raise _write_failure(path, exc) from None
+        if not ok:
+            raise InputError(path, None, "cannot write: USD could not write the layer")
     return path
 
 
+def _write_failure(path: Path, exc) -> InputError:
+    """A USD write error as ``PATH: cannot write: REASON`` (the system's reason when USD names one)."""
+    msg = _tf_message(exc)
+    for code in sorted(WRITE_ERRNOS):
+        reason = os.strerror(code)
+        if reason in msg:
+            return write_error(path, OSError(code, reason))
+    return InputError(path, None, f"cannot write: {msg}")
+
+
+# --------------------------------------------------------------------------- small stage facts
 # --------------------------------------------------------------------------- small stage facts
 def stage_and_source(stage_or_path):
     """
