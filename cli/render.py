@@ -5,7 +5,7 @@ import argparse
 import json
 import time as _time
 
-from hierusd import AOVS, DEFAULT_VIEW, InputError, open_stage, render_stage, render_time
+from hierusd import AOVS, DEFAULT_VIEW, MAX_AA, MAX_SAMPLES, InputError, open_stage, render_stage, render_time
 
 from ._args import (
     add_camera_args,
@@ -50,7 +50,8 @@ def register(sub):
     g = p.add_argument_group("render")
     g.add_argument("--time", default=None, metavar="T", help=time_help("time code to render"))
     g.add_argument("--aa", type=int, default=1, metavar="N",
-                   help="anti-aliasing: N x N samples per pixel, 1..16 (default: 1, off)")
+                   help=f"anti-aliasing: N x N samples per pixel, 1..{MAX_AA}; width x height x N^2 is at most "
+                        f"{MAX_SAMPLES:,} samples (default: 1, off)")
     g.add_argument("--aov", default="", metavar="LIST",
                    help="extra channels for .exr/.tif, comma separated: depth, normal, id (default: none)")
     g.add_argument("--background", default=None, metavar="R,G,B[,A]",
@@ -79,8 +80,8 @@ def run(args, console) -> int:
     background = background_value(args.background)
     aovs = _list(args.aov, AOVS, "--aov")
     purposes = ("default", "render") + _list(args.purpose, EXTRA_PURPOSES, "--purpose")
-    if not 1 <= args.aa <= 16:
-        raise InputError(None, "--aa", f"must be in 1..16, got {args.aa}")
+    if not 1 <= args.aa <= MAX_AA:
+        raise InputError(None, "--aa", f"must be in 1..{MAX_AA}, got {args.aa}")
     warnings: list = []
     ids: list = []
     t0 = _time.perf_counter()

@@ -5,7 +5,7 @@ import argparse
 import json
 import os
 
-from hierusd import InputError
+from hierusd import MAX_AA, MAX_SAMPLES, InputError
 
 from ._args import (
     add_frames_args,
@@ -88,7 +88,8 @@ def register(sub):
     g.add_argument("--fov", type=finite_float, default=40.0, metavar="DEG",
                    help="vertical field of view in degrees (default: 40)")
     g.add_argument("--aa", type=positive_int, default=1, metavar="N",
-                   help="supersampling, N x N samples per pixel (default: 1)")
+                   help=f"supersampling, N x N samples per pixel, 1..{MAX_AA}; width x height x N^2 is at most "
+                        f"{MAX_SAMPLES:,} samples (default: 1)")
     g.add_argument("--background", default=None, metavar="R,G,B[,A]",
                    help="linear background colour in 0..1, or 'transparent' (default: the rasteriser's dark slate)")
     add_lights_arg(g)
@@ -217,6 +218,8 @@ def run(args, console) -> int:
     for a in report.assets:
         for line in a.usd_diagnostics:
             console.warn(line)
+        for w in a.warnings:
+            console.warn(w)
         if a.error_kind == "internal" and a.traceback:
             console.err.write(a.traceback)
         if a.status == "skipped":

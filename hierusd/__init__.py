@@ -128,6 +128,10 @@ _API = {
     "MeshBatch": "geometry.drawlist",
     "MAX_SIZE": "geometry.drawlist",  # the largest frame side the rasteriser draws
     "AOVS": "geometry.drawlist",
+    "MAX_AA": "geometry.drawlist",  # the anti-aliasing range of every command: 1..MAX_AA
+    "MAX_SAMPLES": "geometry.drawlist",  # the most samples (w x h x aa^2) a frame may take
+    "MAX_FRAME_BYTES": "geometry.drawlist",  # the most memory a frame may be estimated to need
+    "MAX_DEPTH": "_inputs",  # the deepest parent chain built or walked
     "DEFAULT_VIEW": "render.stage",  # the automatic camera's azimuth, elevation and fov
     "DrawList": "geometry.drawlist",
     "rasterize": "raster",

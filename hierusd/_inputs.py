@@ -190,3 +190,59 @@ def load_json(text: str, source, *, allow_constants: bool = True) -> object:
 def read_json(path: PathLike, what: str) -> object:
     """:func:`read_text` then :func:`load_json`."""
     return load_json(read_text(path, what), str(path))
+
+
+#: longest line of a text table (CSV), in characters; a longer one is refused before it is held
+MAX_LINE_CHARS = 1 << 20
+#: longest CSV field, in characters (the csv module's own limit)
+MAX_FIELD_CHARS = 1 << 17
+
+
+def _decode_problem(path, lineno: int, exc: UnicodeDecodeError) -> InputError:
+    return InputError(path, lineno, f"not UTF-8 text ({exc.reason})")
+
+
+def text_lines(path: PathLike, what: str):
+    """
+    The lines of a user's `what` text file (UTF-8, a BOM allowed), read one at a time.
+
+    The file is opened now (a missing, unreadable file or a folder fails here, as in
+    :func:`read_input_bytes`); the returned iterator streams it and refuses a line longer than
+    :data:`MAX_LINE_CHARS` characters before holding more of it. Lines keep their line ends (as the
+    csv module wants).
+
+    Raises
+    ------
+    InputError
+      Naming `path` (and the line): missing, a folder, unreadable, not UTF-8, a line too long.
+    """
+    try:
+        fh = open(path, encoding="utf-8-sig", newline="")
+    except FileNotFoundError:
+        raise InputError(path, None, f"no such {what} file") from None
+    except IsADirectoryError:
+        raise InputError(path, None, f"is a folder, not a {what} file") from None
+    except PermissionError:
+        raise InputError(path, None, "cannot read: permission denied") from None
+    except OSError as exc:
+        raise InputError(path, None, f"cannot read: {exc.strerror or exc}") from None
+
+    def lines():
+        with fh:
+            n = 0
+            while True:
+                n += 1
+                try:
+                    line = fh.readline(MAX_LINE_CHARS + 1)
+                except UnicodeDecodeError as exc:
+                    raise _decode_problem(path, n, exc) from None
+                except OSError as exc:
+                    raise InputError(path, n, f"cannot read: {exc.strerror or exc}") from None
+                if not line:
+                    return
+                if len(line) > MAX_LINE_CHARS and not line.endswith(("\n", "\r")):
+                    raise InputError(path, n, f"line is longer than {MAX_LINE_CHARS:,} characters, the limit "
+                                              f"for a line of a {what} file")
+                yield line
+
+    return lines()

@@ -45,7 +45,7 @@ from .. import _version  # read at each call: a worker reports the version it ru
 from .._fs import write_bytes_atomic
 from .._optional import require
 from ..errors import InputError
-from ..images.imageio import read_metadata
+from ..images.imageio import image_problem, read_metadata
 from ..turntable.plan import TurntableOptions, plan_turntable
 from ..turntable.render import KEY_ATTRIBUTE, render_frames, stage_key
 from ..usd.stageio import open_stage
@@ -354,7 +354,7 @@ def _existing_keys(unit: dict) -> dict:
     out = {}
     for i in unit["indices"]:
         path = plan.frame_path(i)
-        if not path.exists():
+        if not path.exists() or image_problem(path) is not None:  # missing, truncated, corrupt: render it again
             continue
         try:
             value = read_metadata(path).get(KEY_ATTRIBUTE)

@@ -45,6 +45,8 @@ class AssetReport:
       Options that differ from its goldens' record (``frames 8 -> 12``).
     usd_diagnostics : list of str
       USD's own warnings while it was read, one line each.
+    warnings : list of str
+      What went right only the second time: frames ``resume`` found unreadable and rendered again.
     """
 
     name: str
@@ -63,6 +65,7 @@ class AssetReport:
     options: dict = field(default_factory=dict)
     option_changes: list = field(default_factory=list)
     usd_diagnostics: list = field(default_factory=list)
+    warnings: list = field(default_factory=list)
 
     @property
     def failed_checks(self) -> list:
@@ -141,7 +144,7 @@ class BatchReport:
                 "frames": a.frames, "rendered": a.rendered, "kept": a.kept, "outputs": a.outputs,
                 "golden": a.checks, "error": a.error or None, "error_kind": a.error_kind or None,
                 "seconds": round(a.seconds, 3), "options": a.options, "option_changes": a.option_changes,
-                "usd_diagnostics": a.usd_diagnostics,
+                "usd_diagnostics": a.usd_diagnostics, "warnings": list(a.warnings),
             } for a in self.assets],
             "stale_goldens": list(self.stale_goldens),
             "skipped_layers": [{"stage": s, "reason": r} for s, r in self.skipped_layers],

@@ -220,6 +220,7 @@ def batch_turntables(stages: Sequence[PathLike], out_dir: PathLike, *, options: 
                 for change in result.get("option_changes", ()):
                     if change not in rep.option_changes:
                         rep.option_changes.append(change)
+                rep.warnings.extend(result.get("warnings", ()))
             else:
                 fail(rep, result)
             if remaining[rep.name] == 0:

@@ -144,9 +144,53 @@ def start_worker_server(threads: int | None = None, jobs: int = 1) -> None:
         _SERVER.update(pid=server._forkserver_pid, numba_threads=want)
 
 
+class _Stopped(SystemExit):
+    """SIGTERM in a worker: unwinds (temporaries removed) and ends the process."""
+
+
+def _on_sigterm(signum, frame):
+    raise _Stopped(128 + signum)
+
+
+def _exit_with_parent() -> None:
+    """
+    End this worker when the process that started it goes: the kernel's parent-death signal where
+    there is one (Linux), and everywhere a watchdog thread that sees the parent change (an orphan is
+    adopted by another process). A worker's parent is the fork server, which ends with the batch.
+    """
+    parent = os.getppid()
+    try:
+        import ctypes
+
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(1, signal.SIGTERM, 0, 0, 0)  # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):  # not Linux: the watchdog alone
+        pass
+    if os.getppid() != parent:  # the parent went before the signal was asked for
+        os.kill(os.getpid(), signal.SIGTERM)
+
+    def watch():
+        while True:
+            _time.sleep(0.25)
+            if os.getppid() != parent:
+                os.kill(os.getpid(), signal.SIGTERM)
+                return
+
+    import threading
+
+    threading.Thread(target=watch, name="hierusd-parent-watch", daemon=True).start()
+
+
 def worker_main(conn, threads: int | None, environ: dict, fn: Callable[[dict], dict]) -> None:
-    """A worker process: run `fn` on each unit received on `conn`, send back its result; None ends it."""
+    """
+    A worker process: run `fn` on each unit received on `conn`, send back its result; None ends it.
+
+    SIGTERM (the pool stopping early, or the parent's death) ends it cleanly: the file being
+    written is removed, not left half-written.
+    """
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent decides; Ctrl-C must not spray tracebacks
+    signal.signal(signal.SIGTERM, _on_sigterm)
+    _exit_with_parent()
     # a fork-server child inherits the server's environment, which may be older than the parent's
     os.environ.clear()
     os.environ.update(environ)
@@ -219,6 +263,7 @@ class WorkerPool:
         idle = [self._spawn() for _ in range(min(self.jobs, max(1, len(pending))))]
         self.workers = list(idle)
         busy: dict[int, tuple] = {}  # id(worker) -> (worker, unit)
+        stopped_early = True
         try:
             while pending or busy:
                 while pending and idle:
@@ -283,8 +328,9 @@ class WorkerPool:
                         del busy[id(w)]
                         idle.append(w)
                     pending.extend(on_done(u, result))
+            stopped_early = False
         finally:
-            self.close()
+            self.close(abort=stopped_early)
 
     def _replace(self, w):
         try:
@@ -297,14 +343,26 @@ class WorkerPool:
         self.workers.append(nw)
         return nw
 
-    def close(self):
+    def close(self, abort: bool = False):
+        """
+        Stop the workers: idle ones are told to end; with `abort` (Ctrl-C, SIGTERM, an error), busy
+        ones get SIGTERM at once, so they remove the file they are writing and end; one that does
+        not end within 2 s is killed.
+        """
         for proc, conn in self.workers:
             try:
                 conn.send(None)
             except (BrokenPipeError, OSError):
                 pass
+        if abort:
+            for proc, _conn in self.workers:
+                if proc.is_alive():
+                    proc.terminate()
         for proc, conn in self.workers:
             proc.join(2)
+            if proc.is_alive():
+                proc.terminate()
+                proc.join(2)
             if proc.is_alive():
                 proc.kill()
                 proc.join(2)

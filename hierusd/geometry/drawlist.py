@@ -21,6 +21,43 @@ MAX_SIZE = 16384
 #: The render outputs beside colour (arbitrary output variables): view depth, normals, prim and instance ids,
 #: the unlit base colour and the texture coordinates.
 AOVS = ("depth", "normal", "id", "albedo", "st")
+#: The largest anti-aliasing factor (``aa x aa`` samples per pixel), the same in every command.
+MAX_AA = 16
+#: The most samples (width x height x aa^2) one frame may take: 8192x8192 at aa 1, 2048x2048 at aa 4.
+MAX_SAMPLES = 1 << 26
+#: The most memory one frame may be estimated to need (:func:`frame_bytes`), in bytes.
+MAX_FRAME_BYTES = 6 << 30
+#: Bytes per sample of the rasteriser's buffers (depth, RGBA, prim id, instance id; + 12 with normals).
+SAMPLE_BYTES = 28
+#: Bytes per pixel of writing a frame to a file (8-bit copy, sRGB intermediates, the encoded file).
+WRITE_BYTES = 64
+
+
+def frame_bytes(width: int, height: int, aa: int = 1, normals: bool = False) -> int:
+    """
+    The memory a `width` x `height` frame at `aa` is estimated to need, in bytes: the
+    supersampled buffers (:data:`SAMPLE_BYTES` per sample), the resolved frame when ``aa > 1``,
+    and writing it (:data:`WRITE_BYTES` per pixel).
+    """
+    per = SAMPLE_BYTES + (12 if normals else 0)
+    pixels = int(width) * int(height)
+    return pixels * int(aa) ** 2 * per + pixels * ((per if aa > 1 else 0) + WRITE_BYTES)
+
+
+def frame_size_problem(width: int, height: int, aa: int = 1, normals: bool = False) -> str | None:
+    """
+    Why a `width` x `height` frame at `aa` is refused before anything is allocated, or None: more
+    than :data:`MAX_SAMPLES` samples, or an estimated :func:`frame_bytes` over :data:`MAX_FRAME_BYTES`.
+    """
+    samples = int(width) * int(height) * int(aa) ** 2
+    if samples > MAX_SAMPLES:
+        return (f"{width}x{height} with aa {aa} is {samples:,} samples (width x height x aa^2); the limit is "
+                f"{MAX_SAMPLES:,} (e.g. 8192x8192 at aa 1, 2048x2048 at aa 4)")
+    need = frame_bytes(width, height, aa, normals)
+    if need > MAX_FRAME_BYTES:
+        return (f"{width}x{height} with aa {aa}{' and normals' if normals else ''} needs about {need / 1e9:.1f} GB; "
+                f"the limit is {MAX_FRAME_BYTES / 1e9:.1f} GB")
+    return None
 
 
 @dataclass(frozen=True)

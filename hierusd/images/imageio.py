@@ -297,6 +297,8 @@ def read_image(path: PathLike, *, linear: bool = False) -> np.ndarray:
     try:
         eight_bit = str(inp.spec().format) in ("uint8", "int8")
         data = inp.read_image(format="float")
+        if data is None:  # truncated or corrupt
+            raise ValueError(f"{path}: cannot read image ({_first_line(inp.geterror())})")
     finally:
         inp.close()
     a = np.asarray(data, dtype=np.float32)
@@ -306,6 +308,71 @@ def read_image(path: PathLike, *, linear: bool = False) -> np.ndarray:
         colour = min(a.shape[2], 3)
         a[..., :colour] = srgb_decode(a[..., :colour]).astype(np.float32)
     return a
+
+
+def _first_line(text: str) -> str:
+    lines = [ln.strip() for ln in str(text).splitlines() if ln.strip()]
+    return lines[0] if lines else "unknown error"
+
+
+def _png_problem(data: bytes) -> str | None:
+    """Why `data` is not a whole, uncorrupted PNG (signature, every chunk's CRC, the image data, IEND)."""
+    import zlib
+
+    if data[:8] != b"\x89PNG\r\n\x1a\n":
+        return "not a PNG file"
+    pos, n, idat, ihdr = 8, len(data), zlib.decompressobj(), None
+    raw = 0
+    while True:
+        if pos + 12 > n:
+            return f"truncated after {n} bytes, before its IEND chunk"
+        size, kind = struct.unpack(">I4s", data[pos:pos + 8])
+        end = pos + 12 + size
+        if end > n:
+            return f"truncated after {n} bytes, inside its {kind.decode('latin-1')} chunk"
+        body = data[pos + 8:pos + 8 + size]
+        if zlib.crc32(kind + body) & 0xFFFFFFFF != struct.unpack(">I", data[end - 4:end])[0]:
+            return f"its {kind.decode('latin-1')} chunk at byte {pos} is corrupt (CRC mismatch)"
+        if kind == b"IHDR" and size == 13:
+            ihdr = struct.unpack(">IIBBBBB", body)
+        elif kind == b"IDAT":
+            try:
+                raw += len(idat.decompress(body))
+            except zlib.error as exc:
+                return f"its image data is corrupt: {exc}"
+        elif kind == b"IEND":
+            break
+        pos = end
+    if ihdr is None or not idat.eof:
+        return "its image data is incomplete"
+    w, h, depth, ctype, _c, _f, interlace = ihdr
+    channels = {0: 1, 2: 3, 3: 1, 4: 2, 6: 4}.get(ctype)
+    if channels and not interlace and raw != h * (1 + (w * channels * depth + 7) // 8):
+        return f"its image data holds {raw} bytes, a {w}x{h} image needs {h * (1 + (w * channels * depth + 7) // 8)}"
+    return None
+
+
+def image_problem(path: PathLike) -> str | None:
+    """
+    Why the image file at `path` cannot be used as it is -- missing, truncated, corrupt -- or None
+    when it decodes whole. PNGs are checked chunk by chunk (every CRC, the whole compressed image
+    data, IEND); other formats are decoded by OpenImageIO.
+    """
+    path = Path(path)
+    try:
+        data = path.read_bytes() if path.suffix.lower() == ".png" else None
+    except OSError as exc:
+        return exc.strerror or str(exc)
+    if data is not None:
+        return _png_problem(data)
+    oiio = _oiio()
+    inp = oiio.ImageInput.open(str(path))
+    if inp is None:
+        return _first_line(oiio.geterror())
+    try:
+        return None if inp.read_image(format="float") is not None else _first_line(inp.geterror())
+    finally:
+        inp.close()
 
 
 def read_channels(path: PathLike) -> dict[str, np.ndarray]:

@@ -31,7 +31,6 @@ type 'number'`` (an in-memory document has no lines: ``<data>:instances[3]: ...`
 from __future__ import annotations
 
 import csv
-import io
 import math
 import os
 import re
@@ -39,7 +38,7 @@ from pathlib import Path
 from typing import Any, Mapping, Sequence
 
 from .._fs import may_access
-from .._inputs import load_json, read_text
+from .._inputs import MAX_FIELD_CHARS, load_json, read_text, text_lines
 from .._types import PathLike
 from ..errors import InputError
 from .jsondocs import validate_json, with_json_line
@@ -119,7 +118,7 @@ def _key(ref) -> str:
 def _param_value(text: str):
     t = text.strip()
     if _INT_RE.match(t):
-        return int(t)
+        return int(t) if len(t) <= 18 else float(t)  # a huge integer is a float (inf past 1e308: refused)
     try:
         v = float(t)
     except ValueError:
@@ -130,19 +129,40 @@ def _param_value(text: str):
     return v
 
 
-def _csv_records(text: str, source: str):
-    """Yield (line, header or None, cells); first yield is the header."""
-    reader = csv.reader(io.StringIO(text), skipinitialspace=True)
+def _csv_reader(lines):
+    csv.field_size_limit(MAX_FIELD_CHARS)  # the limit stated in the messages (the csv module's default)
+    return csv.reader(lines, skipinitialspace=True, strict=True)
+
+
+def _csv_error(exc: csv.Error, source: str, reader, start: int) -> InputError:
+    """The csv module's error as one line naming the record's line (its first line for a quoted field)."""
+    msg = str(exc)
+    if "field larger than field limit" in msg:
+        return InputError(source, start, f"a field is longer than {MAX_FIELD_CHARS:,} characters, the limit")
+    if "unexpected end of data" in msg or "EOF" in msg:
+        return InputError(source, start, f"unterminated quote: the quoted field that starts on line {start} is "
+                                         f"never closed (it runs to the end of the file, line {reader.line_num})")
+    if "expected after" in msg:
+        return InputError(source, reader.line_num, "a quoted field is followed by more text before the comma; "
+                                                   "quote the whole field")
+    return InputError(source, reader.line_num, f"bad CSV: {msg}")
+
+
+def _csv_records(lines, source: str):
+    """Yield (line, cells) of a CSV's records, blank and # comment lines left out; first yield is the header."""
+    reader = _csv_reader(lines)
+    start = 1
     try:
         for cells in reader:  # cells keep trailing blanks: float() ignores them, text fields are stripped later
+            line, start = start, reader.line_num + 1
             if not cells:
                 continue
             c0 = cells[0].strip()
             if not c0 and not any(c.strip() for c in cells) or c0.startswith("#"):
                 continue
-            yield reader.line_num, cells
+            yield line, cells
     except csv.Error as exc:
-        raise InputError(source, reader.line_num, f"bad CSV: {exc}") from None
+        raise _csv_error(exc, source, reader, start) from None
 
 
 # --------------------------------------------------------------------------- symbols
@@ -198,16 +218,15 @@ def read_symbols(path: PathLike) -> dict[str, SymbolDef]:
     """
     path = Path(path)
     file = str(path)
-    text = read_text(path, "symbols")
     folder = path.resolve().parent
     if path.suffix.lower() == ".json":
-        doc = load_json(text, file)
+        doc = load_json(read_text(path, "symbols"), file)
         try:
             validate_json(doc, "symbols", file)
             return _symbols_from_json(doc["symbols"], file, folder)
         except InputError as exc:
             raise with_json_line(exc) from None
-    records = _csv_records(text, file)
+    records = _csv_records(text_lines(path, "symbols"), file)
     try:
         hline, header = next(records)
     except StopIteration:
@@ -240,21 +259,15 @@ def read_symbols(path: PathLike) -> dict[str, SymbolDef]:
         params = {k: _param_value(v) for k, v in rec.items() if v != ""}
         for k, v in params.items():
             if isinstance(v, float) and not math.isfinite(v):
-                raise InputError(file, line, f"{k}: {v!r} is not finite")
+                t = rec[k]
+                shown = t if len(t) <= 24 else f"{t[:12]}...{t[-6:]} ({len(t)} characters)"
+                raise InputError(file, line, f"{k}: {shown} is not a finite number (a double reaches about 1.8e308)")
         out[key] = _symbol_def(key, kind, params, source, prim, color, file, line, folder)
         lines[key] = line
     return out
 
 
 # --------------------------------------------------------------------------- tables
-def _keep(cells) -> bool:
-    """Slow check for a record whose first cell is blank or indented: a data row, not a blank or comment line."""
-    c0 = cells[0].strip()
-    if c0.startswith("#"):
-        return False
-    return bool(c0) or any(c.strip() for c in cells)
-
-
 def _separator_hint(header: list[str]) -> str:
     """A header read as one column holding ';' or tabs is a CSV with another separator."""
     if len(header) == 1:
@@ -264,8 +277,8 @@ def _separator_hint(header: list[str]) -> str:
     return ""
 
 
-def _raw_rows_from_csv(text: str, file: str):
-    records = _csv_records(text, file)
+def _raw_rows_from_csv(lines, file: str):
+    records = _csv_records(lines, file)
     try:
         hline, header = next(records)
     except StopIteration:
@@ -289,16 +302,12 @@ def _raw_rows_from_csv(text: str, file: str):
     out = []
     contiguous = idx == list(range(idx[0], idx[0] + 9))
     lo, hi = idx[0], idx[0] + 9
-    if '"' not in text:  # no quoting: physical line = record number, read without the generator
-        reader = csv.reader(io.StringIO(text), skipinitialspace=True)
-        rows = enumerate(reader, 1)
-        for line, cells in rows:  # skip through the header
-            if line == hline:
-                break
-        records = ((line, cells) for line, cells in rows
-                   if cells and (cells[0][:1] not in ("#", " ", "") or _keep(cells)))
     for line, cells in records:
         if len(cells) != nh:
+            if any("\n" in c or "\r" in c for c in cells):  # a quote that closes far too late
+                raise InputError(file, line, f"row has {len(cells)} fields, the header has {nh}: the quoted field "
+                                             f"that starts on line {line} runs over several lines (a missing "
+                                             "closing quote?)")
             raise InputError(file, line, f"row has {len(cells)} fields, the header has {nh}")
         try:
             v = list(map(float, cells[lo:hi])) if contiguous else [float(cells[i]) for i in idx]
@@ -469,11 +478,11 @@ def _read_table(table, *, symbols, source) -> Table:
         path = Path(table)
         file = str(path)
         folder = path.resolve().parent
-        text = read_text(path, "table")
         is_json = path.suffix.lower() == ".json"
         if not is_json and path.suffix.lower() not in (".csv", ".txt", ".tsv"):
             raise InputError(file, None, "table must be a .csv or .json file")
-        doc = load_json(text, file) if is_json else None
+        doc = load_json(read_text(path, "table"), file) if is_json else None
+        lines = None if is_json else text_lines(path, "table")  # streamed: a line at a time
     if is_json:
         validate_json(doc, "table", file)
         own = _symbols_from_json(doc.get("symbols", {}), file, folder)
@@ -485,7 +494,7 @@ def _read_table(table, *, symbols, source) -> Table:
         arrays_raw = list(doc.get("arrays", []))
         sym_label = sym_file or file
     else:
-        raw = _raw_rows_from_csv(text, file)
+        raw = _raw_rows_from_csv(lines, file)
         sym_label = sym_file
     explicit: dict[str, Any] = {}
     for where, _ref, _v, opt in raw:

@@ -14,7 +14,7 @@ import numpy as np
 from numba import config as _numba_config, set_parallel_chunksize as _numba_set_chunksize
 
 from ..geometry.camera import Camera, projection_matrix
-from ..geometry.drawlist import AOVS, MAX_SIZE, DrawList, MeshBatch
+from ..geometry.drawlist import AOVS, MAX_SIZE, DrawList, MeshBatch, frame_size_problem
 from . import _jitcache
 from .framebuffer import DEFAULT_BACKGROUND, Frame, allocate, clear_pending, finish, release_buffers
 from .kernels import SLOT_COLS, bin_cursors, bin_write, bin_write_range, raster_range, raster_tiles, \
@@ -227,6 +227,9 @@ def _check_args(width, height, aa, background, aovs, shading):
         raise ValueError(f"aa must be an integer in 1..16, got {aa!r}")
     if int(width) * aa > 4 * MAX_SIZE or int(height) * aa > 4 * MAX_SIZE:
         raise ValueError(f"{width}x{height} with aa={aa} is too many samples")
+    problem = frame_size_problem(int(width), int(height), int(aa), "normal" in aovs)  # before allocating
+    if problem:
+        raise ValueError(problem)
     bg = np.asarray(background, dtype=np.float64).ravel()
     if bg.shape == (3,):
         bg = np.append(bg, 1.0)

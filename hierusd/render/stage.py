@@ -18,7 +18,7 @@ from .._types import PathLike
 from .._version import __version__
 from ..errors import InputError
 from ..geometry.camera import frame_bounds
-from ..geometry.drawlist import AOVS, MAX_SIZE
+from ..geometry.drawlist import AOVS, MAX_AA, MAX_SIZE, frame_size_problem
 from ..geometry.looks import LIGHTING_MODES
 from ..images import imageio as _imageio
 from ..images.imageio import BYTE_FORMATS, FLOAT_FORMATS
@@ -58,14 +58,18 @@ def check_render_args(output, size, aa, aovs, background) -> tuple[int, int]:
         raise InputError(None, None, f"size must be at least 1x1, got {w}x{h}")
     if w > MAX_SIZE or h > MAX_SIZE:
         raise InputError(None, None, f"size must be at most {MAX_SIZE} per side, got {w}x{h}")
-    if int(aa) != aa or not 1 <= aa <= 16:
-        raise InputError(None, None, f"aa must be a whole number in 1..16, got {aa!r}")
+    if isinstance(aa, bool) or not isinstance(aa, (int, float)) or int(aa) != aa or not 1 <= aa <= MAX_AA:
+        raise InputError(None, None, f"aa must be a whole number in 1..{MAX_AA}, got {aa!r}")
+    aa = int(aa)
     if max(w, h) * aa > 4 * MAX_SIZE:  # the rasteriser's sample-buffer limit
         raise InputError(None, None, f"{w}x{h} with aa {aa} is too many samples "
                                      f"(at most {4 * MAX_SIZE} per side after anti-aliasing)")
     for a in aovs:
         if a not in AOVS:
             raise InputError(None, None, f"unknown AOV {a!r} (known: {', '.join(AOVS)})")
+    problem = frame_size_problem(w, h, aa, "normal" in aovs)  # before anything is allocated
+    if problem:
+        raise InputError(None, None, problem)
     if background is not None:
         bg = list(background)
         if len(bg) not in (3, 4) or not all(isinstance(x, (int, float)) and math.isfinite(x) for x in bg):
@@ -143,7 +147,8 @@ def render_stage(stage_or_path, output: PathLike | None = None, *, size: tuple[i
       with the AOVs as named channels). Written atomically, with the metadata
       ``hierusd:stage``, ``hierusd:camera``, ``hierusd:time``.
     size : (int, int)
-      Width and height in pixels, 1..16384 each.
+      Width and height in pixels, 1..16384 each; with `aa`, at most ``MAX_SAMPLES`` samples and an
+      estimated ``MAX_FRAME_BYTES`` (:func:`hierusd.geometry.drawlist.frame_size_problem`).
     camera : str, optional
       Prim path of a UsdGeom.Camera; default an automatic camera framing the world bound.
     time : float, None or "auto"

@@ -20,6 +20,7 @@ from typing import Sequence
 from .._fs import may_access
 from .._types import PathLike
 from ..errors import InputError
+from ..geometry.drawlist import MAX_AA, MAX_SAMPLES, MAX_SIZE, frame_size_problem
 from ..geometry.looks import LIGHTING_MODES as LIGHT_MODES
 from ..usd.stageio import AUTO_TIME
 from .golden import Thresholds
@@ -30,6 +31,8 @@ DEFAULT_PATTERN = "{name}.####.{ext}"
 FITS = ("box", "sphere")
 RECORD_SUFFIX = ".turntable.json"
 CAMERA_SUFFIX = ".turntable.usda"
+#: --gif / --webp hold every frame in memory: frames x width x height at most this (about 1 GB of RGBA)
+MAX_ANIMATION_PIXELS = 1 << 28
 
 # ---------------------------------------------------------------------------------------------
 # options
@@ -144,13 +147,18 @@ class TurntableOptions:
         size = tuple(int(v) for v in self.size)
         if len(size) != 2 or min(size) < 1:
             raise InputError(None, None, f"--size must be two positive integers, got {self.size!r}")
+        if max(size) > MAX_SIZE:
+            raise InputError(None, None, f"--size must be at most {MAX_SIZE} per side, got {size[0]}x{size[1]}")
         object.__setattr__(self, "size", size)
         if self.fmt not in ("png", "exr"):
             raise InputError(None, None, f"--format must be png or exr, got {self.fmt!r}")
         if not (math.isfinite(self.fov) and 1.0 <= self.fov <= 170.0):
             raise InputError(None, None, f"--fov must be between 1 and 170 degrees, got {self.fov}")
-        if not isinstance(self.aa, int) or not 1 <= self.aa <= 8:
-            raise InputError(None, None, f"--aa must be a whole number 1..8, got {self.aa!r}")
+        if not isinstance(self.aa, int) or isinstance(self.aa, bool) or not 1 <= self.aa <= MAX_AA:
+            raise InputError(None, None, f"--aa must be a whole number 1..{MAX_AA}, got {self.aa!r}")
+        problem = frame_size_problem(size[0], size[1], self.aa)  # before anything is allocated
+        if problem:
+            raise InputError(None, None, f"--size {size[0]}x{size[1]} --aa {self.aa}: {problem}")
         if not (math.isfinite(self.fps) and self.fps > 0):
             raise InputError(None, None, f"--fps must be > 0, got {self.fps}")
         if self.start_frame < 0:
@@ -182,6 +190,20 @@ class TurntableOptions:
             raise InputError(None, None, f"--sheet-columns must be >= 1, got {self.sheet_columns}")
         if self.lights not in LIGHT_MODES:
             raise InputError(None, None, f"--lights must be one of {', '.join(LIGHT_MODES)}, got {self.lights!r}")
+        w, h = size
+        if (self.gif or self.webp) and self.frames * w * h > MAX_ANIMATION_PIXELS:
+            raise InputError(None, None, f"--gif/--webp hold every frame in memory: {self.frames} frames of {w}x{h} "
+                                         f"are {self.frames * w * h:,} pixels; the limit is "
+                                         f"{MAX_ANIMATION_PIXELS:,} (fewer --frames or a smaller --size)")
+        if self.sheet:
+            k = max(1, math.ceil(max(w, h) / self.sheet_tile))
+            cols = self.sheet_columns or max(1, math.ceil(math.sqrt(self.frames)))
+            rows = -(-self.frames // cols)
+            sw, sh = cols * (w // k) + (cols + 1) * 4, rows * (h // k) + (rows + 1) * 4
+            if sw * sh > MAX_SAMPLES or max(sw, sh) > MAX_SIZE:
+                raise InputError(None, None, f"--sheet of {self.frames} frames would be {sw}x{sh} pixels; the limit "
+                                             f"is {MAX_SIZE} per side and {MAX_SAMPLES:,} pixels (a smaller "
+                                             "--sheet-tile, or fewer --frames)")
         # validates the pattern against the frame count before anything renders
         frame_names(self.resolved_pattern, "x", self.frames, self.start_frame)
 

@@ -37,6 +37,7 @@ import numpy as np
 from .._fs import write_bytes_atomic, write_text_atomic
 from .._types import PathLike
 from .._version import __version__
+from ..errors import InputError
 from ..geometry import camera as _camera
 from ..images import imageio as _imageio
 from ..images.srgb import srgb_decode
@@ -168,9 +169,24 @@ def _existing_key(path: Path) -> str | None:
     return str(value) if value is not None else None
 
 
+def kept_frame(path: Path, key: str) -> tuple[bool, str | None]:
+    """
+    Whether ``--resume`` may keep the frame at `path`: ``(True, None)`` when it carries the resume
+    key `key` and decodes whole; ``(False, why)`` when it is there but unreadable (truncated, corrupt:
+    it is rendered again, and the reason is reported); ``(False, None)`` when it is missing or was
+    made from other inputs.
+    """
+    if not path.exists():
+        return False, None
+    problem = _imageio.image_problem(path)
+    if problem is not None:
+        return False, problem
+    return _existing_key(path) == key, None
+
+
 def _all_kept(plan, key: str, frames: int) -> bool:
     """Whether every frame of `plan` exists with resume key `key` (``--resume`` would render none)."""
-    return all(plan.frame_path(i).exists() and _existing_key(plan.frame_path(i)) == key for i in range(frames))
+    return all(kept_frame(plan.frame_path(i), key)[0] for i in range(frames))
 
 
 def prepare_turntable(stage_path: PathLike, options: TurntableOptions, *, scene: bool = True,
@@ -263,7 +279,8 @@ def render_frames(stage_path: PathLike, plan: TurntablePlan, options: TurntableO
     -------
     result : dict
       Plain values: ``key``, ``rendered`` / ``kept`` (frame indices), ``checks``
-      (list of FrameCheck dicts), ``seconds``, ``extract_seconds``, ``up_axis``, ``bounds``.
+      (list of FrameCheck dicts), ``seconds``, ``extract_seconds``, ``up_axis``, ``bounds``,
+      ``warnings`` (one line per frame that ``resume`` found unreadable and rendered again).
     """
 
     t0 = _time.perf_counter()
@@ -280,7 +297,7 @@ def render_frames(stage_path: PathLike, plan: TurntablePlan, options: TurntableO
     out_dir = Path(plan.out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     w, h = options.size
-    rendered, kept = [], []
+    rendered, kept, warnings = [], [], []
     extract_s = 0.0
     kwargs: dict[str, Any] = {"aa": options.aa}
     if options.background is not None:
@@ -305,12 +322,16 @@ def render_frames(stage_path: PathLike, plan: TurntablePlan, options: TurntableO
     try:
         for i in indices:
             path = plan.frame_path(i)
-            if resume and path.exists() and _existing_key(path) == key:
-                written()
-                kept.append(i)
-                if on_frame:
-                    on_frame(i, "kept")
-                continue
+            if resume:
+                keep, problem = kept_frame(path, key)
+                if keep:
+                    written()
+                    kept.append(i)
+                    if on_frame:
+                        on_frame(i, "kept")
+                    continue
+                if problem:
+                    warnings.append(f"{path}: unreadable, {problem}; rendered again")
             te = _time.perf_counter()
             dl = prepared["scenes"].get(times[i])
             if dl is None:
@@ -348,6 +369,7 @@ def render_frames(stage_path: PathLike, plan: TurntablePlan, options: TurntableO
         changes = option_changes(golden_options(options.golden, plan.stem), prepared["options"])
     checks = [asdict(c) for c in check_golden(plan, options, indices, changes)] if options.golden else []
     return {"key": key, "rendered": rendered, "kept": kept, "checks": checks, "option_changes": changes,
+            "warnings": warnings,
             "seconds": _time.perf_counter() - t0, "extract_seconds": extract_s,
             "up_axis": prepared["up_axis"], "bounds": np.asarray(prepared["bounds"]).tolist()}
 
@@ -388,8 +410,13 @@ def _thumbnail(a: np.ndarray, tile: int) -> np.ndarray:
 
 def _load_frame(path: Path) -> np.ndarray:
     """A frame file back as written: 8-bit files as their encoded uint8 values, float files as linear."""
-
-    a = _imageio.read_image(path)
+    try:
+        a = _imageio.read_image(path)
+    except ValueError as exc:  # truncated or replaced since it was rendered
+        text = str(exc)
+        text = text[len(f"{path}: "):] if text.startswith(f"{path}: ") else text
+        raise InputError(path, None, f"{text}; render it again (--resume renders unreadable frames again)") \
+            from None
     if path.suffix.lower() in (".png",):
         return np.floor(a * 255.0 + 0.5).astype(np.uint8)
     return a
@@ -531,6 +558,8 @@ class TurntableResult:
     seconds : float
     key : str
       The resume key.
+    warnings : tuple of str
+      Frames that ``resume`` found unreadable and rendered again, one line each.
     """
 
     name: str
@@ -542,6 +571,7 @@ class TurntableResult:
     checks: tuple
     seconds: float
     key: str
+    warnings: tuple = ()
 
     @property
     def passed(self) -> bool:
@@ -605,4 +635,5 @@ def render_turntable(stage_path: PathLike, out_dir: PathLike, *, frames: int = 3
     return TurntableResult(
         name=plan.name, stage=str(stage_path), frames=tuple(str(plan.frame_path(i)) for i in range(frames)),
         rendered=len(res["rendered"]), kept=len(res["kept"]), outputs=outputs,
-        checks=tuple(FrameCheck(**c) for c in res["checks"]), seconds=_time.perf_counter() - t0, key=res["key"])
+        checks=tuple(FrameCheck(**c) for c in res["checks"]), seconds=_time.perf_counter() - t0, key=res["key"],
+        warnings=tuple(res["warnings"]))
