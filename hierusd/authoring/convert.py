@@ -37,6 +37,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from .._fs import write_text_atomic
+from .._inputs import MAX_DEPTH
 from .._types import PathLike
 from ..errors import InputError
 from ..geometry.xforms import decompose_trs
@@ -427,14 +428,20 @@ def stage_to_table(stage_or_path) -> list[dict]:
             return np.linalg.solve(world(parent_prim), world(prim))
         return acc
 
+    # the walk: an explicit stack of (prim, parent row name, parent row prim), pre-order (no recursion)
+    stack: list = []
+
     def visit(prim, parent_name, parent_prim, skip=None):
-        for child in prim.GetChildren():
-            if child.GetName() != skip:
-                handle(child, parent_name, parent_prim)
+        stack.extend((c, parent_name, parent_prim) for c in reversed(prim.GetChildren()) if c.GetName() != skip)
 
     def handle(child, parent_name, parent_prim):
         if child.IsAbstract() or not child.IsDefined():
             return
+        if child.GetPath().pathElementCount > MAX_DEPTH:
+            names = str(child.GetPath()).split("/")[1:]
+            raise InputError(source, "/" + "/".join(names[:3] + ["..."] + names[-2:]),
+                             f"is {len(names):,} levels deep; hierusd walks at most {MAX_DEPTH:,} levels "
+                             "(hierusd.MAX_DEPTH)")
         if child.IsA(UsdGeom.PointInstancer):
             point_rows(child, parent_name, parent_prim)
             return
@@ -485,6 +492,8 @@ def stage_to_table(stage_or_path) -> list[dict]:
         if root.IsAbstract() or not root.IsDefined() or root.GetPath().pathString == clones.SYMBOLS_ROOT:
             continue
         handle(root, None, None)
+        while stack:
+            handle(*stack.pop())
     return rows
 
 

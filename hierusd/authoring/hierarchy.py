@@ -24,7 +24,7 @@ from ..inputs.model import DOF, Animation, Geometry, Model, Node, Op
 from ..inputs.modelfile import model_from_json, read_model, with_model_line
 from ..usd import schema as _schema  # importing it registers HierusdDofAPI / HierusdNodeAPI
 from ..usd.schema import DOF_API, NODE_API
-from ..usd.stageio import new_stage, save_stage
+from ..usd.stageio import ABSOLUTE_ASSETS, mark_absolute_assets, save_stage
 from .articulation import animate as _animate
 from .articulation import author_physics_joints
 from ..inputs.urdfmodel import load_urdf
@@ -108,18 +108,24 @@ def _build_model(model: Model | Node | Mapping | PathLike, output: PathLike | No
                 up_axis: str | None = None, instancing: bool = True, physics: bool | None = None,
                 animate: bool = True):
     """`build_model` without the line numbers on errors."""
-    from pxr import Usd
+    from pxr import Sdf, Usd, UsdGeom
 
     m = _as_model(model)
     up = (up_axis or m.up_axis).upper()
     if up not in ("Y", "Z"):
         raise ValueError(f"up_axis must be Y or Z, got {up_axis!r}")
-    stage = new_stage(up_axis=up, meters_per_unit=m.meters_per_unit, default_prim=None)
-    b = _Builder(stage, m, up, instancing, None if output is None else Path(output).resolve().parent)
+    # authored into a layer no stage composes yet (a new prim on an open stage costs time in
+    # proportion to its depth), then opened once: building is linear in the number of nodes
+    layer = Sdf.Layer.CreateAnonymous(".usda")
+    layer.pseudoRoot.SetInfo(UsdGeom.Tokens.upAxis, UsdGeom.Tokens.y if up == "Y" else UsdGeom.Tokens.z)
+    layer.pseudoRoot.SetInfo(UsdGeom.Tokens.metersPerUnit, float(m.meters_per_unit))
+    b = _Builder(layer, m, up, instancing, None if output is None else Path(output).resolve().parent)
     if instancing and m.parts:
         for pname in _part_order(m):
             b.author_part_class(pname)
-    root = b.author(m.root, "/" + m.root.name)
+    root_path = b.author_tree(m.root, Sdf.Path.absoluteRootPath.AppendChild(m.root.name))
+    stage = Usd.Stage.Open(layer)
+    root = stage.GetPrimAtPath(root_path)
     stage.SetDefaultPrim(root)
     Usd.ModelAPI(root).SetKind(m.kind)
     if physics if physics is not None else m.physics:
@@ -128,7 +134,6 @@ def _build_model(model: Model | Node | Mapping | PathLike, output: PathLike | No
         author_physics_joints(stage)
         UsdPhysics.ArticulationRootAPI.Apply(root)
     if animate and m.animation is not None:
-
         a = m.animation
         _animate(stage, a.resolved_keys(), fps=a.fps, start=a.start, end=a.end)
     if output is not None:
@@ -139,60 +144,111 @@ def _build_model(model: Model | Node | Mapping | PathLike, output: PathLike | No
 def _part_order(m: Model) -> list[str]:
     """Parts with the parts they instance first (so every reference resolves when authored)."""
     done: list[str] = []
-
-    def visit(p: str) -> None:
-        if p in done:
-            return
-        for node, _ in m.parts[p].walk():
-            if node.instance is not None:
-                visit(node.instance)
-        done.append(p)
-
+    seen: set[str] = set()
     for p in m.parts:
-        visit(p)
+        stack = [(p, False)]
+        while stack:  # post-order without recursion (parts may instance parts many levels deep)
+            q, expanded = stack.pop()
+            if q in seen:
+                continue
+            if expanded:
+                seen.add(q)
+                done.append(q)
+                continue
+            stack.append((q, True))
+            uses = [node.instance for node, _ in m.parts[q].walk() if node.instance is not None]
+            stack.extend((u, False) for u in reversed(uses) if u not in seen)
     return done
 
 
 class _Builder:
-    def __init__(self, stage, model: Model, up: str, instancing: bool, asset_dir: Path | None = None):
+    """
+    Authors a model into `layer` one prim at a time, without recursion.
+
+    Each node's own prim (its ops, DOFs, kind, colour, instancing) and each geometry is authored with
+    USD's schema API on a one-prim scratch stage, then copied into place (``Sdf.CopySpec``): no stage
+    composes `layer` while it is built, so a deep chain costs the same per node as a flat one.
+    """
+
+    SCRATCH = "/HierusdScratch"
+
+    def __init__(self, layer, model: Model, up: str, instancing: bool, asset_dir: Path | None = None):
+        from pxr import Sdf, Usd, UsdGeom
+
         self.asset_dir = asset_dir  # the folder of the layer being written: asset paths are relative to it
-        self.stage = stage
+        self.layer = layer
         self.model = model
         self.up = up
         self.instancing = instancing
+        self.scratch = Usd.Stage.CreateInMemory()
+        UsdGeom.SetStageUpAxis(self.scratch, UsdGeom.Tokens.y if up == "Y" else UsdGeom.Tokens.z)
+        UsdGeom.SetStageMetersPerUnit(self.scratch, float(model.meters_per_unit))
+        self.scratch_path = Sdf.Path(self.SCRATCH)
+
+    def _commit(self, dest) -> None:
+        """Copy the scratch prim to `dest` in the layer (its parent exists) and clear the scratch."""
+        from pxr import Sdf
+
+        if not Sdf.CopySpec(self.scratch.GetRootLayer(), self.scratch_path, self.layer, dest):
+            raise RuntimeError(f"could not copy the authored prim to {dest}")  # pragma: no cover
+        if self.scratch.GetRootLayer().customLayerData.get(ABSOLUTE_ASSETS):
+            mark_absolute_assets(self.layer)  # the prim names files by absolute paths: save_stage relativises them
+        self.scratch.RemovePrim(self.scratch_path)
 
     # parts -------------------------------------------------------------
     def author_part_class(self, pname: str) -> None:
-        from pxr import Usd
+        from pxr import Sdf
 
-        path = f"{SYMBOLS_ROOT}/{pname}"
-        symbols = self.stage.GetPrimAtPath(SYMBOLS_ROOT)
+        symbols = self.layer.GetPrimAtPath(SYMBOLS_ROOT)
         if not symbols:
-            symbols = self.stage.CreateClassPrim(SYMBOLS_ROOT)
-        prim = self.stage.CreateClassPrim(path)
-        prim.SetTypeName("Xform")
+            symbols = Sdf.PrimSpec(self.layer.pseudoRoot, SYMBOLS_ROOT.lstrip("/"), Sdf.SpecifierClass)
+        spec = Sdf.PrimSpec(symbols, pname, Sdf.SpecifierClass, "Xform")
         kind = self.model.part_kinds.get(pname)
         if kind:
-            Usd.ModelAPI(prim).SetKind(kind)
-        self.author_contents(self.model.parts[pname], prim)
+            spec.kind = kind
+        self._run([("contents", self.model.parts[pname], spec.path)])
 
     # nodes -------------------------------------------------------------
-    def author(self, node: Node, path: str):
-        """Author `node` (all array clones) at `path`; return the (first) prim."""
-        if node.array is None:
-            return self._author_one(node, path, None)
-        count, step = node.array
-        parent = path.rsplit("/", 1)[0]
-        first = None
-        for i in range(count):
-            p = self._author_one(node, f"{parent}/{node.name}_{i}", tuple(s * i for s in step))
-            first = first or p
-        return first
+    def author_tree(self, node: Node, path):
+        """Author `node` and its subtree at `path` (an Sdf.Path); return the path."""
+        self._run([("node", node, path, None)])
+        return path
 
-    def _author_one(self, node: Node, path: str, array_offset):
+    def _run(self, stack: list) -> None:
+        """Work through `stack` depth first: ("node", node, path, array offset) | ("contents", node, path)."""
+        from pxr import Sdf
+
+        while stack:
+            item = stack.pop()
+            if item[0] == "contents":
+                _, node, path = item
+                if node.geometry is not None:
+                    self.author_geometry(node, node.geometry, path.AppendChild("Geom"))
+                for child in reversed(node.children):
+                    if child.array is None:
+                        stack.append(("node", child, path.AppendChild(child.name), None))
+                    else:
+                        count, step = child.array
+                        for i in reversed(range(count)):
+                            stack.append(("node", child, path.AppendChild(f"{child.name}_{i}"),
+                                          tuple(s * i for s in step)))
+                continue
+            _, node, path, offset = item
+            self._author_one(node, path, offset)
+            if node.instance is not None:
+                if self.instancing:
+                    spec = self.layer.GetPrimAtPath(path)
+                    spec.referenceList.Prepend(Sdf.Reference("", Sdf.Path(f"{SYMBOLS_ROOT}/{node.instance}")))
+                    spec.instanceable = True
+                else:
+                    stack.append(("contents", self.model.parts[node.instance], path))
+            else:
+                stack.append(("contents", node, path))
+
+    def _author_one(self, node: Node, path, array_offset) -> None:
         from pxr import Usd, UsdGeom
 
-        xf = UsdGeom.Xform.Define(self.stage, path)
+        xf = UsdGeom.Xform.Define(self.scratch, self.scratch_path)
         prim = xf.GetPrim()
         prim.ApplyAPI(NODE_API)
         ops = ([Op("translate:array", array_offset)] if array_offset is not None else []) + list(node.ops)
@@ -205,28 +261,13 @@ class _Builder:
             author_color(prim, node.color)
         if node.purpose is not None:
             xf.CreatePurposeAttr(node.purpose)
-        if node.instance is not None:
-            if self.instancing:
-                prim.GetReferences().AddInternalReference(f"{SYMBOLS_ROOT}/{node.instance}")
-                prim.SetInstanceable(True)
-            else:
-                kind = self.model.part_kinds.get(node.instance)
-                if kind and not node.kind:
-                    Usd.ModelAPI(prim).SetKind(kind)
-                self.author_contents(self.model.parts[node.instance], prim)
-        else:
-            self.author_contents(node, prim)
-        return prim
+        if node.instance is not None and not self.instancing:
+            kind = self.model.part_kinds.get(node.instance)
+            if kind and not node.kind:
+                Usd.ModelAPI(prim).SetKind(kind)
+        self._commit(path)
 
-    def author_contents(self, node: Node, prim) -> None:
-        """Geometry and children of `node` under `prim` (not the node's own ops)."""
-        path = str(prim.GetPath())
-        if node.geometry is not None:
-            self.author_geometry(node, node.geometry, path + "/Geom")
-        for child in node.children:
-            self.author(child, f"{path}/{child.name}")
-
-    def author_geometry(self, node: Node, g: Geometry, path: str) -> None:
+    def author_geometry(self, node: Node, g: Geometry, path) -> None:
         from pxr import Gf, UsdGeom
 
         where = g.where or f"node {node.name!r}"
@@ -241,11 +282,12 @@ class _Builder:
             raise InputError(self.model.source, exc.where if exc.where not in (None, "") else where,
                              exc.message) from None
         p = spec.params
+        stage, here = self.scratch, self.SCRATCH
         if spec.kind == "box" and not g.ops and all(p.get(k, 1) == 1 for k in
                                                     ("length_segments", "width_segments", "height_segments")):
             # the notes' unit cube: Cube(size=1) with [translate(0, h/2, 0), scale(w, h, l)];
             # width along x, length along the horizontal axis that is not x (as hierusd.authoring.symbols)
-            cube = UsdGeom.Cube.Define(self.stage, path)
+            cube = UsdGeom.Cube.Define(stage, here)
             cube.CreateSizeAttr(1.0)
             cube.CreateExtentAttr([Gf.Vec3f(-0.5, -0.5, -0.5), Gf.Vec3f(0.5, 0.5, 0.5)])
             w, ln, h = float(p["width"]), float(p["length"]), float(p["height"])
@@ -257,9 +299,10 @@ class _Builder:
             cube.AddScaleOp().Set(Gf.Vec3f(*dims))
             if spec.color is not None:
                 cube.CreateDisplayColorAttr([Gf.Vec3f(*spec.color)])
+            self._commit(path)
             return
         try:
-            root = define_symbol(self.stage, path, spec, up_axis=self.up, asset_dir=self.asset_dir)
+            root = define_symbol(stage, here, spec, up_axis=self.up, asset_dir=self.asset_dir)
         except InputError as exc:
             src = self.model.source
             if exc.source and src and exc.source != src and str(src).lower().endswith(".urdf"):
@@ -268,13 +311,14 @@ class _Builder:
             raise InputError(exc.source or self.model.source, exc.where if exc.source else where,
                              exc.message) from None
         if g.texture is not None:
-            bind_texture(self.stage, root.GetPath(), g.texture, g.color)
+            bind_texture(stage, root.GetPath(), g.texture, g.color)
         if g.ops:
             xf = UsdGeom.Xformable(root)
             theirs = list(xf.GetXformOpOrderAttr().Get() or [])
             _author_ops(xf, list(g.ops), node)
             mine = list(xf.GetXformOpOrderAttr().Get() or [])
             xf.GetXformOpOrderAttr().Set([t for t in mine if t not in theirs] + theirs)
+        self._commit(path)
 
 
 def _op_type(typ: str):

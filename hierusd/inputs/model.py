@@ -12,8 +12,10 @@ its parent; :func:`hierusd.inputs.modelfile.read_model` checks it and reports mi
 """
 from __future__ import annotations
 
+import functools
 import math
 import re
+from collections import Counter
 from dataclasses import dataclass, field
 from typing import Any, Iterator, Mapping, Sequence
 
@@ -352,10 +354,10 @@ class Node:
         if self.instance is not None and (self.geometry is not None or self.children):
             raise InputError(None, where, f"node {self.name!r} instances part {self.instance!r}, so it can have "
                                           "neither geometry nor children (they belong in the part)")
-        names = [f"{c.name}_{i}" for c in self.children if c.array is not None for i in range(c.array[0])]
-        names += [c.name for c in self.children if c.array is None]
+        names = Counter(f"{c.name}_{i}" for c in self.children if c.array is not None for i in range(c.array[0]))
+        names.update(c.name for c in self.children if c.array is None)
         for c in self.children:
-            if names.count(c.name if c.array is None else f"{c.name}_0") > 1:
+            if names[c.name if c.array is None else f"{c.name}_0"] > 1:
                 raise InputError(None, _w(c.where, where), f"node {self.name!r} has two children named "
                                                            f"{c.name if c.array is None else c.name + '_0'!r}")
 
@@ -377,10 +379,12 @@ class Node:
         raise KeyError(key)
 
     def walk(self, depth: int = 0) -> Iterator[tuple["Node", int]]:
-        """Pre-order, left to right: (node, depth)."""
-        yield self, depth
-        for c in self.children:
-            yield from c.walk(depth + 1)
+        """Pre-order, left to right: (node, depth); an explicit stack (deep trees need no recursion)."""
+        stack = [(self, depth)]
+        while stack:
+            node, d = stack.pop()
+            yield node, d
+            stack.extend((c, d + 1) for c in reversed(node.children))
 
     def op_value(self, op: Op, values: Mapping[str, float] | None = None):
         """Value of `op` with the node's DOFs at `values` (default: their defaults)."""
@@ -472,6 +476,10 @@ class Model:
 
     def dofs(self) -> dict[str, tuple[Node, DOF]]:
         """Every DOF of the model, by name, with its node (pre-order)."""
+        return dict(self._dofs)
+
+    @functools.cached_property
+    def _dofs(self) -> dict[str, tuple[Node, DOF]]:
         return {d.name: (n, d) for n, _ in self.root.walk() for d in n.dofs}
 
     def dof_gain(self, dof: DOF) -> float:
@@ -547,16 +555,28 @@ def _validate(model: Model) -> None:
                 raise _err(model, node.where, f"part {pname!r}",
                            f"node {node.name!r} instances unknown part {node.instance!r}")
 
-    def visit(p: str, chain: list[str]):
-        if p in chain:
-            raise InputError(model.source, f"part {p!r}", "parts instance each other in a cycle: "
-                                                          + " -> ".join(chain[chain.index(p):] + [p]))
-        for node, _ in model.parts[p].walk():
-            if node.instance is not None:
-                visit(node.instance, chain + [p])
-
-    for p in model.parts:
-        visit(p, [])
+    uses = {p: [n.instance for n, _ in root.walk() if n.instance is not None] for p, root in model.parts.items()}
+    state: dict[str, int] = {}  # 1 on the current path, 2 done
+    for start in model.parts:
+        if state.get(start):
+            continue
+        path, stack = [], [(None, iter([start]))]
+        while stack:  # depth first without recursion, the path kept for the message
+            _, it = stack[-1]
+            p = next(it, None)
+            if p is None:
+                stack.pop()
+                if path:
+                    state[path.pop()] = 2
+                continue
+            if state.get(p) == 1:
+                raise InputError(model.source, f"part {p!r}", "parts instance each other in a cycle: "
+                                                              + " -> ".join(path[path.index(p):] + [p]))
+            if state.get(p) == 2:
+                continue
+            state[p] = 1
+            path.append(p)
+            stack.append((p, iter(uses[p])))
     if model.animation is not None:
         for name, ks in model.animation.resolved_keys().items():
             where = _w(model.animation.where, "animation")

@@ -12,7 +12,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any, Sequence
 
-from .._inputs import read_json
+from .._inputs import MAX_DEPTH, read_json
 from .._types import PathLike
 from ..errors import InputError
 from .jsondocs import json_lines, schema
@@ -116,38 +116,64 @@ def _schema_message(e) -> str:
     return e.message
 
 
+def _names_text(names, limit: int = 12) -> str:
+    names = list(names)
+    shown = ", ".join(names[:limit])
+    return shown + (f", ... ({len(names)} nodes)" if len(names) > limit else "")
+
+
 def _tree(items: list[dict], base: list, source: str | None, what: str) -> Node:
-    """Flat node list with parent names -> the root Node (checks parents, cycles, one root)."""
+    """
+    Flat node list with parent names -> the root Node (checks parents, cycles, one root, the depth).
+
+    Linear in the number of nodes and without recursion: a chain of :data:`hierusd._inputs.MAX_DEPTH`
+    nodes builds like a flat list; a deeper one is refused naming its deepest node.
+    """
     index: dict[str, int] = {}
     for i, item in enumerate(items):
         if item["name"] in index:
             raise InputError(source, _ptr(base + [i, "name"]), f"node name {item['name']!r} is used twice in the "
                                                                f"{what} (also {_ptr(base + [index[item['name']]])})")
         index[item["name"]] = i
+    parent = [None] * len(items)
     for i, item in enumerate(items):
         p = item.get("parent")
-        if p is not None and p not in index:
-            raise InputError(source, _ptr(base + [i, "parent"]),
-                             f"node {item['name']!r} has unknown parent {p!r} (nodes: {', '.join(index)})")
-    for i, item in enumerate(items):  # cycles: follow parents
-        chain = [item["name"]]
-        cur = item.get("parent")
-        while cur is not None:
-            if cur in chain:
-                loop = chain[chain.index(cur):] + [cur]
-                raise InputError(source, _ptr(base + [i, "parent"]), f"parent cycle: {' -> '.join(loop)}")
-            chain.append(cur)
-            cur = items[index[cur]].get("parent")
+        if p is not None:
+            if p not in index:
+                raise InputError(source, _ptr(base + [i, "parent"]),
+                                 f"node {item['name']!r} has unknown parent {p!r} (nodes: {_names_text(index)})")
+            parent[i] = index[p]
+    # depth of every node by following parents once each (a cycle is met on the walk)
+    depth = [-1] * len(items)  # -1 unknown, -2 on the current walk
+    for i in range(len(items)):
+        walk = []
+        j = i
+        while j is not None and depth[j] == -1:
+            depth[j] = -2
+            walk.append(j)
+            j = parent[j]
+        if j is not None and depth[j] == -2:  # back on this walk: a cycle
+            names = [items[k]["name"] for k in walk[walk.index(j):]] + [items[j]["name"]]
+            shown = names if len(names) <= 12 else names[:6] + ["..."] + names[-6:]
+            raise InputError(source, _ptr(base + [walk[0], "parent"]), f"parent cycle: {' -> '.join(shown)}")
+        d = -1 if j is None else depth[j]
+        for k in reversed(walk):
+            d += 1
+            depth[k] = d
+            if d >= MAX_DEPTH:
+                raise InputError(source, _ptr(base + [k]), f"node {items[k]['name']!r} is {d + 1:,} levels deep; "
+                                                            f"a {what} may be at most {MAX_DEPTH:,} levels deep "
+                                                            "(hierusd.MAX_DEPTH)")
     roots = [it["name"] for it in items if it.get("parent") is None]
     if len(roots) != 1:
         raise InputError(source, _ptr(base), f"the {what} needs exactly one root node (no parent), found "
-                                             f"{len(roots)}: {', '.join(roots)}")
-    kids: dict[str, list[int]] = {n: [] for n in index}
-    for i, it in enumerate(items):
-        if it.get("parent") is not None:
-            kids[it["parent"]].append(i)
+                                             f"{len(roots)}: {_names_text(roots)}")
+    kids: list[list[int]] = [[] for _ in items]
+    for i, p in enumerate(parent):
+        if p is not None:
+            kids[p].append(i)
 
-    def make(i: int) -> Node:
+    def make(i: int, children: tuple) -> Node:
         it = items[i]
         here = base + [i]
         ops = tuple(Op(o["op"], o.get("value"), where=_ptr(here + ["ops", k])) for k, o in enumerate(it.get("ops", [])))
@@ -166,9 +192,13 @@ def _tree(items: list[dict], base: list, source: str | None, what: str) -> Node:
                                       for k, o in enumerate(g.get("ops", []))),
                             source=g.get("source"), prim=g.get("prim"), where=gw)
         arr = it.get("array")
-        return Node(name=it["name"], geometry=geom, ops=ops, dofs=dofs,
-                    children=tuple(make(k) for k in kids[it["name"]]), instance=it.get("instance"),
+        return Node(name=it["name"], geometry=geom, ops=ops, dofs=dofs, children=children,
+                    instance=it.get("instance"),
                     array=None if arr is None else (arr["count"], tuple(arr["step"])), kind=it.get("kind"),
                     color=it.get("color"), where=_ptr(here))
 
-    return make(index[roots[0]])
+    # children before parents (deepest first), so every Node is made once with its children made
+    built: dict[int, Node] = {}
+    for i in sorted(range(len(items)), key=depth.__getitem__, reverse=True):
+        built[i] = make(i, tuple(built.pop(k) for k in kids[i]))
+    return built[index[roots[0]]]

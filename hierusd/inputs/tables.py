@@ -38,7 +38,7 @@ from pathlib import Path
 from typing import Any, Mapping, Sequence
 
 from .._fs import may_access
-from .._inputs import MAX_FIELD_CHARS, load_json, read_text, text_lines
+from .._inputs import MAX_DEPTH, MAX_FIELD_CHARS, load_json, read_text, text_lines
 from .._types import PathLike
 from ..errors import InputError
 from .jsondocs import validate_json, with_json_line
@@ -360,6 +360,7 @@ def _order_by_parent(rows: list[Row], file: str) -> tuple[Row, ...]:
     """Rows reordered so that parents come first (stable otherwise); cycles are errors."""
     by_name = {r.name: r for r in rows}
     state: dict[str, int] = {}  # 1 visiting, 2 done
+    depth: dict[str, int] = {}  # levels from the top, 1 for a row without a parent
     out: list[Row] = []
     for r in rows:
         if state.get(r.name) == 2:
@@ -374,8 +375,14 @@ def _order_by_parent(rows: list[Row], file: str) -> tuple[Row, ...]:
             state[cur.name] = 1
             chain.append(cur)
             cur = by_name[cur.parent] if cur.parent else None
+        d = depth[cur.name] if cur is not None else 0
         for c in reversed(chain):
             state[c.name] = 2
+            d += 1
+            depth[c.name] = d
+            if d > MAX_DEPTH:
+                raise InputError(file, c.where, f"parent: row {c.name!r} is {d:,} levels deep; a table may nest "
+                                                f"at most {MAX_DEPTH:,} levels (hierusd.MAX_DEPTH)")
             out.append(c)
     return tuple(out)
 

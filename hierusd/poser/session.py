@@ -161,6 +161,8 @@ class PoserSession:
         self._frame_cache: tuple | None = None
         self._noted: set[str] = set()
         self._scene = _SceneCache(self.stage)
+        self.depth = stageio.stage_depth(self.stage, stop_at=stageio.SERIAL_WORK_DEPTH)
+        self.cycles = stageio.instancer_cycles(self.stage)
         self.center, self.radius = self._reach()
 
     # -- files ---------------------------------------------------------------------------
@@ -418,11 +420,11 @@ class PoserSession:
         from pxr import Usd, UsdGeom
 
         with self.lock:
-            cache = UsdGeom.BBoxCache(Usd.TimeCode.Default(), [UsdGeom.Tokens.default_, UsdGeom.Tokens.render])
-            r = cache.ComputeWorldBound(self.stage.GetPseudoRoot()).ComputeAlignedRange()
-        if r.IsEmpty():
+            b = self._bound(self.stage, UsdGeom.BBoxCache(Usd.TimeCode.Default(),
+                                                          [UsdGeom.Tokens.default_, UsdGeom.Tokens.render]))
+        if b is None:
             return 1.0
-        lo, hi = np.array(r.GetMin()), np.array(r.GetMax())
+        lo, hi = b
         corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
         d = float(np.max(np.linalg.norm(corners - self.center, axis=1)))
         return float(np.clip(self.radius / max(d, 1e-9), 1.0, 20.0))
@@ -465,10 +467,10 @@ class PoserSession:
                 articulation.set_pose(probe, {**{k: base[k] for k in pose if k in base}, **pose}, clamp=True,
                                       on_warning=lambda _msg: None)
             cache.Clear()
-            r = cache.ComputeWorldBound(probe.GetPseudoRoot()).ComputeAlignedRange()
-            if r.IsEmpty():
+            b = self._bound(probe, cache)
+            if b is None:
                 continue
-            lo, hi = np.array(r.GetMin()), np.array(r.GetMax())
+            lo, hi = b
             corners += [[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])]
         if not corners:
             return np.zeros(3), 1.0
@@ -476,6 +478,16 @@ class PoserSession:
         centre = 0.5 * (corners.min(0) + corners.max(0))
         radius = float(np.max(np.linalg.norm(corners - centre, axis=1)))
         return centre, max(radius, 1e-6)
+
+    def _bound(self, stage, cache):
+        """The world bound of `stage` (min, max), or None: USD's bounding boxes, or for a stage whose
+        instancer holds itself (which they recurse on forever) the drawn geometry's."""
+        if self.cycles:
+            b = extract_scene(stage, warnings=[]).computed_bounds()
+            return None if b is None else (b[0], b[1])
+        with stageio.deep_stage_work(stage, self.depth):
+            r = cache.ComputeWorldBound(stage.GetPseudoRoot()).ComputeAlignedRange()
+        return None if r.IsEmpty() else (np.array(r.GetMin()), np.array(r.GetMax()))
 
     def camera(self, az: float, el: float, w: int, h: int, zoom: float = 1.0):
         """

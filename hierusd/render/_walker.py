@@ -16,6 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .._inputs import MAX_DEPTH
 from ..errors import InputError
 from ..geometry import primitives as _prims
 from ..geometry import tessellate as _tess
@@ -86,6 +87,9 @@ class Extractor:
         self.pseudo = stage.GetPseudoRoot()
         self.proto_parts: dict = {}
         self.pi_targets: set = set()
+        self.pi_active: set = set()  # PointInstancers whose prototypes are being walked
+        self.deepest = 0  # levels of the deepest prim walked
+        self.pi_cycle = False  # a PointInstancer reaches itself through its prototypes
         self.geoms: dict = {}
         self.implicit_cache: dict = {}
         # through a weak reference: a cycle (walker -> resolver -> walker.warn) would keep the stage, and so its
@@ -120,37 +124,70 @@ class Extractor:
         m, _reset = self.xc.ComputeRelativeTransform(prim, root)
         return from_gf(m)
 
-    # traversal
+    # traversal: an explicit stack, pre-order (deep stages need no recursion)
     def walk_children(self, prim, root, stop, pinfo, out: list) -> None:
-        for child in prim.GetFilteredChildren(self._pred):
-            self.visit(child, root, stop, pinfo, out)
+        stack = [(c, pinfo) for c in reversed(prim.GetFilteredChildren(self._pred))]
+        while stack:
+            child, info = stack.pop()
+            kids_info = self._visit_one(child, root, stop, info, out)
+            if kids_info is not _PRUNE:
+                stack.extend((c, kids_info) for c in reversed(child.GetFilteredChildren(self._pred)))
 
     def visit(self, prim, root, stop, pinfo, out: list) -> None:
+        kids_info = self._visit_one(prim, root, stop, pinfo, out)
+        if kids_info is not _PRUNE:
+            self.walk_children(prim, root, stop, kids_info, out)
+
+    def _visit_one(self, prim, root, stop, pinfo, out: list):
+        """Draw `prim` itself; return the purpose info its children inherit, or _PRUNE to skip them."""
+        from pxr import Tf
+
+        try:
+            return self._visit_prim(prim, root, stop, pinfo, out)
+        except Tf.ErrorException as exc:  # authored data USD cannot use (an unknown op, a corrupt array)
+            raise InputError(self.source, str(prim.GetPath()), tf_text(exc)) from None
+
+    def _visit_prim(self, prim, root, stop, pinfo, out: list):
         from pxr import UsdGeom
 
+        path = prim.GetPath()
+        if path.pathElementCount > self.deepest:
+            self.deepest = path.pathElementCount
+        if path.pathElementCount > MAX_DEPTH:
+            raise InputError(self.source, _short_path(path), f"is {path.pathElementCount:,} levels deep; hierusd "
+                                                             f"walks at most {MAX_DEPTH:,} levels (hierusd.MAX_DEPTH)")
         img = UsdGeom.Imageable(prim)
         info = pinfo
         if img:
             if img.GetVisibilityAttr().Get(self.time) == self._invisible:
-                return
+                return _PRUNE
             info = img.ComputePurposeInfo(pinfo) if pinfo is not None else img.ComputePurposeInfo()
         if prim.IsInstance():
             self.visit_instance(prim, root, stop, info, out)
-            return
+            return _PRUNE
         type_name = prim.GetTypeName()
         if type_name == "PointInstancer" or (type_name and prim.IsA(UsdGeom.PointInstancer)):
             self.visit_point_instancer(prim, root, stop, info, out)
-            return  # its children are drawn only through it
+            return _PRUNE  # its children are drawn only through it
         if type_name in GPRIMS:
             if info is None or info.purpose in self.purposes:
                 geom = self.geom(prim, type_name, stop)
                 if geom is not None:
                     m = self.rel(prim, root)
-                    out.append(Part(geom, m[None], np.full((1, 3), np.nan), np.full(1, np.nan),
-                                     str(prim.GetPath()), looks=self.looks(prim, geom)))
+                    if self.finite(prim, m):
+                        out.append(Part(geom, m[None], np.full((1, 3), np.nan), np.full(1, np.nan),
+                                        str(path), looks=self.looks(prim, geom)))
         elif type_name and prim.IsA(UsdGeom.Gprim):
-            self.warn(prim.GetPath(), f"not drawn: {type_name} is not supported by the rasteriser")
-        self.walk_children(prim, root, stop, info, out)
+            self.warn(path, f"not drawn: {type_name} is not supported by the rasteriser")
+        return info
+
+    def finite(self, prim, m) -> bool:
+        """Whether the transform `m` of `prim` is finite; else a warning naming it (it is not drawn)."""
+        if np.all(np.isfinite(m)):
+            return True
+        self.warn(prim.GetPath(), "not drawn: its transform is not finite (an xformOp on it or an ancestor "
+                                  "holds nan or inf)")
+        return False
 
     def visit_instance(self, prim, root, stop, info, out: list) -> None:
         proto = prim.GetPrototype()
@@ -167,6 +204,8 @@ class Extractor:
         if not parts:
             return
         w = self.rel(prim, root)
+        if not self.finite(prim, w):
+            return
         color = self.inherited_constant(prim, "displayColor", stop)
         opac = self.inherited_constant(prim, "displayOpacity", stop)
         ppath, ipath = str(proto.GetPath()), str(prim.GetPath())
@@ -198,8 +237,17 @@ class Extractor:
 
         pi = UsdGeom.PointInstancer(prim)
         path = prim.GetPath()
+        if str(path) in self.pi_active:  # reached again through its own prototypes
+            self.pi_cycle = True
+            self.warn(path, "not drawn inside its own prototype (a prototype of it holds it)")
+            return
         targets = list(pi.GetPrototypesRel().GetForwardedTargets())
         self.pi_targets.update(str(t) for t in targets)
+        for t in targets:
+            if path.HasPrefix(t):
+                self.pi_cycle = True
+                self.warn(path, f"prototype {t} is this PointInstancer itself or one of its ancestors; "
+                                "its instances of it are not drawn")
         proto_idx = pi.GetProtoIndicesAttr().Get(self.time)
         if proto_idx is None or len(proto_idx) == 0:
             return
@@ -232,15 +280,21 @@ class Extractor:
         pi_color = self.inherited_constant(prim, "displayColor", stop)
         pi_opac = self.inherited_constant(prim, "displayOpacity", stop)
         w = self.rel(prim, root)
+        if not self.finite(prim, w):
+            return
         for j, target in enumerate(targets):
             sel = np.nonzero(keep & (proto_idx == j))[0]
-            if not sel.size:
+            if not sel.size or path.HasPrefix(target):
                 continue
             tprim = self.stage.GetPrimAtPath(target)
             if not tprim or not tprim.IsActive():
                 self.warn(path, f"prototype {target} does not exist; {sel.size} instances are not drawn")
                 continue
-            parts = self.pi_prototype(tprim)
+            self.pi_active.add(str(path))
+            try:
+                parts = self.pi_prototype(tprim)
+            finally:
+                self.pi_active.discard(str(path))
             a = w @ mats[sel]  # (s, 4, 4)
             for p in parts:
                 k = len(p.mats)
@@ -284,17 +338,25 @@ class Extractor:
         """A constant primvar on `prim` or an ancestor below `stop` (exclusive).
 
         The ancestors' answers are memoised (per extraction, so per time): 100k instances
-        under one group ask the group once, not 100k times."""
-        if not prim or prim == stop or prim == self.pseudo:
-            return None
-        own = self._own_constant(prim, name)
-        if own is not None:
-            return own
-        parent = prim.GetParent()
-        key = (parent.GetPath() if parent else None, name, stop.GetPath() if stop else None)
-        if key not in self.inherited_cache:
-            self.inherited_cache[key] = self.inherited_constant(parent, name, stop)
-        return self.inherited_cache[key]
+        under one group ask the group once, not 100k times. Walks up without recursion."""
+        keys = []
+        result = None
+        p = prim
+        while p and p != stop and p != self.pseudo:
+            own = self._own_constant(p, name)
+            if own is not None:
+                result = own
+                break
+            parent = p.GetParent()
+            key = (parent.GetPath() if parent else None, name, stop.GetPath() if stop else None)
+            if key in self.inherited_cache:
+                result = self.inherited_cache[key]
+                break
+            keys.append(key)
+            p = parent
+        for key in keys:
+            self.inherited_cache[key] = result
+        return result
 
     def _own_constant(self, p, name: str):
         from pxr import UsdGeom
@@ -608,6 +670,26 @@ def _view(a, dtype) -> np.ndarray:
     if v.dtype not in (np.float32, np.float64, np.int32, np.int64) or v.dtype.kind != np.dtype(dtype).kind:
         v = np.asarray(v, dtype=dtype)
     return v
+
+
+_PRUNE = object()  # _visit_one: do not walk the prim's children
+
+
+def tf_text(exc) -> str:
+    """The first message of a USD error, on one line, without USD's source location."""
+    import re
+
+    text = str(exc).strip()
+    msgs = re.findall(r"Error in '.*?' at line \d+ in file .*? : '(.*?)'\s*(?=Error in '|\Z)", text, re.S)
+    msg = " ".join((msgs[0] if msgs else text.splitlines()[-1] if text else "USD error").split())
+    msg = msg.replace(" Returning identity matrix.", "")
+    return (msg[:297] + "...") if len(msg) > 300 else msg
+
+
+def _short_path(path) -> str:
+    """A prim path short enough for a message: the first three and the last two names of a deep one."""
+    names = str(path).strip("/").split("/")
+    return str(path) if len(names) <= 8 else "/" + "/".join(names[:3] + ["..."] + names[-2:])
 
 
 # --------------------------------------------------------------------------- implicit surfaces

@@ -33,9 +33,9 @@ from ..geometry.camera import Camera
 from ..geometry.drawlist import DrawList, MeshBatch
 from ..usd.gf import from_gf
 from ..usd import diagnostics
-from ..usd.stageio import stage_source, time_code
+from ..usd.stageio import deep_stage_work, stage_source, time_code
 from ..geometry.looks import C_KIND, C_VALUE, I_DIFFUSE, I_OPACITY, I_OPACITY_THRESHOLD, K_CONST
-from ._walker import Extractor, Part
+from ._walker import Extractor, Part, tf_text
 from .lights import scene_lights
 from .materials import for_batch
 
@@ -103,7 +103,11 @@ def extract_scene(stage, *, time=None, purposes=DEFAULT_PURPOSES, camera_path: s
     batches, paths = _batches(parts)
     up = "Z" if UsdGeom.GetStageUpAxis(stage) == UsdGeom.Tokens.z else "Y"
     textures = ex.mr.texture_set() if any(b.material is not None and b.material.textured for b in batches) else None
-    return DrawList(batches=batches, prim_paths=paths, bounds=_world_bound(stage, t, purposes), up_axis=up,
+    bounds = None  # USD cannot bound an instancer that holds itself: the drawn geometry's bound is used
+    if not ex.pi_cycle:
+        with deep_stage_work(stage, ex.deepest):
+            bounds = _world_bound(stage, t, purposes)
+    return DrawList(batches=batches, prim_paths=paths, bounds=bounds, up_axis=up,
                     textures=textures, lights=_lights(stage, t, ex))
 
 
@@ -248,11 +252,14 @@ def _specialise(material, g):
 
 
 def _world_bound(stage, t, purposes):
-    from pxr import UsdGeom
+    from pxr import Tf, UsdGeom
 
     cache = UsdGeom.BBoxCache(t, [getattr(UsdGeom.Tokens, "default_" if p == "default" else p) for p in purposes],
                               useExtentsHint=False)
-    rng = cache.ComputeWorldBound(stage.GetPseudoRoot()).ComputeAlignedRange()
+    try:
+        rng = cache.ComputeWorldBound(stage.GetPseudoRoot()).ComputeAlignedRange()
+    except Tf.ErrorException:  # data USD cannot bound: the drawn geometry's own bound is used
+        return None
     if rng.IsEmpty():
         return None
     b = np.array([list(rng.GetMin()), list(rng.GetMax())], dtype=np.float64)
@@ -291,8 +298,16 @@ def camera_from_usd(stage, path: str, time=None) -> Camera:
         what = "no camera" if not prim else f"a {prim.GetTypeName() or 'typeless prim'}, not a Camera"
         raise InputError(source, str(path) if str(path).startswith("/") else f"<{path}>",
                          f"{what} at this path{known}")
-    gc = UsdGeom.Camera(prim).GetCamera(t)
-    to_world = from_gf(UsdGeom.XformCache(t).GetLocalToWorldTransform(prim))
+    from pxr import Tf
+
+    try:
+        gc = UsdGeom.Camera(prim).GetCamera(t)
+        to_world = from_gf(UsdGeom.XformCache(t).GetLocalToWorldTransform(prim))
+    except Tf.ErrorException as exc:
+        raise InputError(source, str(prim.GetPath()), f"unusable camera: {tf_text(exc)}") from None
+    if not np.all(np.isfinite(to_world)) or abs(np.linalg.det(to_world[:3, :3])) < 1e-300:
+        raise InputError(source, str(prim.GetPath()), "unusable camera: its transform is not invertible "
+                                                      "(a zero scale, or nan/inf in an xformOp)")
     rng = gc.clippingRange
     try:
         return Camera(to_world=to_world,
@@ -302,5 +317,5 @@ def camera_from_usd(stage, path: str, time=None) -> Camera:
                       horizontal_aperture_offset=float(gc.horizontalApertureOffset),
                       vertical_aperture_offset=float(gc.verticalApertureOffset),
                       near=float(rng.min), far=float(rng.max))
-    except ValueError as exc:
+    except (ValueError, np.linalg.LinAlgError) as exc:
         raise InputError(source, str(prim.GetPath()), f"unusable camera: {exc}") from None

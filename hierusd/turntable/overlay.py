@@ -18,7 +18,7 @@ from .._types import PathLike
 from .._version import __version__
 from ..errors import InputError
 from ..usd.gf import to_gf
-from ..usd.stageio import export_layer
+from ..usd.stageio import deep_stage_work, export_layer, instancer_cycles
 
 CAMERA_PRIM = "/HierusdTurntable/Camera"
 
@@ -95,10 +95,20 @@ def world_bound(stage, times: Sequence, where: str) -> np.ndarray:
     lo = np.full(3, np.inf)
     hi = np.full(3, -np.inf)
     purposes = [UsdGeom.Tokens.default_, UsdGeom.Tokens.render]
+    cycles = instancer_cycles(stage)  # USD's bounding boxes recurse forever on them: bound what is drawn
     for t in sorted(set(times), key=lambda v: (v is not None, v or 0.0)):
+        if cycles:
+            from ..render.extract import extract_scene  # pxr: the stage is open already
+
+            b = extract_scene(stage, time=t, warnings=[]).computed_bounds()
+            if b is None:
+                continue
+            lo, hi = np.minimum(lo, b[0]), np.maximum(hi, b[1])
+            continue
         tc = Usd.TimeCode.Default() if t is None else Usd.TimeCode(t)
         cache = UsdGeom.BBoxCache(tc, purposes, useExtentsHint=False)
-        rng = cache.ComputeWorldBound(stage.GetPseudoRoot()).ComputeAlignedRange()
+        with deep_stage_work(stage):
+            rng = cache.ComputeWorldBound(stage.GetPseudoRoot()).ComputeAlignedRange()
         if rng.IsEmpty():
             continue
         lo = np.minimum(lo, np.array(rng.GetMin(), dtype=np.float64))

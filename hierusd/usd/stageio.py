@@ -1,6 +1,7 @@
 """Opening, creating and saving stages: every stage gets upAxis, metersPerUnit, defaultPrim. L3."""
 from __future__ import annotations
 
+import contextlib
 import os
 import re
 import warnings
@@ -311,7 +312,91 @@ def _write_failure(path: Path, exc) -> InputError:
     return InputError(path, None, f"cannot write: {msg}")
 
 
-# --------------------------------------------------------------------------- small stage facts
+# --------------------------------------------------------------------------- deep stages
+#: nesting (levels) from which USD's parallel work (bounding boxes) runs on the calling thread: its worker
+#: threads have small stacks, and a bound recurses once per level (they overflow near 1,500 levels)
+SERIAL_WORK_DEPTH = 1000
+
+
+def stage_depth(stage, *, stop_at: int | None = None) -> int:
+    """The deepest prim of `stage` in levels (a root prim is 1); stops counting past `stop_at`."""
+    deepest = 0
+    for prim in stage.TraverseAll():
+        n = prim.GetPath().pathElementCount
+        if n > deepest:
+            deepest = n
+            if stop_at is not None and n > stop_at:
+                break
+    return deepest
+
+
+@contextlib.contextmanager
+def deep_stage_work(stage, depth: int | None = None):
+    """
+    Run USD's parallel work in this block on the calling thread when `stage` is nested
+    :data:`SERIAL_WORK_DEPTH` levels or more (`depth`, when known, spares counting).
+    The command line gives its main thread a deep stack (``hierusd.cli.main.STACK_BYTES``).
+    """
+    from pxr import Work
+
+    if depth is None:
+        depth = stage_depth(stage, stop_at=SERIAL_WORK_DEPTH)
+    if depth < SERIAL_WORK_DEPTH:
+        yield
+        return
+    old = Work.GetConcurrencyLimit()
+    Work.SetConcurrencyLimit(1)
+    try:
+        yield
+    finally:
+        Work.SetConcurrencyLimit(old)
+
+
+def instancer_cycles(stage) -> dict[str, str]:
+    """
+    PointInstancers that reach themselves through their prototypes: path -> the prototype that leads
+    back (the instancer itself, an ancestor of it, or a prototype holding an instancer that does).
+
+    USD's bounding-box cache recurses forever on them (a crash), so bounds are then taken from the
+    drawn geometry instead; rendering draws the rest and warns naming them.
+    """
+    from pxr import Usd, UsdGeom
+
+    pis: dict = {}
+    for prim in Usd.PrimRange.Stage(stage, Usd.TraverseInstanceProxies(Usd.PrimAllPrimsPredicate)):
+        if prim.GetTypeName() == "PointInstancer":
+            pis[prim.GetPath()] = list(UsdGeom.PointInstancer(prim).GetPrototypesRel().GetForwardedTargets())
+    if not pis:
+        return {}
+    paths = list(pis)
+    edges = {p: [(q, t) for t in targets for q in paths if q.HasPrefix(t)] for p, targets in pis.items()}
+    out: dict[str, str] = {}
+    state: dict = {}  # 1 on the current path, 2 done
+    leave: dict = {}  # instancer on the path -> the prototype through which the path goes on
+    for start in paths:
+        if start in state:
+            continue
+        path, stack = [start], [iter(edges[start])]
+        state[start] = 1
+        while stack:
+            nxt = next(stack[-1], None)
+            if nxt is None:
+                stack.pop()
+                state[path.pop()] = 2
+                continue
+            q, via = nxt
+            leave[path[-1]] = via
+            if state.get(q) == 1:  # back on the path: everything from q on is a cycle
+                for k in path[path.index(q):]:
+                    out.setdefault(str(k), str(leave[k]))
+                continue
+            if q not in state:
+                state[q] = 1
+                path.append(q)
+                stack.append(iter(edges[q]))
+    return out
+
+
 # --------------------------------------------------------------------------- small stage facts
 def stage_and_source(stage_or_path):
     """
