@@ -4,7 +4,7 @@ from __future__ import annotations
 import argparse
 import json
 
-from hierusd import animate, check_usd_output, open_stage, save_stage
+from hierusd import animate, check_not_input, check_usd_output, open_stage, save_stage, stage_files
 
 from ._args import add_json_arg, finite_float
 
@@ -63,6 +63,7 @@ def run(args, console) -> int:
     if args.output:
         check_usd_output(args.output)
     stage = open_stage(args.stage)
+    check_not_input(args.output, stage_files(stage))  # (--in-place replaces the stage: that is what it asks)
     keys: dict[str, list[tuple[float, float]]] = {}
     for t, name, v in args.keys:
         keys.setdefault(name, []).append((t, v))

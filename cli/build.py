@@ -48,9 +48,14 @@ def register(sub):
 
 
 def _count(node) -> int:
-    """Nodes of the tree once arrays are expanded (parts' insides not counted)."""
-    n = node.array[0] if node.array is not None else 1
-    return n * (1 + sum(_count(c) for c in node.children))
+    """Nodes of the tree once arrays are expanded (parts' insides not counted); no recursion (deep models)."""
+    total, stack = 0, [(node, 1)]
+    while stack:
+        n, times = stack.pop()
+        times *= n.array[0] if n.array is not None else 1
+        total += times
+        stack.extend((c, times) for c in n.children)
+    return total
 
 
 def run(args, console) -> int:

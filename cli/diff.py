@@ -65,10 +65,11 @@ def register(sub):
 
 
 def run(args, console) -> int:
-    from hierusd import check_image_file, compare_images, write_difference
+    from hierusd import check_image_file, check_not_input, compare_images, write_difference
 
     for path in (args.a, args.b):
         check_image_file(path)
+    check_not_input(args.output, [(args.a, "image A"), (args.b, "image B")])
     if args.output and os.path.splitext(args.output)[1].lower() not in (".png", ".exr"):
         raise InputError(args.output, None, "the difference image must be .png or .exr")
     if args.allowfailures < 0:

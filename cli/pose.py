@@ -4,7 +4,8 @@ from __future__ import annotations
 import argparse
 import json
 
-from hierusd import check_usd_output, load_pose, open_stage, read_pose, save_pose, save_stage, set_pose
+from hierusd import (check_not_input, check_usd_output, load_pose, open_stage, read_pose, save_pose, save_stage,
+                     set_pose, stage_files)
 
 from ._args import add_json_arg, parse_time
 
@@ -79,6 +80,10 @@ def run(args, console) -> int:
     if args.save_pose:
         _check_writable(args.save_pose)
     stage = open_stage(args.stage)
+    inputs = stage_files(stage) + ([(args.pose, "the --pose file")] if args.pose else [])
+    check_not_input(args.output, inputs)  # (--in-place replaces the stage: that is what it asks)
+    check_not_input(args.save_pose, inputs + [(args.output or (args.stage if args.in_place else None),
+                                               "the posed stage's output")])
     values = load_pose(args.pose) if args.pose else {}
     for name, v in args.sets:
         values[name] = v

@@ -5,7 +5,8 @@ import argparse
 import json
 import time as _time
 
-from hierusd import AOVS, DEFAULT_VIEW, MAX_AA, MAX_SAMPLES, InputError, open_stage, render_stage, render_time
+from hierusd import (AOVS, DEFAULT_VIEW, MAX_AA, MAX_SAMPLES, InputError, check_not_input, open_stage, render_stage,
+                     render_time, stage_files)
 
 from ._args import (
     add_camera_args,
@@ -86,6 +87,7 @@ def run(args, console) -> int:
     ids: list = []
     t0 = _time.perf_counter()
     stage = open_stage(args.stage)
+    check_not_input(args.output, stage_files(stage))
     used = render_time(stage, t)
     source = "--time" if args.time is not None else ("startTimeCode" if used is not None else "default")
     frame = render_stage(stage, args.output, size=size, camera=args.camera, time=used, aa=args.aa, aovs=aovs,

@@ -30,12 +30,15 @@ def register(sub) -> argparse.ArgumentParser:
 
 
 def run(args, console) -> int:
-    from hierusd import InputError, format_table, stage_symbols, stage_to_table, write_table
+    from hierusd import (InputError, check_not_input, format_table, open_stage, stage_files, stage_symbols,
+                         stage_to_table, write_table)
 
     if args.output is not None and Path(args.output).suffix.lower() not in (".csv", ".json"):
         raise InputError(args.output, None, "table output must end in .csv or .json")
-    rows = stage_to_table(args.stage)
-    syms = stage_symbols(args.stage)
+    stage = open_stage(args.stage)
+    check_not_input(args.output, stage_files(stage))
+    rows = stage_to_table(stage)
+    syms = stage_symbols(stage)
     if not rows:
         console.warn(f"{args.stage}: no prim was placed by `hierusd convert` (no symbol instances, references, "
                      "copies or PointInstancer points): the table is empty")

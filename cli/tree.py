@@ -38,7 +38,7 @@ def run(args, console) -> int:
     stage = open_stage(args.stage)
     tree = stage_tree(stage, order=args.order, depth=args.depth, time=args.time)
     if args.json:
-        console.print(json.dumps({"stage": str(args.stage), **tree}))
+        console.print(json.dumps({"stage": str(args.stage), **tree}, allow_nan=False))
     else:
         console.print(format_tree(tree))
     return 0

@@ -38,6 +38,7 @@ _API = {
     "take_usd_diagnostics": "usd.diagnostics",  # USD's own warnings, one line each, once
     "TIME_RULE": "usd.stageio",
     "AUTO_TIME": "usd.stageio",
+    "stage_files": "usd.stageio",  # the files a stage reads (no output may replace one)
     "SymbolSpec": "authoring.symbols",
     "define_symbol": "authoring.symbols",
     "symbol_spec": "authoring.symbols",

@@ -79,6 +79,10 @@ def _source(stage) -> str:
     return path if rel.startswith("..") else rel
 
 
+#: largest time code a key may have: whole frames stay exact in a double up to 2**53 (about 9e15)
+MAX_TIME = 1e15
+
+
 def stage_dofs(stage) -> dict[str, DofInfo]:
     """
     Every DOF on `stage`, by name, in traversal order.
@@ -101,11 +105,24 @@ def stage_dofs(stage) -> dict[str, DofInfo]:
                 v = a.Get() if a else None
                 return fallback if v is None else v
 
+            numbers = {}
+            for key, fallback in (("lower", -math.inf), ("upper", math.inf), ("default", 0.0), ("gain", 1.0),
+                                  ("offset", 0.0)):
+                try:
+                    numbers[key] = float(get(key, fallback))
+                except (TypeError, ValueError):
+                    raise InputError(_source(stage), str(prim.GetPath()), f"DOF {name!r}: {ns}{key} is not a "
+                                                                          "number") from None
+                v = numbers[key]
+                if v != v or (key in ("default", "gain", "offset") and not math.isfinite(v)):
+                    raise InputError(_source(stage), str(prim.GetPath()),
+                                     f"DOF {name!r}: {ns}{key} is {v:g}; it must be a finite number"
+                                     + (" (or -inf/inf for no limit)" if key in ("lower", "upper") else ""))
             info = DofInfo(name=name, prim_path=str(prim.GetPath()), op=str(get("op", "")),
                            type=str(get("type", "revolute")), axis=str(get("axis", "X")),
-                           lower=float(get("lower", -math.inf)), upper=float(get("upper", math.inf)),
-                           default=float(get("default", 0.0)), driven_by=(str(get("drivenBy", "")) or None),
-                           gain=float(get("gain", 1.0)), offset=float(get("offset", 0.0)))
+                           lower=numbers["lower"], upper=numbers["upper"], default=numbers["default"],
+                           driven_by=(str(get("drivenBy", "")) or None), gain=numbers["gain"],
+                           offset=numbers["offset"])
             if name in out:
                 raise InputError(_source(stage), info.prim_path, f"DOF name {name!r} is also used on "
                                                                  f"<{out[name].prim_path}>")
@@ -285,6 +302,9 @@ def animate(stage, keys: Mapping[str, Sequence[tuple[float, float]]], *, fps: fl
             t = float(t)
             if not math.isfinite(t):
                 raise InputError(src, None, f"DOF {name!r}: time must be finite, got {t}")
+            if abs(t) > MAX_TIME:
+                raise InputError(src, None, f"DOF {name!r}: time {t:g} is outside -{MAX_TIME:g}..{MAX_TIME:g} "
+                                            "(the time codes a stage can play frame by frame)")
             out.append((t, _check_values(stage, dofs, {name: v}, clamp, on_warning, f" at time {t:g}")[name]))
         times = [t for t, _ in out]
         if len(set(times)) != len(times):

@@ -18,6 +18,7 @@ import math
 from pathlib import Path
 from typing import Any, Mapping
 
+from .._fs import check_not_input
 from .._types import PathLike
 from ..errors import InputError
 from ..inputs.model import DOF, Animation, Geometry, Model, Node, Op
@@ -137,6 +138,11 @@ def _build_model(model: Model | Node | Mapping | PathLike, output: PathLike | No
         a = m.animation
         _animate(stage, a.resolved_keys(), fps=a.fps, start=a.start, end=a.end)
     if output is not None:
+        inputs = [(m.source, "the model file")] if m.source else []
+        for root_node in (m.root, *m.parts.values()):
+            inputs += [(n.geometry.source, f"the geometry file of node {n.name!r}") for n, _ in root_node.walk()
+                       if n.geometry is not None and n.geometry.source]
+        check_not_input(output, inputs)
         save_stage(stage, output)  # asset paths relative to the output's folder; absolute in memory
     return stage
 

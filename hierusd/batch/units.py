@@ -214,7 +214,8 @@ def _prepare_unit(job: dict) -> dict | None:
         options = TurntableOptions.from_dict(job["options"])
         plan = plan_turntable(job["stage"], job["out_dir"], options, job["asset"])
         # a resumed asset whose frames are all there is not extracted (its frames are kept)
-        prepared = prepare_turntable(job["stage"], options, resume_plan=plan if job.get("resume") else None)
+        prepared = prepare_turntable(job["stage"], options, resume_plan=plan if job.get("resume") else None,
+                                     plan=plan)
         layer = camera_layer_bytes(plan, options, prepared)
     except Exception:  # the worker meets the same problem and reports it
         return None

@@ -208,7 +208,8 @@ def stage_tree(stage, *, order: str = "dfs", depth: int | None = None, time: flo
         }
         for d in by_prim.get(entry["path"], []):
             entry["dofs"].append({
-                "name": d.name, "op": d.op, "type": d.type, "value": pose[d.name],
+                "name": d.name, "op": d.op, "type": d.type,
+                "value": pose[d.name] if math.isfinite(pose[d.name]) else None,  # JSON has no NaN
                 "lower": d.lower if math.isfinite(d.lower) else None,
                 "upper": d.upper if math.isfinite(d.upper) else None,
                 "default": d.default, "drivenBy": d.driven_by, "gain": d.gain if d.driven_by else None,
@@ -240,7 +241,8 @@ def format_tree(tree: dict) -> str:
         if p["proxy"]:
             bits.append("(proxy)")
         for d in p["dofs"]:
-            text = f"dof {d['name']}={d['value']:g} {limits_text(d['lower'], d['upper'])}"
+            value = "nan" if d["value"] is None else f"{d['value']:g}"
+            text = f"dof {d['name']}={value} {limits_text(d['lower'], d['upper'])}"
             if d["drivenBy"]:
                 text += f" driven by {d['drivenBy']} x {d['gain']:.6g}"
                 if d.get("offset"):

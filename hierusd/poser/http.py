@@ -32,7 +32,8 @@ from urllib.parse import parse_qs, urlsplit
 from .._types import PathLike
 from ..errors import InputError
 from .._inputs import load_json
-from .session import HOST, MAX_BODY, MAX_SIDE, MAX_TIME, PAGE, PoserSession, RequestError, fmt
+from ..authoring.articulation import MAX_TIME
+from .session import HOST, MAX_BODY, MAX_SIDE, PAGE, PoserSession, RequestError, fmt
 
 ROUTES = {"GET": ("/", "/index.html", "/api/dofs", "/api/frame"),
           "POST": ("/api/pose", "/api/save", "/api/keyframe")}

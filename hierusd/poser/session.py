@@ -43,6 +43,7 @@ import numpy as np
 from .._fs import os_reason
 from .._types import PathLike
 from ..authoring import articulation
+from ..authoring.articulation import MAX_TIME
 from ..errors import InputError
 from ..geometry import camera as cam
 from ..geometry.looks import LIGHTING_MODES
@@ -54,8 +55,6 @@ from ..usd.stageio import up_axis
 HOST = "127.0.0.1"
 MAX_BODY = 64 * 1024
 MAX_SIDE = 4096
-#: largest time code a frame or a keyframe may name: whole frames stay exact in a double (2**53)
-MAX_TIME = 1e15
 PAGE = Path(__file__).with_name("page.html")
 EDIT_MODES = ("layer", "stage")
 
@@ -150,7 +149,10 @@ class PoserSession:
             _copy_stage_metadata(base.GetRootLayer(), root, overwrite=not self.continued)
             self.stage = Usd.Stage.Open(root)
         self.stage.SetEditTarget(self.stage.GetRootLayer())
-        self.dofs: list[Dof] = _list_dofs(self.stage)
+        try:
+            self.dofs: list[Dof] = _list_dofs(self.stage)
+        except InputError as exc:  # named after the stage as the user gave it (the edit layer is in memory)
+            raise InputError(stage_path, exc.where, exc.message) from None
         if not self.dofs:
             raise InputError(self.path, None, "has no DOFs to pose (no prim applies HierusdDofAPI); "
                                               "build an articulated model with `hierusd build`")

@@ -34,7 +34,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from .._fs import write_bytes_atomic, write_text_atomic
+from .._fs import check_not_input, write_bytes_atomic, write_text_atomic
 from .._types import PathLike
 from .._version import __version__
 from ..errors import InputError
@@ -43,7 +43,7 @@ from ..images import imageio as _imageio
 from ..images.srgb import srgb_decode
 from ..render import extract as _extract
 from ..render.stage import render_time
-from ..usd.stageio import AUTO_TIME, open_stage
+from ..usd.stageio import AUTO_TIME, open_stage, stage_files
 from .golden import FrameCheck, Thresholds, compare_frames, golden_options, option_changes, write_golden_record
 from .overlay import CAMERA_PRIM, animation_times, layers_digest, stage_metrics, world_bound, write_camera_layer
 from .plan import CAMERA_SUFFIX, TurntableOptions, TurntablePlan, camera_sample_times, check_out_folder, plan_turntable
@@ -189,8 +189,24 @@ def _all_kept(plan, key: str, frames: int) -> bool:
     return all(kept_frame(plan.frame_path(i), key)[0] for i in range(frames))
 
 
+def check_outputs(stage, plan: TurntablePlan, options: TurntableOptions) -> None:
+    """
+    Refuse a turntable whose outputs (frames, camera layer, record, GIF/WebP, contact sheet) would
+    replace a file `stage` reads (an asset kept in its own output folder under such a name).
+    """
+    files = stage_files(stage)
+    folders = {os.path.dirname(os.path.realpath(f)) for f, _ in files}
+    out = Path(plan.out_dir)
+    if os.path.realpath(out) not in folders:
+        return
+    names = [plan.frame_path(i) for i in range(options.frames)] + [plan.camera_path, plan.record_path]
+    names += [out / f"{plan.name}.{k}" for k in ("gif", "webp")] + [out / f"{plan.name}.sheet.png"]
+    for path in names:
+        check_not_input(path, files)
+
+
 def prepare_turntable(stage_path: PathLike, options: TurntableOptions, *, scene: bool = True,
-                      stage=None, resume_plan=None) -> dict:
+                      stage=None, resume_plan=None, plan=None) -> dict:
     """
     Everything :func:`render_frames` and :func:`finish_turntable` read from the stage, as plain values.
 
@@ -211,6 +227,9 @@ def prepare_turntable(stage_path: PathLike, options: TurntableOptions, *, scene:
     resume_plan : TurntablePlan, optional
       The plan of a ``--resume`` run: when every one of its frames exists with this stage's
       key, the scene is not extracted (no frame will be rendered).
+    plan : TurntablePlan, optional
+      The plan the outputs follow (`resume_plan` counts as one): checked not to replace a file the
+      stage reads (:func:`check_outputs`).
 
     Returns
     -------
@@ -228,6 +247,8 @@ def prepare_turntable(stage_path: PathLike, options: TurntableOptions, *, scene:
     stage_path = str(stage_path)
     if stage is None:
         stage = open_stage(stage_path)
+    if (plan or resume_plan) is not None:
+        check_outputs(stage, plan or resume_plan, options)
     key = stage_key(stage, options)
     times = frame_times(stage, options, stage_path)
     up_axis, meters_per_unit, default_prim = stage_metrics(stage)
@@ -290,7 +311,7 @@ def render_frames(stage_path: PathLike, plan: TurntablePlan, options: TurntableO
     if prepared is None:
         # a stage that cannot be read fails before the rasteriser is even loaded
         stage = open_stage(stage_path)
-        prepared = prepare_turntable(stage_path, options, scene=False, stage=stage)
+        prepared = prepare_turntable(stage_path, options, scene=False, stage=stage, plan=plan)
     from .. import raster as _raster  # numba: loaded when frames are drawn
     from ..raster.lighting import for_drawlist  # (numba, as above)
     key, times, cameras = prepared["key"], prepared["times"], prepared["cameras"]
@@ -629,7 +650,7 @@ def render_turntable(stage_path: PathLike, out_dir: PathLike, *, frames: int = 3
     check_out_folder(out_dir)
     plan = plan_turntable(stage_path, out_dir, options, name)
     # opened and extracted once for frames and finishing (not extracted when resuming finds every frame)
-    prepared = prepare_turntable(stage_path, options, resume_plan=plan if resume else None)
+    prepared = prepare_turntable(stage_path, options, resume_plan=plan if resume else None, plan=plan)
     res = render_frames(stage_path, plan, options, resume=resume, prepared=prepared)
     outputs = finish_turntable(stage_path, plan, options, [res], prepared=prepared)
     return TurntableResult(

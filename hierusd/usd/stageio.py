@@ -413,6 +413,21 @@ def stage_and_source(stage_or_path):
     return stage_or_path, (layer.realPath or layer.identifier)
 
 
+def stage_files(stage) -> list[tuple[str, str]]:
+    """
+    ``(file, what)`` for every layer on disk that `stage` reads -- its root layer (``"the stage"``),
+    its sublayers, references and payloads (``"a layer the stage uses"``) -- for
+    :func:`hierusd.check_not_input`: no output may replace one of them.
+    """
+    root = stage.GetRootLayer()
+    out = []
+    for layer in stage.GetUsedLayers():
+        if layer.anonymous or not layer.realPath:
+            continue
+        out.append((layer.realPath, "the stage" if layer == root else "a layer the stage uses"))
+    return out
+
+
 def stage_source(stage) -> str | None:
     """The stage's file as the user named it (its root layer's identifier); None for an in-memory stage."""
     layer = stage.GetRootLayer()
