@@ -161,7 +161,8 @@ def main(argv: list[str] | None = None, out=None, err=None) -> int:
         return 1
     except OSError as exc:
         if exc.errno in WRITE_ERRNOS:  # a full disk, no permission, an I/O error: the machine's problem
-            console.error(f"{exc.filename}: {_reason(exc)}" if exc.filename else _reason(exc))
+            console.error(f"{exc.filename}: {_reason(exc)}" if exc.filename else
+                          f"cannot write the output: {_reason(exc)}")  # stdout (the other writers name their file)
             return 2
         err.write(traceback.format_exc())
         console.error("internal error (a bug in hierusd; please report it with the traceback above)")
@@ -227,7 +228,15 @@ def leave(code: int) -> None:
         for stream in (sys.stdout, sys.stderr):
             try:
                 stream.flush()
-            except (OSError, ValueError):  # a closed pipe or stream: nothing more to say there
+            except OSError as exc:  # stdout on a full disk: the data did not arrive, say so (exit 2)
+                if stream is sys.stdout and exc.errno in WRITE_ERRNOS and code == 0:
+                    code = 2
+                    try:
+                        sys.stderr.write(f"hierusd: error: cannot write the output: {_reason(exc)}\n")
+                        sys.stderr.flush()
+                    except (OSError, ValueError):
+                        pass
+            except ValueError:  # a closed stream: nothing more to say there
                 pass
         os._exit(code)
 

@@ -136,18 +136,21 @@ def _too_deep_at(text: str, limit: int) -> int:
 
 
 def _depth_exceeds(obj, limit: int) -> bool:
-    stack = [(obj, 1)]
-    while stack:
-        o, d = stack.pop()
-        if isinstance(o, dict):
-            if d > limit:
-                return True
-            stack.extend((v, d + 1) for v in o.values() if isinstance(v, (dict, list)))
-        elif isinstance(o, list):
-            if d > limit:
-                return True
-            stack.extend((v, d + 1) for v in o if isinstance(v, (dict, list)))
+    """Whether the parsed `obj` nests more than `limit` arrays/objects deep (level by level, no recursion)."""
+    level, d = [obj], 1
+    while level:
+        if d > limit:
+            return True
+        nxt: list = []
+        for o in level:
+            for v in (o.values() if type(o) is dict else o):
+                if type(v) is dict or type(v) is list:
+                    nxt.append(v)
+        level, d = nxt, d + 1
     return False
+
+
+_LONG_NUMBER = re.compile(r"[0-9]{%d}" % (MAX_NUMBER_CHARS - 8))
 
 
 def load_json(text: str, source, *, allow_constants: bool = True) -> object:
@@ -169,8 +172,10 @@ def load_json(text: str, source, *, allow_constants: bool = True) -> object:
         return InputError(source, line, f"JSON nested deeper than {MAX_JSON_DEPTH} levels, the limit{where}")
 
     kw = {} if allow_constants else {"parse_constant": _reject_constant}
+    if _LONG_NUMBER.search(text):  # a long run of digits somewhere: numbers are parsed through the checks
+        kw.update(parse_int=_int, parse_float=_float)
     try:
-        doc = json.loads(text, parse_int=_int, parse_float=_float, **kw)
+        doc = json.loads(text, **kw)
     except json.JSONDecodeError as exc:
         raise InputError(source, exc.lineno, f"not valid JSON: {exc.msg} (column {exc.colno})") from None
     except _NumberTooLong as exc:

@@ -166,7 +166,7 @@ def _exit_with_parent() -> None:
         libc.prctl(1, signal.SIGTERM, 0, 0, 0)  # PR_SET_PDEATHSIG
     except (OSError, AttributeError):  # not Linux: the watchdog alone
         pass
-    if os.getppid() != parent:  # the parent went before the signal was asked for
+    if parent == 1:  # orphaned before the signal was asked for (adopted by init)
         os.kill(os.getpid(), signal.SIGTERM)
 
     def watch():

@@ -82,6 +82,7 @@ def model_from_json(data: Any, source: str | None = None) -> Model:
     """
     import jsonschema
 
+    _refuse_too_deep(data, source)  # before the schema check, which takes time per node
     validator = jsonschema.Draft202012Validator(_schema())
     errors = sorted(validator.iter_errors(data), key=lambda e: (len(e.absolute_path), list(map(str, e.absolute_path))))
     if errors:
@@ -114,6 +115,38 @@ def _schema_message(e) -> str:
     if e.validator == "pattern" and isinstance(e.instance, str):
         return f"{e.instance!r} is not a valid name here"
     return e.message
+
+
+def _refuse_too_deep(data: Any, source: str | None) -> None:
+    """
+    A node list deeper than MAX_DEPTH levels, refused at once (naming the deepest node) where the
+    document is well formed enough to tell; anything malformed is left to the schema check.
+    """
+    items = data.get("nodes") if isinstance(data, dict) else None
+    if not isinstance(items, list) or len(items) <= MAX_DEPTH:
+        return
+    parent: dict = {}
+    for it in items:
+        if not (isinstance(it, dict) and isinstance(it.get("name"), str)):
+            return
+        parent[it["name"]] = it.get("parent")
+    depth: dict = {}
+    for i, it in enumerate(items):
+        walk, name = [], it["name"]
+        while isinstance(name, str) and name in parent and name not in depth and len(walk) <= len(items):
+            walk.append(name)
+            name = parent[name]
+        if len(walk) > len(items):
+            return  # a cycle: the tree check names it
+        d = depth.get(name, 0) if isinstance(name, str) else 0
+        for n in reversed(walk):
+            d += 1
+            depth[n] = d
+        if depth.get(it["name"], 0) > MAX_DEPTH:
+            deepest = next(k for k, v in depth.items() if v > MAX_DEPTH)
+            k = next(j for j, x in enumerate(items) if x["name"] == deepest)
+            raise InputError(source, _ptr(["nodes", k]), f"node {deepest!r} is {MAX_DEPTH + 1:,} levels deep; a model "
+                                                          f"may be at most {MAX_DEPTH:,} levels deep (hierusd.MAX_DEPTH)")
 
 
 def _names_text(names, limit: int = 12) -> str:

@@ -280,6 +280,7 @@ class PoserServer(ThreadingHTTPServer):
 
     daemon_threads = True
     allow_reuse_address = True
+    request_queue_size = 64  # the listen backlog: a burst of connections is answered (served, or 503), not lost
 
     def __init__(self, session: PoserSession, port: int = 8000, log: Callable[[str], None] | None = None):
         self.session = session

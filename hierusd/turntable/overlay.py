@@ -119,10 +119,16 @@ def world_bound(stage, times: Sequence, where: str) -> np.ndarray:
 
 
 def write_camera_layer(path: PathLike, stage_path: PathLike, cameras: Sequence, sample_times: Sequence[float],
-                       *, up_axis: str, meters_per_unit: float, frame_numbers: Sequence[int],
-                       asset_times: Sequence, default_prim: str | None = None) -> Path:
+                       **kw) -> Path:
+    """Write :func:`camera_layer` to `path` (atomically, every write checked); keywords as there."""
+    return export_layer(camera_layer(path, stage_path, cameras, sample_times, **kw), path)
+
+
+def camera_layer(path: PathLike, stage_path: PathLike, cameras: Sequence, sample_times: Sequence[float],
+                 *, up_axis: str, meters_per_unit: float, frame_numbers: Sequence[int],
+                 asset_times: Sequence, default_prim: str | None = None):
     """
-    Write the turntable overlay: a layer that sublayers the asset and defines the orbit camera.
+    The turntable overlay, in memory: a layer that sublayers the asset and defines the orbit camera.
 
     The asset file is only referenced (by a path relative to the overlay), never changed.
     The camera ``/HierusdTurntable/Camera`` has one ``xformOp:transform`` sample per frame
@@ -131,7 +137,7 @@ def write_camera_layer(path: PathLike, stage_path: PathLike, cameras: Sequence, 
     Parameters
     ----------
     path : path
-      The ``.usda`` to write (atomically).
+      Where the ``.usda`` goes (the asset is named relative to its folder).
     stage_path : path
       The asset.
     cameras : sequence of Camera
@@ -193,4 +199,4 @@ def write_camera_layer(path: PathLike, stage_path: PathLike, cameras: Sequence, 
     }}
     root.comment = ("hierusd turntable camera: frame N is this layer's camera at time code "
                     "cameraTimes[N - first frame]; the asset is sublayered unchanged")
-    return export_layer(root, path)
+    return root

@@ -45,8 +45,9 @@ from ..render import extract as _extract
 from ..render.stage import render_time
 from ..usd.stageio import AUTO_TIME, open_stage, stage_files
 from .golden import FrameCheck, Thresholds, compare_frames, golden_options, option_changes, write_golden_record
-from .overlay import CAMERA_PRIM, animation_times, layers_digest, stage_metrics, world_bound, write_camera_layer
-from .plan import CAMERA_SUFFIX, TurntableOptions, TurntablePlan, camera_sample_times, check_out_folder, plan_turntable
+from .overlay import (CAMERA_PRIM, animation_times, camera_layer, layers_digest, stage_metrics, world_bound,
+                      write_camera_layer)
+from .plan import TurntableOptions, TurntablePlan, camera_sample_times, check_out_folder, plan_turntable
 
 KEY_ATTRIBUTE = "hierusd:turntable_key"
 
@@ -443,6 +444,13 @@ def _load_frame(path: Path) -> np.ndarray:
     return a
 
 
+def _camera_args(plan: TurntablePlan, options: TurntableOptions, prepared: dict) -> dict:
+    return dict(stage_path=prepared["stage"], cameras=prepared["cameras"],
+                sample_times=camera_sample_times(plan, options, prepared["times"]), up_axis=prepared["up_axis"],
+                meters_per_unit=prepared["meters_per_unit"], frame_numbers=plan.frame_numbers,
+                asset_times=prepared["times"], default_prim=prepared["default_prim"])
+
+
 def write_turntable_camera(path: PathLike, plan: TurntablePlan, options: TurntableOptions,
                            prepared: dict) -> Path:
     """
@@ -451,26 +459,16 @@ def write_turntable_camera(path: PathLike, plan: TurntablePlan, options: Turntab
     `path` is ``plan.camera_path``, or a file in the same folder (:func:`camera_layer_bytes`):
     the layer refers to the asset by a path relative to its folder.
     """
-    return write_camera_layer(
-        path, prepared["stage"], prepared["cameras"], camera_sample_times(plan, options, prepared["times"]),
-        up_axis=prepared["up_axis"], meters_per_unit=prepared["meters_per_unit"],
-        frame_numbers=plan.frame_numbers, asset_times=prepared["times"], default_prim=prepared["default_prim"])
+    return write_camera_layer(path, **_camera_args(plan, options, prepared))
 
 
 def camera_layer_bytes(plan: TurntablePlan, options: TurntableOptions, prepared: dict) -> bytes:
     """
-    The bytes :func:`write_turntable_camera` writes to ``plan.camera_path``, without leaving it there.
-
-    Written beside it (the layer names the asset by a path relative to its folder), read
-    back and removed: a batch's parent makes them while its workers load, and the
-    finishing step writes them, so that process needs no USD.
+    The bytes :func:`write_turntable_camera` writes to ``plan.camera_path``, made in memory (nothing
+    is written): a batch's parent makes them while its workers load, and the finishing step writes
+    them, so that process needs no USD.
     """
-    tmp = Path(plan.out_dir) / f".{plan.stem}.camera.{os.getpid()}{CAMERA_SUFFIX}"
-    try:
-        write_turntable_camera(tmp, plan, options, prepared)
-        return tmp.read_bytes()
-    finally:
-        tmp.unlink(missing_ok=True)
+    return camera_layer(plan.camera_path, **_camera_args(plan, options, prepared)).ExportToString().encode("utf-8")
 
 
 def finish_turntable(stage_path: PathLike, plan: TurntablePlan, options: TurntableOptions,
