@@ -14,11 +14,8 @@ from __future__ import annotations
 
 import contextlib
 import errno
-import hashlib
 import os
 import re
-import secrets
-import socket
 import time
 from pathlib import Path
 from typing import Iterable, Iterator
@@ -36,7 +33,7 @@ WRITE_ERRNOS = frozenset(e for e in (errno.ENOSPC, getattr(errno, "EDQUOT", None
 #: a temporary of a process on another machine (a shared folder) is swept only when older than this (s)
 FOREIGN_TEMP_AGE = 24 * 3600.0
 
-_HOST = hashlib.sha1(socket.gethostname().encode("utf-8", "replace")).hexdigest()[:8]
+_HOST: list = []  # this machine's tag in temporary names (computed once, on the first write)
 _TEMP_RE = re.compile(r"^\.(?P<stem>.*)\.(?P<host>[0-9a-f]{8})-(?P<pid>\d+)-[0-9a-z]{6}\.tmp(?:\.[^.]*)?$")
 _OLD_TEMP_RE = re.compile(r"^\.(?P<stem>.*)\.[0-9a-z_]{8}\.tmp(?:\.[^.]*)?$")  # tempfile.mkstemp's names
 _SWEPT: set = set()  # folders this process has swept
@@ -73,12 +70,23 @@ def is_write_problem(exc: BaseException) -> bool:
 
 
 # --------------------------------------------------------------------------- temporaries
+def _host() -> str:
+    if not _HOST:
+        import hashlib
+        import socket
+
+        _HOST.append(hashlib.sha1(socket.gethostname().encode("utf-8", "replace")).hexdigest()[:8])
+    return _HOST[0]
+
+
 def temp_path(target: PathLike, suffix: str | None = None) -> Path:
     """The name of a new temporary beside `target` (see the module docstring); nothing is created."""
+    import secrets
+
     target = Path(target)
     suffix = target.suffix if suffix is None else suffix
     rand = "".join(secrets.choice("0123456789abcdefghijklmnopqrstuvwxyz") for _ in range(6))
-    return target.with_name(f".{target.stem}.{_HOST}-{os.getpid()}-{rand}.tmp{suffix}")
+    return target.with_name(f".{target.stem}.{_host()}-{os.getpid()}-{rand}.tmp{suffix}")
 
 
 def _pid_alive(pid: int) -> bool:
@@ -119,7 +127,7 @@ def sweep_stale_temporaries(folder: PathLike, stem: str | None = None, *, force:
             continue
         m = _TEMP_RE.match(name)
         if m:
-            stale = not _pid_alive(int(m["pid"])) if m["host"] == _HOST else None
+            stale = not _pid_alive(int(m["pid"])) if m["host"] == _host() else None
         else:
             m = _OLD_TEMP_RE.match(name)
             if m is None or (stem is not None and m["stem"] != stem):
