@@ -51,7 +51,7 @@ except ImportError:  # pragma: no cover - a numba without it: the table below
     _trailing_zeros = None
 
 from .shading import keep, shade_setup, shade_tile
-from .vertex import ALL, CD, CW, PB0, PQ, PX, PY, PZQ, SX, SY, cull6, cull_bbox, edge4, signed_area, tight_box, \
+from .vertex import CD, CW, PB0, PQ, PX, PY, PZQ, SX, SY, cull6, cull_bbox, edge4, signed_area, tight_box, \
     triangle_piece, variant, _0, _1, _2, _4
 
 

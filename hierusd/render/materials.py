@@ -24,8 +24,8 @@ import math
 import numpy as np
 
 from ..geometry import looks as _looks
-from ..geometry.looks import (C_BIAS, C_CHAN, C_FALLBACK, C_KIND, C_SCALE, C_SLOT, C_ST, C_TEX, C_VALUE, C_WIDTH, C_WRAP_S,
-                    C_WRAP_T, C_XF, INPUTS, K_CONST, K_PRIMVAR, K_TEXTURE, OUTPUTS, WIDTHS, WRAPS, Material)
+from ..geometry.looks import (C_BIAS, C_CHAN, C_FALLBACK, C_KIND, C_SCALE, C_SLOT, C_ST, C_TEX, C_WIDTH, C_WRAP_S,
+                    C_WRAP_T, C_XF, INPUTS, K_PRIMVAR, K_TEXTURE, OUTPUTS, WIDTHS, WRAPS, Material)
 
 PURPOSE = "preview"
 READERS = ("UsdPrimvarReader_float", "UsdPrimvarReader_float2", "UsdPrimvarReader_float3",
