@@ -201,3 +201,29 @@ def test_parallel_kernels_give_way_when_other_work_holds_the_cores(monkeypatch):
     with _jitcache.forcing_parallel():
         monkeypatch.setattr(_jitcache, "_STATE", {"frames": 0, "force": True, "room_at": -1.0, "room": False})
         assert _jitcache.room_for_threads(2)
+
+
+@pytest.mark.parametrize("big", [False, True], ids=["small frame", "big frame"])
+def test_only_small_frames_give_way_to_other_work(monkeypatch, big):
+    """Under load a small frame draws serially (thread wake-ups dominate it); a big one keeps its threads, whose
+    long kernels gain more from a second core than they lose waiting for it. Same bytes either way."""
+    import numpy as np
+
+    from hierusd.geometry.camera import frame_bounds
+    from hierusd.geometry.drawlist import DrawList, MeshBatch
+    from hierusd.raster import pipeline, render
+
+    monkeypatch.setattr(_jitcache, "room_for_threads", lambda threads: False)  # other work holds every core
+    monkeypatch.setattr(_jitcache, "parallel_ready", lambda kernel, args: True)
+    called = []
+    monkeypatch.setattr(pipeline, "transform_vertices", lambda *a: called.append("parallel"))
+    monkeypatch.setattr(pipeline, "_transform_serial", lambda *a: called.append("serial"))
+    pts = np.zeros((pipeline.SMALL + 8, 3), np.float32)
+    tris = np.zeros((pipeline.BIG_FRAME_TRIANGLES if big else 64, 3), np.int32)
+    dl = DrawList([MeshBatch(points=pts, triangles=tris, instances=np.eye(4)[None])])
+    cam = frame_bounds(np.array([[-1.0] * 3, [1.0] * 3]), "Y", 30, 20, aspect=1.0)
+    try:
+        render(dl, cam, 16, 16)
+    except Exception:  # the stand-in transform wrote no vertices: what matters is which one was asked
+        pass
+    assert called[:1] == (["parallel"] if big else ["serial"])

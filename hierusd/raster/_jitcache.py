@@ -159,7 +159,8 @@ def room_for_threads(threads: int) -> bool:
     """
     Whether a parallel kernel's `threads` threads find cores of their own now: the machine's
     1-minute load average, less this process's own average use of the cores since it started,
-    leaves at least ``threads - 0.5`` cores. Where it does not (other work holds the cores),
+    is less than one core beyond what `threads` leave free (on 2 cores with 2 threads: other work
+    averages under one core; a light background still leaves the threads a core each most of the time). Where it does not (other work holds the cores),
     the serial twins run: a parallel kernel's threads then wait for a core at every kernel's
     end, which made small frames several times slower on a loaded machine; the bytes are the
     same either way. Re-read every `ROOM_EVERY` seconds; True where the load is unknown.
@@ -178,7 +179,7 @@ def room_for_threads(threads: int) -> bool:
         return True
     ours = (time.process_time() - _START[1]) / max(now - _START[0], 1.0)
     others = load - min(ours, float(threads))
-    _STATE["room"] = cores - others >= threads - 0.5
+    _STATE["room"] = others < cores - threads + 1.0
     return _STATE["room"]
 
 

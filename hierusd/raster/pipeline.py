@@ -37,6 +37,12 @@ _raster_serial = raster_range
 SMALL_RASTER = 1024
 #: tiles handed to a raster thread at a time (dynamic scheduling)
 TILE_CHUNK = 2
+#: A frame of at least this many triangles (instances x triangles) or samples draws with the parallel
+#: kernels whatever the machine's load: its kernels are long enough that threads waiting for a core
+#: at their ends cost less than drawing on one thread. Smaller frames go serial while other work holds
+#: the cores (`_jitcache.room_for_threads`).
+BIG_FRAME_TRIANGLES = 1 << 18
+BIG_FRAME_SAMPLES = 1 << 21
 
 #: Tile edge in samples.
 TILE = 32
@@ -335,7 +341,9 @@ def render(drawlist: DrawList, camera: Camera, width: int, height: int, *, aa: i
     lights = _DEFAULT_LIGHTS if lights is None else lights
     W, H = width * aa, height * aa
     view, proj, ldirs, lint = _camera_constants(camera, width / height, fit, lights)
-    par = not serial_only() and _jitcache.room_for_threads(_THREADS)
+    big = W * H >= BIG_FRAME_SAMPLES or \
+        sum(len(b.triangles) * len(b.instances) for b in drawlist.batches) >= BIG_FRAME_TRIANGLES
+    par = not serial_only() and (big or _jitcache.room_for_threads(_THREADS))
     zbuf, rgba, nrm, pid, iid, pending, ro = allocate(W, H, bg, "normal" in aovs, par, TILE)
     ntx = (W + TILE - 1) // TILE
     nty = (H + TILE - 1) // TILE
