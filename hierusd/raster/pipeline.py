@@ -42,7 +42,7 @@ TILE_CHUNK = 2
 #: at their ends cost less than drawing on one thread. Smaller frames go serial while other work holds
 #: the cores (`_jitcache.room_for_threads`).
 BIG_FRAME_TRIANGLES = 1 << 18
-BIG_FRAME_SAMPLES = 1 << 21
+BIG_FRAME_SAMPLES = 1 << 20
 
 #: Tile edge in samples.
 TILE = 32
