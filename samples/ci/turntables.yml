@@ -48,7 +48,7 @@ env:
   FRAMES: "36"
   SIZE: "512x512"
   SHARDS: "3"  # the length of matrix.shard below
-  # numba's compiled rasteriser kernels (compiling them takes ~35 s a job), kept in the Actions cache
+  # numba's compiled rasteriser kernels (from a cold cache a job compiles them for 10-20 s), kept in the Actions cache
   NUMBA_CACHE_DIR: ${{ github.workspace }}/.numba-cache
 
 jobs:
