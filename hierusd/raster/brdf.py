@@ -38,7 +38,7 @@ from ..geometry.looks import C_LSPECULAR as _SPEC
 from ..geometry.looks import L_DISK, L_DISTANT, L_RECT
 
 
-@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True, forceinline=True, _nrt=False)
 def ggx(rough, nh):
     """GGX normal distribution D for roughness `rough` (alpha = rough^2)."""
     alpha = rough * rough
@@ -47,14 +47,14 @@ def ggx(rough, nh):
     return a2 / (math.pi * q * q)
 
 
-@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True, forceinline=True, _nrt=False)
 def smith(rough, nl, nv):
     """Smith-Schlick geometry term with k = alpha / 2."""
     k = rough * rough * 0.5
     return (nv / (nv * (1.0 - k) + k)) * (nl / (nl * (1.0 - k) + k))
 
 
-@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True, forceinline=True, _nrt=False)
 def light_dir(lights, i, px, py, pz):
     """Direction to light `i` from (px, py, pz) and its irradiance factor (falloff, emitter cosine)."""
     kind = lights[i, _KIND]
@@ -77,7 +77,7 @@ def light_dir(lights, i, px, py, pz):
     return lx, ly, lz, f
 
 
-@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True, _nrt=False)
 def preview_direct(surf, nx, ny, nz, vx, vy, vz, lx, ly, lz, er, eg, eb, kd, ks):
     """One light's UsdPreviewSurface contribution (irradiance e, diffuse/specular multipliers kd, ks)."""
     nl = nx * lx + ny * ly + nz * lz
@@ -144,7 +144,7 @@ def preview_direct(surf, nx, ny, nz, vx, vy, vz, lx, ly, lz, er, eg, eb, kd, ks)
     return (k * (dr * er * kd + sr * er * ks), k * (dg * eg * kd + sg * eg * ks), k * (db * eb * kd + sb * eb * ks))
 
 
-@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True, forceinline=True, _nrt=False)
 def sh_irradiance(sh, x, y, z):
     """Irradiance / pi from band 0-2 SH coefficients (9, 3) at unit direction (x, y, z): (r, g, b)."""
     b0 = 0.282095
@@ -156,42 +156,55 @@ def sh_irradiance(sh, x, y, z):
     b6 = 0.315392 * (3.0 * z * z - 1.0)
     b7 = 1.092548 * x * z
     b8 = 0.546274 * (x * x - y * y)
-    out0 = out1 = out2 = 0.0
-    for c in range(3):
-        v = (sh[0, c] * b0 + sh[1, c] * b1 + sh[2, c] * b2 + sh[3, c] * b3 + sh[4, c] * b4 + sh[5, c] * b5
-             + sh[6, c] * b6 + sh[7, c] * b7 + sh[8, c] * b8)
-        if c == 0:
-            out0 = v
-        elif c == 1:
-            out1 = v
-        else:
-            out2 = v
+    out0 = (sh[0, 0] * b0 + sh[1, 0] * b1 + sh[2, 0] * b2 + sh[3, 0] * b3 + sh[4, 0] * b4 + sh[5, 0] * b5
+            + sh[6, 0] * b6 + sh[7, 0] * b7 + sh[8, 0] * b8)
+    out1 = (sh[0, 1] * b0 + sh[1, 1] * b1 + sh[2, 1] * b2 + sh[3, 1] * b3 + sh[4, 1] * b4 + sh[5, 1] * b5
+            + sh[6, 1] * b6 + sh[7, 1] * b7 + sh[8, 1] * b8)
+    out2 = (sh[0, 2] * b0 + sh[1, 2] * b1 + sh[2, 2] * b2 + sh[3, 2] * b3 + sh[4, 2] * b4 + sh[5, 2] * b5
+            + sh[6, 2] * b6 + sh[7, 2] * b7 + sh[8, 2] * b8)
     return max(out0, 0.0), max(out1, 0.0), max(out2, 0.0)
 
 
-@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
-def latlong(pf, level, x, y, z):
-    """Bilinear lookup of lat-long level `level` in dome-frame direction (x, y, z) (OpenEXR's layout)."""
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True, forceinline=True, _nrt=False)
+def latlong_uv(pf, x, y, z):
+    """Where dome-frame direction (x, y, z) falls on the lat-long levels of `pf` (OpenEXR's layout), in
+    texels (centres at + 0.5): (u, v). All levels have one size, so one direction is found once."""
     h = pf.shape[1]
     w = pf.shape[2]
     lon = math.atan2(x, z)
     yy = min(max(y, -1.0), 1.0)
     lat = math.asin(yy)
-    u = (math.pi - lon) / (2.0 * math.pi) * w - 0.5
-    v = (0.5 * math.pi - lat) / math.pi * h - 0.5
+    return (math.pi - lon) / (2.0 * math.pi) * w - 0.5, (0.5 * math.pi - lat) / math.pi * h - 0.5
+
+
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True, forceinline=True, _nrt=False)
+def latlong_at(pf, level, u, v):
+    """Bilinear lookup of lat-long level `level` at texel position (u, v) (`latlong_uv`): longitude wraps,
+    latitude clamps."""
+    h = pf.shape[1]
+    w = pf.shape[2]
     x0 = math.floor(u)
     y0 = math.floor(v)
     fx = u - x0
     fy = v - y0
+    ix = int(x0)
+    iy = int(y0)
+    if 0 <= ix and ix + 1 < w:  # no division for the common case
+        c0, c1 = ix, ix + 1
+    else:
+        c0 = ix % w
+        c1 = (ix + 1) % w
+        if c0 < 0:
+            c0 += w
+        if c1 < 0:
+            c1 += w
     r = g = b = 0.0
     for j in range(2):
-        row = int(y0) + j
+        row = iy + j
         row = 0 if row < 0 else (h - 1 if row >= h else row)
         wy = fy if j == 1 else 1.0 - fy
         for i in range(2):
-            col = (int(x0) + i) % w
-            if col < 0:
-                col += w
+            col = c0 if i == 0 else c1
             wt = wy * (fx if i == 1 else 1.0 - fx)
             r += wt * pf[level, row, col, 0]
             g += wt * pf[level, row, col, 1]
@@ -199,21 +212,36 @@ def latlong(pf, level, x, y, z):
     return r, g, b
 
 
-@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
-def prefiltered(pf, rough, x, y, z):
-    """Pre-filtered radiance for `rough`, between the levels of roughness k / (R - 1)."""
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True, _nrt=False)
+def latlong(pf, level, x, y, z):
+    """Bilinear lookup of lat-long level `level` in dome-frame direction (x, y, z) (OpenEXR's layout)."""
+    u, v = latlong_uv(pf, x, y, z)
+    return latlong_at(pf, level, u, v)
+
+
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True, forceinline=True, _nrt=False)
+def prefiltered_at(pf, rough, u, v):
+    """Pre-filtered radiance for `rough` at lat-long position (u, v), between the levels of roughness
+    k / (R - 1)."""
     top = pf.shape[0] - 1
     f = min(max(rough, 0.0), 1.0) * top
     k = int(math.floor(f))
     if k >= top:
-        return latlong(pf, top, x, y, z)
+        return latlong_at(pf, top, u, v)
     t = f - k
-    r0, g0, b0 = latlong(pf, k, x, y, z)
-    r1, g1, b1 = latlong(pf, k + 1, x, y, z)
+    r0, g0, b0 = latlong_at(pf, k, u, v)
+    r1, g1, b1 = latlong_at(pf, k + 1, u, v)
     return r0 + t * (r1 - r0), g0 + t * (g1 - g0), b0 + t * (b1 - b0)
 
 
-@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True, _nrt=False)
+def prefiltered(pf, rough, x, y, z):
+    """Pre-filtered radiance for `rough` in dome-frame direction (x, y, z)."""
+    u, v = latlong_uv(pf, x, y, z)
+    return prefiltered_at(pf, rough, u, v)
+
+
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True, forceinline=True, _nrt=False)
 def split_sum(lut, nv, rough):
     """(A, B) of the split-sum table at n.v and roughness (bilinear, texel centres at (i + 0.5) / size)."""
     n = lut.shape[0]
@@ -235,13 +263,13 @@ def split_sum(lut, nv, rough):
     return a, b
 
 
-@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True, forceinline=True, _nrt=False)
 def to_dome(rot, x, y, z):
     return (rot[0, 0] * x + rot[0, 1] * y + rot[0, 2] * z, rot[1, 0] * x + rot[1, 1] * y + rot[1, 2] * z,
             rot[2, 0] * x + rot[2, 1] * y + rot[2, 2] * z)
 
 
-@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True, _nrt=False)
 def preview_dome(surf, nx, ny, nz, vx, vy, vz, sh, pf, rot, kd, ks, lut):
     """The dome's UsdPreviewSurface contribution (Storm's evaluateIndirectLighting, n = v at h: fresnel 0)."""
     nv = nx * vx + ny * vy + nz * vz
@@ -272,7 +300,8 @@ def preview_dome(surf, nx, ny, nz, vx, vy, vz, sh, pf, rot, kd, ks, lut):
     d = 2.0 * nv
     rx, ry, rz = to_dome(rot, d * nx - vx, d * ny - vy, d * nz - vz)
     rough = max(0.001, surf[S_ROUGH])
-    pr, pg, pb = prefiltered(pf, rough, rx, ry, rz)
+    u, v = latlong_uv(pf, rx, ry, rz)
+    pr, pg, pb = prefiltered_at(pf, rough, u, v)
     a, b = split_sum(lut, nv, rough)
     sr = pr * (f0r * a + b)
     sg = pg * (f0g * a + b)
@@ -280,7 +309,7 @@ def preview_dome(surf, nx, ny, nz, vx, vy, vz, sh, pf, rot, kd, ks, lut):
     cc = surf[S_CC]
     if cc > 0.0:
         ccr = max(0.001, surf[S_CCR])
-        qr, qg, qb = prefiltered(pf, ccr, rx, ry, rz)
+        qr, qg, qb = prefiltered_at(pf, ccr, u, v)
         ca, cb = split_sum(lut, nv, ccr)
         f = cc * r2
         sr += qr * (f * ca + cb * cc)
@@ -290,7 +319,7 @@ def preview_dome(surf, nx, ny, nz, vx, vy, vz, sh, pf, rot, kd, ks, lut):
     return occ * (dr * ir * kd + sr * ks), occ * (dg * ig * kd + sg * ks), occ * (db * ib * kd + sb * ks)
 
 
-@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True, _nrt=False)
 def preview_surface(surf, nx, ny, nz, vx, vy, vz, px, py, pz, lights, light_scale, has_dome, sh, pf, rot,
                     dome_kd, dome_ks, lut):
     """UsdPreviewSurface under the frame's lights (world space): emission + lights + dome."""
@@ -316,7 +345,7 @@ def preview_surface(surf, nx, ny, nz, vx, vy, vz, px, py, pz, lights, light_scal
     return r, g, b
 
 
-@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True, _nrt=False)
 def simple_lighting(ar, ag, ab, nx, ny, nz, px, py, pz, wx, wy, wz, lights, ambient, albedo_ambient,
                     mat_specular, shininess, has_dome, sh, pf, rot, dome_kd, dome_ks, lut):
     """
@@ -356,7 +385,7 @@ def simple_lighting(ar, ag, ab, nx, ny, nz, px, py, pz, wx, wy, wz, lights, ambi
     return r, g, b
 
 
-@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True, _nrt=False)
 def simple_dome(ar, ag, ab, nx, ny, nz, wx, wy, wz, mat_specular, sh, pf, rot, dome_kd, dome_ks, lut):
     """The dome's part of simple lighting: irradiance times albedo, the pre-filtered mirror direction
     times the default material's specular (Storm's evaluateIndirectLight with roughness 0)."""
@@ -379,13 +408,13 @@ def simple_dome(ar, ag, ab, nx, ny, nz, wx, wy, wz, mat_specular, sh, pf, rot, d
     return r, g, b
 
 
-@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True, _nrt=False)
 def no_dome(ar, ag, ab, nx, ny, nz, wx, wy, wz, mat_specular, sh, pf, rot, dome_kd, dome_ks, lut):
     """`simple_dome`'s stand-in for frames without a dome (kernel variants that never compile the dome)."""
     return 0.0, 0.0, 0.0
 
 
-@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True, _nrt=False)
 def no_preview_dome(surf, nx, ny, nz, vx, vy, vz, sh, pf, rot, kd, ks, lut):
     """`preview_dome`'s stand-in in kernel variants for frames without a dome (never called there)."""
     return 0.0, 0.0, 0.0

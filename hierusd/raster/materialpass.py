@@ -18,7 +18,7 @@ from ..geometry.looks import C_KIND, I_NORMAL, K_CONST
 from .brdf import (SURF_LEN, S_DB, S_DG, S_DR, S_EB, S_EG, S_ER, S_NX, S_NY, S_NZ, S_OPACITY, preview_surface,
                    simple_lighting)
 from .framebuffer import clear_row
-from .surface import finish, perturb_normal, plane_bary, ray, set_rows, split_rows, triangle_setup
+from .surface import bary_gradient, finish, perturb_normal, plane_bary, ray, set_rows, split_rows, triangle_setup
 
 # per-frame parameters (`frame_params`)
 F_UNLIT, F_LIGHT_SCALE, F_BRDF_DOME, F_SIMPLE_DOME, F_DOME_KD, F_DOME_KS, F_AMBIENT, F_ALBEDO_AMBIENT, \
@@ -64,7 +64,7 @@ def ray_constants(view, proj, width: int, height: int) -> np.ndarray:
     return np.stack([o0, o1 - o0, o2 - o0, d0, d1 - d0, d2 - d0])
 
 
-@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True, forceinline=True, _nrt=False)
 def _unit(x, y, z):
     ln = math.sqrt(x * x + y * y + z * z)
     if ln > 0.0:
@@ -78,7 +78,7 @@ def _unit(x, y, z):
  X_FP, X_SH, X_PF, X_ROT, X_LUT, X_RAYS, X_ALB, X_STB, X_ZPREV) = range(9, 29)
 
 
-@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True, _nrt=False)
 def shade_pixel(ex, base, dyn, nd, has_tex, tri, a, b, c, w0, w1, w2, nx, ny, nz, x, y, surf, val):
     """
     Colour of one pixel of a material batch: (r, g, b, opacity, albedo r g b, s, t, world normal x y z).
@@ -94,12 +94,8 @@ def shade_pixel(ex, base, dyn, nd, has_tex, tri, a, b, c, w0, w1, w2, nx, ny, nz
         surf[q] = base[q]
     if nd > 0:
         d0x = d1x = d2x = d0y = d1y = d2y = 0.0
-        if has_tex:  # the screen derivatives of the barycentrics: the rays of the next pixels
-            rx = ray(rays, x + 1.0, y)
-            ry = ray(rays, x, y + 1.0)
-            c0x, c1x, c2x, _, _, _ = plane_bary(tri, rx[0], rx[1], rx[2], rx[3], rx[4], rx[5])
-            c0y, c1y, c2y, _, _, _ = plane_bary(tri, ry[0], ry[1], ry[2], ry[3], ry[4], ry[5])
-            d0x, d1x, d2x, d0y, d1y, d2y = c0x - b0, c1x - b1, c2x - b2, c0y - b0, c1y - b1, c2y - b2
+        if has_tex:  # the screen derivatives of the barycentrics (the mip level)
+            d0x, d1x, d2x, d0y, d1y, d2y = bary_gradient(tri, rays, ox, oy, oz, dx, dy, dz)
         set_rows(mat, dyn, nd, varyings, a, b, c, w0, w1, w2, d0x, d1x, d2x, d0y, d1y, d2y,
                  texels, half, levels, nlevels, tslots, surf, val)
     finish(surf)
@@ -123,7 +119,7 @@ def shade_pixel(ex, base, dyn, nd, has_tex, tri, a, b, c, w0, w1, w2, nx, ny, nz
     return r, g, bl, op, ar, ag, ab, s, t, nx, ny, nz
 
 
-@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True, _nrt=False)
 def simple_pixel(ex, ar, ag, ab, nx, ny, nz, x, y, tri):
     """Colour of one pixel of a batch without a material under the frame's lights (simple lighting)."""
     fp = ex[X_FP]
@@ -137,7 +133,7 @@ def simple_pixel(ex, ar, ag, ab, nx, ny, nz, x, y, tri):
                            ex[X_LUT])
 
 
-@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True, forceinline=True, _nrt=False)
 def composite(r, g, b, op, background):
     """Straight colour and alpha of a surface of (premultiplied diffuse) colour rgb and opacity `op` over the
     background."""
@@ -152,7 +148,7 @@ def composite(r, g, b, op, background):
     return 0.0, 0.0, 0.0, 0.0
 
 
-@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True, _nrt=False)
 def corner_normals(t, i, points, tris, normals, nmat, has_n, left_handed):
     """Corners a, b, c (int64) of triangle t and its world normals at them (its face normal three times without
     `has_n`), as 12 values."""
@@ -191,7 +187,7 @@ def corner_normals(t, i, points, tris, normals, nmat, has_n, left_handed):
     return a, b, c, wx, wy, wz, wx, wy, wz, wx, wy, wz
 
 
-@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True, _nrt=False)
 def no_setup(pd, k, t, i, scene, extra):
     """The lit passes keep no per-piece table (they look a triangle up once per run of pixels)."""
     pass
@@ -354,15 +350,18 @@ def _variants():
     ps = variant(_brdf.preview_surface, "plain", preview_dome=_brdf.no_preview_dome)
     px = variant(shade_pixel, "plain", set_rows=sr, preview_surface=ps)
     plain = variant(lit_tile, "plain", shade_pixel=px, set_rows=sr, simple_pixel=sp)
+    # materials without textures, a dome
+    pxd = variant(shade_pixel, "plaindome", set_rows=sr)
+    plain_dome = variant(lit_tile, "plaindome", shade_pixel=pxd, set_rows=sr)
     # textured materials, no dome
     tx = variant(shade_pixel, "tex", preview_surface=ps)
     textured = variant(lit_tile, "tex", shade_pixel=tx, simple_pixel=sp)
     return {name: tile_kernels(fn, "lit_" + name, setup=no_setup)
-            for name, fn in (("simple", simple), ("simpledome", simple_dome), ("plain", plain), ("textured", textured),
-                             ("full", lit_tile))}
+            for name, fn in (("simple", simple), ("simpledome", simple_dome), ("plain", plain),
+                             ("plaindome", plain_dome), ("textured", textured), ("full", lit_tile))}
 
 
-@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True, _nrt=False)
 def no_material(ex, base, dyn, nd, has_tex, tri, a, b, c, w0, w1, w2, nx, ny, nz, x, y, surf, val):
     """`shade_pixel`'s stand-in in the passes for batches without a material (never called there)."""
     return 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, nx, ny, nz
@@ -372,8 +371,8 @@ _KERNELS: dict = {}
 
 
 def kernels(name: str):
-    """(parallel, serial) raster kernels of lit pass `name` (``simple``, ``simpledome``, ``plain``, ``textured``,
-    ``full``)."""
+    """(parallel, serial) raster kernels of lit pass `name` (``simple``, ``simpledome``, ``plain``, ``plaindome``,
+    ``textured``, ``full``)."""
     if not _KERNELS:
         _KERNELS.update(_variants())
     return _KERNELS[name]
@@ -444,5 +443,5 @@ def pass_for(batch, dome: bool) -> str:
     if m is None:
         return "simpledome" if dome else "simple"
     if dome:
-        return "full"
+        return "full" if m.textured else "plaindome"
     return "textured" if m.textured else "plain"

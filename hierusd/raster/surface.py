@@ -3,8 +3,8 @@ The UsdPreviewSurface shading of one pixel: inputs evaluated, textures looked up
 
 Called by the material shading pass for each pixel a batch with a material won. Everything is
 recomputed from the pixel's ray: the world position (the ray meets the triangle's plane), the
-screen derivatives of the barycentrics (the rays through the next pixel right and down meet the
-same plane), from them the st derivatives that pick the mip level, and the tangent frame of
+screen derivatives of the barycentrics (the chain rule through the ray's meeting with that
+plane), from them the st derivatives that pick the mip level, and the tangent frame of
 normal maps (from the triangle's positions and st, the way a per-triangle tangent is built).
 """
 from __future__ import annotations
@@ -23,7 +23,7 @@ from .textures import lookup
 # are O0 + x Ox + y Oy and D0 + x Dx + y Dy, in world space (rows of a (6, 3) array)
 
 
-@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True, forceinline=True, _nrt=False)
 def ray(rays, x, y):
     """Origin and direction (not unit) of the world ray through sample position (x, y)."""
     ox = rays[0, 0] + x * rays[1, 0] + y * rays[2, 0]
@@ -35,7 +35,7 @@ def ray(rays, x, y):
     return ox, oy, oz, dx, dy, dz
 
 
-@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True, forceinline=True, _nrt=False)
 def plane_bary(tri, ox, oy, oz, dx, dy, dz):
     """
     Where the ray meets the plane of `tri` (a (13,) array from `triangle_setup`): the barycentrics
@@ -64,7 +64,46 @@ def plane_bary(tri, ox, oy, oz, dx, dy, dz):
     return 1.0 - w1 - w2, w1, w2, px, py, pz
 
 
-@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True, forceinline=True, _nrt=False)
+def bary_gradient(tri, rays, ox, oy, oz, dx, dy, dz):
+    """
+    The screen derivatives (d/dx of w0 w1 w2, then d/dy) of `plane_bary`'s barycentrics for the ray
+    (o, d) through sample (x, y) of the frame's `rays`: the chain rule through the ray's parameter at
+    the plane (the origin and direction are linear in x and y), exact at the sample where a
+    next-pixel difference is a step away.
+    """
+    nx, ny, nz = tri[9], tri[10], tri[11]
+    den = nx * dx + ny * dy + nz * dz
+    den2 = tri[12]
+    if den == 0.0 or den2 == 0.0:
+        return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+    t = (nx * (tri[0] - ox) + ny * (tri[1] - oy) + nz * (tri[2] - oz)) / den
+    e1x, e1y, e1z = tri[3] - tri[0], tri[4] - tri[1], tri[5] - tri[2]
+    e2x, e2y, e2z = tri[6] - tri[0], tri[7] - tri[1], tri[8] - tri[2]
+    d00 = e1x * e1x + e1y * e1y + e1z * e1z
+    d01 = e1x * e2x + e1y * e2y + e1z * e2z
+    d11 = e2x * e2x + e2y * e2y + e2z * e2z
+    gx0 = gx1 = gx2 = gy0 = gy1 = gy2 = 0.0
+    for axis in range(2):
+        ro = 1 + axis
+        rd = 4 + axis
+        dt = -(nx * rays[ro, 0] + ny * rays[ro, 1] + nz * rays[ro, 2]
+               + t * (nx * rays[rd, 0] + ny * rays[rd, 1] + nz * rays[rd, 2])) / den
+        qx = rays[ro, 0] + t * rays[rd, 0] + dt * dx
+        qy = rays[ro, 1] + t * rays[rd, 1] + dt * dy
+        qz = rays[ro, 2] + t * rays[rd, 2] + dt * dz
+        g1 = qx * e1x + qy * e1y + qz * e1z
+        g2 = qx * e2x + qy * e2y + qz * e2z
+        w1 = (d11 * g1 - d01 * g2) / den2
+        w2 = (d00 * g2 - d01 * g1) / den2
+        if axis == 0:
+            gx0, gx1, gx2 = -w1 - w2, w1, w2
+        else:
+            gy0, gy1, gy2 = -w1 - w2, w1, w2
+    return gx0, gx1, gx2, gy0, gy1, gy2
+
+
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True, _nrt=False)
 def triangle_setup(inst, i, points, a, b, c, tri):
     """World corners of triangle (a, b, c) of instance `i` (column-form matrices `inst`), its plane
     normal and the Gram determinant, into `tri` (13,)."""
@@ -85,7 +124,7 @@ def triangle_setup(inst, i, points, a, b, c, tri):
     tri[12] = d00 * d11 - d01 * d01
 
 
-@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True, forceinline=True, _nrt=False)
 def _st_at(mat, row, varyings, a, b, c, w0, w1, w2):
     """The (transformed) st a texture row reads at barycentrics (w0, w1, w2)."""
     slot = int(mat[row, C_SLOT])
@@ -97,7 +136,18 @@ def _st_at(mat, row, varyings, a, b, c, w0, w1, w2):
             mat[row, C_XF + 3] * s + mat[row, C_XF + 4] * t + mat[row, C_XF + 5])
 
 
-@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True, forceinline=True, _nrt=False)
+def _st_step(mat, row, varyings, a, b, c, d0, d1, d2):
+    """How far the (transformed) st of a texture row moves for barycentric steps (d0, d1, d2)."""
+    slot = int(mat[row, C_SLOT])
+    if slot < 0:
+        return 0.0, 0.0
+    s = d0 * varyings[slot, a, 0] + d1 * varyings[slot, b, 0] + d2 * varyings[slot, c, 0]
+    t = d0 * varyings[slot, a, 1] + d1 * varyings[slot, b, 1] + d2 * varyings[slot, c, 1]
+    return mat[row, C_XF] * s + mat[row, C_XF + 1] * t, mat[row, C_XF + 3] * s + mat[row, C_XF + 4] * t
+
+
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True, _nrt=False)
 def eval_input(mat, row, varyings, a, b, c, w0, w1, w2, dw0x, dw1x, dw2x, dw0y, dw1y, dw2y,
                texels, half, levels, nlevels, slots, out):
     """Input `row` of the material table at the pixel into `out` (4,): a constant, a primvar, a texture."""
@@ -117,10 +167,10 @@ def eval_input(mat, row, varyings, a, b, c, w0, w1, w2, dw0x, dw1x, dw2x, dw0y, 
             out[2] = out[0]
         return
     s, t = _st_at(mat, row, varyings, a, b, c, w0, w1, w2)
-    sx, tx_ = _st_at(mat, row, varyings, a, b, c, w0 + dw0x, w1 + dw1x, w2 + dw2x)
-    sy, ty = _st_at(mat, row, varyings, a, b, c, w0 + dw0y, w1 + dw1y, w2 + dw2y)
-    found, r, g, bl, al = lookup(texels, half, levels, nlevels, slots, int(mat[row, C_TEX]), s, t, sx - s, tx_ - t,
-                                 sy - s, ty - t, int(mat[row, C_WRAP_S]), int(mat[row, C_WRAP_T]),
+    dsdx, dtdx = _st_step(mat, row, varyings, a, b, c, dw0x, dw1x, dw2x)
+    dsdy, dtdy = _st_step(mat, row, varyings, a, b, c, dw0y, dw1y, dw2y)
+    found, r, g, bl, al = lookup(texels, half, levels, nlevels, slots, int(mat[row, C_TEX]), s, t, dsdx, dtdx,
+                                 dsdy, dtdy, int(mat[row, C_WRAP_S]), int(mat[row, C_WRAP_T]),
                                  mat[row, C_FALLBACK], mat[row, C_FALLBACK + 1], mat[row, C_FALLBACK + 2],
                                  mat[row, C_FALLBACK + 3])
     if found:
@@ -150,7 +200,7 @@ ROW_SLOT = (S_DR, S_ER, S_SR, S_MET, S_ROUGH, S_CC, S_CCR, S_OPACITY, S_THR, S_I
 ROW_WIDTH = (3, 3, 3, 1, 1, 1, 1, 1, 1, 1, 1, 3, 1)
 
 
-@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True, _nrt=False)
 def set_rows(mat, rows, nrows, varyings, a, b, c, w0, w1, w2, dw0x, dw1x, dw2x, dw0y, dw1y, dw2y,
              texels, half, levels, nlevels, slots, surf, val):
     """Inputs ``rows[:nrows]`` at the pixel into their slots of `surf` (the raw values, before `finish`)."""
@@ -163,7 +213,7 @@ def set_rows(mat, rows, nrows, varyings, a, b, c, w0, w1, w2, dw0x, dw1x, dw2x, 
             surf[first + q] = val[q]
 
 
-@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True, forceinline=True, _nrt=False)
 def finish(surf):
     """The specification's rules on raw inputs: opacity in 0..1, cut out below opacityThreshold (0 or 1),
     useSpecularWorkflow an integer, the diffuse colour pre-multiplied by opacity (as Storm)."""
@@ -177,7 +227,7 @@ def finish(surf):
     surf[S_DB] *= op
 
 
-@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True, _nrt=False)
 def split_rows(mat, dyn):
     """The rows that vary over a surface (not constants) into `dyn`; returns (their count, any a texture)."""
     nd = 0
@@ -191,7 +241,7 @@ def split_rows(mat, dyn):
     return nd, tex
 
 
-@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True, _nrt=False)
 def perturb_normal(mat, varyings, tri, a, b, c, nx, ny, nz, tx, ty, tz):
     """The world normal for tangent-space normal (tx, ty, tz) on a triangle with interpolated normal n: the
     tangent from the triangle's positions and the st of the normal input's texture, orthogonalised."""
