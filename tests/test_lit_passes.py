@@ -92,7 +92,8 @@ def _scene():
 
 @pytest.mark.parametrize("dome", [False, True])
 def test_each_lit_variant_draws_the_bytes_of_the_full_pass(monkeypatch, dome):
-    dl = _scene()
+    mixed = _scene()
+    plain_only = DrawList([mixed.batches[0]])
     sun = looks.light_row(looks.L_DISTANT, (0, 0, 0), (-0.3, -1, -0.5), (2.0,) * 3, falloff=0)
     env = looks.Environment.constant((0.3, 0.35, 0.4)) if dome else None
     lights = Lighting("stage", scene=looks.SceneLights(lights=[sun], dome=env, names=("/sun", "/sky")[:1 + dome]))
@@ -100,18 +101,30 @@ def test_each_lit_variant_draws_the_bytes_of_the_full_pass(monkeypatch, dome):
     used = []
     chosen = mp.pass_for
 
-    def spy(batch, has_dome):
-        used.append(chosen(batch, has_dome))
+    def spy(batch, has_dome, textured):
+        used.append(chosen(batch, has_dome, textured))
         return used[-1]
 
-    monkeypatch.setattr(mp, "pass_for", spy)
-    small = render(dl, cam, 96, 96, lights=lights, aovs=("albedo", "st"))
-    assert used == (["plaindome", "full"] if dome else ["plain", "textured"])
-    monkeypatch.setattr(mp, "pass_for", lambda batch, has_dome: "full")
-    full = render(dl, cam, 96, 96, lights=lights, aovs=("albedo", "st"))
-    assert small.rgba.tobytes() == full.rgba.tobytes()
-    assert small.albedo.tobytes() == full.albedo.tobytes() and small.st.tobytes() == full.st.tobytes()
-    # the frame is not blank: both spheres drawn, the textured one varies across its face
-    a = small.rgba[..., 3]
-    assert (a[:, :48] > 0).sum() > 1000 and (a[:, 48:] > 0).sum() > 1000
-    assert small.albedo[40:56, 60:80].std() > 0.05
+    def draw(dl, name=None):
+        monkeypatch.setattr(mp, "pass_for", spy if name is None else (lambda b, d, t: name))
+        return render(dl, cam, 96, 96, lights=lights, aovs=("albedo", "st"))
+
+    def same(a, b):
+        return a.rgba.tobytes() == b.rgba.tobytes() and a.albedo.tobytes() == b.albedo.tobytes() \
+            and a.st.tobytes() == b.st.tobytes()
+
+    chosen_mixed = draw(mixed)
+    # one material pass per frame: the untextured sphere takes the textured sphere's pass
+    assert used == (["full", "full"] if dome else ["textured", "textured"])
+    assert same(chosen_mixed, draw(mixed, "full"))
+    used.clear()
+    chosen_plain = draw(plain_only)
+    assert used == (["plaindome"] if dome else ["plain"])
+    for name in (("plaindome", "full") if dome else ("plain", "textured", "full")):
+        assert same(chosen_plain, draw(plain_only, name)), name
+    # the frames are not blank: both spheres drawn, the textured one varies across its face
+    hit = np.isfinite(chosen_mixed.depth)
+    assert hit[:, :48].sum() > 1000 and hit[:, 48:].sum() > 1000
+    assert chosen_mixed.albedo[40:56, 60:80].std() > 0.05
+    hit = np.isfinite(chosen_plain.depth)
+    assert not hit[:, 48:].any() and hit[:, :48].sum() > 1000

@@ -437,11 +437,16 @@ def batch_arrays(batch) -> tuple:
     return np.bool_(True), m.table, v, np.int64(m.st_slot)
 
 
-def pass_for(batch, dome: bool) -> str:
-    """The name of the smallest lit pass that draws `batch` in a frame with or without a dome."""
+def pass_for(batch, dome: bool, textured: bool) -> str:
+    """
+    The name of the smallest lit pass that draws `batch` in a frame with or without a dome, where some
+    material of the frame has a texture or none has. The material batches of a frame share one pass (an
+    untextured material in a textured frame takes the textured pass, where it runs no texture code): a
+    still of a stage that mixes them compiles one material pass, not two.
+    """
     m = batch.material
     if m is None:
         return "simpledome" if dome else "simple"
     if dome:
-        return "full" if m.textured else "plaindome"
-    return "textured" if m.textured else "plain"
+        return "full" if textured else "plaindome"
+    return "textured" if textured else "plain"

@@ -266,7 +266,8 @@ def _camera_light(lights, camera, view, proj, W, H):
 def _lit_frame(drawlist, batches, lights, view, proj, camera, W, H, aovs):
     """
     None when every batch takes the plain pass (the studio rig, no materials, no albedo or st AOV); else (the
-    frame's arrays for the lit passes, whether it has a dome, whether every batch takes the lit passes).
+    frame's arrays for the lit passes, whether it has a dome, whether every batch takes the lit passes, whether
+    any material of the frame has a texture).
     """
     # the camera light and "none" on batches without a material: the plain pass (`shading.camera_light`, or
     # the albedo as an ambient of 1), so that stills of stages without materials compile no other pass
@@ -281,7 +282,7 @@ def _lit_frame(drawlist, batches, lights, view, proj, camera, W, H, aovs):
     if got is not None and got[0] is lights and got[1] is camera and got[2] == key:
         return got[3]
     fa, dome = _mp.frame_arrays(drawlist, lighting, view, proj, camera.to_world, W, H)
-    value = (fa, dome, every)
+    value = (fa, dome, every, any(b.material is not None and b.material.textured for b in batches))
     object.__setattr__(drawlist, "_hierusd_lit", (lights, camera, key, value))
     return value
 
@@ -419,7 +420,7 @@ def render(drawlist: DrawList, camera: Camera, width: int, height: int, *, aa: i
                     _jitcache.call(_bin_write_serial, 0, ALL, *args, pos, items)
                 kernel, serial, blook = raster_tiles, _raster_serial, look
                 if lit is not None and (lit[2] or batch.material is not None):
-                    kernel, serial = _mp.kernels(_mp.pass_for(batch, lit[1]))
+                    kernel, serial = _mp.kernels(_mp.pass_for(batch, lit[1], lit[3]))
                     zprev = zbuf.copy() if batch.material is not None and batch.material.cutout else _EZ
                     blook = look + (*_mp.batch_arrays(batch), inst, *lit[0], alb, stb, zprev)
                 args = ((tile_start, items, slots, ntx, TILE, W, H),
