@@ -189,8 +189,9 @@ def latlong_at(pf, level, u, v):
     fy = v - y0
     ix = int(x0)
     iy = int(y0)
-    if 0 <= ix and ix + 1 < w:  # no division for the common case
-        c0, c1 = ix, ix + 1
+    if -1 <= ix < w:  # all but non-finite directions (u is in [-0.5, w - 0.5]): no division
+        c0 = ix + w if ix < 0 else ix
+        c1 = ix + 1 if ix + 1 < w else ix + 1 - w
     else:
         c0 = ix % w
         c1 = (ix + 1) % w
