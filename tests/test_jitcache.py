@@ -88,3 +88,43 @@ def test_a_changed_helper_file_recompiles_the_kernel_that_inlines_it(tmp_path):
     assert run(1, "sync") == 20
     assert run(2, "sync") == 30  # numba alone would load the cached k, with the old h inlined: 20
     assert run(2, "sync") == 30
+
+
+STALE = textwrap.dedent("""
+    import os, sys
+    import hierusd.raster as r
+    from hierusd.raster import _jitcache
+    (folder,) = _jitcache.cache_folders([r.kernels])
+    if sys.argv[1] == "plant":
+        for name in sys.argv[2:]:
+            open(os.path.join(folder, name), "w").close()
+        with open(os.path.join(folder, _jitcache.STAMP), "w") as fh:
+            fh.write("another version\\n")
+    print(folder)
+""")
+
+
+def test_an_upgrade_drops_the_cache_files_of_every_module_of_the_package(tmp_path):
+    """The material passes' kernels are cached under materialpass, brdf, surface and textures, modules the
+    package's import does not name: a new version's import drops theirs too, and nothing of anyone else's."""
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "cache"))
+    env.pop("NUMBA_DISABLE_JIT", None)
+    ours = [f"{m}.f-10.py311.nbi" for m in ("brdf", "materialpass", "surface", "textures", "kernels")]
+    ours.append("textures.lookup-120.py311.1.nbc")
+    theirs = ["other.f-3.py311.nbi", "brdfx.g-1.py311.nbc"]
+
+    def run(*args):
+        out = subprocess.run([sys.executable, "-c", STALE, *args], capture_output=True, text=True, env=env,
+                             timeout=120)
+        assert out.returncode == 0, out.stderr
+        return out.stdout.split()[-1]
+
+    folder = run("plant", *ours, *theirs)
+    assert set(ours + theirs) <= set(os.listdir(folder))
+    run("look")  # the next process: the digest differs, so the package's cache files go before any loads
+    left = set(os.listdir(folder))
+    assert not (set(ours) & left), sorted(set(ours) & left)
+    assert set(theirs) <= left
+    assert open(os.path.join(folder, _jitcache.STAMP)).read().strip() == _jitcache.source_digest()
+    for name in ("brdf", "materialpass", "surface", "textures", "kernels", "vertex", "shading", "encode"):
+        assert name in _jitcache.package_stems()

@@ -92,11 +92,17 @@ def sync(folders: Iterable[str], digest: str, stems: Iterable[str]) -> list[str]
     return removed
 
 
+def package_stems(folder: Path = _HERE) -> set[str]:
+    """The module names of the package's ``.py`` files: whose cache files a changed digest drops (all of them,
+    not only those of the modules imported so far: a material pass's kernel, cached under ``materialpass``,
+    inlines helpers of ``brdf``, ``surface`` and ``textures``, each cached under its own name)."""
+    return {f.stem for f in folder.glob("*.py")}
+
+
 def check(modules: Iterable) -> list[str]:
-    """`sync` the cache folders of `modules` (this package's) with the package's current source."""
-    modules = list(modules)
-    stems = {m.__name__.rsplit(".", 1)[-1] for m in modules}
-    return sync(cache_folders(modules), source_digest(), stems)
+    """`sync` the cache folders of `modules` (this package's) with the package's current source: every cache
+    file of the package's modules goes where the digest differs."""
+    return sync(cache_folders(list(modules)), source_digest(), package_stems())
 
 
 #: a parallel kernel that is neither compiled in this process nor in the cache is compiled only
