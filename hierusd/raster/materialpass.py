@@ -344,27 +344,37 @@ def _variants():
     simple = variant(lit_tile, "simple", simple_pixel=sp, shade_pixel=no_material)
     # no material, a dome
     simple_dome = variant(lit_tile, "simpledome", shade_pixel=no_material)
+    # the material passes draw only batches with a material (`pass_for`): no simple lighting compiled in
+    # (unused code in the pixel loop made the loop itself slower: a dome frame's pass without it, 1.3x faster)
     # materials without textures, no dome
     ev = variant(_surface.eval_input, "plain", lookup=_textures.no_lookup)
     sr = variant(_surface.set_rows, "plain", eval_input=ev)
     ps = variant(_brdf.preview_surface, "plain", preview_dome=_brdf.no_preview_dome)
     px = variant(shade_pixel, "plain", set_rows=sr, preview_surface=ps)
-    plain = variant(lit_tile, "plain", shade_pixel=px, set_rows=sr, simple_pixel=sp)
+    plain = variant(lit_tile, "plain", shade_pixel=px, set_rows=sr, simple_pixel=no_simple)
     # materials without textures, a dome
     pxd = variant(shade_pixel, "plaindome", set_rows=sr)
-    plain_dome = variant(lit_tile, "plaindome", shade_pixel=pxd, set_rows=sr)
+    plain_dome = variant(lit_tile, "plaindome", shade_pixel=pxd, set_rows=sr, simple_pixel=no_simple)
     # textured materials, no dome
     tx = variant(shade_pixel, "tex", preview_surface=ps)
-    textured = variant(lit_tile, "tex", shade_pixel=tx, simple_pixel=sp)
+    textured = variant(lit_tile, "tex", shade_pixel=tx, simple_pixel=no_simple)
+    # textured materials, a dome
+    full = variant(lit_tile, "full", simple_pixel=no_simple)
     return {name: tile_kernels(fn, "lit_" + name, setup=no_setup)
             for name, fn in (("simple", simple), ("simpledome", simple_dome), ("plain", plain),
-                             ("plaindome", plain_dome), ("textured", textured), ("full", lit_tile))}
+                             ("plaindome", plain_dome), ("textured", textured), ("full", full))}
 
 
 @njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True, _nrt=False)
 def no_material(ex, base, dyn, nd, has_tex, tri, a, b, c, w0, w1, w2, nx, ny, nz, x, y, surf, val):
     """`shade_pixel`'s stand-in in the passes for batches without a material (never called there)."""
     return 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, nx, ny, nz
+
+
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True, _nrt=False)
+def no_simple(ex, ar, ag, ab, nx, ny, nz, x, y, tri):
+    """`simple_pixel`'s stand-in in the passes for batches with a material (never called there)."""
+    return ar, ag, ab
 
 
 _KERNELS: dict = {}
