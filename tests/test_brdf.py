@@ -121,3 +121,30 @@ def test_simple_lighting_is_storms_blinn_phong():
     h = _unit(l + back)
     want = 0.004 + max(n @ l, 0) * np.array([0.5, 0.25, 0.125]) + max(n @ h, 0) ** 32 * 0.1
     np.testing.assert_allclose(got, want, rtol=1e-12)
+
+
+@njit
+def _atan2(y, x):
+    return brdf.atan2_fast(y, x)
+
+
+@njit
+def _uv(pf, x, y, z):
+    return brdf.latlong_uv(pf, x, y, z)
+
+
+def test_the_fast_atan2_is_math_atan2_within_2e_9_rad_and_the_latlong_position_follows():
+    rng = np.random.default_rng(3)
+    d = rng.normal(size=(20000, 3))
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    pts = np.concatenate([d[:, :2], [[0.0, 1.0], [1.0, 0.0], [0.0, -1.0], [-1.0, 0.0], [1.0, 1.0], [-1.0, -1.0],
+                                     [1e-300, -1.0], [-3.0, 1e-12], [2.0, -2.0]]])
+    err = max(abs(_atan2(y, x) - math.atan2(y, x)) for y, x in pts)
+    assert err < 2e-9, err
+    assert _atan2(0.0, 0.0) == 0.0 and _atan2(float("nan"), 1.0) == 0.0 and _atan2(1.0, float("inf")) == 0.0
+    pf = np.zeros((2, 64, 128, 3), np.float32)
+    for x, y, z in d[:2000]:  # the lat-long layout's formula, with libm's atan2 and asin
+        u, v = _uv(pf, x, y, z)
+        lon, lat = math.atan2(x, z), math.asin(min(max(y, -1.0), 1.0))
+        assert abs(u - ((math.pi - lon) / (2 * math.pi) * 128 - 0.5)) < 1e-6
+        assert abs(v - ((0.5 * math.pi - lat) / math.pi * 64 - 0.5)) < 1e-6

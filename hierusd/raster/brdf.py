@@ -165,22 +165,60 @@ def sh_irradiance(sh, x, y, z):
     return max(out0, 0.0), max(out1, 0.0), max(out2, 0.0)
 
 
+# atan(t) = t P(t^2) on [0, 1]: P's coefficients, a least-squares fit refined towards minimax (largest error
+# 9e-10 rad; `tests/test_brdf.py` holds it to 2e-9 against math.atan2 over the sphere)
+_A0, _A1, _A2, _A3, _A4 = 0.9999999805608702, -0.3333318037984523, 0.19996436863582576, -0.1424722308920028, \
+    0.10878011766733399
+_A5, _A6, _A7, _A8, _A9 = -0.08213766546497986, 0.05502817841250193, -0.028490849377871857, 0.009567378171361607, \
+    -0.001509311411189198
+
+
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True, forceinline=True, _nrt=False)
+def atan2_fast(y, x):
+    """atan2(y, x) to within 1e-9 rad, by octant from a polynomial of atan on [0, 1] (libm's atan2 and asin
+    were half of a dome's cost per pixel); 0 at (0, 0) and where either is not finite."""
+    ax = abs(x)
+    ay = abs(y)
+    mx = ax if ax > ay else ay
+    mn = ay if ax > ay else ax
+    if not (mx > 0.0 and mx < math.inf):
+        return 0.0
+    t = mn / mx
+    u = t * t
+    p = _A9
+    p = p * u + _A8
+    p = p * u + _A7
+    p = p * u + _A6
+    p = p * u + _A5
+    p = p * u + _A4
+    p = p * u + _A3
+    p = p * u + _A2
+    p = p * u + _A1
+    p = p * u + _A0
+    a = t * p
+    if ay > ax:
+        a = 0.5 * math.pi - a
+    if x < 0.0:
+        a = math.pi - a
+    return -a if y < 0.0 else a
+
+
 @njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True, forceinline=True, _nrt=False)
 def latlong_uv(pf, x, y, z):
     """Where dome-frame direction (x, y, z) falls on the lat-long levels of `pf` (OpenEXR's layout), in
     texels (centres at + 0.5): (u, v). All levels have one size, so one direction is found once."""
     h = pf.shape[1]
     w = pf.shape[2]
-    lon = math.atan2(x, z)
-    yy = min(max(y, -1.0), 1.0)
-    lat = math.asin(yy)
+    lon = atan2_fast(x, z)
+    lat = atan2_fast(y, math.sqrt(x * x + z * z))  # asin(y) of a unit direction
     return (math.pi - lon) / (2.0 * math.pi) * w - 0.5, (0.5 * math.pi - lat) / math.pi * h - 0.5
 
 
 @njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True, forceinline=True, _nrt=False)
-def latlong_at(pf, level, u, v):
-    """Bilinear lookup of lat-long level `level` at texel position (u, v) (`latlong_uv`): longitude wraps,
-    latitude clamps."""
+def latlong_blend(pf, k0, k1, t, u, v):
+    """Bilinear lookups of lat-long levels `k0` and `k1` at texel position (u, v) (`latlong_uv`), blended
+    ``(1 - t) L0 + t L1``: longitude wraps, latitude clamps; the texels and weights found once for both
+    levels (all levels have one size)."""
     h = pf.shape[1]
     w = pf.shape[2]
     x0 = math.floor(u)
@@ -199,6 +237,7 @@ def latlong_at(pf, level, u, v):
             c0 += w
         if c1 < 0:
             c1 += w
+    s = 1.0 - t
     r = g = b = 0.0
     for j in range(2):
         row = iy + j
@@ -207,9 +246,11 @@ def latlong_at(pf, level, u, v):
         for i in range(2):
             col = c0 if i == 0 else c1
             wt = wy * (fx if i == 1 else 1.0 - fx)
-            r += wt * pf[level, row, col, 0]
-            g += wt * pf[level, row, col, 1]
-            b += wt * pf[level, row, col, 2]
+            w0 = wt * s
+            w1 = wt * t
+            r += w0 * pf[k0, row, col, 0] + w1 * pf[k1, row, col, 0]
+            g += w0 * pf[k0, row, col, 1] + w1 * pf[k1, row, col, 1]
+            b += w0 * pf[k0, row, col, 2] + w1 * pf[k1, row, col, 2]
     return r, g, b
 
 
@@ -217,7 +258,7 @@ def latlong_at(pf, level, u, v):
 def latlong(pf, level, x, y, z):
     """Bilinear lookup of lat-long level `level` in dome-frame direction (x, y, z) (OpenEXR's layout)."""
     u, v = latlong_uv(pf, x, y, z)
-    return latlong_at(pf, level, u, v)
+    return latlong_blend(pf, level, level, 0.0, u, v)
 
 
 @njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True, forceinline=True, _nrt=False)
@@ -228,11 +269,8 @@ def prefiltered_at(pf, rough, u, v):
     f = min(max(rough, 0.0), 1.0) * top
     k = int(math.floor(f))
     if k >= top:
-        return latlong_at(pf, top, u, v)
-    t = f - k
-    r0, g0, b0 = latlong_at(pf, k, u, v)
-    r1, g1, b1 = latlong_at(pf, k + 1, u, v)
-    return r0 + t * (r1 - r0), g0 + t * (g1 - g0), b0 + t * (b1 - b0)
+        return latlong_blend(pf, top, top, 0.0, u, v)
+    return latlong_blend(pf, k, k + 1, f - k, u, v)
 
 
 @njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True, _nrt=False)
