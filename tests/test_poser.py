@@ -651,7 +651,9 @@ def test_cli_errors(cli, tmp_path, arm):
 
 
 def test_cli_prints_the_url_serves_and_exits_130_on_ctrl_c(arm):
-    env = dict(os.environ, PYTHONUNBUFFERED="1")
+    # (faulthandler: a child that does not stop is sent SIGABRT and prints every thread's stack; this test once
+    # timed out twice under load with no cause found)
+    env = dict(os.environ, PYTHONUNBUFFERED="1", PYTHONFAULTHANDLER="1")
     p = subprocess.Popen([sys.executable, "-m", "hierusd.cli.main", "poser", str(arm), "--port", "0"],
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
     try:
@@ -660,7 +662,12 @@ def test_cli_prints_the_url_serves_and_exits_130_on_ctrl_c(arm):
         c = Client(url)
         assert c.post("/api/pose", {"theta": 5})[0] == 200
         p.send_signal(signal.SIGINT)
-        out, err = p.communicate(timeout=30)
+        try:
+            out, err = p.communicate(timeout=30)
+        except subprocess.TimeoutExpired:
+            p.send_signal(signal.SIGABRT)
+            out, err = p.communicate(timeout=30)
+            pytest.fail(f"the poser did not stop within 30 s of SIGINT; its threads:\n{err}")
     finally:
         if p.poll() is None:
             p.kill()
