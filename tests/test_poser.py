@@ -650,6 +650,36 @@ def test_cli_errors(cli, tmp_path, arm):
     assert code == 2 and f"cannot listen on 127.0.0.1:{port}" in err and out == ""
 
 
+def test_ctrl_c_while_a_request_thread_starts_stops_the_server(arm, monkeypatch):
+    """Under load the new thread can answer its request before Thread.start returns; Ctrl-C then arrives
+    inside start(). It must reach serve_forever's caller, and the connection slot be given back once."""
+    server = make_poser(arm, port=0)
+    started = threading.Thread.start
+
+    def start_then_interrupted(self):
+        started(self)
+        self.join(10)  # the request is answered and its slot given back, as under load
+        raise KeyboardInterrupt
+
+    a, b = socket.socketpair()
+    try:
+        b.sendall(b"GET /nothing HTTP/1.0\r\n\r\n")
+        monkeypatch.setattr(threading.Thread, "start", start_then_interrupted)
+        with pytest.raises(KeyboardInterrupt):
+            server.process_request(a, ("127.0.0.1", 1))
+        monkeypatch.undo()
+        assert b.recv(64).startswith(b"HTTP/1.")  # answered (421: the request names no host)
+        # every slot is free: as many acquires as the cap, then none
+        got = 0
+        while server.slots.acquire(blocking=False):
+            got += 1
+        from hierusd.poser.http import MAX_CONNECTIONS
+        assert got == MAX_CONNECTIONS
+    finally:
+        b.close()
+        server.server_close()
+
+
 def test_cli_prints_the_url_serves_and_exits_130_on_ctrl_c(arm):
     # (faulthandler: a child that does not stop is sent SIGABRT and prints every thread's stack; this test once
     # timed out twice under load with no cause found)

@@ -305,9 +305,12 @@ class PoserServer(ThreadingHTTPServer):
             return
         try:
             super().process_request(request, client_address)
-        except BaseException:
+        except Exception:  # the thread did not start (it gives the slot back once it has)
             self.slots.release()
             raise
+        # (not on Ctrl-C: a signal while Thread.start waits for the new thread to run comes after the thread
+        # started, which then answers and gives the slot back itself; giving it back here too raised
+        # ValueError, which the server logged and served on, the KeyboardInterrupt lost)
 
     def process_request_thread(self, request, client_address):
         try:
