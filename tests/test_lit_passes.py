@@ -12,19 +12,19 @@ from hierusd.geometry.camera import Camera, look_at, projection_matrix
 from hierusd.geometry.drawlist import DrawList, MeshBatch
 from hierusd.raster import materialpass as mp
 from hierusd.raster import render
-from hierusd.raster import surface
+from hierusd.raster import shading, surface
 from hierusd.raster.lighting import Lighting
 
 
 @njit
 def _bary(tri, rays, x, y):
-    o = surface.ray(rays, x, y)
+    o = shading.ray(rays, x, y)
     return surface.plane_bary(tri, o[0], o[1], o[2], o[3], o[4], o[5])
 
 
 @njit
 def _grad(tri, rays, x, y):
-    o = surface.ray(rays, x, y)
+    o = shading.ray(rays, x, y)
     return surface.bary_gradient(tri, rays, o[0], o[1], o[2], o[3], o[4], o[5])
 
 
@@ -47,7 +47,7 @@ def test_barycentric_derivatives_are_the_finite_differences_of_the_ray_plane_bar
     rays = mp.ray_constants(cam.view, projection_matrix(cam, 1.0), W, H)
     for _ in range(20):
         pts = rng.uniform(-1.5, 1.5, (3, 3))
-        tri = np.empty(13)
+        tri = np.empty(16)
         _setup(np.eye(4)[None], pts, tri)
         x, y = rng.uniform(20, 236, 2)
         g = np.array(_grad(tri, rays, x, y))

@@ -18,7 +18,8 @@ from ..geometry.looks import C_KIND, I_NORMAL, K_CONST
 from .brdf import (SURF_LEN, S_DB, S_DG, S_DR, S_EB, S_EG, S_ER, S_NX, S_NY, S_NZ, S_OPACITY, preview_surface,
                    simple_lighting)
 from .framebuffer import clear_row
-from .surface import bary_gradient, finish, perturb_normal, plane_bary, ray, set_rows, split_rows, triangle_setup
+from .shading import ray
+from .surface import bary_gradient, finish, perturb_normal, plane_bary, set_rows, split_rows, triangle_setup
 
 # per-frame parameters (`frame_params`)
 F_UNLIT, F_LIGHT_SCALE, F_BRDF_DOME, F_SIMPLE_DOME, F_DOME_KD, F_DOME_KS, F_AMBIENT, F_ALBEDO_AMBIENT, \
@@ -219,7 +220,7 @@ def lit_tile(s, e, X0, Y0, X1, Y1, tile, fresh, items, slots, tid, ob0, ob1, bk,
     want_st = stb.shape[0] > 0
     cut = zprev.shape[0] > 0
     hw = 0.5 * wire_width
-    tri = np.empty(13)
+    tri = np.empty(16)
     surf = np.empty(SURF_LEN)
     val = np.empty(4)
     a = b = c = np.int64(0)

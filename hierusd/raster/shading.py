@@ -99,6 +99,20 @@ CAM_ON, CAM_EYE, CAM_BACK, CAM_SPECULAR, CAM_SHININESS, CAM_AMBIENT = 0, 1, 4, 7
 CAM_LEN = 10
 
 
+# the frame's ray constants (`materialpass.ray_constants`): origin and direction of the ray through sample (x, y)
+# are O0 + x Ox + y Oy and D0 + x Dx + y Dy, in world space (rows of a (6, 3) array)
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True, forceinline=True, _nrt=False)
+def ray(rays, x, y):
+    """Origin and direction (not unit) of the world ray through sample position (x, y)."""
+    ox = rays[0, 0] + x * rays[1, 0] + y * rays[2, 0]
+    oy = rays[0, 1] + x * rays[1, 1] + y * rays[2, 1]
+    oz = rays[0, 2] + x * rays[1, 2] + y * rays[2, 2]
+    dx = rays[3, 0] + x * rays[4, 0] + y * rays[5, 0]
+    dy = rays[3, 1] + x * rays[4, 1] + y * rays[5, 1]
+    dz = rays[3, 2] + x * rays[4, 2] + y * rays[5, 2]
+    return ox, oy, oz, dx, dy, dz
+
+
 @njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True, forceinline=True)
 def camera_light(nx, ny, nz, ar, ag, ab, x, y, depth, camlight, rays):
     """
@@ -107,12 +121,7 @@ def camera_light(nx, ny, nz, ar, ag, ab, x, y, depth, camlight, rays):
     sample's ray (`rays`, as `materialpass.ray_constants`) at view depth `depth`, h = normalize(l + the
     camera's backward axis) (a directional viewer).
     """
-    ox = rays[0, 0] + x * rays[1, 0] + y * rays[2, 0]
-    oy = rays[0, 1] + x * rays[1, 1] + y * rays[2, 1]
-    oz = rays[0, 2] + x * rays[1, 2] + y * rays[2, 2]
-    dx = rays[3, 0] + x * rays[4, 0] + y * rays[5, 0]
-    dy = rays[3, 1] + x * rays[4, 1] + y * rays[5, 1]
-    dz = rays[3, 2] + x * rays[4, 2] + y * rays[5, 2]
+    ox, oy, oz, dx, dy, dz = ray(rays, x, y)
     bx = camlight[CAM_BACK]
     by = camlight[CAM_BACK + 1]
     bz = camlight[CAM_BACK + 2]

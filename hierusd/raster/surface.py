@@ -19,26 +19,11 @@ from .brdf import (S_CC, S_CCR, S_DB, S_DG, S_DR, S_ER, S_IOR, S_MET, S_NX, S_OC
                    S_USESPEC)
 from .textures import lookup
 
-# the frame's ray constants (`ray_constants`): origin and direction of the ray through sample (x, y)
-# are O0 + x Ox + y Oy and D0 + x Dx + y Dy, in world space (rows of a (6, 3) array)
-
-
-@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True, forceinline=True, _nrt=False)
-def ray(rays, x, y):
-    """Origin and direction (not unit) of the world ray through sample position (x, y)."""
-    ox = rays[0, 0] + x * rays[1, 0] + y * rays[2, 0]
-    oy = rays[0, 1] + x * rays[1, 1] + y * rays[2, 1]
-    oz = rays[0, 2] + x * rays[1, 2] + y * rays[2, 2]
-    dx = rays[3, 0] + x * rays[4, 0] + y * rays[5, 0]
-    dy = rays[3, 1] + x * rays[4, 1] + y * rays[5, 1]
-    dz = rays[3, 2] + x * rays[4, 2] + y * rays[5, 2]
-    return ox, oy, oz, dx, dy, dz
-
 
 @njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True, forceinline=True, _nrt=False)
 def plane_bary(tri, ox, oy, oz, dx, dy, dz):
     """
-    Where the ray meets the plane of `tri` (a (13,) array from `triangle_setup`): the barycentrics
+    Where the ray meets the plane of `tri` (a (16,) array from `triangle_setup`): the barycentrics
     (w0, w1, w2) of corners a, b, c and the point.
     """
     nx, ny, nz = tri[9], tri[10], tri[11]
@@ -53,9 +38,7 @@ def plane_bary(tri, ox, oy, oz, dx, dy, dz):
     e1x, e1y, e1z = tri[3] - tri[0], tri[4] - tri[1], tri[5] - tri[2]
     e2x, e2y, e2z = tri[6] - tri[0], tri[7] - tri[1], tri[8] - tri[2]
     qx, qy, qz = px - tri[0], py - tri[1], pz - tri[2]
-    d00 = e1x * e1x + e1y * e1y + e1z * e1z
-    d01 = e1x * e2x + e1y * e2y + e1z * e2z
-    d11 = e2x * e2x + e2y * e2y + e2z * e2z
+    d00, d01, d11 = tri[13], tri[14], tri[15]
     d20 = qx * e1x + qy * e1y + qz * e1z
     d21 = qx * e2x + qy * e2y + qz * e2z
     den2 = tri[12]
@@ -80,9 +63,7 @@ def bary_gradient(tri, rays, ox, oy, oz, dx, dy, dz):
     t = (nx * (tri[0] - ox) + ny * (tri[1] - oy) + nz * (tri[2] - oz)) / den
     e1x, e1y, e1z = tri[3] - tri[0], tri[4] - tri[1], tri[5] - tri[2]
     e2x, e2y, e2z = tri[6] - tri[0], tri[7] - tri[1], tri[8] - tri[2]
-    d00 = e1x * e1x + e1y * e1y + e1z * e1z
-    d01 = e1x * e2x + e1y * e2y + e1z * e2z
-    d11 = e2x * e2x + e2y * e2y + e2z * e2z
+    d00, d01, d11 = tri[13], tri[14], tri[15]
     gx0 = gx1 = gx2 = gy0 = gy1 = gy2 = 0.0
     for axis in range(2):
         ro = 1 + axis
@@ -106,7 +87,7 @@ def bary_gradient(tri, rays, ox, oy, oz, dx, dy, dz):
 @njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True, _nrt=False)
 def triangle_setup(inst, i, points, a, b, c, tri):
     """World corners of triangle (a, b, c) of instance `i` (column-form matrices `inst`), its plane
-    normal and the Gram determinant, into `tri` (13,)."""
+    normal, the Gram determinant and the Gram products e1.e1, e1.e2, e2.e2, into `tri` (16,)."""
     for k, v in enumerate((a, b, c)):
         x = points[v, 0]
         y = points[v, 1]
@@ -122,6 +103,9 @@ def triangle_setup(inst, i, points, a, b, c, tri):
     d01 = e1x * e2x + e1y * e2y + e1z * e2z
     d11 = e2x * e2x + e2y * e2y + e2z * e2z
     tri[12] = d00 * d11 - d01 * d01
+    tri[13] = d00  # the Gram products, per triangle rather than per pixel
+    tri[14] = d01
+    tri[15] = d11
 
 
 @njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True, forceinline=True, _nrt=False)
