@@ -122,6 +122,17 @@ def test_texture_lookup_matches_a_ray_cast_and_nearest_texels(tmp_path):
     assert (diff <= 2).mean() >= 0.99, f"{(diff <= 2).mean():.4f} within 2/255, worst {diff.max()}"
 
 
+def _unit_sphere_hits(cam, w, h):
+    """Analytic ray cast of the unit sphere at the origin through each pixel centre: (unit ray directions, which
+    rays hit well inside the silhouette, the hit points)."""
+    org, d = pixel_rays(cam, w, h)
+    dn = d / np.linalg.norm(d, axis=1, keepdims=True)
+    b = np.einsum("ij,ij->i", org, dn)
+    disc = b * b - (np.einsum("ij,ij->i", org, org) - 1.0)
+    hit = disc > 0.05  # well inside the silhouette
+    return dn, hit, org + (-b - np.sqrt(np.where(hit, disc, 0)))[:, None] * dn
+
+
 def _sphere_stage(tmp_path, **material):
     s = Usd.Stage.CreateNew(str(tmp_path / "sphere.usda"))
     ico = trimesh.creation.icosphere(subdivisions=6, radius=1.0)
@@ -158,13 +169,7 @@ def test_preview_surface_on_an_analytic_sphere_under_a_distant_light(tmp_path, m
     cam = _cam((0.0, 0.4, 3.2), (0, 0, 0), 45, 0.1, 10)
     frame = render(dl, cam, w, h, lights=for_drawlist("stage", dl), background=(0, 0, 0, 1))
     got = srgb_encode(frame.rgba[..., :3]).astype(int).reshape(-1, 3)
-    org, d = pixel_rays(cam, w, h)
-    dn = d / np.linalg.norm(d, axis=1, keepdims=True)
-    b = np.einsum("ij,ij->i", org, dn)
-    disc = b * b - (np.einsum("ij,ij->i", org, org) - 1.0)
-    hit = disc > 0.05  # well inside the silhouette
-    tt = -b - np.sqrt(np.where(hit, disc, 0))
-    p = org + tt[:, None] * dn
+    dn, hit, p = _unit_sphere_hits(cam, w, h)
     from hierusd.usd.gf import from_gf
 
     m = from_gf(UsdGeom.Xformable(light.GetPrim()).ComputeLocalToWorldTransform(Usd.TimeCode.Default()))
@@ -302,12 +307,7 @@ def test_camera_light_is_storms_simple_lighting_on_display_colors(tmp_path):
     cam = _cam((0.0, 0.4, 3.2), (0, 0, 0), 45, 0.1, 10)
     frame = render(dl, cam, w, h, lights=for_drawlist("auto", dl), background=(0, 0, 0, 1))
     got = srgb_encode(frame.rgba[..., :3]).astype(int).reshape(-1, 3)
-    org, d = pixel_rays(cam, w, h)
-    dn = d / np.linalg.norm(d, axis=1, keepdims=True)
-    b = np.einsum("ij,ij->i", org, dn)
-    disc = b * b - (np.einsum("ij,ij->i", org, org) - 1.0)
-    hit = disc > 0.05
-    p = org + (-b - np.sqrt(np.where(hit, disc, 0)))[:, None] * dn
+    dn, hit, p = _unit_sphere_hits(cam, w, h)
     n = p / np.linalg.norm(p, axis=1, keepdims=True)
     eye = cam.to_world[:3, 3]
     l = eye - p
